@@ -1,0 +1,35 @@
+cmake_minimum_required(VERSION 3.22)
+project(magheadd VERSION 0.1.0 DESCRIPTION "Real-time vehicle heading daemon for Xsens MTi" LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)
+endif()
+
+option(MAGHEAD_WERROR "Treat compiler warnings as errors" OFF)
+option(MAGHEAD_SANITIZE "AddressSanitizer + UndefinedBehaviorSanitizer build of the core, unit tests and fuzzers" OFF)
+
+# Every executable, tests included, lands in build/bin.
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+set(MAGHEAD_SHARED_DIR ${CMAKE_SOURCE_DIR}/../shared CACHE PATH "The shared/ folder with real data (tests read it)")
+set(MAGHEAD_DATA_DIR ${CMAKE_SOURCE_DIR}/data CACHE PATH "Data that ships with the project")
+
+list(APPEND CMAKE_MODULE_PATH ${CMAKE_SOURCE_DIR}/cmake)
+include(Dependencies)
+include(CompilerOptions)
+include(LcmTypes)
+include(MagheadTest)
+
+maghead_generate_lcmtypes(maghead_lcmtypes ${CMAKE_SOURCE_DIR}/lcmtypes)
+
+add_subdirectory(core)
+if(NOT MAGHEAD_SANITIZE)
+  add_subdirectory(daemon)
+  add_subdirectory(tools)
+endif()
+
+enable_testing()
+add_subdirectory(test)

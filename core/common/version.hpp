@@ -1,0 +1,10 @@
+#pragma once
+
+#include <string_view>
+
+namespace maghead {
+
+/// The project version, "major.minor.patch", as set in the top-level CMakeLists.txt.
+std::string_view version();
+
+}  // namespace maghead
