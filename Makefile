@@ -4,7 +4,7 @@ BUILD_ASAN ?= build-asan
 JOBS       ?= $(shell nproc)
 CMAKE_GEN  := -G Ninja
 
-.PHONY: all deps configure build test test-unit test-asan install format clean
+.PHONY: all deps configure build test test-unit test-asan bench install format clean
 
 all: build
 
@@ -34,6 +34,10 @@ test-unit: build
 test: build
 	ctest --test-dir $(BUILD) --output-on-failure -j $(JOBS)
 	$(MAKE) --no-print-directory test-asan
+
+# Benchmarks print figures; they are not tests and never fail on speed.
+bench: build
+	@for bench in $(BUILD)/bin/bench_*; do [ -x "$$bench" ] || continue; echo "== $$bench"; "$$bench" || exit 1; done
 
 install: build
 	cmake --install $(BUILD)

@@ -29,3 +29,39 @@ function(maghead_add_test name)
   # TIMEOUT only guards against a hang; speed is measured by the benchmarks.
   catch_discover_tests(${name} PROPERTIES LABELS ${T_LABEL} TIMEOUT 600)
 endfunction()
+
+# maghead_add_benchmark(<name> SOURCES ... [LIBS ...]): an executable build/bin/bench_<name> that
+# prints its figures; `make bench` runs every one of them. Not part of `make test`.
+function(maghead_add_benchmark name)
+  cmake_parse_arguments(B "" "" "SOURCES;LIBS" ${ARGN})
+  if(MAGHEAD_SANITIZE)
+    return()
+  endif()
+  add_executable(bench_${name} ${B_SOURCES})
+  target_link_libraries(bench_${name} PRIVATE ${B_LIBS})
+  target_compile_definitions(bench_${name} PRIVATE
+    MAGHEAD_SHARED_DIR="${MAGHEAD_SHARED_DIR}" MAGHEAD_DATA_DIR="${MAGHEAD_DATA_DIR}"
+    MAGHEAD_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+  maghead_set_warnings(bench_${name})
+endfunction()
+
+# maghead_add_fuzzer(<name> SOURCES ... [LIBS ...] [CORPUS dir...]): a libFuzzer target
+# build/bin/fuzz_<name>, built only in the sanitizer build with clang. A short, seeded run is a
+# unit test there (so it runs in `make test`); long runs are documented in the README.
+function(maghead_add_fuzzer name)
+  cmake_parse_arguments(F "" "RUNS" "SOURCES;LIBS;CORPUS" ${ARGN})
+  if(NOT MAGHEAD_SANITIZE OR NOT MAGHEAD_HAVE_LIBFUZZER)
+    return()
+  endif()
+  if(NOT F_RUNS)
+    set(F_RUNS 200000)
+  endif()
+  add_executable(fuzz_${name} ${F_SOURCES})
+  target_compile_options(fuzz_${name} PRIVATE -fsanitize=fuzzer)
+  target_link_options(fuzz_${name} PRIVATE -fsanitize=fuzzer)
+  target_link_libraries(fuzz_${name} PRIVATE ${F_LIBS})
+  maghead_set_warnings(fuzz_${name})
+  add_test(NAME fuzz_${name}_short_run
+    COMMAND fuzz_${name} -seed=1 -runs=${F_RUNS} ${F_CORPUS})
+  set_tests_properties(fuzz_${name}_short_run PROPERTIES LABELS unit TIMEOUT 600)
+endfunction()
