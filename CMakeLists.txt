@@ -29,6 +29,7 @@ add_subdirectory(core)
 if(NOT MAGHEAD_SANITIZE)
   add_subdirectory(daemon)
   add_subdirectory(tools)
+  add_subdirectory(bench)
 endif()
 
 enable_testing()
