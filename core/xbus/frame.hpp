@@ -16,6 +16,7 @@ struct Frame {
     std::uint8_t bid = kMasterBid;
     std::uint8_t mid = 0;
     std::span<const std::uint8_t> payload;
+    std::size_t wire_size = 0;  ///< bytes of the whole frame, preamble to checksum (0 if not from a stream)
 };
 
 /// The bytes of one complete frame, preamble to checksum, in a fixed buffer (no heap).

@@ -17,6 +17,24 @@
 
 namespace maghead::xbus {
 
+/// The sum of `size` bytes modulo 256, eight bytes at a time: each byte lane adds modulo 256
+/// without carrying into its neighbour, and only the total modulo 256 matters.
+inline std::uint8_t byteSum(const std::uint8_t* data, std::size_t size) {
+    constexpr std::uint64_t kLow7 = 0x7F7F7F7F7F7F7F7FULL;
+    constexpr std::uint64_t kHigh = 0x8080808080808080ULL;
+    std::uint64_t lanes = 0;
+    std::size_t i = 0;
+    for (; i + 8 <= size; i += 8) {
+        std::uint64_t word;
+        std::memcpy(&word, data + i, 8);
+        lanes = ((lanes & kLow7) + (word & kLow7)) ^ ((lanes ^ word) & kHigh);
+    }
+    unsigned sum = 0;
+    for (int lane = 0; lane < 8; ++lane) sum += static_cast<unsigned>(lanes >> (8 * lane)) & 0xFFu;
+    for (; i < size; ++i) sum += data[i];
+    return static_cast<std::uint8_t>(sum);
+}
+
 struct FramerStats {
     std::uint64_t bytes = 0;            ///< bytes fed
     std::uint64_t frames = 0;           ///< frames with a good checksum
@@ -47,14 +65,27 @@ public:
     }
 
 private:
-    // Room for one incomplete frame plus a full frame's worth of new bytes, so that each top-up
-    // either completes the waiting frame or proves it bad.
-    static constexpr std::size_t kBufferCapacity = 2 * kMaxFrameSize;
+    // At most one incomplete candidate frame waits here; the slow path tops it up to its size.
+    static constexpr std::size_t kBufferCapacity = kMaxFrameSize;
 
     template <typename OnFrame>
     std::size_t scan(const std::uint8_t* data, std::size_t size, bool at_end, OnFrame& on_frame);
 
     void discard(std::size_t count) { stats_.bytes_discarded += count; }
+
+    // Bytes still missing from the candidate frame waiting in the buffer (it starts with a
+    // preamble): first its header, then its data and checksum. 0 once scan() can decide on it.
+    std::size_t bytesToComplete() const {
+        if (pending_ < 4) return 4 - pending_;
+        std::size_t total = 4 + std::size_t{buffer_[3]} + 1;
+        if (buffer_[3] == kExtendedLengthMarker) {
+            if (pending_ < 6) return 6 - pending_;
+            const std::size_t length = (std::size_t{buffer_[4]} << 8) | buffer_[5];
+            if (length > kMaxDataLength) return 0;  // scan() rejects it
+            total = 6 + length + 1;
+        }
+        return total > pending_ ? total - pending_ : 0;
+    }
 
     std::array<std::uint8_t, kBufferCapacity> buffer_;
     std::size_t pending_ = 0;
@@ -108,16 +139,14 @@ std::size_t Framer::scan(const std::uint8_t* data, std::size_t size, bool at_end
             ++pos;
             continue;
         }
-        unsigned sum = 0;
-        for (std::size_t i = 1; i < total; ++i) sum += frame[i];
-        if ((sum & 0xFF) != 0) {
+        if (byteSum(frame + 1, total - 1) != 0) {
             ++stats_.checksum_errors;
             discard(1);
             ++pos;
             continue;
         }
         ++stats_.frames;
-        on_frame(Frame{frame[1], frame[2], {frame + header, length}});
+        on_frame(Frame{frame[1], frame[2], {frame + header, length}, total});
         pos += total;
     }
     return pos;
@@ -136,12 +165,16 @@ void Framer::feed(std::span<const std::uint8_t> chunk, OnFrame&& on_frame) {
             pending_ = remaining - used;
             return;
         }
-        const std::size_t take =
-            remaining < kBufferCapacity - pending_ ? remaining : kBufferCapacity - pending_;
-        std::memcpy(buffer_.data() + pending_, input, take);
-        pending_ += take;
-        input += take;
-        remaining -= take;
+        // Slow path: complete the waiting candidate frame, copying no more than it needs.
+        const std::size_t need = bytesToComplete();
+        if (need > 0) {
+            const std::size_t take = remaining < need ? remaining : need;
+            std::memcpy(buffer_.data() + pending_, input, take);
+            pending_ += take;
+            input += take;
+            remaining -= take;
+            if (bytesToComplete() > 0) continue;  // the header grew (extended length) or input ran out
+        }
         const std::size_t used = scan(buffer_.data(), pending_, false, on_frame);
         std::memmove(buffer_.data(), buffer_.data() + used, pending_ - used);
         pending_ -= used;

@@ -6,22 +6,77 @@
 
 namespace maghead::xbus {
 
+namespace {
+
+template <Precision P>
+inline double readRealAs(const std::uint8_t* p) {
+    if constexpr (P == Precision::Float32) {
+        return static_cast<double>(std::bit_cast<float>(bytes::readU32(p)));
+    } else if constexpr (P == Precision::Fp1220) {
+        return static_cast<double>(bytes::readI32(p)) / 1048576.0;
+    } else if constexpr (P == Precision::Fp1632) {
+        // 4-byte fraction, then the 2-byte signed integer part: a signed 48-bit value / 2^32.
+        const std::int64_t fixed =
+            std::int64_t{bytes::readI16(p + 4)} * 4294967296LL + std::int64_t{bytes::readU32(p)};
+        return static_cast<double>(fixed) / 4294967296.0;
+    } else {
+        return std::bit_cast<double>(bytes::readU64(p));
+    }
+}
+
+template <Precision P, std::size_t N>
+inline void readAll(const std::uint8_t* p, std::array<double, N>& values) {
+    for (std::size_t i = 0; i < N; ++i) values[i] = readRealAs<P>(p + i * realSize(P));
+}
+
+}  // namespace
+
 double readReal(const std::uint8_t* p, Precision precision) {
     switch (precision) {
         case Precision::Float32:
-            return static_cast<double>(std::bit_cast<float>(bytes::readU32(p)));
+            return readRealAs<Precision::Float32>(p);
         case Precision::Fp1220:
-            return static_cast<double>(bytes::readI32(p)) / 1048576.0;
-        case Precision::Fp1632: {
-            // 4-byte fraction, then the 2-byte signed integer part: a signed 48-bit value / 2^32.
-            const std::int64_t fixed =
-                std::int64_t{bytes::readI16(p + 4)} * 4294967296LL + std::int64_t{bytes::readU32(p)};
-            return static_cast<double>(fixed) / 4294967296.0;
-        }
+            return readRealAs<Precision::Fp1220>(p);
+        case Precision::Fp1632:
+            return readRealAs<Precision::Fp1632>(p);
         case Precision::Float64:
-            return std::bit_cast<double>(bytes::readU64(p));
+            return readRealAs<Precision::Float64>(p);
     }
     return 0.0;
+}
+
+void MtData2::clear() {
+    packet_counter.reset();
+    sample_time_fine.reset();
+    sample_time_coarse.reset();
+    utc_time.reset();
+    temperature.reset();
+    quaternion.reset();
+    rotation_matrix.reset();
+    euler_angles.reset();
+    baro_pressure.reset();
+    delta_v.reset();
+    acceleration.reset();
+    free_acceleration.reset();
+    acceleration_hr.reset();
+    altitude_ellipsoid.reset();
+    position_ecef.reset();
+    lat_lon.reset();
+    gnss_pvt.reset();
+    gnss_sat_info.reset();
+    rate_of_turn.reset();
+    delta_q.reset();
+    rate_of_turn_hr.reset();
+    magnetic_field.reset();
+    velocity.reset();
+    status_byte.reset();
+    status_word.reset();
+    packets = 0;
+    unknown_packets = 0;
+    malformed_packets = 0;
+    last_unknown_id = 0;
+    last_malformed_id = 0;
+    truncated = false;
 }
 
 namespace {
@@ -31,17 +86,31 @@ template <std::size_t N>
 bool readReals(std::uint16_t data_id, std::span<const std::uint8_t> data, bool has_frame,
                std::optional<Reals<N>>& item) {
     const auto precision = static_cast<Precision>(data_id & kPrecisionMask);
-    const std::size_t size = realSize(precision);
-    if (data.size() != N * size) return false;
-    Reals<N> reals;
-    reals.precision = precision;
+    if (data.size() != N * realSize(precision)) return false;
+    CoordinateFrame frame = CoordinateFrame::Enu;
     if (has_frame) {
         const unsigned frame_bits = (data_id & kFrameMask) >> 2;
         if (frame_bits > 2) return false;
-        reals.frame = static_cast<CoordinateFrame>(frame_bits);
+        frame = static_cast<CoordinateFrame>(frame_bits);
     }
-    for (std::size_t i = 0; i < N; ++i) reals.values[i] = readReal(data.data() + i * size, precision);
-    item = reals;
+    Reals<N>& reals = item.emplace();
+    reals.precision = precision;
+    reals.frame = frame;
+    const std::uint8_t* p = data.data();
+    switch (precision) {
+        case Precision::Float32:
+            readAll<Precision::Float32>(p, reals.values);
+            break;
+        case Precision::Fp1220:
+            readAll<Precision::Fp1220>(p, reals.values);
+            break;
+        case Precision::Fp1632:
+            readAll<Precision::Fp1632>(p, reals.values);
+            break;
+        case Precision::Float64:
+            readAll<Precision::Float64>(p, reals.values);
+            break;
+    }
     return true;
 }
 

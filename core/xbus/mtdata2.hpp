@@ -144,7 +144,8 @@ struct MtData2 {
     std::uint16_t last_malformed_id = 0;
     bool truncated = false;  ///< the last packet ran past the end of the payload
 
-    void clear() { *this = MtData2{}; }
+    /// Forgets every item (cheap: flags only, no 1 kB copy per message).
+    void clear();
     bool operator==(const MtData2&) const = default;
 };
 

@@ -270,8 +270,8 @@ void DeviceSession::onFrame(const Frame& frame, std::int64_t now_us) {
 
     if (frame.mid == mid::kWakeUp) {
         // The device has (re)started: acknowledging keeps it in config mode, where we go on.
-        const auto ack = wakeUpAck().bytes();
-        outbox_.insert(outbox_.end(), ack.begin(), ack.end());
+        const FrameBytes ack = wakeUpAck();
+        outbox_.insert(outbox_.end(), ack.bytes().begin(), ack.bytes().end());
         ++stats_.device_restarts;
         enter(SessionState::ReadingDeviceId, now_us);
         return;

@@ -249,6 +249,15 @@ TEST_CASE("a whole message with every item survives encode and decode", "[xbus][
     CHECK(got.packets == 25);
     got.packets = 0;
     CHECK(got == sent);
+
+    // Decoding into a message that held every item leaves nothing of it behind.
+    MtData2Builder small;
+    small.addPacketCounter(3).addRaw(0x9990, {1});
+    MtData2 reused = got;
+    decodeMtData2(small.payload(), reused);
+    CHECK(reused == decodeMtData2(small.payload()));
+    CHECK(reused.packet_counter == 3);
+    CHECK_FALSE(reused.gnss_sat_info);
 }
 
 TEST_CASE("missing items are absent, not zero", "[xbus][mtdata2]") {

@@ -1,0 +1,153 @@
+// Framer + MTData2 decoder throughput (MB/s, messages/s) on long realistic streams, and heap
+// allocations per message, counted by replacing the global operator new in this executable.
+// Goal (issue 3): at least 400 MB/s, zero allocations per message. Prints figures, never fails.
+#include <atomic>
+#include <chrono>
+#include <cstdint>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <iterator>
+#include <new>
+#include <string>
+#include <vector>
+
+#include "xbus/framer.hpp"
+#include "xbus/mtdata2.hpp"
+#include "xbus/mtdata2_builder.hpp"
+
+namespace {
+std::atomic<std::uint64_t> g_allocations{0};
+}  // namespace
+
+void* operator new(std::size_t size) {
+    g_allocations.fetch_add(1, std::memory_order_relaxed);
+    if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
+    throw std::bad_alloc();
+}
+void* operator new[](std::size_t size) {
+    return operator new(size);
+}
+void operator delete(void* p) noexcept {
+    std::free(p);
+}
+void operator delete[](void* p) noexcept {
+    std::free(p);
+}
+void operator delete(void* p, std::size_t) noexcept {
+    std::free(p);
+}
+void operator delete[](void* p, std::size_t) noexcept {
+    std::free(p);
+}
+
+namespace {
+
+using namespace maghead::xbus;
+
+std::vector<std::uint8_t> readFile(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+
+// The three real captures (float32, FP12.20, float64; 100 Hz with GNSS at 4 Hz), repeated.
+std::vector<std::uint8_t> realStream(std::size_t target_bytes) {
+    std::vector<std::vector<std::uint8_t>> captures;
+    for (const char* name : {"einride-1", "einride-2", "einride-4"})
+        captures.push_back(readFile(std::string(MAGHEAD_SHARED_DIR) + "/data/xsens/" + name + "/output.bin"));
+    std::vector<std::uint8_t> stream;
+    while (stream.size() < target_bytes) {
+        for (const auto& c : captures) {
+            if (c.empty()) {
+                std::fprintf(stderr, "bench_xbus: capture missing under %s\n", MAGHEAD_SHARED_DIR);
+                std::exit(1);
+            }
+            stream.insert(stream.end(), c.begin(), c.end());
+        }
+    }
+    return stream;
+}
+
+// What magheadd asks of an MTi-G710: counter, time, status, acc, gyr, mag in float32.
+std::vector<std::uint8_t> daemonStream(std::size_t target_bytes) {
+    std::vector<std::uint8_t> stream;
+    std::uint16_t counter = 0;
+    while (stream.size() < target_bytes) {
+        MtData2Builder b;
+        b.addPacketCounter(counter).addSampleTimeFine(counter * 25u).addStatusWord(0x3);
+        b.addReals(DataId::Acceleration, {0.01 * counter, -0.02, 9.81});
+        b.addReals(DataId::RateOfTurn, {0.001, -0.002, 0.003});
+        b.addReals(DataId::MagneticField, {0.4, 0.1, -0.9});
+        ++counter;
+        const FrameBytes f = b.frame();
+        stream.insert(stream.end(), f.bytes().begin(), f.bytes().end());
+    }
+    return stream;
+}
+
+struct Result {
+    double seconds = 0;
+    std::uint64_t messages = 0;
+    std::uint64_t allocations = 0;
+    double checksum = 0;  // keeps the decoded values alive
+};
+
+Result run(const std::vector<std::uint8_t>& stream, std::size_t chunk, bool decode) {
+    Framer framer;
+    MtData2 message;
+    Result r;
+    auto on_frame = [&](const Frame& frame) {
+        ++r.messages;
+        if (!decode) {
+            r.checksum += static_cast<double>(frame.payload.size());
+            return;
+        }
+        decodeMtData2(frame.payload, message);
+        if (message.acceleration) r.checksum += message.acceleration->values[2];
+        if (message.packet_counter) r.checksum += *message.packet_counter;
+    };
+    const std::uint64_t allocations_before = g_allocations.load();
+    const auto start = std::chrono::steady_clock::now();
+    for (std::size_t pos = 0; pos < stream.size(); pos += chunk) {
+        const std::size_t n = std::min(chunk, stream.size() - pos);
+        framer.feed(std::span<const std::uint8_t>(stream.data() + pos, n), on_frame);
+    }
+    framer.finish(on_frame);
+    const auto end = std::chrono::steady_clock::now();
+    r.allocations = g_allocations.load() - allocations_before;
+    r.seconds = std::chrono::duration<double>(end - start).count();
+    return r;
+}
+
+void report(const char* name, const std::vector<std::uint8_t>& stream, std::size_t chunk, bool decode) {
+    Result best;
+    best.seconds = 1e30;
+    std::uint64_t allocations = 0;
+    for (int repeat = 0; repeat < 5; ++repeat) {
+        const Result r = run(stream, chunk, decode);
+        allocations += r.allocations;
+        if (r.seconds < best.seconds) best = r;
+    }
+    const double mb = static_cast<double>(stream.size()) / 1e6;
+    std::printf(
+        "%-34s chunk %6zu B: %8.1f MB/s %10.0f messages/s  %.3f allocations/message (%llu in %llu)  [%.0f]\n",
+        name, chunk, mb / best.seconds, static_cast<double>(best.messages) / best.seconds,
+        static_cast<double>(allocations) / static_cast<double>(5 * best.messages),
+        static_cast<unsigned long long>(allocations), static_cast<unsigned long long>(5 * best.messages),
+        best.checksum);
+}
+
+}  // namespace
+
+int main() {
+    const auto real = realStream(64u << 20);
+    const auto daemon = daemonStream(64u << 20);
+    std::printf(
+        "bench_xbus: best of 5 runs; streams of %.1f MB (real captures repeated) and %.1f MB (daemon set)\n",
+        static_cast<double>(real.size()) / 1e6, static_cast<double>(daemon.size()) / 1e6);
+    report("framer + decoder, real captures", real, 4096, true);
+    report("framer + decoder, real captures", real, 64, true);
+    report("framer + decoder, daemon set", daemon, 4096, true);
+    report("framer only, real captures", real, 4096, false);
+    return 0;
+}
