@@ -1,6 +1,8 @@
 #include "xbus/protocol.hpp"
 
 #include <array>
+#include <cctype>
+#include <string>
 
 namespace maghead::xbus {
 
@@ -125,6 +127,42 @@ std::optional<DataIdInfo> dataIdInfo(std::uint16_t data_id) {
     const auto base = static_cast<std::uint16_t>(data_id & ~kFormatMask);
     for (const DataIdInfo& info : kDataIds) {
         if (static_cast<std::uint16_t>(info.id) == base) return info;
+    }
+    return std::nullopt;
+}
+
+namespace {
+// Lower case without '_', '-', '.' and spaces: "Rate_Of-Turn" and "rateofturn" compare equal.
+std::string normalise(std::string_view name) {
+    std::string out;
+    for (char c : name) {
+        if (c == '_' || c == '-' || c == '.' || c == ' ') continue;
+        out.push_back(static_cast<char>(std::tolower(static_cast<unsigned char>(c))));
+    }
+    return out;
+}
+}  // namespace
+
+std::optional<DataId> dataIdFromName(std::string_view name) {
+    const std::string wanted = normalise(name);
+    for (const DataIdInfo& info : kDataIds) {
+        if (normalise(info.name) == wanted) return info.id;
+    }
+    return std::nullopt;
+}
+
+std::optional<Precision> precisionFromName(std::string_view name) {
+    const std::string wanted = normalise(name);
+    for (const Precision p : {Precision::Float32, Precision::Fp1220, Precision::Fp1632, Precision::Float64}) {
+        if (normalise(precisionName(p)) == wanted) return p;
+    }
+    return std::nullopt;
+}
+
+std::optional<CoordinateFrame> frameFromName(std::string_view name) {
+    const std::string wanted = normalise(name);
+    for (const CoordinateFrame f : {CoordinateFrame::Enu, CoordinateFrame::Ned, CoordinateFrame::Nwu}) {
+        if (normalise(frameName(f)) == wanted) return f;
     }
     return std::nullopt;
 }

@@ -117,6 +117,13 @@ struct DataIdInfo {
 /// Description of a data id (format nibble ignored), or nullopt for an id we do not know.
 std::optional<DataIdInfo> dataIdInfo(std::uint16_t data_id);
 
+/// For configuration files: "Acceleration", "rate_of_turn", "RateOfTurnHR", "lat-lon" (case,
+/// '_' and '-' ignored) to a data id; precision "float32", "fp1220", "FP12.20", "fp1632",
+/// "float64"; frame "enu", "ned", "nwu". nullopt for a name we do not know.
+std::optional<DataId> dataIdFromName(std::string_view name);
+std::optional<Precision> precisionFromName(std::string_view name);
+std::optional<CoordinateFrame> frameFromName(std::string_view name);
+
 /// A data id as sent: base id with precision and frame bits.
 constexpr std::uint16_t makeDataId(DataId id, Precision precision = Precision::Float32,
                                    CoordinateFrame frame = CoordinateFrame::Enu) {

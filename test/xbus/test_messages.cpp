@@ -149,3 +149,24 @@ TEST_CASE("describeFrame names each reply", "[xbus][messages]") {
     CHECK(describeFrame({kMasterBid, mid::kOutputConfiguration, config}) ==
           "OutputConfiguration: PacketCounter every packet, Acceleration Float64 at 400 Hz");
 }
+
+TEST_CASE("configuration names map to data ids, precisions and frames", "[xbus][protocol]") {
+    CHECK(dataIdFromName("Acceleration") == DataId::Acceleration);
+    CHECK(dataIdFromName("rate_of_turn") == DataId::RateOfTurn);
+    CHECK(dataIdFromName("RateOfTurnHR") == DataId::RateOfTurnHR);
+    CHECK(dataIdFromName("magnetic-field") == DataId::MagneticField);
+    CHECK(dataIdFromName("packetcounter") == DataId::PacketCounter);
+    CHECK_FALSE(dataIdFromName("acceleration2"));
+    CHECK_FALSE(dataIdFromName(""));
+    CHECK(precisionFromName("float64") == Precision::Float64);
+    CHECK(precisionFromName("FP12.20") == Precision::Fp1220);
+    CHECK(precisionFromName("fp1632") == Precision::Fp1632);
+    CHECK_FALSE(precisionFromName("double"));
+    CHECK(frameFromName("ned") == CoordinateFrame::Ned);
+    CHECK(frameFromName("NWU") == CoordinateFrame::Nwu);
+    CHECK_FALSE(frameFromName("xyz"));
+    // Every known id is found by its own name.
+    for (std::uint16_t base = 0; base < 0xFFF0; base += 0x10) {
+        if (const auto info = dataIdInfo(base)) CHECK(dataIdFromName(info->name) == info->id);
+    }
+}

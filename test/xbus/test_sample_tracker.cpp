@@ -41,6 +41,19 @@ TEST_CASE("the one-day wrap of the 100-series is unwrapped", "[xbus][tracker]") 
     CHECK(ticks < 10'000);  // it did wrap
 }
 
+TEST_CASE("a GNSS sample from before midnight is out of order, not a restart", "[xbus][tracker]") {
+    SampleTracker tracker;
+    tracker.update(std::nullopt, 863'999'950u);
+    const auto after_wrap = tracker.update(std::nullopt, 50u);  // 100 ticks later, across midnight
+    REQUIRE_FALSE(after_wrap.discontinuity);
+    const auto gnss = tracker.update(std::nullopt, 863'999'000u);
+    CHECK(gnss.out_of_order);
+    CHECK_FALSE(gnss.discontinuity);
+    CHECK(*after_wrap.device_time_us - *gnss.device_time_us == 1'050 * kUsPerTick);
+    const auto next = tracker.update(std::nullopt, 150u);
+    CHECK(*next.device_time_us - *after_wrap.device_time_us == 10'000);
+}
+
 TEST_CASE("the u32 wrap is unwrapped", "[xbus][tracker]") {
     SampleTracker tracker;
     std::uint32_t ticks = 4'294'967'000u;

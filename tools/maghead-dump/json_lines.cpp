@@ -155,8 +155,7 @@ std::string formatUtc(const xbus::UtcTime& utc) {
                                unsigned{utc.minute}, unsigned{utc.second});
     if (utc.nanoseconds != 0) {
         char fraction[16];
-        std::snprintf(fraction, sizeof fraction, "%09u",
-                      static_cast<unsigned>(utc.nanoseconds % 1'000'000'000u));
+        std::snprintf(fraction, sizeof fraction, "%09u", static_cast<unsigned>(utc.nanoseconds));
         std::string_view digits(fraction);
         while (!digits.empty() && digits.back() == '0') digits.remove_suffix(1);
         length += std::snprintf(text + length, sizeof text - static_cast<std::size_t>(length), ".%.*s",
