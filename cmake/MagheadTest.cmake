@@ -21,7 +21,8 @@ function(maghead_add_test name)
   target_compile_definitions(${name} PRIVATE
     MAGHEAD_SHARED_DIR="${MAGHEAD_SHARED_DIR}"
     MAGHEAD_DATA_DIR="${MAGHEAD_DATA_DIR}"
-    MAGHEAD_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+    MAGHEAD_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}"
+    MAGHEAD_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
   maghead_set_warnings(${name})
   if(T_LABEL STREQUAL "integration")
     set_target_properties(${name} PROPERTIES CROSSCOMPILING_EMULATOR ${CMAKE_SOURCE_DIR}/test/netns-run)

@@ -1,0 +1,194 @@
+#include "calibration_store.hpp"
+
+#include <fcntl.h>
+#include <unistd.h>
+#include <yaml-cpp/yaml.h>
+
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <sstream>
+
+namespace maghead::daemon {
+namespace {
+
+constexpr const char* kFormat = "magheadd-calibration-1";
+
+std::optional<Eigen::Vector3d> readVector(const YAML::Node& node) {
+    if (!node.IsSequence() || node.size() != 3) return std::nullopt;
+    Eigen::Vector3d vector;
+    for (std::size_t i = 0; i < 3; ++i) {
+        double value = 0.0;
+        if (!node[i].IsScalar() || !YAML::convert<double>::decode(node[i], value) || !std::isfinite(value))
+            return std::nullopt;
+        vector[static_cast<Eigen::Index>(i)] = value;
+    }
+    return vector;
+}
+
+std::string readRecord(const YAML::Node& node, CalibrationRecord& record) {
+    if (!node.IsMap()) return "expected a mapping";
+    struct VectorField {
+        const char* key;
+        Eigen::Vector3d* target;
+    };
+    for (const VectorField& field :
+         {VectorField{"hard_iron", &record.hard_iron}, VectorField{"hard_iron_std", &record.hard_iron_std},
+          VectorField{"accel_bias", &record.accel_bias}, VectorField{"gyro_bias", &record.gyro_bias}}) {
+        const auto vector = readVector(node[field.key]);
+        if (!vector) return std::string(field.key) + ": expected 3 finite numbers";
+        *field.target = *vector;
+    }
+    if (node["created_utc"]) record.created_utc = node["created_utc"].as<std::string>("");
+    if (node["field_intensity"] &&
+        !YAML::convert<double>::decode(node["field_intensity"], record.field_intensity))
+        return "field_intensity: expected a number";
+    return {};
+}
+
+std::string errnoText(const std::string& what, const std::string& path) {
+    return what + " " + path + ": " + std::strerror(errno);
+}
+
+std::string emit(const std::map<std::uint32_t, CalibrationRecord>& records) {
+    YAML::Emitter out;
+    out.SetDoublePrecision(17);
+    out << YAML::Comment("magheadd calibration: written by magheadd, one entry per Xsens device id");
+    out << YAML::BeginMap << YAML::Key << "format" << YAML::Value << kFormat;
+    out << YAML::Key << "devices" << YAML::Value << YAML::BeginMap;
+    for (const auto& [device_id, record] : records) {
+        out << YAML::Key << formatDeviceId(device_id) << YAML::Value << YAML::BeginMap;
+        out << YAML::Key << "created_utc" << YAML::Value << record.created_utc;
+        auto vector = [&](const char* key, const Eigen::Vector3d& v) {
+            out << YAML::Key << key << YAML::Value << YAML::Flow << YAML::BeginSeq << v.x() << v.y() << v.z()
+                << YAML::EndSeq;
+        };
+        vector("hard_iron", record.hard_iron);
+        vector("hard_iron_std", record.hard_iron_std);
+        vector("accel_bias", record.accel_bias);
+        vector("gyro_bias", record.gyro_bias);
+        out << YAML::Key << "field_intensity" << YAML::Value << record.field_intensity;
+        out << YAML::EndMap;
+    }
+    out << YAML::EndMap << YAML::EndMap;
+    return std::string(out.c_str()) + "\n";
+}
+
+// Writes `text` to `path` so that readers see the old file or the new one, never a mix.
+std::string writeAtomically(const std::string& path, const std::string& text) {
+    const std::filesystem::path target(path);
+    const std::filesystem::path folder = target.has_parent_path() ? target.parent_path() : ".";
+    std::error_code ignored;
+    std::filesystem::create_directories(folder, ignored);
+    const std::string temporary = path + ".tmp." + std::to_string(::getpid());
+    const int fd = ::open(temporary.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+    if (fd < 0) return errnoText("cannot create", temporary);
+    std::size_t written = 0;
+    while (written < text.size()) {
+        const ssize_t n = ::write(fd, text.data() + written, text.size() - written);
+        if (n < 0 && errno == EINTR) continue;
+        if (n <= 0) {
+            const std::string error = errnoText("cannot write", temporary);
+            ::close(fd);
+            ::unlink(temporary.c_str());
+            return error;
+        }
+        written += static_cast<std::size_t>(n);
+    }
+    if (::fsync(fd) != 0) {
+        const std::string error = errnoText("cannot fsync", temporary);
+        ::close(fd);
+        ::unlink(temporary.c_str());
+        return error;
+    }
+    ::close(fd);
+    if (::rename(temporary.c_str(), path.c_str()) != 0) {
+        const std::string error = errnoText("cannot rename onto", path);
+        ::unlink(temporary.c_str());
+        return error;
+    }
+    // The rename itself must reach the disk too.
+    const int folder_fd = ::open(folder.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+    if (folder_fd >= 0) {
+        ::fsync(folder_fd);
+        ::close(folder_fd);
+    }
+    return {};
+}
+
+}  // namespace
+
+std::string formatDeviceId(std::uint32_t device_id) {
+    char text[16];
+    std::snprintf(text, sizeof text, "%08X", device_id);
+    return text;
+}
+
+CalibrationFile readCalibrationFile(const std::string& path) {
+    CalibrationFile file;
+    std::error_code error;
+    if (!std::filesystem::exists(path, error)) return file;
+    file.exists = true;
+    YAML::Node root;
+    try {
+        root = YAML::LoadFile(path);
+    } catch (const YAML::Exception& exception) {
+        file.error = path + ": not a valid calibration file (line " +
+                     std::to_string(exception.mark.line + 1) + ": " + exception.msg + ")";
+        return file;
+    }
+    if (!root.IsMap() || !root["format"] || root["format"].as<std::string>("") != kFormat) {
+        file.error = path + ": not a magheadd calibration file (no 'format: " + kFormat + "')";
+        return file;
+    }
+    const YAML::Node devices = root["devices"];
+    if (devices && !devices.IsMap()) {
+        file.error = path + ": 'devices' must be a mapping of device ids";
+        return file;
+    }
+    for (const auto& entry : devices) {
+        const std::string key = entry.first.Scalar();
+        char* end = nullptr;
+        const unsigned long device_id = std::strtoul(key.c_str(), &end, 16);
+        if (key.empty() || *end != '\0' || device_id > 0xFFFFFFFFul) {
+            file.error = path + ": device id '" + key + "' is not 8 hexadecimal digits";
+            file.records.clear();
+            return file;
+        }
+        CalibrationRecord record;
+        record.device_id = static_cast<std::uint32_t>(device_id);
+        if (std::string problem = readRecord(entry.second, record); !problem.empty()) {
+            file.error = path + ": device " + key + ": " + problem;
+            file.records.clear();
+            return file;
+        }
+        file.records[record.device_id] = record;
+    }
+    return file;
+}
+
+CalibrationLookup findCalibration(const std::string& path, std::uint32_t device_id) {
+    CalibrationFile file = readCalibrationFile(path);
+    if (!file.error.empty()) return {std::nullopt, file.error};
+    const auto found = file.records.find(device_id);
+    if (found == file.records.end())
+        return {std::nullopt, "no calibration for device " + formatDeviceId(device_id) + " in " + path};
+    return {found->second, {}};
+}
+
+std::string saveCalibration(const std::string& path, const CalibrationRecord& record) {
+    CalibrationFile file = readCalibrationFile(path);
+    if (!file.error.empty()) {
+        // Keep what was there for a person to look at; never overwrite it silently.
+        const std::string aside = path + ".corrupt";
+        if (::rename(path.c_str(), aside.c_str()) != 0)
+            return errnoText("cannot move the broken file aside to", aside);
+        file.records.clear();
+    }
+    file.records[record.device_id] = record;
+    return writeAtomically(path, emit(file.records));
+}
+
+}  // namespace maghead::daemon

@@ -1,0 +1,52 @@
+#pragma once
+
+// The calibration file: one YAML file holding the result of the hard-iron procedure for each
+// device, keyed by the Xsens device id (as ArduPilot stores compass offsets by sensor id).
+// It is written atomically (temporary file, fsync, rename, fsync of the folder), so that a crash
+// or a power cut leaves either the old file or the new one, never half of one.
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <map>
+#include <optional>
+#include <string>
+
+namespace maghead::daemon {
+
+struct CalibrationRecord {
+    std::uint32_t device_id = 0;
+    std::string created_utc;                                  ///< ISO 8601, when the procedure finished
+    Eigen::Vector3d hard_iron = Eigen::Vector3d::Zero();      ///< a.u., sensor frame
+    Eigen::Vector3d hard_iron_std = Eigen::Vector3d::Zero();  ///< 1-sigma, a.u.
+    Eigen::Vector3d accel_bias = Eigen::Vector3d::Zero();     ///< m/s^2, sensor frame
+    Eigen::Vector3d gyro_bias = Eigen::Vector3d::Zero();      ///< rad/s, sensor frame
+    double field_intensity = 0.0;  ///< reference intensity seen during the procedure, a.u. (0: unknown)
+};
+
+struct CalibrationFile {
+    std::map<std::uint32_t, CalibrationRecord> records;
+    std::string error;  ///< empty when the file was read (or does not exist yet)
+    bool exists = false;
+};
+
+/// Reads the file. A missing file is no error (no calibration yet); a file that is not ours or
+/// is broken gives an error that names the problem, and no records.
+CalibrationFile readCalibrationFile(const std::string& path);
+
+/// The record for one device, or the reason there is none ("no calibration for device 03701234
+/// in FILE", or the file's error).
+struct CalibrationLookup {
+    std::optional<CalibrationRecord> record;
+    std::string reason;
+};
+CalibrationLookup findCalibration(const std::string& path, std::uint32_t device_id);
+
+/// Adds or replaces the device's record and writes the file atomically. Other devices' records
+/// are kept. A broken file found there is first kept aside as FILE.corrupt. Returns an error
+/// message, empty on success.
+std::string saveCalibration(const std::string& path, const CalibrationRecord& record);
+
+/// "03701234": how the device id is written in the file and in messages.
+std::string formatDeviceId(std::uint32_t device_id);
+
+}  // namespace maghead::daemon

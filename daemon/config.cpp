@@ -1,0 +1,285 @@
+#include "config.hpp"
+
+#include <yaml-cpp/yaml.h>
+
+#include <Eigen/LU>  // determinant()
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <functional>
+#include <initializer_list>
+#include <limits>
+#include <sstream>
+
+namespace maghead::daemon {
+namespace {
+
+// A key's parser: reads the node into the config, or returns what is wrong with it.
+using Apply = std::function<std::string(const YAML::Node&, Config&)>;
+
+struct KeySpec {
+    std::string path;  // "device.baud"
+    Apply apply;
+};
+
+std::string describe(const YAML::Node& node) {
+    if (node.IsScalar()) return "'" + node.Scalar() + "'";
+    if (node.IsSequence()) return "a list";
+    if (node.IsMap()) return "a mapping";
+    return "nothing";
+}
+
+template <typename Field>
+KeySpec realKey(std::string path, Field field, double min, double max) {
+    return {std::move(path), [field, min, max](const YAML::Node& node, Config& config) -> std::string {
+                double value = 0.0;
+                if (!node.IsScalar() || !YAML::convert<double>::decode(node, value) || !std::isfinite(value))
+                    return "expected a number, got " + describe(node);
+                if (value < min || value > max) {
+                    std::ostringstream out;
+                    out << "must be between " << min << " and " << max << ", got " << node.Scalar();
+                    return out.str();
+                }
+                field(config) = value;
+                return {};
+            }};
+}
+
+template <typename Field>
+KeySpec intKey(std::string path, Field field, long min, long max) {
+    return {std::move(path), [field, min, max](const YAML::Node& node, Config& config) -> std::string {
+                long value = 0;
+                if (!node.IsScalar() || !YAML::convert<long>::decode(node, value))
+                    return "expected a whole number, got " + describe(node);
+                if (value < min || value > max)
+                    return "must be between " + std::to_string(min) + " and " + std::to_string(max) +
+                           ", got " + node.Scalar();
+                field(config) = static_cast<int>(value);
+                return {};
+            }};
+}
+
+template <typename Field>
+KeySpec intChoiceKey(std::string path, Field field, std::vector<long> choices) {
+    return {std::move(path), [field, choices](const YAML::Node& node, Config& config) -> std::string {
+                long value = 0;
+                if (!node.IsScalar() || !YAML::convert<long>::decode(node, value))
+                    return "expected a whole number, got " + describe(node);
+                if (std::find(choices.begin(), choices.end(), value) == choices.end()) {
+                    std::string list;
+                    for (long choice : choices) list += (list.empty() ? "" : ", ") + std::to_string(choice);
+                    return "must be one of " + list + ", got " + node.Scalar();
+                }
+                field(config) = static_cast<int>(value);
+                return {};
+            }};
+}
+
+template <typename Field>
+KeySpec boolKey(std::string path, Field field) {
+    return {std::move(path), [field](const YAML::Node& node, Config& config) -> std::string {
+                bool value = false;
+                if (!node.IsScalar() || !YAML::convert<bool>::decode(node, value))
+                    return "expected true or false, got " + describe(node);
+                field(config) = value;
+                return {};
+            }};
+}
+
+template <typename Field>
+KeySpec stringKey(std::string path, Field field, bool allow_empty) {
+    return {std::move(path), [field, allow_empty](const YAML::Node& node, Config& config) -> std::string {
+                if (!node.IsScalar()) return "expected a string, got " + describe(node);
+                if (!allow_empty && node.Scalar().empty()) return "must not be empty";
+                field(config) = node.Scalar();
+                return {};
+            }};
+}
+
+template <typename Field>
+KeySpec choiceKey(std::string path, Field field, std::vector<std::string> choices) {
+    return {std::move(path), [field, choices](const YAML::Node& node, Config& config) -> std::string {
+                if (!node.IsScalar()) return "expected a string, got " + describe(node);
+                if (std::find(choices.begin(), choices.end(), node.Scalar()) == choices.end()) {
+                    std::string list;
+                    for (const auto& choice : choices) list += (list.empty() ? "" : ", ") + choice;
+                    return "must be one of " + list + ", got '" + node.Scalar() + "'";
+                }
+                field(config) = node.Scalar();
+                return {};
+            }};
+}
+
+// A rotation matrix, given as 3 rows of 3 numbers; it must be orthonormal with determinant +1.
+KeySpec rotationKey(std::string path) {
+    return {std::move(path), [](const YAML::Node& node, Config& config) -> std::string {
+                const std::string shape = "expected 3 rows of 3 numbers, [[r00, r01, r02], [r10, ...], ...]";
+                if (!node.IsSequence() || node.size() != 3) return shape;
+                Eigen::Matrix3d rotation;
+                for (std::size_t row = 0; row < 3; ++row) {
+                    const YAML::Node& values = node[row];
+                    if (!values.IsSequence() || values.size() != 3) return shape;
+                    for (std::size_t col = 0; col < 3; ++col) {
+                        double value = 0.0;
+                        if (!values[col].IsScalar() || !YAML::convert<double>::decode(values[col], value))
+                            return shape;
+                        rotation(static_cast<Eigen::Index>(row), static_cast<Eigen::Index>(col)) = value;
+                    }
+                }
+                const double orthogonality_error =
+                    (rotation * rotation.transpose() - Eigen::Matrix3d::Identity()).norm();
+                if (orthogonality_error > 1e-6 || rotation.determinant() < 0.0)
+                    return "must be a rotation (orthonormal, determinant +1)";
+                config.mounting_rotation = rotation;
+                return {};
+            }};
+}
+
+#define CONFIG_FIELD(member)       \
+    [](Config & config) -> auto& { \
+        return config.member;      \
+    }
+
+const std::vector<KeySpec>& schema() {
+    static const std::vector<KeySpec> keys = {
+        stringKey("device.path", CONFIG_FIELD(device.device), false),
+        intChoiceKey("device.baud", CONFIG_FIELD(device.baud),
+                     {9600, 19200, 38400, 57600, 115200, 230400, 460800, 921600, 2000000, 4000000}),
+        boolKey("device.configure_output", CONFIG_FIELD(device.configure_output)),
+        intKey("device.sample_rate_hz", CONFIG_FIELD(device.sample_rate_hz), 1, 2000),
+        intKey("device.mag_rate_hz", CONFIG_FIELD(device.mag_rate_hz), 1, 100),
+        choiceKey("device.precision", CONFIG_FIELD(device.precision),
+                  {"float32", "fp1220", "fp1632", "float64"}),
+        realKey("device.silence_timeout_s", CONFIG_FIELD(device.silence_timeout_s), 0.05, 60.0),
+        realKey("device.reconnect_min_s", CONFIG_FIELD(device.reconnect_min_s), 0.01, 60.0),
+        realKey("device.reconnect_max_s", CONFIG_FIELD(device.reconnect_max_s), 0.01, 600.0),
+        realKey("device.setup_timeout_s", CONFIG_FIELD(device.setup_timeout_s), 0.01, 10.0),
+        intKey("device.setup_retries", CONFIG_FIELD(device.setup_retries), 1, 100),
+
+        rotationKey("mounting.rotation_body_from_sensor"),
+
+        choiceKey("geomagnetic.source", CONFIG_FIELD(geomagnetic.source), {"wmm", "fixed"}),
+        realKey("geomagnetic.declination_deg", CONFIG_FIELD(geomagnetic.declination_deg), -180.0, 180.0),
+        realKey("geomagnetic.inclination_deg", CONFIG_FIELD(geomagnetic.inclination_deg), -90.0, 90.0),
+        realKey("geomagnetic.latitude_deg", CONFIG_FIELD(geomagnetic.latitude_deg), -90.0, 90.0),
+        realKey("geomagnetic.longitude_deg", CONFIG_FIELD(geomagnetic.longitude_deg), -180.0, 360.0),
+        realKey("geomagnetic.height_m", CONFIG_FIELD(geomagnetic.height_m), -1000.0, 100000.0),
+        realKey("geomagnetic.decimal_year", CONFIG_FIELD(geomagnetic.decimal_year), 0.0, 2100.0),
+        boolKey("geomagnetic.use_device_position", CONFIG_FIELD(geomagnetic.use_device_position)),
+        realKey("geomagnetic.intensity_units", CONFIG_FIELD(geomagnetic.intensity_units), 0.0, 1e6),
+
+        choiceKey("estimator.mode", CONFIG_FIELD(estimator.mode), {"vehicle", "free"}),
+        intKey("estimator.heading_decimation", CONFIG_FIELD(estimator.heading_decimation), 1, 1000),
+
+        stringKey("calibration.file", CONFIG_FIELD(calibration.file), false),
+        boolKey("calibration.load_at_start", CONFIG_FIELD(calibration.load_at_start)),
+        boolKey("calibration.save_on_success", CONFIG_FIELD(calibration.save_on_success)),
+
+        stringKey("lcm.url", CONFIG_FIELD(lcm.url), true),
+        stringKey("lcm.channel_prefix", CONFIG_FIELD(lcm.channel_prefix), true),
+        boolKey("lcm.publish_imu", CONFIG_FIELD(lcm.publish_imu)),
+
+        intKey("realtime.priority", CONFIG_FIELD(realtime.priority), 0, 99),
+        boolKey("realtime.lock_memory", CONFIG_FIELD(realtime.lock_memory)),
+
+        choiceKey("log.level", CONFIG_FIELD(log_level), {"trace", "debug", "info", "warn", "error"}),
+    };
+    return keys;
+}
+
+#undef CONFIG_FIELD
+
+const KeySpec* findKey(const std::string& path) {
+    for (const auto& key : schema())
+        if (key.path == path) return &key;
+    return nullptr;
+}
+
+bool isSection(const std::string& path) {
+    const std::string prefix = path + ".";
+    return std::any_of(schema().begin(), schema().end(),
+                       [&](const KeySpec& key) { return key.path.compare(0, prefix.size(), prefix) == 0; });
+}
+
+int lineOf(const YAML::Node& node) {
+    return node.Mark().line + 1;
+}
+
+void visit(const YAML::Node& map, const std::string& prefix, const std::string& file, Config& config,
+           std::vector<ConfigProblem>& problems) {
+    for (const auto& entry : map) {
+        const std::string name = entry.first.Scalar();
+        const std::string path = prefix.empty() ? name : prefix + "." + name;
+        const int line = lineOf(entry.first);
+        if (const KeySpec* key = findKey(path)) {
+            if (std::string problem = key->apply(entry.second, config); !problem.empty())
+                problems.push_back({file, line, path, problem});
+        } else if (isSection(path)) {
+            if (entry.second.IsMap())
+                visit(entry.second, path, file, config, problems);
+            else if (!entry.second.IsNull())
+                problems.push_back(
+                    {file, line, path, "expected a mapping of keys, got " + describe(entry.second)});
+        } else {
+            problems.push_back({file, line, path, "unknown key"});
+        }
+    }
+}
+
+// Checks that involve more than one key.
+void crossCheck(const Config& config, const std::string& file, std::vector<ConfigProblem>& problems) {
+    if (config.device.reconnect_max_s < config.device.reconnect_min_s)
+        problems.push_back(
+            {file, 0, "device.reconnect_max_s", "must not be smaller than device.reconnect_min_s"});
+    if (config.device.mag_rate_hz > config.device.sample_rate_hz)
+        problems.push_back({file, 0, "device.mag_rate_hz", "must not exceed device.sample_rate_hz"});
+    if (config.device.sample_rate_hz > 0 && 10000 % config.device.sample_rate_hz != 0)
+        problems.push_back({file, 0, "device.sample_rate_hz",
+                            "must divide the device's 10 kHz clock (100, 200, 400, 1000, 2000, ...), got " +
+                                std::to_string(config.device.sample_rate_hz)});
+}
+
+}  // namespace
+
+std::string ConfigProblem::toString() const {
+    std::string out = file;
+    if (line > 0) out += ":" + std::to_string(line);
+    out += ": ";
+    if (!key.empty()) out += key + ": ";
+    return out + problem;
+}
+
+ConfigResult parseConfig(const std::string& yaml_text, const std::string& name) {
+    ConfigResult result;
+    YAML::Node root;
+    try {
+        root = YAML::Load(yaml_text);
+    } catch (const YAML::ParserException& error) {
+        result.problems.push_back({name, error.mark.line + 1, "", "not valid YAML: " + error.msg});
+        return result;
+    }
+    if (root.IsNull()) return result;  // an empty file: all defaults
+    if (!root.IsMap()) {
+        result.problems.push_back(
+            {name, lineOf(root), "", "expected a mapping of sections at the top level"});
+        return result;
+    }
+    visit(root, "", name, result.config, result.problems);
+    if (result.problems.empty()) crossCheck(result.config, name, result.problems);
+    return result;
+}
+
+ConfigResult loadConfig(const std::string& path) {
+    std::ifstream in(path);
+    if (!in) {
+        ConfigResult result;
+        result.problems.push_back({path, 0, "", "cannot read the file"});
+        return result;
+    }
+    std::stringstream text;
+    text << in.rdbuf();
+    return parseConfig(text.str(), path);
+}
+
+}  // namespace maghead::daemon

@@ -1,0 +1,100 @@
+#pragma once
+
+// magheadd's configuration: what config/magheadd.yaml can say, with its defaults.
+// Every key is validated before anything is opened (see loadConfig).
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace maghead::daemon {
+
+struct DeviceConfig {
+    /// Serial path, tty:PATH (termios), tcp://HOST:PORT, file:CAPTURE, or lcm:CHANNEL.
+    std::string device = "/dev/ttyUSB0";
+    int baud = 115200;                  ///< line rate, bit/s (8N1, no flow control)
+    bool configure_output = true;       ///< write the output configuration below at start
+    int sample_rate_hz = 100;           ///< inertial outputs and time, Hz
+    int mag_rate_hz = 100;              ///< magnetic field, Hz (the MTi-G710 gives at most 100)
+    std::string precision = "float32";  ///< float32 | fp1220 | fp1632 | float64
+    double silence_timeout_s = 1.0;     ///< no frame for this long: the device is gone, reopen
+    double reconnect_min_s = 0.25;      ///< first backoff after a failure, s
+    double reconnect_max_s = 8.0;       ///< backoff cap, s
+    double setup_timeout_s = 0.5;       ///< wait for each reply during setup, s
+    int setup_retries = 4;              ///< tries per setup command
+};
+
+struct GeomagneticConfig {
+    /// "wmm": the World Magnetic Model at the position below (or the device's GNSS position);
+    /// "fixed": the declination, inclination and intensity below.
+    std::string source = "wmm";
+    double declination_deg = 0.0;     ///< fixed: east positive, deg
+    double inclination_deg = 60.0;    ///< fixed: positive down, deg
+    double latitude_deg = 45.75;      ///< wmm: geodetic latitude, deg (default: the paper's site)
+    double longitude_deg = 126.63;    ///< wmm: longitude, deg east
+    double height_m = 0.0;            ///< wmm: height above the WGS84 ellipsoid, m
+    double decimal_year = 0.0;        ///< wmm: date as a decimal year; 0 = today
+    bool use_device_position = true;  ///< wmm: follow the MTi-G710's LatLon when it reports one
+    /// Magnetometer units: the reference intensity in device units. 0 = learn it from the data at
+    /// the first rest (the Xsens unit is normalised to the field where it was last calibrated).
+    double intensity_units = 0.0;
+};
+
+struct EstimatorConfig {
+    std::string mode = "vehicle";  ///< vehicle (flat road, mag only in motion) | free (handheld, 3-D)
+    int heading_decimation = 1;    ///< publish every Nth heading estimate
+};
+
+struct CalibrationConfig {
+    std::string file = "/var/lib/magheadd/calibration.yaml";  ///< results, keyed by device id
+    bool load_at_start = true;    ///< apply the file's calibration for this device at start
+    bool save_on_success = true;  ///< write a successful calibration to the file
+};
+
+struct LcmConfig {
+    std::string url = "udpm://239.255.76.67:7667?ttl=0";  ///< LCM provider URL
+    std::string channel_prefix =
+        "MAGHEAD_";           ///< channels are <prefix>IMU, HEADING, CALIBRATION, STATUS, COMMAND
+    bool publish_imu = true;  ///< publish every decoded sample on <prefix>IMU
+};
+
+struct RealtimeConfig {
+    int priority = 0;          ///< SCHED_FIFO priority of the I/O and estimator threads, 0 = off
+    bool lock_memory = false;  ///< mlockall() so that paging never stalls a sample
+};
+
+struct Config {
+    DeviceConfig device;
+    Eigen::Matrix3d mounting_rotation = Eigen::Vector3d(1.0, -1.0, -1.0).asDiagonal();  ///< R_bs
+    GeomagneticConfig geomagnetic;
+    EstimatorConfig estimator;
+    CalibrationConfig calibration;
+    LcmConfig lcm;
+    RealtimeConfig realtime;
+    std::string log_level = "info";  ///< trace | debug | info | warn | error
+};
+
+/// One problem with a configuration, as a person reads it: "FILE:LINE: KEY: PROBLEM".
+struct ConfigProblem {
+    std::string file;
+    int line = 0;  ///< 1-based; 0 when the problem has no line (a missing file)
+    std::string key;
+    std::string problem;
+    std::string toString() const;
+};
+
+struct ConfigResult {
+    Config config;
+    std::vector<ConfigProblem> problems;  ///< empty: the configuration is valid
+    bool ok() const { return problems.empty(); }
+};
+
+/// Reads and validates a YAML file. Keys left out keep their defaults; unknown keys, wrong types
+/// and values out of range are problems, each naming its key and line.
+ConfigResult loadConfig(const std::string& path);
+
+/// The same from YAML text (`name` stands for the file in messages).
+ConfigResult parseConfig(const std::string& yaml_text, const std::string& name);
+
+}  // namespace maghead::daemon

@@ -1,0 +1,98 @@
+// The calibration file: keyed by device id, written atomically, broken or foreign files refused.
+#include <catch2/catch.hpp>
+
+#include <filesystem>
+#include <fstream>
+
+#include "calibration_store.hpp"
+
+using namespace maghead::daemon;
+
+namespace {
+std::filesystem::path freshFolder(const std::string& name) {
+    auto folder =
+        std::filesystem::temp_directory_path() / ("maghead-test-" + name + "-" + std::to_string(::getpid()));
+    std::filesystem::remove_all(folder);
+    std::filesystem::create_directories(folder);
+    return folder;
+}
+CalibrationRecord sampleRecord(std::uint32_t device_id, double offset) {
+    CalibrationRecord record;
+    record.device_id = device_id;
+    record.created_utc = "2026-12-13T14:00:00Z";
+    record.hard_iron = {0.1 + offset, -0.2, 0.3};
+    record.hard_iron_std = {0.001, 0.002, 0.003};
+    record.accel_bias = {0.01, 0.02, -0.03};
+    record.gyro_bias = {1e-3, -2e-3, 3e-3};
+    record.field_intensity = 1.0123456789012345;
+    return record;
+}
+void writeText(const std::filesystem::path& path, const std::string& text) {
+    std::ofstream(path) << text;
+}
+}  // namespace
+
+TEST_CASE("a saved calibration reads back exactly, per device", "[calibration-store]") {
+    const auto folder = freshFolder("roundtrip");
+    const std::string path = (folder / "sub" / "calibration.yaml").string();
+    REQUIRE(saveCalibration(path, sampleRecord(0x03701234, 0.0)).empty());
+    REQUIRE(saveCalibration(path, sampleRecord(0x0370ABCD, 0.5)).empty());
+    REQUIRE(saveCalibration(path, sampleRecord(0x03701234, 1.0)).empty());  // replaces the first
+
+    const auto first = findCalibration(path, 0x03701234);
+    REQUIRE(first.record);
+    CHECK(first.record->hard_iron.x() == 1.1);
+    CHECK(first.record->gyro_bias.z() == 3e-3);
+    CHECK(first.record->field_intensity == 1.0123456789012345);
+    CHECK(first.record->created_utc == "2026-12-13T14:00:00Z");
+    const auto second = findCalibration(path, 0x0370ABCD);
+    REQUIRE(second.record);
+    CHECK(second.record->hard_iron.x() == 0.6);
+
+    const auto other = findCalibration(path, 0x11111111);
+    CHECK_FALSE(other.record);
+    CHECK(other.reason == "no calibration for device 11111111 in " + path);
+    // No temporary file is left behind.
+    std::size_t files = 0;
+    for ([[maybe_unused]] const auto& entry : std::filesystem::directory_iterator(folder / "sub")) ++files;
+    CHECK(files == 1);
+    std::filesystem::remove_all(folder);
+}
+
+TEST_CASE("a missing file means no calibration yet, not an error", "[calibration-store]") {
+    const auto file = readCalibrationFile("/nonexistent/calibration.yaml");
+    CHECK(file.error.empty());
+    CHECK_FALSE(file.exists);
+    CHECK(file.records.empty());
+}
+
+TEST_CASE("a foreign or broken file is reported and not used", "[calibration-store]") {
+    const auto folder = freshFolder("broken");
+    const auto path = folder / "calibration.yaml";
+
+    writeText(path, "hard_iron: [1, 2, 3]\n");
+    auto lookup = findCalibration(path.string(), 0x03701234);
+    CHECK_FALSE(lookup.record);
+    CHECK(lookup.reason.find("not a magheadd calibration file") != std::string::npos);
+
+    writeText(path, "format: magheadd-calibration-1\ndevices:\n  03701234:\n    hard_iron: [1, 2]\n");
+    lookup = findCalibration(path.string(), 0x03701234);
+    CHECK_FALSE(lookup.record);
+    CHECK(lookup.reason.find("device 03701234: hard_iron: expected 3 finite numbers") != std::string::npos);
+
+    writeText(path, "format: magheadd-calibration-1\ndevices: {03701234: [unclosed\n");
+    lookup = findCalibration(path.string(), 0x03701234);
+    CHECK_FALSE(lookup.record);
+    CHECK(lookup.reason.find("not a valid calibration file") != std::string::npos);
+    std::filesystem::remove_all(folder);
+}
+
+TEST_CASE("saving over a broken file keeps the broken one aside", "[calibration-store]") {
+    const auto folder = freshFolder("aside");
+    const auto path = folder / "calibration.yaml";
+    writeText(path, "garbage: [\n");
+    REQUIRE(saveCalibration(path.string(), sampleRecord(0x03701234, 0.0)).empty());
+    CHECK(std::filesystem::exists(folder / "calibration.yaml.corrupt"));
+    CHECK(findCalibration(path.string(), 0x03701234).record.has_value());
+    std::filesystem::remove_all(folder);
+}
