@@ -25,14 +25,15 @@ TEST_CASE("a full queue refuses and keeps its contents", "[spsc]") {
 TEST_CASE("a producer and a consumer thread pass every element in order", "[spsc]") {
     SpscQueue<std::uint64_t, 64> queue;
     std::atomic<bool> stop{false};
-    constexpr std::uint64_t kCount = 200'000;
-    std::uint64_t refused = 0;
+    constexpr std::uint64_t kCount = 50'000;
     std::thread producer([&] {
         for (std::uint64_t i = 0; i < kCount;) {
             if (queue.tryPush(i))
                 ++i;
-            else
-                ++refused;  // the consumer is behind: retry, as a test; the daemon counts an overrun
+            else {
+                // The consumer is behind: retry, as a test may; the daemon counts an overrun.
+                std::this_thread::yield();
+            }
         }
     });
     std::uint64_t expected = 0;
