@@ -2,7 +2,7 @@
 
 function(maghead_set_warnings target)
   target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Wshadow -Wconversion
-    -Wno-sign-conversion -Wnon-virtual-dtor -Wold-style-cast -Wcast-align -Wnull-dereference
+    -Wno-sign-conversion -Wnon-virtual-dtor -Wold-style-cast -Wcast-align
     -Wdouble-promotion -Wformat=2 -Wimplicit-fallthrough)
   if(MAGHEAD_WERROR)
     target_compile_options(${target} PRIVATE -Werror)

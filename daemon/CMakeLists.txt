@@ -1,6 +1,7 @@
 # magheadd: the real-time daemon. Everything but main() is in magheadd_lib so the tests link it.
 add_library(magheadd_lib STATIC
   byte_source.cpp
+  options.cpp
   calibration_store.cpp
   config.cpp)
 target_include_directories(magheadd_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})

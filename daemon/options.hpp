@@ -1,0 +1,33 @@
+#pragma once
+
+#include <optional>
+#include <string>
+
+namespace maghead::daemon {
+
+/// magheadd's command line. What it sets overrides the configuration file.
+struct Options {
+    std::string config_path;                      ///< -c/--config; empty: defaults only
+    std::optional<std::string> device;            ///< --device
+    std::optional<std::string> lcm_url;           ///< --lcm-url
+    std::optional<std::string> calibration_file;  ///< --calibration-file
+    std::optional<std::string> channel_prefix;    ///< --channel-prefix
+    bool fast = false;          ///< file: sources as fast as possible instead of the device clock
+    bool verbose = false;       ///< log at debug level
+    bool check_config = false;  ///< validate and exit
+    bool list_ports = false;    ///< list serial ports and exit
+    bool help = false;
+    bool version = false;
+};
+
+struct OptionsResult {
+    Options options;
+    std::string error;  ///< empty when the command line is valid
+};
+
+OptionsResult parseOptions(int argc, const char* const* argv);
+
+/// The --help text.
+std::string usage();
+
+}  // namespace maghead::daemon
