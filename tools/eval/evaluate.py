@@ -1,0 +1,190 @@
+"""make eval: ours (maghead-offline), VQF and x-io Fusion on the BROAD recordings and on simulated
+drives; heading error per shared/data/README.md; one table, PNG plots in BUILD_DIR/eval/.
+
+Run through tools/eval/run BUILD_DIR, which prepares the virtual environment."""
+
+import argparse
+import os
+import shlex
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+import filters
+import metrics
+import recordings
+
+# shared/data/README.md: VQF with default parameters on these five trials, heading RMSE in deg.
+PUBLISHED_VQF_RMSE_DEG = {"05": 0.92, "07": 1.43, "14": 0.61, "30": 2.25, "32": 7.65}
+PUBLISHED_DIGITS_TOLERANCE_DEG = 0.005 + 1e-9  # the figures are printed to 0.01 deg
+
+
+def parse_args():
+    here = Path(__file__).resolve().parent
+    default_shared = os.environ.get("MAGHEAD_SHARED_DIR", str(here.parents[1] / ".." / "shared"))
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--build-dir", required=True, type=Path)
+    parser.add_argument("--shared-dir", default=default_shared, type=Path)
+    parser.add_argument("--no-fusion", action="store_true", help="skip x-io Fusion (its Python loop is the slow part)")
+    return parser.parse_args()
+
+
+def simulated_drives(build_dir, work_dir):
+    """Recordings from BUILD_DIR/bin/maghead-sim --csv, if that tool exists. Each entry of
+    MAGHEAD_EVAL_SIM_ARGS (';'-separated argument lists) is one drive; by default one drive
+    with the simulator's defaults."""
+    sim = build_dir / "bin" / "maghead-sim"
+    if not sim.exists():
+        print(f"simulated drives: skipped, {sim} does not exist (branch sim not merged or not built)")
+        return []
+    arg_sets = [shlex.split(a) for a in os.environ.get("MAGHEAD_EVAL_SIM_ARGS", "").split(";")] or [[]]
+    drives = []
+    for index, extra in enumerate(arg_sets):
+        out = work_dir / f"sim_drive_{index}.csv"
+        command = [str(sim), *extra, "--csv", str(out)]
+        proc = subprocess.run(command, capture_output=True, text=True)
+        if proc.returncode != 0:
+            print(f"simulated drive {index}: skipped, `{shlex.join(command)}` failed: {proc.stderr.strip()[:300]}")
+            continue
+        try:
+            rec = recordings.load(out)
+        except ValueError as error:
+            print(f"simulated drive {index}: skipped, {error}")
+            continue
+        rec.name = f"sim_drive_{index}"
+        rec.label = rec.name + (f" ({shlex.join(extra)})" if extra else "")
+        drives.append(rec)
+    return drives
+
+
+def format_pair(pair):
+    rmse, worst = pair
+    return f"{rmse:6.2f} {worst:7.2f}" if np.isfinite(rmse) else f"{'-':>6} {'-':>7}"
+
+
+def plot(rec, errors, scored, out_png):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(11, 4.2), constrained_layout=True)
+    t = rec.t - rec.t[0]
+    # Shade what the metric does not score (at rest, or no reference).
+    unscored = ~scored
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], unscored.astype(int), [0]])))
+    for start, stop in zip(edges[::2], edges[1::2]):
+        ax.axvspan(t[start], t[min(stop, len(t) - 1)], color="0.92", lw=0)
+    styles = {"VQF": ("tab:orange", 1.0), "ours": ("tab:blue", 1.1)}  # ours drawn on top
+    worst_scored = 1.0
+    for name, (color, width) in styles.items():
+        if name not in errors:
+            continue
+        worst_scored = max(worst_scored, float(np.nanmax(np.abs(errors[name][scored]), initial=0.0)))
+        error = np.where(np.all(np.isfinite(rec.q_ref), axis=1), errors[name], np.nan)
+        rmse, worst = metrics.rmse_and_max(errors[name], scored)
+        ax.plot(t, error, color=color, lw=width, label=f"{name}: RMSE {rmse:.2f} deg, max {worst:.2f} deg")
+    ax.axhline(0.0, color="0.5", lw=0.6)
+    # Scale to the scored samples, so that a filter still converging before the first move does
+    # not squash the part that counts.
+    ax.set_ylim(-1.1 * worst_scored, 1.1 * worst_scored)
+    ax.set_xlabel("time since start (s)")
+    ax.set_ylabel("heading error (deg)")
+    ax.set_title(f"{rec.title}: heading error against the reference (grey: not scored)")
+    ax.set_xlim(t[0], t[-1])
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2, frameon=False)
+    fig.savefig(out_png, dpi=110)
+    plt.close(fig)
+
+
+def main():
+    args = parse_args()
+    metrics.self_check()
+    build_dir = args.build_dir.resolve()
+    out_dir = build_dir / "eval"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    broad_dir = args.shared_dir / "data" / "broad"
+    paths = sorted(broad_dir.glob("*.csv"))
+    if not paths:
+        sys.exit(f"no BROAD recordings in {broad_dir}")
+
+    offline = build_dir / "bin" / "maghead-offline"
+    if not offline.exists():
+        print(f"ours: skipped, {offline} does not exist (branch estimation not merged or not built)")
+    items = [(recordings.load(p), "free") for p in paths]
+    items += [(rec, "vehicle") for rec in simulated_drives(build_dir, out_dir)]
+
+    filter_names = ["ours", "VQF"] + ([] if args.no_fusion else ["Fusion"])
+    rows = []
+    costs = {}
+    for rec, mode in items:
+        scored = metrics.scored_mask(rec.moving, rec.q_ref)
+        errors, results = {}, {}
+        runners = {"VQF": lambda: filters.run_vqf(rec)}
+        if not args.no_fusion:
+            runners["Fusion"] = lambda: filters.run_fusion(rec)
+        if offline.exists():
+            runners["ours"] = lambda: filters.run_ours(rec, offline, out_dir, mode=mode)
+        for name, run in runners.items():
+            try:
+                quat, cost = run()
+            except RuntimeError as error:
+                print(f"{name} on {rec.title}: failed: {error}")
+                continue
+            errors[name] = metrics.heading_error_deg(quat, rec.q_ref)
+            results[name] = metrics.rmse_and_max(errors[name], scored)
+            if cost is not None:
+                costs.setdefault(name, []).append((cost, len(rec)))
+        rows.append((rec, int(scored.sum()), results))
+        png = out_dir / f"{rec.name}_heading_error.png"
+        plot(rec, errors, scored, png)
+
+    # The table.
+    header = f"{'recording':<46} {'scored':>7} " + " ".join(f"| {n + ' RMSE max':>14}" for n in filter_names)
+    print()
+    print("Heading error (deg), e = q_est * inverse(q_ref) about the vertical, over moving samples with a reference")
+    print(header)
+    print("-" * len(header))
+    for rec, n_scored, results in rows:
+        cells = " ".join(f"| {format_pair(results.get(n, (np.nan, np.nan))):>14}" for n in filter_names)
+        print(f"{rec.title[:46]:<46} {n_scored:>7} {cells}")
+    broad_rows = [r for r in rows if r[0].path.parent == broad_dir]
+    means = []
+    for n in filter_names:
+        values = [r[2][n][0] for r in broad_rows if n in r[2]]
+        means.append(f"{np.mean(values):6.2f} {'':>7}" if len(values) == len(broad_rows) else f"{'-':>6} {'':>7}")
+    print(f"{'mean RMSE over the BROAD recordings':<46} {'':>7} " + " ".join(f"| {m:>14}" for m in means))
+
+    print()
+    print("Cost per sample, measured in this run:")
+    for name, entries in costs.items():
+        total_samples = sum(n for _, n in entries)
+        mean_ns = sum(c.ns * n for c, n in entries) / total_samples
+        print(f"  {name:<6} {mean_ns / 1000:8.3f} us  ({entries[0][0].how}; mean over {total_samples} samples)")
+    if "ours" not in costs:
+        print("  ours   -        (maghead-offline not available)")
+    if not args.no_fusion:
+        print("  Fusion -        (run from a Python loop: its time would measure Python, not Fusion)")
+
+    # VQF against the published figures: a mismatch means frames, units or quaternion order are off.
+    print()
+    mismatches = []
+    for rec, _, results in broad_rows:
+        published = PUBLISHED_VQF_RMSE_DEG.get(rec.name[:2])
+        if published is None or "VQF" not in results:
+            continue
+        if abs(results["VQF"][0] - published) > PUBLISHED_DIGITS_TOLERANCE_DEG:
+            mismatches.append(f"{rec.name}: {results['VQF'][0]:.3f} vs published {published:.2f}")
+    if mismatches:
+        print("WARNING: VQF does not reproduce the published figures (check frames, units, quaternion order):")
+        for m in mismatches:
+            print("  " + m)
+    else:
+        print("VQF reproduces the published BROAD figures (0.92 / 1.43 / 0.61 / 2.25 / 7.65 deg RMSE) to 0.01 deg.")
+    print(f"Plots: {out_dir}/*_heading_error.png")
+
+
+if __name__ == "__main__":
+    main()

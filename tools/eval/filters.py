@@ -1,0 +1,93 @@
+"""The filters under comparison, each run on one Recording with default parameters. Each returns
+(quaternions [N, 4] [w x y z] rotating sensor vectors into ENU, cost) where cost is a
+CostPerSample or None."""
+
+import re
+import subprocess
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+import metrics
+import recordings
+
+STANDARD_GRAVITY = 9.80665
+
+
+@dataclass
+class CostPerSample:
+    ns: float
+    how: str  # what was timed
+
+
+def run_vqf(rec, repeats=3):
+    """VQF 9-D (gyr + acc + mag). Its quaternion already rotates sensor vectors into ENU with y
+    towards magnetic north. updateBatch loops over the samples in VQF's C++ code, so the time
+    of the call over the sample count is the C++ core's cost (best of `repeats` fresh runs)."""
+    from vqf import VQF
+
+    best = float("inf")
+    quat = None
+    for _ in range(repeats):
+        vqf = VQF(rec.sample_time)
+        start = time.perf_counter()
+        out = vqf.updateBatch(rec.gyr, rec.acc, rec.mag)
+        best = min(best, time.perf_counter() - start)
+        quat = out["quat9D"]
+    return quat, CostPerSample(best / len(rec) * 1e9, "VQF C++ core: updateBatch time / samples, best of 3")
+
+
+def run_fusion(rec):
+    """x-io Fusion AHRS, default settings at the recording's rate. It takes gyro in deg/s and
+    accel in g, and its default convention is NWU (x north, y west, z up); a turn of +90 deg
+    about the vertical takes NWU coordinates into ENU. Called from a Python loop, so its time
+    says nothing about its C code: no cost is reported."""
+    import imufusion
+
+    ahrs = imufusion.Ahrs()
+    settings = imufusion.AhrsSettings()
+    settings.sample_rate = 1.0 / rec.sample_time
+    ahrs.set_settings(settings)
+    ahrs.set_sample_period(rec.sample_time)
+    gyr_deg = np.degrees(rec.gyr)
+    acc_g = rec.acc / STANDARD_GRAVITY
+    quat = np.empty((len(rec), 4))
+    for i in range(len(rec)):
+        ahrs.update(gyr_deg[i], acc_g[i], rec.mag[i])
+        quat[i] = ahrs.get_quaternion()
+    nwu_to_enu = metrics.about_z(np.radians(90.0))
+    return metrics.multiply(nwu_to_enu, quat), None
+
+
+_TIMING = re.compile(r"([0-9]+(?:\.[0-9]+)?)\s*(ns|us|µs)\s*(?:/|per)\s*sample", re.IGNORECASE)
+
+
+def run_ours(rec, offline_binary, out_dir, mode="free", mag_unit="uT"):
+    """maghead-offline on the recording's CSV, quaternion sensor to ENU (magnetic north, as no
+    declination is given). Cost: the figure maghead-offline prints itself ('N ns/sample' or
+    'N us per sample'), else its wall time over the sample count, said so."""
+    out_csv = Path(out_dir) / f"{rec.name}.maghead.csv"
+    command = [str(offline_binary), "--csv", str(rec.path), "--mag-unit", mag_unit, "--frame", "enu",
+               "--mode", mode, "--out", str(out_csv)]
+    start = time.perf_counter()
+    proc = subprocess.run(command, capture_output=True, text=True)
+    wall = time.perf_counter() - start
+    if proc.returncode != 0:
+        raise RuntimeError(f"{' '.join(command)} failed ({proc.returncode}):\n{proc.stderr.strip()}")
+    names, data = recordings.read_columns(out_csv)
+    try:
+        quat = data[:, [names.index(c) for c in ("qw", "qx", "qy", "qz")]]
+    except ValueError:
+        raise RuntimeError(f"{out_csv}: no qw,qx,qy,qz columns (got {','.join(names)})")
+    if len(quat) != len(rec):
+        raise RuntimeError(f"{out_csv}: {len(quat)} rows for {len(rec)} input samples (one per sample expected)")
+    match = _TIMING.search(proc.stdout + "\n" + proc.stderr)
+    if match:
+        value, unit = float(match.group(1)), match.group(2).lower()
+        ns = value if unit == "ns" else value * 1e3
+        cost = CostPerSample(ns, "maghead-offline's own timing")
+    else:
+        cost = CostPerSample(wall / len(rec) * 1e9, "maghead-offline wall time / samples (includes start-up and file I/O)")
+    return quat, cost
