@@ -2,8 +2,10 @@
 add_library(magheadd_lib STATIC
   byte_source.cpp
   options.cpp
+  system.cpp
   calibration_store.cpp
-  config.cpp)
+  config.cpp
+  device_link.cpp)
 target_include_directories(magheadd_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(magheadd_lib PUBLIC maghead_core maghead_lcmtypes spdlog::spdlog yaml-cpp::yaml-cpp
   PkgConfig::SERIALPORT Threads::Threads)

@@ -1,0 +1,349 @@
+#include "daemon.hpp"
+
+#include <spdlog/spdlog.h>
+
+#include <chrono>
+#include <csignal>
+
+#include "calibration_store.hpp"
+#include "device_link.hpp"
+#include "estimator_pipeline.hpp"
+#include "lcm_publisher.hpp"
+#include "latency_stats.hpp"
+#include "maghead/calibration_t.hpp"
+#include "maghead/command_t.hpp"
+#include "maghead/heading_t.hpp"
+#include "maghead/imu_sample_t.hpp"
+#include "maghead/status_t.hpp"
+#include "system.hpp"
+
+namespace maghead::daemon {
+namespace {
+
+constexpr long long kNsPerSecond = 1'000'000'000LL;
+
+void fillImuMessage(const QueuedSample& sample, std::uint32_t device_id, maghead::imu_sample_t& msg) {
+    msg.utime = sample.host_utime;
+    msg.device_time_us = sample.imu.device_time_us;
+    msg.device_id = device_id;
+    msg.packet_counter = sample.packet_counter;
+    msg.lost_samples = sample.lost_samples;
+    msg.has_device_time = sample.has_device_time;
+    msg.has_acc = sample.imu.has_acc;
+    msg.has_gyr = sample.imu.has_gyr;
+    msg.has_mag = sample.imu.has_mag;
+    msg.has_status = sample.has_status;
+    msg.has_orientation = sample.has_orientation;
+    for (int i = 0; i < 3; ++i) {
+        msg.acc[i] = sample.imu.acc[i];
+        msg.gyr[i] = sample.imu.gyr[i];
+        msg.mag[i] = sample.imu.mag[i];
+    }
+    msg.status_word = sample.status_word;
+    for (int i = 0; i < 4; ++i) msg.device_q[i] = sample.device_q[static_cast<std::size_t>(i)];
+    msg.device_frame = sample.device_frame;
+}
+
+QueuedSample sampleFromMessage(const maghead::imu_sample_t& msg) {
+    QueuedSample sample;
+    sample.host_utime = msg.utime;
+    sample.arrival_steady_ns = steadyTimeNs();
+    sample.imu.device_time_us = msg.device_time_us;
+    sample.packet_counter = msg.packet_counter;
+    sample.lost_samples = msg.lost_samples;
+    sample.has_device_time = msg.has_device_time;
+    sample.imu.has_acc = msg.has_acc;
+    sample.imu.has_gyr = msg.has_gyr;
+    sample.imu.has_mag = msg.has_mag;
+    sample.has_status = msg.has_status;
+    sample.has_orientation = msg.has_orientation;
+    for (int i = 0; i < 3; ++i) {
+        sample.imu.acc[i] = msg.acc[i];
+        sample.imu.gyr[i] = msg.gyr[i];
+        sample.imu.mag[i] = msg.mag[i];
+    }
+    sample.status_word = static_cast<std::uint32_t>(msg.status_word);
+    for (int i = 0; i < 4; ++i) sample.device_q[static_cast<std::size_t>(i)] = msg.device_q[i];
+    sample.device_frame = msg.device_frame;
+    return sample;
+}
+
+}  // namespace
+
+Daemon::Daemon(Config config, bool fast_replay)
+    : config_(std::move(config)), fast_replay_(fast_replay), lcm_(config_.lcm.url) {
+    parseDeviceSpec(config_.device.device, device_);  // validated before we get here
+    pipeline_ = std::make_unique<EstimatorPipeline>(config_);
+    if (device_.kind != DeviceSpec::Kind::lcm)
+        link_ = std::make_unique<DeviceLink>(config_, device_, fast_replay_, counters_,
+                                             [this](std::uint32_t device_id, const std::string& product,
+                                                    const std::string& firmware) {
+                                                 std::lock_guard lock(identity_mutex_);
+                                                 product_code_ = product;
+                                                 firmware_ = firmware;
+                                                 counters_.device_id.store(device_id);
+                                             });
+}
+
+Daemon::~Daemon() {
+    stop_.store(true);
+    stopConsumer();
+    for (auto& thread : threads_)
+        if (thread.joinable()) thread.join();
+}
+
+int Daemon::run() {
+    if (!lcm_.good()) {
+        spdlog::error("cannot start LCM with '{}' (check the URL and multicast routing; see the README)",
+                      config_.lcm.url);
+        return 1;
+    }
+    if (config_.realtime.lock_memory) {
+        if (const std::string refused = lockMemory(); !refused.empty())
+            spdlog::warn("realtime.lock_memory: the system refused: {}; running without", refused);
+    }
+    lcm_.subscribe(config_.lcm.channel_prefix + "COMMAND", &Daemon::onCommand, this);
+    if (device_.kind == DeviceSpec::Kind::lcm) {
+        lcm_.subscribe(device_.path, &Daemon::onLcmSample, this);
+        spdlog::info("reading imu_sample_t from LCM channel {}", device_.path);
+    }
+    startWorkers();
+
+    while (!estimator_done_.load()) {
+        const int signal = waitForSignal(100);
+        if (signal == SIGINT || signal == SIGTERM) {
+            spdlog::info("{}: stopping", signal == SIGINT ? "SIGINT" : "SIGTERM");
+            break;
+        }
+        if (signal == SIGHUP) {
+            spdlog::info("SIGHUP: reloading the calibration");
+            postCommand({maghead::command_t::CMD_RELOAD_CONFIG, {}});
+        }
+    }
+    stop_.store(true);
+    stopConsumer();
+    for (auto& thread : threads_) thread.join();
+    threads_.clear();
+    return 0;
+}
+
+void Daemon::startWorkers() {
+    if (link_) threads_.emplace_back([this] { ioThread(); });
+    threads_.emplace_back([this] { estimatorThread(); });
+    threads_.emplace_back([this] { lcmThread(); });
+}
+
+void Daemon::ioThread() {
+    if (config_.realtime.priority > 0) {
+        if (const std::string refused = setRealtimePriority(config_.realtime.priority); !refused.empty())
+            spdlog::warn("realtime.priority: the system refused SCHED_FIFO for the I/O thread: {}", refused);
+    }
+    link_->run(stop_, [this](const QueuedSample& sample) { return queue_.tryPush(sample); });
+    if (!stop_.load()) spdlog::info("end of {}: finishing", config_.device.device);
+    stopConsumer();
+}
+
+void Daemon::estimatorThread() {
+    if (config_.realtime.priority > 0) {
+        if (const std::string refused = setRealtimePriority(config_.realtime.priority); !refused.empty())
+            spdlog::warn("realtime.priority: the system refused SCHED_FIFO for the estimator: {}", refused);
+    }
+    LcmPublisher publisher(lcm_, config_.lcm.channel_prefix);
+    const std::string imu_channel = publisher.channel("IMU");
+    const std::string heading_channel = publisher.channel("HEADING");
+    const std::string calibration_channel = publisher.channel("CALIBRATION");
+
+    // Loaded at start; then on SIGHUP or CMD_RELOAD_CONFIG, and whenever the device id changes.
+    std::uint32_t calibrated_device = 0;
+    auto loadCalibration = [&](std::uint32_t device_id) {
+        calibrated_device = device_id;
+        if (!config_.calibration.load_at_start) return;
+        const auto lookup = findCalibration(config_.calibration.file, device_id);
+        if (lookup.record) {
+            pipeline_->applyCalibration(*lookup.record);
+            spdlog::info("calibration for device {} loaded from {}", formatDeviceId(device_id),
+                         config_.calibration.file);
+        } else {
+            spdlog::warn("{}: running uncalibrated", lookup.reason);
+        }
+    };
+
+    maghead::imu_sample_t imu_msg{};
+    maghead::heading_t heading_msg{};
+    maghead::calibration_t calibration_msg{};
+    LatencyStats latency;
+    long long period_start_ns = steadyTimeNs();
+    std::int64_t sample_index = 0;
+    QueuedSample sample;
+    PendingCommand command;
+
+    // Returns false once stopped (or the replayed input ended) with nothing left in the ring.
+    while (queue_.waitPop(sample, consumer_stop_)) {
+        const std::uint32_t device_id = counters_.device_id.load(std::memory_order_relaxed);
+        if (device_id != calibrated_device) {
+            pipeline_->setDeviceId(device_id);
+            loadCalibration(device_id);
+        }
+        if (has_commands_.load(std::memory_order_acquire)) {
+            while (takeCommand(command)) {
+                switch (command.command) {
+                    case maghead::command_t::CMD_START_CALIBRATION:
+                        spdlog::info("calibration started ({})", command.argument.empty() ? "three-axis" : command.argument);
+                        pipeline_->startCalibration(command.argument);
+                        break;
+                    case maghead::command_t::CMD_ABORT_CALIBRATION:
+                        pipeline_->abortCalibration();
+                        break;
+                    case maghead::command_t::CMD_SAVE_CALIBRATION: {
+                        const auto result = pipeline_->calibrationResult();
+                        const std::string path =
+                            command.argument.empty() ? config_.calibration.file : command.argument;
+                        if (!result) {
+                            spdlog::warn("save calibration: no successful calibration to save");
+                        } else if (const std::string error = saveCalibration(path, *result); !error.empty()) {
+                            spdlog::error("save calibration: {}", error);
+                        } else {
+                            spdlog::info("calibration for device {} saved to {}", formatDeviceId(result->device_id), path);
+                        }
+                        break;
+                    }
+                    case maghead::command_t::CMD_RESET_FILTER:
+                        pipeline_->resetFilter();
+                        spdlog::info("heading filter reset");
+                        break;
+                    case maghead::command_t::CMD_RELOAD_CONFIG:
+                        loadCalibration(device_id);
+                        break;
+                    default:
+                        spdlog::warn("unknown command {}", command.command);
+                }
+            }
+        }
+
+        if (config_.lcm.publish_imu) {
+            fillImuMessage(sample, device_id, imu_msg);
+            publisher.publish(imu_channel, imu_msg);
+        }
+        const EstimatorPipeline::Step step = pipeline_->process(sample, heading_msg, calibration_msg);
+        if (step.heading && sample_index % config_.estimator.heading_decimation == 0) {
+            heading_msg.device_id = device_id;
+            publisher.publish(heading_channel, heading_msg);
+        }
+        ++sample_index;
+        if (step.calibration) {
+            calibration_msg.device_id = device_id;
+            publisher.publish(calibration_channel, calibration_msg);
+        }
+        if (step.calibration_succeeded && config_.calibration.save_on_success) {
+            // Rare (once per procedure), so the file write may happen here.
+            if (const auto result = pipeline_->calibrationResult()) {
+                if (const std::string error = saveCalibration(config_.calibration.file, *result); !error.empty())
+                    spdlog::error("calibration succeeded but could not be saved: {}", error);
+                else
+                    spdlog::info("calibration for device {} saved to {}", formatDeviceId(device_id),
+                                 config_.calibration.file);
+            }
+        }
+
+        const long long now_ns = steadyTimeNs();
+        latency.add(static_cast<double>(now_ns - sample.arrival_steady_ns) / 1e3);
+        counters_.samples.fetch_add(1, std::memory_order_relaxed);
+        if (now_ns - period_start_ns >= kNsPerSecond) {
+            const auto figures = latency.closePeriod();
+            counters_.latency_p50_us.store(figures.p50_us, std::memory_order_relaxed);
+            counters_.latency_p99_us.store(figures.p99_us, std::memory_order_relaxed);
+            counters_.latency_max_us.store(figures.max_us, std::memory_order_relaxed);
+            period_start_ns = now_ns;
+        }
+    }
+    estimator_done_.store(true);
+}
+
+void Daemon::lcmThread() {
+    last_status_ns_ = steadyTimeNs();
+    while (!stop_.load() && !estimator_done_.load()) {
+        lcm_.handleTimeout(100);
+        const long long now_ns = steadyTimeNs();
+        if (now_ns - last_status_ns_ >= kNsPerSecond) {
+            publishStatus();
+            last_status_ns_ = now_ns;
+        }
+    }
+    publishStatus();  // the final totals
+}
+
+void Daemon::publishStatus() {
+    maghead::status_t status{};
+    status.utime = wallTimeUs();
+    status.device_id = counters_.device_id.load();
+    {
+        std::lock_guard lock(identity_mutex_);
+        status.product_code = product_code_;
+        status.firmware = firmware_;
+    }
+    status.device = config_.device.device;
+    status.link_state = device_.kind == DeviceSpec::Kind::lcm ? maghead::status_t::LINK_MEASURING
+                                                              : counters_.link_state.load();
+    const std::int64_t samples = counters_.samples.load();
+    const long long now_ns = steadyTimeNs();
+    const double elapsed_s = static_cast<double>(now_ns - last_status_ns_) / 1e9;
+    status.sample_rate_hz = elapsed_s > 0.0 ? static_cast<double>(samples - last_status_samples_) / elapsed_s : 0.0;
+    last_status_samples_ = samples;
+    status.frames = counters_.frames.load();
+    status.checksum_errors = counters_.checksum_errors.load();
+    status.bytes_discarded = counters_.bytes_discarded.load();
+    status.decode_errors = counters_.decode_errors.load();
+    status.lost_samples = counters_.lost_samples.load();
+    status.queue_overruns = counters_.queue_overruns.load();
+    status.reconnects = counters_.reconnects.load();
+    status.latency_p50_us = counters_.latency_p50_us.load();
+    status.latency_p99_us = counters_.latency_p99_us.load();
+    status.latency_max_us = counters_.latency_max_us.load();
+    LcmPublisher publisher(lcm_, config_.lcm.channel_prefix);
+    publisher.publish(publisher.channel("STATUS"), status);
+}
+
+void Daemon::stopConsumer() {
+    consumer_stop_.store(true, std::memory_order_release);
+    queue_.wakeConsumer();
+}
+
+void Daemon::postCommand(PendingCommand command) {
+    std::lock_guard lock(commands_mutex_);
+    commands_.push_back(std::move(command));
+    has_commands_.store(true, std::memory_order_release);
+}
+
+bool Daemon::takeCommand(PendingCommand& command) {
+    std::lock_guard lock(commands_mutex_);
+    if (commands_.empty()) {
+        has_commands_.store(false, std::memory_order_release);
+        return false;
+    }
+    command = std::move(commands_.front());
+    commands_.erase(commands_.begin());
+    return true;
+}
+
+void Daemon::onCommand(const lcm::ReceiveBuffer*, const std::string&, const maghead::command_t* command) {
+    const std::uint32_t device_id = counters_.device_id.load();
+    if (command->device_id != 0 && static_cast<std::uint32_t>(command->device_id) != device_id) {
+        spdlog::debug("command for device {} ignored (this is {})",
+                      formatDeviceId(static_cast<std::uint32_t>(command->device_id)), formatDeviceId(device_id));
+        return;
+    }
+    postCommand({command->command, command->argument});
+}
+
+void Daemon::onLcmSample(const lcm::ReceiveBuffer* buffer, const std::string&) {
+    maghead::imu_sample_t msg;
+    if (msg.decode(buffer->data, 0, static_cast<int>(buffer->data_size)) < 0) {
+        counters_.decode_errors.fetch_add(1, std::memory_order_relaxed);
+        return;
+    }
+    if (msg.device_id != 0) counters_.device_id.store(static_cast<std::uint32_t>(msg.device_id));
+    counters_.lost_samples.fetch_add(msg.lost_samples, std::memory_order_relaxed);
+    if (!queue_.tryPush(sampleFromMessage(msg))) counters_.queue_overruns.fetch_add(1, std::memory_order_relaxed);
+}
+
+}  // namespace maghead::daemon

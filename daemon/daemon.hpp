@@ -1,0 +1,94 @@
+#pragma once
+
+// magheadd's threads and how they meet:
+//
+//   I/O thread        reads the device, frames, decodes, pushes QueuedSample into the ring;
+//                     never waits for the estimator (a full ring is an overrun, counted).
+//   estimator thread  pops samples, runs the detector and both filter stages, publishes
+//                     <prefix>IMU, HEADING and CALIBRATION.
+//   LCM thread        handles <prefix>COMMAND (and, for lcm:CHANNEL, the incoming samples, then it
+//                     is the ring's producer instead of the I/O thread), publishes STATUS at 1 Hz.
+//   main thread       waits for SIGINT/SIGTERM (stop) and SIGHUP (reload the calibration).
+
+#include <lcm/lcm-cpp.hpp>
+
+#include <atomic>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "byte_source.hpp"
+#include "config.hpp"
+#include "queued_sample.hpp"
+#include "spsc_queue.hpp"
+#include "status_counters.hpp"
+
+namespace maghead {
+class command_t;
+}
+
+namespace maghead::daemon {
+
+class EstimatorPipeline;
+class DeviceLink;
+
+/// A command for the estimator thread, from LCM or a signal.
+struct PendingCommand {
+    int command = 0;       ///< command_t::CMD_*
+    std::string argument;
+};
+
+class Daemon {
+public:
+    Daemon(Config config, bool fast_replay);
+    ~Daemon();
+    Daemon(const Daemon&) = delete;
+    Daemon& operator=(const Daemon&) = delete;
+
+    /// Runs until SIGINT/SIGTERM, or until a replayed file ends. Returns the exit code.
+    int run();
+
+private:
+    static constexpr std::size_t kQueueCapacity = 4096;  // about 2 s at 2 kHz
+
+    void ioThread();
+    void estimatorThread();
+    void lcmThread();
+    void publishStatus();
+    void stopConsumer();
+    void postCommand(PendingCommand command);
+    bool takeCommand(PendingCommand& command);
+    void onCommand(const lcm::ReceiveBuffer*, const std::string&, const command_t* command);
+    void onLcmSample(const lcm::ReceiveBuffer* buffer, const std::string&);
+    void startWorkers();
+
+    Config config_;
+    bool fast_replay_;
+    DeviceSpec device_;
+    lcm::LCM lcm_;
+
+    SpscQueue<QueuedSample, kQueueCapacity> queue_;
+    StatusCounters counters_;
+    std::atomic<bool> stop_{false};           // SIGINT/SIGTERM: everyone stops
+    std::atomic<bool> consumer_stop_{false};  // no more samples will come: drain the ring, then stop
+    std::atomic<bool> estimator_done_{false};
+
+    std::mutex commands_mutex_;
+    std::vector<PendingCommand> commands_;  // rare: guarded by a mutex, flagged by an atomic
+    std::atomic<bool> has_commands_{false};
+
+    std::mutex identity_mutex_;  // product code and firmware, written by the I/O thread
+    std::string product_code_;
+    std::string firmware_;
+
+    std::unique_ptr<EstimatorPipeline> pipeline_;
+    std::unique_ptr<DeviceLink> link_;
+    std::vector<std::thread> threads_;
+    long long last_status_ns_ = 0;
+    std::int64_t last_status_samples_ = 0;
+};
+
+}  // namespace maghead::daemon

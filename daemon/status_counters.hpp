@@ -1,0 +1,27 @@
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+
+namespace maghead::daemon {
+
+/// Totals the threads update and the status publisher reads. Relaxed atomics: each is a counter
+/// on its own, read once a second.
+struct StatusCounters {
+    std::atomic<std::uint32_t> device_id{0};
+    std::atomic<std::int8_t> link_state{0};  // status_t::LINK_*
+    std::atomic<std::int64_t> frames{0};
+    std::atomic<std::int64_t> checksum_errors{0};
+    std::atomic<std::int64_t> bytes_discarded{0};
+    std::atomic<std::int64_t> decode_errors{0};
+    std::atomic<std::int64_t> lost_samples{0};
+    std::atomic<std::int64_t> queue_overruns{0};
+    std::atomic<std::int64_t> reconnects{0};
+    std::atomic<std::int64_t> samples{0};  // samples the estimator took
+    // The estimator's latency figures over its last second, us.
+    std::atomic<double> latency_p50_us{0.0};
+    std::atomic<double> latency_p99_us{0.0};
+    std::atomic<double> latency_max_us{0.0};
+};
+
+}  // namespace maghead::daemon

@@ -1,0 +1,26 @@
+#pragma once
+
+#include <string>
+
+namespace maghead::daemon {
+
+/// Gives the calling thread SCHED_FIFO at `priority` (1-99). Returns why the system refused,
+/// empty on success.
+std::string setRealtimePriority(int priority);
+
+/// Locks all present and future pages in memory. Returns why the system refused, empty on success.
+std::string lockMemory();
+
+/// Blocks SIGINT, SIGTERM and SIGHUP in the calling thread and every thread it starts after, so
+/// that one thread receives them with waitForSignal().
+void blockStopSignals();
+
+/// Waits up to timeout_ms for SIGINT, SIGTERM or SIGHUP; returns the signal, or 0 on timeout.
+int waitForSignal(int timeout_ms);
+
+/// Now, on the wall clock, in microseconds since the Unix epoch.
+long long wallTimeUs();
+/// Now, on the steady clock, in nanoseconds.
+long long steadyTimeNs();
+
+}  // namespace maghead::daemon
