@@ -22,6 +22,7 @@ include(Dependencies)
 include(CompilerOptions)
 include(LcmTypes)
 include(MagheadTest)
+include(Install)
 
 maghead_generate_lcmtypes(maghead_lcmtypes ${CMAKE_SOURCE_DIR}/lcmtypes)
 

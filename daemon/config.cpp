@@ -151,6 +151,7 @@ const std::vector<KeySpec>& schema() {
         intKey("device.mag_rate_hz", CONFIG_FIELD(device.mag_rate_hz), 1, 100),
         choiceKey("device.precision", CONFIG_FIELD(device.precision),
                   {"float32", "fp1220", "fp1632", "float64"}),
+        boolKey("device.gnss_outputs", CONFIG_FIELD(device.gnss_outputs)),
         realKey("device.silence_timeout_s", CONFIG_FIELD(device.silence_timeout_s), 0.05, 60.0),
         realKey("device.reconnect_min_s", CONFIG_FIELD(device.reconnect_min_s), 0.01, 60.0),
         realKey("device.reconnect_max_s", CONFIG_FIELD(device.reconnect_max_s), 0.01, 600.0),

@@ -12,7 +12,11 @@
 #include "system.hpp"
 #include "xbus/framer.hpp"
 #include "xbus/mtdata2.hpp"
+#include "xbus/imu_sample.hpp"
+#include "xbus/messages.hpp"
 #include "xbus/protocol.hpp"
+#include "xbus/sample_tracker.hpp"
+#include "xbus/session.hpp"
 
 namespace maghead::daemon {
 namespace {
@@ -35,6 +39,38 @@ std::int8_t lcmFrame(xbus::CoordinateFrame frame) {
     return maghead::imu_sample_t::FRAME_ENU;
 }
 
+xbus::Precision precisionFromConfig(const std::string& name) {
+    if (name == "fp1220") return xbus::Precision::Fp1220;
+    if (name == "fp1632") return xbus::Precision::Fp1632;
+    if (name == "float64") return xbus::Precision::Float64;
+    return xbus::Precision::Float32;
+}
+
+// What the estimator needs from the device, at the configured rates and precision. The device's
+// own orientation (the paper's reference) and its GNSS position (for the World Magnetic Model)
+// come along when the product has them; a device without a GNSS ignores those ids.
+xbus::OutputConfiguration outputConfiguration(const DeviceConfig& device) {
+    const auto precision = static_cast<std::uint16_t>(precisionFromConfig(device.precision));
+    const auto rate = static_cast<std::uint16_t>(device.sample_rate_hz);
+    const auto mag_rate = static_cast<std::uint16_t>(device.mag_rate_hz);
+    constexpr std::uint16_t kGnssRateHz = 4;
+    xbus::OutputConfiguration configuration;
+    auto add = [&](xbus::DataId id, std::uint16_t format, std::uint16_t rate_hz) {
+        configuration.add({static_cast<std::uint16_t>(static_cast<std::uint16_t>(id) | format), rate_hz});
+    };
+    add(xbus::DataId::PacketCounter, 0, xbus::OutputSetting::kEveryPacket);
+    add(xbus::DataId::SampleTimeFine, 0, xbus::OutputSetting::kEveryPacket);
+    add(xbus::DataId::StatusWord, 0, xbus::OutputSetting::kEveryPacket);
+    add(xbus::DataId::Acceleration, precision, rate);
+    add(xbus::DataId::RateOfTurn, precision, rate);
+    add(xbus::DataId::MagneticField, precision, mag_rate);
+    add(xbus::DataId::Quaternion, precision, rate);  // ENU, as the device's own filter reports it
+    if (device.gnss_outputs) {
+        add(xbus::DataId::LatLon, precision, kGnssRateHz);
+    }
+    return configuration;
+}
+
 }  // namespace
 
 struct DeviceLink::Impl {
@@ -50,6 +86,8 @@ struct DeviceLink::Impl {
           source(makeByteSource(spec, config.device.baud)) {}
 
     void run(const std::atomic<bool>& stop, const Deliver& deliver);
+    std::string setUp(const std::atomic<bool>& stop, const Deliver& deliver);
+    void sendSessionOutput(xbus::DeviceSession& session);
     MeasureEnd measure(const std::atomic<bool>& stop, const Deliver& deliver, std::string& reason);
     void onFrame(const xbus::Frame& frame, const Deliver& deliver, const std::atomic<bool>& stop);
     void publishFramerStats();
@@ -63,10 +101,15 @@ struct DeviceLink::Impl {
     std::unique_ptr<ByteSource> source;
 
     xbus::Framer framer;
+    xbus::SampleTracker tracker;
     xbus::MtData2 decoded;  // reused for every message: no allocation per frame
     std::array<std::uint8_t, 4096> read_buffer{};
     long long arrival_steady_ns = 0;  // when the chunk holding the current frame arrived
     long long arrival_wall_us = 0;
+
+    bool pending_position = false;  // a position arrived and is not yet handed on
+    double latest_latitude_deg = 0.0;
+    double latest_longitude_deg = 0.0;
 
     // Replay pacing: device time against the steady clock at the first sample.
     bool pacing_started = false;
@@ -102,6 +145,21 @@ void DeviceLink::Impl::run(const std::atomic<bool>& stop, const Deliver& deliver
             continue;
         }
         framer.reset();
+        tracker.reset();
+        if (!replay) {
+            counters.link_state.store(maghead::status_t::LINK_CONFIGURING);
+            if (std::string failure = setUp(stop, deliver); !failure.empty()) {
+                if (stop.load()) return;
+                if (failed_opens++ == 0)
+                    spdlog::warn("{}: setup failed: {}; retrying with backoff", config.device.device, failure);
+                else
+                    spdlog::debug("{}: setup failed: {} (attempt {})", config.device.device, failure, failed_opens);
+                source->close();
+                sleepUnlessStopped(backoff_s, stop);
+                backoff_s = std::min(2.0 * backoff_s, config.device.reconnect_max_s);
+                continue;
+            }
+        }
         if (down_since_ns != 0)
             spdlog::info("{} is back after {:.1f} s", config.device.device,
                          static_cast<double>(steadyTimeNs() - down_since_ns) / 1e9);
@@ -121,6 +179,56 @@ void DeviceLink::Impl::run(const std::atomic<bool>& stop, const Deliver& deliver
         down_since_ns = steadyTimeNs();
         sleepUnlessStopped(backoff_s, stop);
     }
+}
+
+void DeviceLink::Impl::sendSessionOutput(xbus::DeviceSession& session) {
+    if (session.output().empty()) return;
+    source->write(session.output());  // a failed write shows as a timeout, then as a retry
+    session.clearOutput();
+}
+
+// Runs the core's session state machine on the live link: identify the device, write the output
+// configuration if asked, go to measurement. Returns why it failed, empty when measuring.
+std::string DeviceLink::Impl::setUp(const std::atomic<bool>& stop, const Deliver& deliver) {
+    xbus::SessionOptions options;
+    options.reply_timeout_us = static_cast<std::int64_t>(config.device.setup_timeout_s * 1e6);
+    options.attempts = config.device.setup_retries;
+    options.go_to_config_attempts = std::max(5, config.device.setup_retries);
+    if (config.device.configure_output) options.output_configuration = outputConfiguration(config.device);
+    xbus::DeviceSession session(options);
+    auto nowUs = [] { return steadyTimeNs() / 1000; };
+    session.start(nowUs());
+    sendSessionOutput(session);
+    while (!stop.load() && !session.measuring() && !session.failed()) {
+        const ReadOutcome outcome = source->read(read_buffer, 20);
+        arrival_steady_ns = steadyTimeNs();
+        arrival_wall_us = wallTimeUs();
+        if (outcome.kind == ReadOutcome::Kind::gone) return "the device went away: " + source->lastError();
+        if (outcome.kind == ReadOutcome::Kind::data) {
+            framer.feed(std::span<const std::uint8_t>(read_buffer.data(), outcome.bytes),
+                        [&](const xbus::Frame& frame) {
+                            // Samples right behind the GoToMeasurement ack are already measurements.
+                            if (session.measuring())
+                                onFrame(frame, deliver, stop);
+                            else
+                                session.onFrame(frame, nowUs());
+                        });
+            publishFramerStats();
+        }
+        session.onTime(nowUs());
+        sendSessionOutput(session);
+    }
+    if (session.failed()) return session.failure();
+    if (!session.measuring()) return "stopped";
+    for (const auto& note : session.notes()) spdlog::info("{}: {}", config.device.device, note);
+    const auto& identity = session.identity();
+    const std::uint64_t device_id = identity.device_id.value_or(0);
+    const std::string product = identity.product_code.value_or("");
+    const std::string firmware = identity.firmware ? identity.firmware->text() : std::string();
+    spdlog::info("{}: {} device {} firmware {}, measuring", config.device.device,
+                 product.empty() ? "Xsens" : product, identity.device_id_text, firmware);
+    on_identified(device_id, product, firmware);
+    return {};
 }
 
 DeviceLink::Impl::MeasureEnd DeviceLink::Impl::measure(const std::atomic<bool>& stop, const Deliver& deliver,
@@ -189,28 +297,24 @@ void DeviceLink::Impl::onFrame(const xbus::Frame& frame, const Deliver& deliver,
     if (decoded.malformed_packets > 0 || decoded.truncated)
         counters.decode_errors.fetch_add(decoded.malformed_packets + (decoded.truncated ? 1 : 0),
                                          std::memory_order_relaxed);
-    if (!decoded.acceleration && !decoded.rate_of_turn && !decoded.magnetic_field) return;  // e.g. GNSS only
+
+    if (decoded.lat_lon) {  // may come in a GNSS-only message: keep it for the next sample
+        pending_position = true;
+        latest_latitude_deg = (*decoded.lat_lon)[0];
+        latest_longitude_deg = (*decoded.lat_lon)[1];
+    }
+    const xbus::TrackedSample tracked = tracker.update(decoded);
+    if (tracked.out_of_order || tracked.duplicate) return;  // never feed a filter time going backwards
+    const auto imu = xbus::toImuSample(decoded, tracked.device_time_us.value_or(0));
+    if (!imu) return;  // no inertial data (a GNSS message)
 
     QueuedSample sample;
+    sample.imu = *imu;
     sample.host_utime = arrival_wall_us;
     sample.arrival_steady_ns = arrival_steady_ns;
-    // TODO(xbus tracker): unwrapped device time and lost samples from the core's sample tracker.
+    sample.has_device_time = tracked.device_time_us.has_value();
+    sample.lost_samples = tracked.lost_before;
     if (decoded.packet_counter) sample.packet_counter = *decoded.packet_counter;
-    auto copy3 = [](const xbus::Reals<3>& reals, Eigen::Vector3d& out) {
-        out = Eigen::Vector3d(reals[0], reals[1], reals[2]);
-    };
-    if (decoded.acceleration) {
-        copy3(*decoded.acceleration, sample.imu.acc);
-        sample.imu.has_acc = true;
-    }
-    if (decoded.rate_of_turn) {
-        copy3(*decoded.rate_of_turn, sample.imu.gyr);
-        sample.imu.has_gyr = true;
-    }
-    if (decoded.magnetic_field) {
-        copy3(*decoded.magnetic_field, sample.imu.mag);
-        sample.imu.has_mag = true;
-    }
     if (decoded.status_word) {
         sample.has_status = true;
         sample.status_word = *decoded.status_word;
@@ -220,10 +324,11 @@ void DeviceLink::Impl::onFrame(const xbus::Frame& frame, const Deliver& deliver,
         for (std::size_t i = 0; i < 4; ++i) sample.device_q[i] = (*decoded.quaternion)[i];
         sample.device_frame = lcmFrame(decoded.quaternion->frame);
     }
-    if (decoded.lat_lon) {
+    if (pending_position) {
         sample.has_position = true;
-        sample.latitude_deg = (*decoded.lat_lon)[0];
-        sample.longitude_deg = (*decoded.lat_lon)[1];
+        sample.latitude_deg = latest_latitude_deg;
+        sample.longitude_deg = latest_longitude_deg;
+        pending_position = false;
     }
     counters.lost_samples.fetch_add(sample.lost_samples, std::memory_order_relaxed);
 

@@ -1,0 +1,156 @@
+// magheadd run as users run it: a real process, real LCM over UDP multicast (inside the private
+// network namespace of test/netns-run), real captures.
+#include <catch2/catch.hpp>
+#include <fcntl.h>
+#include <lcm/lcm-cpp.hpp>
+#include <stdlib.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <vector>
+
+#include "child_process.hpp"
+#include "maghead/imu_sample_t.hpp"
+#include "maghead/status_t.hpp"
+
+using namespace std::chrono_literals;
+using maghead::test::binPath;
+using maghead::test::ChildProcess;
+using maghead::test::freshTempDir;
+using maghead::test::runToEnd;
+
+namespace {
+
+constexpr const char* kLcmUrl = "udpm://239.255.76.67:7667?ttl=0";
+
+std::string writeConfig(const std::string& folder, const std::string& text) {
+    const std::string path = folder + "/magheadd.yaml";
+    std::ofstream(path) << text;
+    return path;
+}
+
+// A pseudo-terminal whose slave side stands for a device; we hold the master.
+struct Pty {
+    Pty() {
+        master = ::posix_openpt(O_RDWR | O_NOCTTY | O_NONBLOCK);
+        REQUIRE(master >= 0);
+        REQUIRE(::grantpt(master) == 0);
+        REQUIRE(::unlockpt(master) == 0);
+        slave = ::ptsname(master);
+    }
+    ~Pty() { ::close(master); }
+    std::size_t pendingBytes() const {
+        char buffer[4096];
+        std::size_t total = 0;
+        for (ssize_t n; (n = ::read(master, buffer, sizeof buffer)) > 0;) total += static_cast<std::size_t>(n);
+        return total;
+    }
+    int master = -1;
+    std::string slave;
+};
+
+template <typename Message>
+struct Collector {
+    void onMessage(const lcm::ReceiveBuffer*, const std::string&, const Message* msg) { messages.push_back(*msg); }
+    std::vector<Message> messages;
+};
+
+}  // namespace
+
+TEST_CASE("each bad configuration names its key and exits 2 before the device is touched", "[magheadd]") {
+    const std::string folder = freshTempDir("badconfig");
+    struct Case {
+        std::string yaml;
+        std::string expected;
+    };
+    const std::vector<Case> cases = {
+        {"device:\n  baud: 12345\n", "magheadd.yaml:2: device.baud: must be one of"},
+        {"device:\n  bauds: 115200\n", "magheadd.yaml:2: device.bauds: unknown key"},
+        {"lcm:\n  publish_imu: often\n", "magheadd.yaml:2: lcm.publish_imu: expected true or false, got 'often'"},
+        {"geomagnetic:\n  source: compass\n", "magheadd.yaml:2: geomagnetic.source: must be one of wmm, fixed"},
+        {"device:\n  path: udp://1.2.3.4:5\n", "device.path: unknown transport in 'udp://1.2.3.4:5'"},
+    };
+    for (const auto& test_case : cases) {
+        Pty device;  // were the daemon to open it, GoToConfig would arrive here
+        const std::string config = writeConfig(folder, test_case.yaml);
+        const auto result = runToEnd(binPath("magheadd"), {"-c", config, "--device", device.slave});
+        INFO("config:\n" << test_case.yaml << "stderr: " << result.err);
+        REQUIRE(result.exit_code == 2);
+        CHECK(result.err.find(test_case.expected) != std::string::npos);
+        CHECK(device.pendingBytes() == 0);
+    }
+    std::filesystem::remove_all(folder);
+}
+
+TEST_CASE("the command line is checked too", "[magheadd]") {
+    auto result = runToEnd(binPath("magheadd"), {"--no-such-option"});
+    CHECK(result.exit_code == 2);
+    CHECK(result.err.find("unknown option '--no-such-option'") != std::string::npos);
+    result = runToEnd(binPath("magheadd"), {"--device", "tcp://nohost"});
+    CHECK(result.exit_code == 2);
+    CHECK(result.err.find("--device: expected tcp://HOST:PORT") != std::string::npos);
+}
+
+TEST_CASE("--check-config accepts the shipped configuration and exits 0", "[magheadd]") {
+    const auto result =
+        runToEnd(binPath("magheadd"), {"--check-config", "-c", std::string(MAGHEAD_SOURCE_DIR) + "/config/magheadd.yaml"});
+    INFO(result.err);
+    CHECK(result.exit_code == 0);
+    CHECK(result.out.find("valid") != std::string::npos);
+}
+
+TEST_CASE("a real capture replays through the daemon as imu_sample_t messages", "[magheadd][replay]") {
+    const std::string folder = freshTempDir("capture");
+    const std::string config = writeConfig(folder, "calibration:\n  file: " + folder + "/calibration.yaml\n");
+    lcm::LCM lcm(kLcmUrl);
+    REQUIRE(lcm.good());
+    Collector<maghead::imu_sample_t> imu;
+    lcm.subscribe("MAGHEAD_IMU", &Collector<maghead::imu_sample_t>::onMessage, &imu);
+
+    const std::string capture = std::string(MAGHEAD_SHARED_DIR) + "/data/xsens/einride-1/output.bin";
+    ChildProcess daemon(binPath("magheadd"), {"-c", config, "--device", "file:" + capture, "--fast", "--lcm-url", kLcmUrl});
+    std::optional<int> exit_code;
+    for (int i = 0; i < 200 && !exit_code; ++i) {  // bounded: at most about 20 s
+        lcm.handleTimeout(100);
+        exit_code = daemon.wait(0ms);
+    }
+    while (lcm.handleTimeout(200) > 0) {
+    }
+    INFO(daemon.stderrText());
+    REQUIRE(exit_code == 0);  // the end of a capture is the end of the work
+    REQUIRE(imu.messages.size() == 100);
+    // The first message as einride's own decoder saw it (output.golden).
+    const auto& first = imu.messages.front();
+    CHECK(first.packet_counter == 43398);
+    CHECK(first.has_acc);
+    CHECK(first.acc[0] == Approx(-0.017374228686094284).epsilon(1e-7));
+    CHECK(first.acc[1] == Approx(-7.255744934082031).epsilon(1e-7));
+    CHECK(first.gyr[2] == Approx(0.0017225710907950997).epsilon(1e-7));
+    CHECK_FALSE(first.has_mag);  // this capture has no magnetometer output
+    // Device time from SampleTimeFine: 100 Hz is 10 ms between samples.
+    CHECK(imu.messages[1].device_time_us - first.device_time_us == 10'000);
+    CHECK(imu.messages.back().packet_counter == 43398 + 99);
+    std::filesystem::remove_all(folder);
+}
+
+TEST_CASE("SIGTERM and SIGINT stop the daemon with exit 0", "[magheadd]") {
+    for (const int signal_number : {SIGTERM, SIGINT}) {
+        Pty device;  // a device that never answers: the daemon keeps retrying its setup
+        const std::string folder = freshTempDir("signal");
+        const std::string config = writeConfig(folder, "calibration:\n  file: " + folder + "/calibration.yaml\n");
+        ChildProcess daemon(binPath("magheadd"), {"-c", config, "--device", device.slave, "--lcm-url", kLcmUrl});
+        // It has started when it tries to talk to the device.
+        std::size_t sent = 0;
+        for (int i = 0; i < 100 && sent == 0; ++i) {
+            std::this_thread::sleep_for(20ms);
+            sent = device.pendingBytes();
+        }
+        REQUIRE(sent > 0);
+        daemon.signal(signal_number);
+        const auto exit_code = daemon.wait(5s);
+        INFO(daemon.stderrText());
+        CHECK(exit_code == 0);
+        std::filesystem::remove_all(folder);
+    }
+}
