@@ -1,4 +1,5 @@
-# maghead_add_test(<name> LABEL unit|integration|replay SOURCES ... [LIBS ...])
+# maghead_add_test(<name> LABEL unit|integration|replay SOURCES ... [LIBS ...] [PROGRAMS ...])
+# PROGRAMS: executables of ours the test runs as processes (built before it).
 # One Catch2 executable per test area; each TEST_CASE becomes a CTest test carrying the label.
 # Integration tests run inside a private network namespace (test/netns-run), so that LCM's UDP
 # multicast never leaves this machine. The sanitizer build keeps only the unit tests.
@@ -9,7 +10,7 @@ add_library(maghead_catch_main OBJECT ${CMAKE_SOURCE_DIR}/test/catch_main.cpp)
 target_link_libraries(maghead_catch_main PUBLIC Catch2::Catch2)
 
 function(maghead_add_test name)
-  cmake_parse_arguments(T "" "LABEL" "SOURCES;LIBS" ${ARGN})
+  cmake_parse_arguments(T "" "LABEL" "SOURCES;LIBS;PROGRAMS" ${ARGN})
   if(NOT T_LABEL MATCHES "^(unit|integration|replay)$")
     message(FATAL_ERROR "maghead_add_test(${name}): LABEL must be unit, integration or replay")
   endif()
@@ -24,6 +25,9 @@ function(maghead_add_test name)
     MAGHEAD_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}"
     MAGHEAD_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
   maghead_set_warnings(${name})
+  if(T_PROGRAMS)
+    add_dependencies(${name} ${T_PROGRAMS})
+  endif()
   if(T_LABEL STREQUAL "integration")
     set_target_properties(${name} PROPERTIES CROSSCOMPILING_EMULATOR ${CMAKE_SOURCE_DIR}/test/netns-run)
   endif()
