@@ -4,8 +4,9 @@ add_library(magheadd_lib STATIC
   options.cpp
   system.cpp
   calibration_store.cpp
-  config.cpp)
-# device_link.cpp, daemon.cpp and main.cpp join once the xbus session and the estimator land.
+  config.cpp
+  device_link.cpp)
+# daemon.cpp and main.cpp join once the estimator lands.
 target_include_directories(magheadd_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(magheadd_lib PUBLIC maghead_core maghead_lcmtypes spdlog::spdlog yaml-cpp::yaml-cpp
   PkgConfig::SERIALPORT Threads::Threads)

@@ -11,6 +11,8 @@
 #include <filesystem>
 #include <sstream>
 
+#include "xbus/messages.hpp"
+
 namespace maghead::daemon {
 namespace {
 
@@ -52,7 +54,7 @@ std::string errnoText(const std::string& what, const std::string& path) {
     return what + " " + path + ": " + std::strerror(errno);
 }
 
-std::string emit(const std::map<std::uint32_t, CalibrationRecord>& records) {
+std::string emit(const std::map<std::uint64_t, CalibrationRecord>& records) {
     YAML::Emitter out;
     out.SetDoublePrecision(17);
     out << YAML::Comment("magheadd calibration: written by magheadd, one entry per Xsens device id");
@@ -120,10 +122,8 @@ std::string writeAtomically(const std::string& path, const std::string& text) {
 
 }  // namespace
 
-std::string formatDeviceId(std::uint32_t device_id) {
-    char text[16];
-    std::snprintf(text, sizeof text, "%08X", device_id);
-    return text;
+std::string formatDeviceId(std::uint64_t device_id) {
+    return xbus::formatDeviceId(device_id, device_id > 0xFFFFFFFFull ? 8 : 4);
 }
 
 CalibrationFile readCalibrationFile(const std::string& path) {
@@ -151,14 +151,14 @@ CalibrationFile readCalibrationFile(const std::string& path) {
     for (const auto& entry : devices) {
         const std::string key = entry.first.Scalar();
         char* end = nullptr;
-        const unsigned long device_id = std::strtoul(key.c_str(), &end, 16);
-        if (key.empty() || *end != '\0' || device_id > 0xFFFFFFFFul) {
-            file.error = path + ": device id '" + key + "' is not 8 hexadecimal digits";
+        const unsigned long long device_id = std::strtoull(key.c_str(), &end, 16);
+        if (key.empty() || key.size() > 16 || *end != '\0') {
+            file.error = path + ": device id '" + key + "' is not 8 or 16 hexadecimal digits";
             file.records.clear();
             return file;
         }
         CalibrationRecord record;
-        record.device_id = static_cast<std::uint32_t>(device_id);
+        record.device_id = device_id;
         if (std::string problem = readRecord(entry.second, record); !problem.empty()) {
             file.error = path + ": device " + key + ": " + problem;
             file.records.clear();
@@ -169,7 +169,7 @@ CalibrationFile readCalibrationFile(const std::string& path) {
     return file;
 }
 
-CalibrationLookup findCalibration(const std::string& path, std::uint32_t device_id) {
+CalibrationLookup findCalibration(const std::string& path, std::uint64_t device_id) {
     CalibrationFile file = readCalibrationFile(path);
     if (!file.error.empty()) return {std::nullopt, file.error};
     const auto found = file.records.find(device_id);

@@ -14,7 +14,7 @@
 namespace maghead::daemon {
 
 struct CalibrationRecord {
-    std::uint32_t device_id = 0;
+    std::uint64_t device_id = 0;
     std::string created_utc;                                  ///< ISO 8601, when the procedure finished
     Eigen::Vector3d hard_iron = Eigen::Vector3d::Zero();      ///< a.u., sensor frame
     Eigen::Vector3d hard_iron_std = Eigen::Vector3d::Zero();  ///< 1-sigma, a.u.
@@ -24,7 +24,7 @@ struct CalibrationRecord {
 };
 
 struct CalibrationFile {
-    std::map<std::uint32_t, CalibrationRecord> records;
+    std::map<std::uint64_t, CalibrationRecord> records;
     std::string error;  ///< empty when the file was read (or does not exist yet)
     bool exists = false;
 };
@@ -39,14 +39,14 @@ struct CalibrationLookup {
     std::optional<CalibrationRecord> record;
     std::string reason;
 };
-CalibrationLookup findCalibration(const std::string& path, std::uint32_t device_id);
+CalibrationLookup findCalibration(const std::string& path, std::uint64_t device_id);
 
 /// Adds or replaces the device's record and writes the file atomically. Other devices' records
 /// are kept. A broken file found there is first kept aside as FILE.corrupt. Returns an error
 /// message, empty on success.
 std::string saveCalibration(const std::string& path, const CalibrationRecord& record);
 
-/// "03701234": how the device id is written in the file and in messages.
-std::string formatDeviceId(std::uint32_t device_id);
+/// "03701234" (16 digits for an 8-byte id): how Xsens writes device ids, in the file and in messages.
+std::string formatDeviceId(std::uint64_t device_id);
 
 }  // namespace maghead::daemon

@@ -18,12 +18,12 @@ struct DeviceConfig {
     int sample_rate_hz = 100;           ///< inertial outputs and time, Hz
     int mag_rate_hz = 100;              ///< magnetic field, Hz (the MTi-G710 gives at most 100)
     std::string precision = "float32";  ///< float32 | fp1220 | fp1632 | float64
-    bool gnss_outputs = true;  ///< also ask for LatLon (4 Hz): the MTi-G710 GNSS position, for the WMM
-    double silence_timeout_s = 1.0;     ///< no frame for this long: the device is gone, reopen
-    double reconnect_min_s = 0.25;      ///< first backoff after a failure, s
-    double reconnect_max_s = 8.0;       ///< backoff cap, s
-    double setup_timeout_s = 0.5;       ///< wait for each reply during setup, s
-    int setup_retries = 4;              ///< tries per setup command
+    bool gnss_outputs = true;        ///< also ask for LatLon (4 Hz): the MTi-G710 GNSS position, for the WMM
+    double silence_timeout_s = 1.0;  ///< no frame for this long: the device is gone, reopen
+    double reconnect_min_s = 0.25;   ///< first backoff after a failure, s
+    double reconnect_max_s = 8.0;    ///< backoff cap, s
+    double setup_timeout_s = 0.5;    ///< wait for each reply during setup, s
+    int setup_retries = 4;           ///< tries per setup command
 };
 
 struct GeomagneticConfig {

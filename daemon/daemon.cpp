@@ -8,8 +8,8 @@
 #include "calibration_store.hpp"
 #include "device_link.hpp"
 #include "estimator_pipeline.hpp"
-#include "lcm_publisher.hpp"
 #include "latency_stats.hpp"
+#include "lcm_publisher.hpp"
 #include "maghead/calibration_t.hpp"
 #include "maghead/command_t.hpp"
 #include "maghead/heading_t.hpp"
@@ -75,14 +75,14 @@ Daemon::Daemon(Config config, bool fast_replay)
     parseDeviceSpec(config_.device.device, device_);  // validated before we get here
     pipeline_ = std::make_unique<EstimatorPipeline>(config_);
     if (device_.kind != DeviceSpec::Kind::lcm)
-        link_ = std::make_unique<DeviceLink>(config_, device_, fast_replay_, counters_,
-                                             [this](std::uint32_t device_id, const std::string& product,
-                                                    const std::string& firmware) {
-                                                 std::lock_guard lock(identity_mutex_);
-                                                 product_code_ = product;
-                                                 firmware_ = firmware;
-                                                 counters_.device_id.store(device_id);
-                                             });
+        link_ = std::make_unique<DeviceLink>(
+            config_, device_, fast_replay_, counters_,
+            [this](std::uint32_t device_id, const std::string& product, const std::string& firmware) {
+                std::lock_guard lock(identity_mutex_);
+                product_code_ = product;
+                firmware_ = firmware;
+                counters_.device_id.store(device_id);
+            });
 }
 
 Daemon::~Daemon() {
@@ -188,7 +188,8 @@ void Daemon::estimatorThread() {
             while (takeCommand(command)) {
                 switch (command.command) {
                     case maghead::command_t::CMD_START_CALIBRATION:
-                        spdlog::info("calibration started ({})", command.argument.empty() ? "three-axis" : command.argument);
+                        spdlog::info("calibration started ({})",
+                                     command.argument.empty() ? "three-axis" : command.argument);
                         pipeline_->startCalibration(command.argument);
                         break;
                     case maghead::command_t::CMD_ABORT_CALIBRATION:
@@ -203,7 +204,8 @@ void Daemon::estimatorThread() {
                         } else if (const std::string error = saveCalibration(path, *result); !error.empty()) {
                             spdlog::error("save calibration: {}", error);
                         } else {
-                            spdlog::info("calibration for device {} saved to {}", formatDeviceId(result->device_id), path);
+                            spdlog::info("calibration for device {} saved to {}",
+                                         formatDeviceId(result->device_id), path);
                         }
                         break;
                     }
@@ -237,7 +239,8 @@ void Daemon::estimatorThread() {
         if (step.calibration_succeeded && config_.calibration.save_on_success) {
             // Rare (once per procedure), so the file write may happen here.
             if (const auto result = pipeline_->calibrationResult()) {
-                if (const std::string error = saveCalibration(config_.calibration.file, *result); !error.empty())
+                if (const std::string error = saveCalibration(config_.calibration.file, *result);
+                    !error.empty())
                     spdlog::error("calibration succeeded but could not be saved: {}", error);
                 else
                     spdlog::info("calibration for device {} saved to {}", formatDeviceId(device_id),
@@ -287,7 +290,8 @@ void Daemon::publishStatus() {
     const std::int64_t samples = counters_.samples.load();
     const long long now_ns = steadyTimeNs();
     const double elapsed_s = static_cast<double>(now_ns - last_status_ns_) / 1e9;
-    status.sample_rate_hz = elapsed_s > 0.0 ? static_cast<double>(samples - last_status_samples_) / elapsed_s : 0.0;
+    status.sample_rate_hz =
+        elapsed_s > 0.0 ? static_cast<double>(samples - last_status_samples_) / elapsed_s : 0.0;
     last_status_samples_ = samples;
     status.frames = counters_.frames.load();
     status.checksum_errors = counters_.checksum_errors.load();
@@ -329,7 +333,8 @@ void Daemon::onCommand(const lcm::ReceiveBuffer*, const std::string&, const magh
     const std::uint32_t device_id = counters_.device_id.load();
     if (command->device_id != 0 && static_cast<std::uint32_t>(command->device_id) != device_id) {
         spdlog::debug("command for device {} ignored (this is {})",
-                      formatDeviceId(static_cast<std::uint32_t>(command->device_id)), formatDeviceId(device_id));
+                      formatDeviceId(static_cast<std::uint32_t>(command->device_id)),
+                      formatDeviceId(device_id));
         return;
     }
     postCommand({command->command, command->argument});
@@ -343,7 +348,8 @@ void Daemon::onLcmSample(const lcm::ReceiveBuffer* buffer, const std::string&) {
     }
     if (msg.device_id != 0) counters_.device_id.store(static_cast<std::uint32_t>(msg.device_id));
     counters_.lost_samples.fetch_add(msg.lost_samples, std::memory_order_relaxed);
-    if (!queue_.tryPush(sampleFromMessage(msg))) counters_.queue_overruns.fetch_add(1, std::memory_order_relaxed);
+    if (!queue_.tryPush(sampleFromMessage(msg)))
+        counters_.queue_overruns.fetch_add(1, std::memory_order_relaxed);
 }
 
 }  // namespace maghead::daemon

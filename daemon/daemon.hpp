@@ -37,7 +37,7 @@ class DeviceLink;
 
 /// A command for the estimator thread, from LCM or a signal.
 struct PendingCommand {
-    int command = 0;       ///< command_t::CMD_*
+    int command = 0;  ///< command_t::CMD_*
     std::string argument;
 };
 

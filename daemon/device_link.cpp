@@ -11,9 +11,9 @@
 #include "maghead/status_t.hpp"
 #include "system.hpp"
 #include "xbus/framer.hpp"
-#include "xbus/mtdata2.hpp"
 #include "xbus/imu_sample.hpp"
 #include "xbus/messages.hpp"
+#include "xbus/mtdata2.hpp"
 #include "xbus/protocol.hpp"
 #include "xbus/sample_tracker.hpp"
 #include "xbus/session.hpp"
@@ -32,9 +32,12 @@ void sleepUnlessStopped(double seconds, const std::atomic<bool>& stop) {
 
 std::int8_t lcmFrame(xbus::CoordinateFrame frame) {
     switch (frame) {
-        case xbus::CoordinateFrame::Enu: return maghead::imu_sample_t::FRAME_ENU;
-        case xbus::CoordinateFrame::Ned: return maghead::imu_sample_t::FRAME_NED;
-        case xbus::CoordinateFrame::Nwu: return maghead::imu_sample_t::FRAME_NWU;
+        case xbus::CoordinateFrame::Enu:
+            return maghead::imu_sample_t::FRAME_ENU;
+        case xbus::CoordinateFrame::Ned:
+            return maghead::imu_sample_t::FRAME_NED;
+        case xbus::CoordinateFrame::Nwu:
+            return maghead::imu_sample_t::FRAME_NWU;
     }
     return maghead::imu_sample_t::FRAME_ENU;
 }
@@ -115,16 +118,18 @@ struct DeviceLink::Impl {
     bool pacing_started = false;
     std::int64_t pacing_device_us = 0;
     long long pacing_steady_ns = 0;
-
 };
 
 DeviceLink::DeviceLink(const Config& config, DeviceSpec spec, bool fast_replay, StatusCounters& counters,
                        OnIdentified on_identified)
-    : impl_(std::make_unique<Impl>(config, std::move(spec), fast_replay, counters, std::move(on_identified))) {}
+    : impl_(
+          std::make_unique<Impl>(config, std::move(spec), fast_replay, counters, std::move(on_identified))) {}
 
 DeviceLink::~DeviceLink() = default;
 
-void DeviceLink::run(const std::atomic<bool>& stop, const Deliver& deliver) { impl_->run(stop, deliver); }
+void DeviceLink::run(const std::atomic<bool>& stop, const Deliver& deliver) {
+    impl_->run(stop, deliver);
+}
 
 void DeviceLink::Impl::run(const std::atomic<bool>& stop, const Deliver& deliver) {
     const bool replay = spec.kind == DeviceSpec::Kind::file;
@@ -151,9 +156,11 @@ void DeviceLink::Impl::run(const std::atomic<bool>& stop, const Deliver& deliver
             if (std::string failure = setUp(stop, deliver); !failure.empty()) {
                 if (stop.load()) return;
                 if (failed_opens++ == 0)
-                    spdlog::warn("{}: setup failed: {}; retrying with backoff", config.device.device, failure);
+                    spdlog::warn("{}: setup failed: {}; retrying with backoff", config.device.device,
+                                 failure);
                 else
-                    spdlog::debug("{}: setup failed: {} (attempt {})", config.device.device, failure, failed_opens);
+                    spdlog::debug("{}: setup failed: {} (attempt {})", config.device.device, failure,
+                                  failed_opens);
                 source->close();
                 sleepUnlessStopped(backoff_s, stop);
                 backoff_s = std::min(2.0 * backoff_s, config.device.reconnect_max_s);
@@ -272,8 +279,10 @@ DeviceLink::Impl::MeasureEnd DeviceLink::Impl::measure(const std::atomic<bool>& 
 void DeviceLink::Impl::publishFramerStats() {
     const auto& stats = framer.stats();
     counters.frames.store(static_cast<std::int64_t>(stats.frames), std::memory_order_relaxed);
-    counters.checksum_errors.store(static_cast<std::int64_t>(stats.checksum_errors), std::memory_order_relaxed);
-    counters.bytes_discarded.store(static_cast<std::int64_t>(stats.bytes_discarded), std::memory_order_relaxed);
+    counters.checksum_errors.store(static_cast<std::int64_t>(stats.checksum_errors),
+                                   std::memory_order_relaxed);
+    counters.bytes_discarded.store(static_cast<std::int64_t>(stats.bytes_discarded),
+                                   std::memory_order_relaxed);
 }
 
 void DeviceLink::Impl::paceReplay(std::int64_t device_time_us, const std::atomic<bool>& stop) {
@@ -291,7 +300,8 @@ void DeviceLink::Impl::paceReplay(std::int64_t device_time_us, const std::atomic
     }
 }
 
-void DeviceLink::Impl::onFrame(const xbus::Frame& frame, const Deliver& deliver, const std::atomic<bool>& stop) {
+void DeviceLink::Impl::onFrame(const xbus::Frame& frame, const Deliver& deliver,
+                               const std::atomic<bool>& stop) {
     if (frame.mid != xbus::mid::kMtData2) return;
     xbus::decodeMtData2(frame.payload, decoded);
     if (decoded.malformed_packets > 0 || decoded.truncated)

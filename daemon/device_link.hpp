@@ -19,7 +19,7 @@ namespace maghead::daemon {
 class DeviceLink {
 public:
     /// Called once the device has said who it is.
-    using OnIdentified = std::function<void(std::uint32_t device_id, const std::string& product_code,
+    using OnIdentified = std::function<void(std::uint64_t device_id, const std::string& product_code,
                                             const std::string& firmware)>;
     /// Hands one sample on; returns false when the consumer's ring is full (an overrun).
     using Deliver = std::function<bool(const QueuedSample&)>;

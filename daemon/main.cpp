@@ -27,8 +27,8 @@ std::vector<ConfigProblem> applyOverrides(const Options& options, Config& config
     if (options.channel_prefix) config.lcm.channel_prefix = *options.channel_prefix;
     DeviceSpec spec;
     if (std::string problem = parseDeviceSpec(config.device.device, spec); !problem.empty())
-        problems.push_back({options.device ? "--device" : options.config_path, 0, options.device ? "" : "device.path",
-                            problem});
+        problems.push_back({options.device ? "--device" : options.config_path, 0,
+                            options.device ? "" : "device.path", problem});
     return problems;
 }
 
@@ -62,7 +62,8 @@ int main(int argc, char** argv) {
         loaded.problems.insert(loaded.problems.end(), problems.begin(), problems.end());
     }
     if (!loaded.ok()) {
-        for (const auto& problem : loaded.problems) std::fprintf(stderr, "magheadd: %s\n", problem.toString().c_str());
+        for (const auto& problem : loaded.problems)
+            std::fprintf(stderr, "magheadd: %s\n", problem.toString().c_str());
         return kExitUsage;
     }
     if (options.check_config) {
@@ -72,7 +73,8 @@ int main(int argc, char** argv) {
 
     auto logger = spdlog::stderr_color_mt("magheadd");
     spdlog::set_default_logger(logger);
-    spdlog::set_level(options.verbose ? spdlog::level::debug : spdlog::level::from_str(loaded.config.log_level));
+    spdlog::set_level(options.verbose ? spdlog::level::debug
+                                      : spdlog::level::from_str(loaded.config.log_level));
     spdlog::info("magheadd {} on {}", maghead::version(), loaded.config.device.device);
 
     // Before any thread starts, so that only the main thread takes SIGINT, SIGTERM and SIGHUP.

@@ -8,7 +8,7 @@ namespace maghead::daemon {
 /// Totals the threads update and the status publisher reads. Relaxed atomics: each is a counter
 /// on its own, read once a second.
 struct StatusCounters {
-    std::atomic<std::uint32_t> device_id{0};
+    std::atomic<std::uint64_t> device_id{0};
     std::atomic<std::int8_t> link_state{0};  // status_t::LINK_*
     std::atomic<std::int64_t> frames{0};
     std::atomic<std::int64_t> checksum_errors{0};
