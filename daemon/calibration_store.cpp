@@ -44,9 +44,11 @@ std::string readRecord(const YAML::Node& node, CalibrationRecord& record) {
         *field.target = *vector;
     }
     if (node["created_utc"]) record.created_utc = node["created_utc"].as<std::string>("");
-    if (node["field_intensity"] &&
-        !YAML::convert<double>::decode(node["field_intensity"], record.field_intensity))
-        return "field_intensity: expected a number";
+    for (const auto& [key, target] : {std::pair{"field_intensity", &record.field_intensity},
+                                       std::pair{"field_inclination_deg", &record.field_inclination_deg}}) {
+        if (node[key] && !YAML::convert<double>::decode(node[key], *target))
+            return std::string(key) + ": expected a number";
+    }
     return {};
 }
 
@@ -72,6 +74,7 @@ std::string emit(const std::map<std::uint64_t, CalibrationRecord>& records) {
         vector("accel_bias", record.accel_bias);
         vector("gyro_bias", record.gyro_bias);
         out << YAML::Key << "field_intensity" << YAML::Value << record.field_intensity;
+        out << YAML::Key << "field_inclination_deg" << YAML::Value << record.field_inclination_deg;
         out << YAML::EndMap;
     }
     out << YAML::EndMap << YAML::EndMap;

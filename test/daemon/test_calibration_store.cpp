@@ -25,6 +25,7 @@ CalibrationRecord sampleRecord(std::uint32_t device_id, double offset) {
     record.accel_bias = {0.01, 0.02, -0.03};
     record.gyro_bias = {1e-3, -2e-3, 3e-3};
     record.field_intensity = 1.0123456789012345;
+    record.field_inclination_deg = 63.58;
     return record;
 }
 void writeText(const std::filesystem::path& path, const std::string& text) {
@@ -44,6 +45,7 @@ TEST_CASE("a saved calibration reads back exactly, per device", "[calibration-st
     CHECK(first.record->hard_iron.x() == 1.1);
     CHECK(first.record->gyro_bias.z() == 3e-3);
     CHECK(first.record->field_intensity == 1.0123456789012345);
+    CHECK(first.record->field_inclination_deg == 63.58);
     CHECK(first.record->created_utc == "2026-12-13T14:00:00Z");
     const auto second = findCalibration(path, 0x0370ABCD);
     REQUIRE(second.record);

@@ -1,0 +1,286 @@
+#include "estimator_pipeline.hpp"
+
+#include <spdlog/spdlog.h>
+
+#include <chrono>
+#include <cmath>
+#include <ctime>
+#include <limits>
+
+#include "common/angles.hpp"
+#include "geomag/wmm.hpp"
+#include "maghead/calibration_t.hpp"
+#include "maghead/heading_t.hpp"
+
+namespace maghead::daemon {
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+// Recompute the declination when the vehicle has moved this far (deg of latitude, ~1 km): the
+// model changes by far less than the heading's uncertainty over that distance.
+constexpr double kWmmRefreshDeg = 0.01;
+constexpr std::int64_t kCalibrationReportPeriodUs = 100'000;  // progress at 10 Hz
+
+double todayDecimalYear() {
+    const std::time_t now = std::time(nullptr);
+    std::tm utc{};
+    ::gmtime_r(&now, &utc);
+    geomag::CalendarDate date;
+    date.year = utc.tm_year + 1900;
+    date.month = utc.tm_mon + 1;
+    date.day = utc.tm_mday;
+    date.hour = utc.tm_hour;
+    return geomag::decimalYear(date).value_or(2025.0);
+}
+
+std::string isoUtc(std::int64_t utime_us) {
+    const std::time_t seconds = static_cast<std::time_t>(utime_us / 1'000'000);
+    std::tm utc{};
+    ::gmtime_r(&seconds, &utc);
+    char text[32];
+    std::strftime(text, sizeof text, "%Y-%m-%dT%H:%M:%SZ", &utc);
+    return text;
+}
+
+std::int8_t lcmMagStatus(estimation::MagStatus status) {
+    using estimation::MagStatus;
+    switch (status) {
+        case MagStatus::kUsed: return maghead::heading_t::MAG_USED;
+        case MagStatus::kNoSample: return maghead::heading_t::MAG_ABSENT;
+        case MagStatus::kRejectedNorm: return maghead::heading_t::MAG_REJECTED_NORM;
+        case MagStatus::kRejectedDip: return maghead::heading_t::MAG_REJECTED_DIP;
+        case MagStatus::kRejectedInnovation: return maghead::heading_t::MAG_REJECTED_INNOVATION;
+        case MagStatus::kNotInitialized: return maghead::heading_t::MAG_USED;  // it set the initial heading
+    }
+    return maghead::heading_t::MAG_ABSENT;
+}
+
+std::int8_t lcmStage(estimation::EstimatorPhase phase) {
+    switch (phase) {
+        case estimation::EstimatorPhase::kCalibrating: return maghead::heading_t::STAGE_CALIBRATING;
+        case estimation::EstimatorPhase::kHeading: return maghead::heading_t::STAGE_HEADING;
+        default: return maghead::heading_t::STAGE_ALIGNING;
+    }
+}
+
+std::int8_t lcmCalibrationState(estimation::CalibrationStep step) {
+    using estimation::CalibrationStep;
+    switch (step) {
+        case CalibrationStep::kHoldStill: return maghead::calibration_t::STATE_WAIT_STATIC;
+        case CalibrationStep::kHolding: return maghead::calibration_t::STATE_HOLDING;
+        case CalibrationStep::kTurn: return maghead::calibration_t::STATE_MOVE;
+        case CalibrationStep::kDone: return maghead::calibration_t::STATE_DONE;
+        case CalibrationStep::kFailed: return maghead::calibration_t::STATE_FAILED;
+    }
+    return maghead::calibration_t::STATE_IDLE;
+}
+
+void copyVector(const Eigen::Vector3d& from, double (&to)[3]) {
+    for (int i = 0; i < 3; ++i) to[i] = from[i];
+}
+
+}  // namespace
+
+estimation::EstimatorParams estimatorParams(const Config& config) {
+    estimation::EstimatorParams params;
+    params.stage2.mounting = config.mounting_rotation;
+    params.stage2.mode =
+        config.estimator.mode == "free" ? estimation::MotionMode::kFree : estimation::MotionMode::kVehicle;
+    // The filter runs against magnetic north; the declination is added when publishing, so that a
+    // new GNSS position changes the true heading without touching the filter.
+    params.reference.declination = 0.0;
+    params.reference.intensity = config.geomagnetic.intensity_units;  // 0: learn it
+    if (config.geomagnetic.source == "fixed") params.reference.inclination = degToRad(config.geomagnetic.inclination_deg);
+    return params;
+}
+
+EstimatorPipeline::EstimatorPipeline(const Config& config)
+    : config_(config), params_(estimatorParams(config)), estimator_(params_) {
+    if (config_.geomagnetic.source == "fixed") {
+        declination_rad_ = degToRad(config_.geomagnetic.declination_deg);
+    } else {
+        QueuedSample at_configured_place;
+        at_configured_place.has_position = true;
+        at_configured_place.latitude_deg = config_.geomagnetic.latitude_deg;
+        at_configured_place.longitude_deg = config_.geomagnetic.longitude_deg;
+        updateDeclination(at_configured_place);
+    }
+}
+
+void EstimatorPipeline::updateDeclination(const QueuedSample& sample) {
+    if (have_position_ && std::abs(sample.latitude_deg - wmm_latitude_deg_) < kWmmRefreshDeg &&
+        std::abs(sample.longitude_deg - wmm_longitude_deg_) < kWmmRefreshDeg)
+        return;
+    const double year =
+        config_.geomagnetic.decimal_year > 0.0 ? config_.geomagnetic.decimal_year : todayDecimalYear();
+    const auto field = geomag::MagneticModel::wmm2025().field(
+        {sample.latitude_deg, sample.longitude_deg, config_.geomagnetic.height_m / 1000.0}, year);
+    have_position_ = true;
+    wmm_latitude_deg_ = sample.latitude_deg;
+    wmm_longitude_deg_ = sample.longitude_deg;
+    if (!field) {
+        spdlog::warn("World Magnetic Model at {:.4f}, {:.4f} in {:.2f}: {}; keeping declination {:.2f} deg",
+                     sample.latitude_deg, sample.longitude_deg, year, geomag::describe(field.error),
+                     radToDeg(declination_rad_));
+        return;
+    }
+    declination_rad_ = degToRad(field->declination_deg);
+    spdlog::info("declination {:.2f} deg from WMM2025 at {:.4f}, {:.4f}", field->declination_deg,
+                 sample.latitude_deg, sample.longitude_deg);
+}
+
+void EstimatorPipeline::applyCalibration(const CalibrationRecord& record) {
+    estimation::Calibration calibration;
+    calibration.valid = true;
+    calibration.hard_iron = record.hard_iron;
+    calibration.hard_iron_std = record.hard_iron_std;
+    calibration.gyr_bias = record.gyro_bias;
+    calibration.acc_bias = record.accel_bias;
+    calibration.field_intensity = record.field_intensity;
+    calibration.field_inclination = degToRad(record.field_inclination_deg);
+    estimator_.setCalibration(calibration);
+}
+
+void EstimatorPipeline::startCalibration() {
+    estimator_.startCalibration();
+    calibrating_ = true;
+    last_reported_state_ = -1;
+    rest_samples_ = 0.0;
+    rest_mag_sum_.setZero();
+    rest_mag_sq_sum_ = 0.0;
+}
+
+void EstimatorPipeline::abortCalibration() {
+    if (!calibrating_) return;
+    estimator_.abortCalibration();
+    calibrating_ = false;
+    aborted_report_ = true;
+}
+
+void EstimatorPipeline::resetFilter() { estimator_.resetHeading(); }
+
+bool EstimatorPipeline::fillCalibration(const QueuedSample& sample, bool at_rest, maghead::calibration_t& report) {
+    if (aborted_report_) {
+        aborted_report_ = false;
+        report.utime = sample.host_utime;
+        report.state = maghead::calibration_t::STATE_ABORTED;
+        report.message = "calibration aborted";
+        return true;
+    }
+    if (!calibrating_) return false;
+    const auto& procedure = estimator_.procedure();
+    if (at_rest && sample.imu.has_mag) {
+        rest_samples_ += 1.0;
+        rest_mag_sum_ += sample.imu.mag;
+        rest_mag_sq_sum_ += sample.imu.mag.squaredNorm();
+    }
+    const int state = lcmCalibrationState(procedure.step());
+    const int axis = procedure.requestedAxis() + 1;
+    const bool changed = state != last_reported_state_ || axis != last_reported_axis_;
+    if (!changed && sample.imu.device_time_us - last_report_us_ < kCalibrationReportPeriodUs) return false;
+    last_report_us_ = sample.imu.device_time_us;
+
+    const estimation::Calibration result = procedure.result();
+    const auto& filter = procedure.filter();
+    const double intensity = filter.fieldIntensity();
+    const Eigen::Vector3d hard_iron_std = filter.hardIronStd();
+    report.utime = sample.host_utime;
+    report.device_id = static_cast<std::int64_t>(device_id_);
+    report.state = static_cast<std::int8_t>(state);
+    report.axis_up = static_cast<std::int8_t>(axis);
+    for (int i = 0; i < 3; ++i) {
+        const double target = params_.procedure.good_enough_rel * intensity;
+        report.axis_progress[i] = hard_iron_std[i] > 0.0 ? std::min(1.0, target / hard_iron_std[i]) : 0.0;
+    }
+    copyVector(result.hard_iron, report.hard_iron);
+    copyVector(hard_iron_std, report.hard_iron_std);
+    copyVector(result.acc_bias, report.accel_bias);
+    copyVector(result.gyr_bias, report.gyro_bias);
+    if (rest_samples_ > 0.0) {
+        // RMS of |m| and of |m - b| over the samples at rest: exact from the running sums.
+        const double mean_sq = rest_mag_sq_sum_ / rest_samples_;
+        const Eigen::Vector3d mean = rest_mag_sum_ / rest_samples_;
+        report.field_norm_before = std::sqrt(mean_sq);
+        report.field_norm_after =
+            std::sqrt(std::max(0.0, mean_sq - 2.0 * result.hard_iron.dot(mean) + result.hard_iron.squaredNorm()));
+    }
+    report.field_norm_reference = intensity;
+    if (changed) report.message = procedure.instruction();  // allocates, but only on a change
+    last_reported_state_ = state;
+    last_reported_axis_ = axis;
+    return true;
+}
+
+EstimatorPipeline::Step EstimatorPipeline::process(const QueuedSample& sample, maghead::heading_t& heading,
+                                                   maghead::calibration_t& calibration) {
+    Step step;
+    if (sample.has_position && config_.geomagnetic.source == "wmm" && config_.geomagnetic.use_device_position)
+        updateDeclination(sample);
+
+    const estimation::EstimatorOutput& out = estimator_.update(sample.imu);
+    step.calibration = fillCalibration(sample, out.is_static, calibration);
+    if (calibrating_ && estimator_.procedure().step() == estimation::CalibrationStep::kDone) {
+        calibrating_ = false;
+        step.calibration_succeeded = true;
+        const estimation::Calibration result = estimator_.procedure().result();
+        CalibrationRecord record;
+        record.device_id = device_id_;
+        record.created_utc = isoUtc(sample.host_utime);
+        record.hard_iron = result.hard_iron;
+        record.hard_iron_std = result.hard_iron_std;
+        record.accel_bias = result.acc_bias;
+        record.gyro_bias = result.gyr_bias;
+        record.field_intensity = result.field_intensity;
+        record.field_inclination_deg = radToDeg(result.field_inclination);
+        result_ = record;
+    } else if (calibrating_ && estimator_.procedure().step() == estimation::CalibrationStep::kFailed) {
+        calibrating_ = false;
+    }
+    if (!out.valid) return step;
+
+    const Eigen::Quaterniond to_true(Eigen::AngleAxisd(declination_rad_, Eigen::Vector3d::UnitZ()));
+    const Eigen::Quaterniond q_nb_true = (to_true * out.q_nb_true).normalized();
+    heading.utime = sample.host_utime;
+    heading.device_time_us = sample.imu.device_time_us;
+    heading.device_id = static_cast<std::int64_t>(device_id_);
+    heading.heading_magnetic_deg = wrapDeg360(radToDeg(out.heading_magnetic));
+    heading.heading_true_deg = wrapDeg360(radToDeg(out.heading_magnetic + declination_rad_));
+    heading.declination_deg = radToDeg(declination_rad_);
+    heading.heading_std_deg = radToDeg(out.heading_std);
+    heading.roll_deg = radToDeg(out.roll);
+    heading.pitch_deg = radToDeg(out.pitch);
+    heading.roll_std_deg = radToDeg(out.roll_std);
+    heading.pitch_std_deg = radToDeg(out.pitch_std);
+    heading.q_nb[0] = q_nb_true.w();
+    heading.q_nb[1] = q_nb_true.x();
+    heading.q_nb[2] = q_nb_true.y();
+    heading.q_nb[3] = q_nb_true.z();
+    const estimation::Calibration& applied = estimator_.calibration();
+    const Eigen::Vector3d residual_sensor =
+        config_.mounting_rotation.transpose() * estimator_.headingFilter().residualGyrBias();
+    copyVector(applied.gyr_bias + residual_sensor, heading.gyro_bias);
+    copyVector(applied.hard_iron, heading.hard_iron);
+    heading.is_static = out.is_static;
+    heading.calibrated = applied.valid;
+    heading.stage = lcmStage(out.phase);
+    heading.mag_status = lcmMagStatus(out.mag_status);
+    heading.mag_norm_ratio = kNaN;
+    heading.mag_dip_error_deg = kNaN;
+    heading.mag_nis = kNaN;
+    if (sample.imu.has_mag && out.phase == estimation::EstimatorPhase::kHeading) {
+        const auto& reference = estimator_.reference();
+        const Eigen::Vector3d field = sample.imu.mag - applied.hard_iron;
+        if (reference.intensity > 0.0) heading.mag_norm_ratio = field.norm() / reference.intensity;
+        if (sample.imu.has_acc && sample.imu.acc.norm() > 0.0 && field.norm() > 0.0) {
+            // Dip: the field's angle below the horizontal, with "down" from the accelerometer.
+            const Eigen::Vector3d down_s = -sample.imu.acc.normalized();
+            const double dip = std::asin(std::clamp(down_s.dot(field.normalized()), -1.0, 1.0));
+            heading.mag_dip_error_deg = radToDeg(dip - reference.inclination);
+        }
+        heading.mag_nis = estimator_.headingFilter().lastMagNis();
+    }
+    step.heading = true;
+    return step;
+}
+
+}  // namespace maghead::daemon
