@@ -10,6 +10,7 @@ device:
   # lcm-logplayer). `--device` overrides it.
   path: /dev/ttyUSB0
   baud: 115200              # bit/s, 8N1, no flow control (the MTi-G710's default is 115200)
+  read_only: false          # true: never write to the device (receive-only wiring); it must already stream
   configure_output: true    # write the output configuration below to the device at start
   sample_rate_hz: 100       # inertial outputs, Hz: a divisor of 10000 (100, 200, 400, ...)
   mag_rate_hz: 100          # magnetic field, Hz (the MTi-G710 gives at most 100)

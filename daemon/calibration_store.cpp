@@ -45,7 +45,7 @@ std::string readRecord(const YAML::Node& node, CalibrationRecord& record) {
     }
     if (node["created_utc"]) record.created_utc = node["created_utc"].as<std::string>("");
     for (const auto& [key, target] : {std::pair{"field_intensity", &record.field_intensity},
-                                       std::pair{"field_inclination_deg", &record.field_inclination_deg}}) {
+                                      std::pair{"field_inclination_deg", &record.field_inclination_deg}}) {
         if (node[key] && !YAML::convert<double>::decode(node[key], *target))
             return std::string(key) + ": expected a number";
     }

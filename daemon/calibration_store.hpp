@@ -20,7 +20,7 @@ struct CalibrationRecord {
     Eigen::Vector3d hard_iron_std = Eigen::Vector3d::Zero();  ///< 1-sigma, a.u.
     Eigen::Vector3d accel_bias = Eigen::Vector3d::Zero();     ///< m/s^2, sensor frame
     Eigen::Vector3d gyro_bias = Eigen::Vector3d::Zero();      ///< rad/s, sensor frame
-    double field_intensity = 0.0;  ///< reference intensity seen during the procedure, a.u. (0: unknown)
+    double field_intensity = 0.0;        ///< reference intensity seen during the procedure, a.u. (0: unknown)
     double field_inclination_deg = 0.0;  ///< dip of the field seen during the procedure, deg
 };
 

@@ -146,6 +146,7 @@ const std::vector<KeySpec>& schema() {
         stringKey("device.path", CONFIG_FIELD(device.device), false),
         intChoiceKey("device.baud", CONFIG_FIELD(device.baud),
                      {9600, 19200, 38400, 57600, 115200, 230400, 460800, 921600, 2000000, 4000000}),
+        boolKey("device.read_only", CONFIG_FIELD(device.read_only)),
         boolKey("device.configure_output", CONFIG_FIELD(device.configure_output)),
         intKey("device.sample_rate_hz", CONFIG_FIELD(device.sample_rate_hz), 1, 2000),
         intKey("device.mag_rate_hz", CONFIG_FIELD(device.mag_rate_hz), 1, 100),

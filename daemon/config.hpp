@@ -13,10 +13,11 @@ namespace maghead::daemon {
 struct DeviceConfig {
     /// Serial path, tty:PATH (termios), tcp://HOST:PORT, file:CAPTURE, or lcm:CHANNEL.
     std::string device = "/dev/ttyUSB0";
-    int baud = 115200;                  ///< line rate, bit/s (8N1, no flow control)
-    bool configure_output = true;       ///< write the output configuration below at start
-    int sample_rate_hz = 100;           ///< inertial outputs and time, Hz
-    int mag_rate_hz = 100;              ///< magnetic field, Hz (the MTi-G710 gives at most 100)
+    int baud = 115200;             ///< line rate, bit/s (8N1, no flow control)
+    bool read_only = false;        ///< never write to the device (a receive-only link): no setup, just listen
+    bool configure_output = true;  ///< write the output configuration below at start
+    int sample_rate_hz = 100;      ///< inertial outputs and time, Hz
+    int mag_rate_hz = 100;         ///< magnetic field, Hz (the MTi-G710 gives at most 100)
     std::string precision = "float32";  ///< float32 | fp1220 | fp1632 | float64
     bool gnss_outputs = true;        ///< also ask for LatLon (4 Hz): the MTi-G710 GNSS position, for the WMM
     double silence_timeout_s = 1.0;  ///< no frame for this long: the device is gone, reopen

@@ -151,7 +151,7 @@ void DeviceLink::Impl::run(const std::atomic<bool>& stop, const Deliver& deliver
         }
         framer.reset();
         tracker.reset();
-        if (!replay) {
+        if (!replay && !config.device.read_only) {
             counters.link_state.store(maghead::status_t::LINK_CONFIGURING);
             if (std::string failure = setUp(stop, deliver); !failure.empty()) {
                 if (stop.load()) return;

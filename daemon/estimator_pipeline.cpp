@@ -45,32 +45,46 @@ std::string isoUtc(std::int64_t utime_us) {
 std::int8_t lcmMagStatus(estimation::MagStatus status) {
     using estimation::MagStatus;
     switch (status) {
-        case MagStatus::kUsed: return maghead::heading_t::MAG_USED;
-        case MagStatus::kNoSample: return maghead::heading_t::MAG_ABSENT;
-        case MagStatus::kRejectedNorm: return maghead::heading_t::MAG_REJECTED_NORM;
-        case MagStatus::kRejectedDip: return maghead::heading_t::MAG_REJECTED_DIP;
-        case MagStatus::kRejectedInnovation: return maghead::heading_t::MAG_REJECTED_INNOVATION;
-        case MagStatus::kNotInitialized: return maghead::heading_t::MAG_USED;  // it set the initial heading
+        case MagStatus::kUsed:
+            return maghead::heading_t::MAG_USED;
+        case MagStatus::kNoSample:
+            return maghead::heading_t::MAG_ABSENT;
+        case MagStatus::kRejectedNorm:
+            return maghead::heading_t::MAG_REJECTED_NORM;
+        case MagStatus::kRejectedDip:
+            return maghead::heading_t::MAG_REJECTED_DIP;
+        case MagStatus::kRejectedInnovation:
+            return maghead::heading_t::MAG_REJECTED_INNOVATION;
+        case MagStatus::kNotInitialized:
+            return maghead::heading_t::MAG_USED;  // it set the initial heading
     }
     return maghead::heading_t::MAG_ABSENT;
 }
 
 std::int8_t lcmStage(estimation::EstimatorPhase phase) {
     switch (phase) {
-        case estimation::EstimatorPhase::kCalibrating: return maghead::heading_t::STAGE_CALIBRATING;
-        case estimation::EstimatorPhase::kHeading: return maghead::heading_t::STAGE_HEADING;
-        default: return maghead::heading_t::STAGE_ALIGNING;
+        case estimation::EstimatorPhase::kCalibrating:
+            return maghead::heading_t::STAGE_CALIBRATING;
+        case estimation::EstimatorPhase::kHeading:
+            return maghead::heading_t::STAGE_HEADING;
+        default:
+            return maghead::heading_t::STAGE_ALIGNING;
     }
 }
 
 std::int8_t lcmCalibrationState(estimation::CalibrationStep step) {
     using estimation::CalibrationStep;
     switch (step) {
-        case CalibrationStep::kHoldStill: return maghead::calibration_t::STATE_WAIT_STATIC;
-        case CalibrationStep::kHolding: return maghead::calibration_t::STATE_HOLDING;
-        case CalibrationStep::kTurn: return maghead::calibration_t::STATE_MOVE;
-        case CalibrationStep::kDone: return maghead::calibration_t::STATE_DONE;
-        case CalibrationStep::kFailed: return maghead::calibration_t::STATE_FAILED;
+        case CalibrationStep::kHoldStill:
+            return maghead::calibration_t::STATE_WAIT_STATIC;
+        case CalibrationStep::kHolding:
+            return maghead::calibration_t::STATE_HOLDING;
+        case CalibrationStep::kTurn:
+            return maghead::calibration_t::STATE_MOVE;
+        case CalibrationStep::kDone:
+            return maghead::calibration_t::STATE_DONE;
+        case CalibrationStep::kFailed:
+            return maghead::calibration_t::STATE_FAILED;
     }
     return maghead::calibration_t::STATE_IDLE;
 }
@@ -90,7 +104,8 @@ estimation::EstimatorParams estimatorParams(const Config& config) {
     // new GNSS position changes the true heading without touching the filter.
     params.reference.declination = 0.0;
     params.reference.intensity = config.geomagnetic.intensity_units;  // 0: learn it
-    if (config.geomagnetic.source == "fixed") params.reference.inclination = degToRad(config.geomagnetic.inclination_deg);
+    if (config.geomagnetic.source == "fixed")
+        params.reference.inclination = degToRad(config.geomagnetic.inclination_deg);
     return params;
 }
 
@@ -157,9 +172,12 @@ void EstimatorPipeline::abortCalibration() {
     aborted_report_ = true;
 }
 
-void EstimatorPipeline::resetFilter() { estimator_.resetHeading(); }
+void EstimatorPipeline::resetFilter() {
+    estimator_.resetHeading();
+}
 
-bool EstimatorPipeline::fillCalibration(const QueuedSample& sample, bool at_rest, maghead::calibration_t& report) {
+bool EstimatorPipeline::fillCalibration(const QueuedSample& sample, bool at_rest,
+                                        maghead::calibration_t& report) {
     if (aborted_report_) {
         aborted_report_ = false;
         report.utime = sample.host_utime;
@@ -201,8 +219,8 @@ bool EstimatorPipeline::fillCalibration(const QueuedSample& sample, bool at_rest
         const double mean_sq = rest_mag_sq_sum_ / rest_samples_;
         const Eigen::Vector3d mean = rest_mag_sum_ / rest_samples_;
         report.field_norm_before = std::sqrt(mean_sq);
-        report.field_norm_after =
-            std::sqrt(std::max(0.0, mean_sq - 2.0 * result.hard_iron.dot(mean) + result.hard_iron.squaredNorm()));
+        report.field_norm_after = std::sqrt(
+            std::max(0.0, mean_sq - 2.0 * result.hard_iron.dot(mean) + result.hard_iron.squaredNorm()));
     }
     report.field_norm_reference = intensity;
     if (changed) report.message = procedure.instruction();  // allocates, but only on a change

@@ -35,7 +35,8 @@ public:
     };
     /// One sample. Writes only fixed-size fields of the messages (no allocation) except the
     /// calibration message's text, which changes only when the procedure's state does.
-    Step process(const QueuedSample& sample, maghead::heading_t& heading, maghead::calibration_t& calibration);
+    Step process(const QueuedSample& sample, maghead::heading_t& heading,
+                 maghead::calibration_t& calibration);
 
     void setDeviceId(std::uint64_t device_id) { device_id_ = device_id; }
     void applyCalibration(const CalibrationRecord& record);
