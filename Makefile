@@ -19,9 +19,11 @@ configure: $(BUILD)/build.ninja
 build: deps configure
 	cmake --build $(BUILD) -j $(JOBS)
 
-# The sanitizer build: clang, ASan + UBSan, core, unit tests and fuzz targets only.
+# The sanitizer build: clang, ASan + UBSan, core, unit tests and fuzz targets only. -O1 as the
+# sanitizers advise: unoptimised Eigen would make the tests crawl; assertions stay on.
 $(BUILD_ASAN)/build.ninja: deps CMakeLists.txt
 	CC=clang CXX=clang++ cmake -S . -B $(BUILD_ASAN) $(CMAKE_GEN) -DCMAKE_BUILD_TYPE=Debug \
+	    -DCMAKE_C_FLAGS_DEBUG="-O1 -g" -DCMAKE_CXX_FLAGS_DEBUG="-O1 -g" \
 	    -DMAGHEAD_WERROR=ON -DMAGHEAD_SANITIZE=ON
 
 test-asan: deps $(BUILD_ASAN)/build.ninja
