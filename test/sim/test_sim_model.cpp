@@ -1,0 +1,272 @@
+// The simulator's model: motion truth, sensor noise, determinism.
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <vector>
+
+#include "sim/rotation.hpp"
+#include "sim/simulator.hpp"
+
+using maghead::degToRad;
+using maghead::radToDeg;
+using namespace maghead::sim;
+
+namespace {
+
+SimParams idealParams(Scenario scenario) {
+    SimParams params;
+    params.scenario = scenario;
+    params.imu[0] = ImuErrorParams::ideal();
+    params.imu[1] = ImuErrorParams::ideal();
+    return params;
+}
+
+/// Overlapping Allan deviation of a rate sequence at averaging time m samples.
+double allanDeviation(const std::vector<double>& rate, double dt, std::size_t m) {
+    // Integrate to angle, then the overlapping estimator on the angle sequence.
+    std::vector<double> angle(rate.size() + 1, 0.0);
+    for (std::size_t i = 0; i < rate.size(); ++i) angle[i + 1] = angle[i] + rate[i] * dt;
+    const double tau = static_cast<double>(m) * dt;
+    double sum = 0.0;
+    std::size_t count = 0;
+    for (std::size_t k = 0; k + 2 * m < angle.size(); ++k) {
+        const double d = angle[k + 2 * m] - 2.0 * angle[k + m] + angle[k];
+        sum += d * d;
+        ++count;
+    }
+    return std::sqrt(sum / (2.0 * tau * tau * static_cast<double>(count)));
+}
+
+}  // namespace
+
+TEST_CASE("parseScenario knows the four scenarios and rejects others", "[sim]") {
+    CHECK(parseScenario("calibration") == Scenario::calibration);
+    CHECK(parseScenario("vehicle") == Scenario::vehicle);
+    CHECK(parseScenario("parked") == Scenario::parked);
+    CHECK(parseScenario("two-imu") == Scenario::two_imu);
+    CHECK_THROWS_AS(parseScenario("boat"), std::invalid_argument);
+}
+
+TEST_CASE("bad parameters are rejected with a reason", "[sim]") {
+    SimParams params;
+    params.rate_hz = 300;  // does not divide the 10 kHz clock
+    CHECK_THROWS_WITH(Simulator(params), Catch::Contains("rate_hz"));
+    params = SimParams{};
+    params.mag_rate_hz = 200;
+    CHECK_THROWS_WITH(Simulator(params), Catch::Contains("mag_rate_hz"));
+    params = SimParams{};
+    params.imu[0].R_bs = Eigen::Matrix3d::Identity() * 2.0;
+    CHECK_THROWS_WITH(Simulator(params), Catch::Contains("R_bs"));
+    params = SimParams{};
+    params.scenario = Scenario::calibration;
+    params.calibration.up_axes.clear();
+    CHECK_THROWS_WITH(Simulator(params), Catch::Contains("pose"));
+}
+
+TEST_CASE("integrating the ideal gyro reproduces the true attitude", "[sim]") {
+    for (Scenario scenario : {Scenario::calibration, Scenario::vehicle, Scenario::parked}) {
+        SimParams params = idealParams(scenario);
+        params.rate_hz = 200;
+        params.calibration.withTremor();
+        params.vehicle.with_calibration = scenario == Scenario::vehicle;
+        Simulator sim(params);
+        Frame frame;
+        REQUIRE(sim.next(frame));
+        Eigen::Quaterniond integrated = frame.imu[0].q_ns;
+        const double dt = sim.samplePeriod();
+        double worst = 0.0;
+        double total_rotation = 0.0;
+        while (sim.next(frame)) {
+            integrated = (integrated * quatExp(frame.imu[0].sample.gyr * dt)).normalized();
+            worst = std::max(worst, angleBetween(integrated, frame.imu[0].q_ns));
+            total_rotation += frame.imu[0].sample.gyr.norm() * dt;
+        }
+        INFO("scenario " << scenarioName(scenario) << ": worst attitude error " << worst << " rad over "
+                         << total_rotation << " rad of rotation");
+        CHECK(total_rotation > 1.5);  // the motion really turns (parked: one 90 deg turn)
+        CHECK(worst < 1e-9);
+    }
+}
+
+TEST_CASE("the ideal accelerometer and magnetometer read the model at rest", "[sim]") {
+    SimParams params = idealParams(Scenario::calibration);
+    params.imu[0].hard_iron_nT = Eigen::Vector3d(1000.0, -2000.0, 3000.0);
+    Simulator sim(params);
+    const Eigen::Vector3d hard_iron = params.imu[0].hard_iron_nT / params.mag_unit_nT;
+    Frame frame;
+    int static_mag_samples = 0;
+    while (sim.next(frame)) {
+        if (!frame.truth.is_static) continue;
+        const ImuOutput& imu = frame.imu[0];
+        const Eigen::Matrix3d c_sn = imu.q_ns.toRotationMatrix().transpose();
+        const Eigen::Vector3d expected_acc = -(c_sn * Eigen::Vector3d(0.0, 0.0, kStandardGravity));
+        REQUIRE((imu.sample.acc - expected_acc).norm() < 1e-9);
+        if (imu.sample.has_mag) {
+            const Eigen::Vector3d expected_mag = c_sn * sim.earthFieldNed() + hard_iron;
+            REQUIRE((imu.sample.mag - expected_mag).norm() < 1e-12);
+            ++static_mag_samples;
+        }
+    }
+    // A phase owns its start instant; the last one its end too.
+    CHECK(static_mag_samples == 3 * 120 * 100 + 1);
+}
+
+TEST_CASE("calibration holds point each sensor axis up in turn", "[sim]") {
+    SimParams params = idealParams(Scenario::calibration);
+    Simulator sim(params);
+    REQUIRE(sim.phases().size() == 5);
+    CHECK(sim.phases()[0].name == "hold x up");
+    CHECK(sim.phases()[2].name == "hold y up");
+    CHECK(sim.phases()[4].name == "hold z up");
+    CHECK(sim.duration_s() == Approx(3 * 120.0 + 2 * 8.0));
+    Frame frame;
+    const Eigen::Vector3d axes[3] = {Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitY(),
+                                     Eigen::Vector3d::UnitZ()};
+    while (sim.next(frame)) {
+        const Phase& phase = sim.phases()[static_cast<std::size_t>(frame.truth.phase)];
+        if (phase.kind != PhaseKind::hold) continue;
+        // At rest the accelerometer points up: along the held axis.
+        const Eigen::Vector3d up = frame.imu[0].sample.acc.normalized();
+        const Eigen::Vector3d& axis = axes[frame.truth.phase / 2];
+        REQUIRE(up.dot(axis) == Approx(1.0).margin(1e-12));
+    }
+}
+
+TEST_CASE("the vehicle drive has eight segments, stops, car-like speeds and two disturbed segments",
+          "[sim]") {
+    SimParams params;  // defaults: the vehicle drive
+    Simulator sim(params);
+    int segments_seen = 0;
+    int disturbed_segments = 0;
+    int stops = 0;
+    for (const Phase& phase : sim.phases()) {
+        if (phase.name.find("cruise") != std::string::npos) ++segments_seen;
+        if (phase.disturbed) ++disturbed_segments;
+        if (phase.kind == PhaseKind::stop) ++stops;
+    }
+    CHECK(segments_seen == 8);
+    CHECK(disturbed_segments == 2);
+    CHECK(stops == 4);  // initial, two on the way, final
+
+    Frame frame;
+    double max_speed = 0.0, max_horizontal_accel = 0.0, max_tilt = 0.0, max_disturbance = 0.0;
+    double previous_speed = 0.0;
+    bool static_while_moving = false;
+    std::int64_t disturbed_samples = 0;
+    while (sim.next(frame)) {
+        const Truth& t = frame.truth;
+        const double speed = t.vel_ned_mps.norm();
+        max_speed = std::max(max_speed, speed);
+        if (t.index > 0)
+            max_horizontal_accel = std::max(max_horizontal_accel, std::abs(speed - previous_speed) * 100.0);
+        previous_speed = speed;
+        max_tilt = std::max({max_tilt, std::abs(t.roll_rad), std::abs(t.pitch_rad)});
+        if (t.is_static && speed > 0.0) static_while_moving = true;
+        if (t.disturbed) ++disturbed_samples;
+        max_disturbance = std::max(max_disturbance, t.disturbance_n.norm() / t.earth_field_n.norm());
+    }
+    INFO("max speed " << max_speed << " m/s, max along-track accel " << max_horizontal_accel
+                      << " m/s^2, max tilt " << radToDeg(max_tilt) << " deg");
+    CHECK(max_speed > 10.0);
+    CHECK(max_speed < 17.0);
+    CHECK(max_horizontal_accel < 2.1);
+    CHECK(radToDeg(max_tilt) > 0.3);  // the suspension moves
+    CHECK(radToDeg(max_tilt) < 3.0);  // but the road is flat
+    CHECK_FALSE(static_while_moving);
+    CHECK(disturbed_samples > 100 * 10);
+    CHECK(max_disturbance == Approx(0.25).margin(0.01));
+}
+
+TEST_CASE("parked: static at the two headings", "[sim]") {
+    SimParams params = idealParams(Scenario::parked);
+    Simulator sim(params);
+    Frame frame;
+    std::int64_t first = 0, second = 0;
+    while (sim.next(frame)) {
+        if (!frame.truth.is_static) continue;
+        const double heading = radToDeg(frame.truth.heading_rad);
+        if (std::abs(maghead::wrapDeg180(heading - 35.0)) < 1e-9) ++first;
+        if (std::abs(maghead::wrapDeg180(heading - 125.0)) < 1e-9) ++second;
+    }
+    CHECK(first == 120 * 100);   // a phase owns its start instant; the last one its end too
+    CHECK(second >= 120 * 100);  // the last phase starts between two samples
+}
+
+TEST_CASE("the static gyro's Allan deviation at 1 s matches the noise density", "[sim]") {
+    SimParams params;
+    params.scenario = Scenario::calibration;
+    params.rate_hz = 100;
+    params.calibration.up_axes = {Eigen::Vector3d::UnitZ()};
+    params.calibration.hold_s = 600.0;
+    Simulator sim(params);
+    std::vector<double> rate[3];
+    Frame frame;
+    while (sim.next(frame))
+        for (int axis = 0; axis < 3; ++axis) rate[axis].push_back(frame.imu[0].sample.gyr[axis]);
+    const double expected = params.imu[0].gyro_noise_density;  // ADEV(1 s) = N for white noise
+    for (int axis = 0; axis < 3; ++axis) {
+        const double adev = allanDeviation(rate[axis], 0.01, 100);
+        INFO("axis " << axis << ": ADEV(1 s) = " << radToDeg(adev) << " deg/s, expected "
+                     << radToDeg(expected) << " deg/s");
+        CHECK(std::abs(adev / expected - 1.0) < 0.10);
+    }
+}
+
+TEST_CASE("the same seed gives the same samples, another seed other ones", "[sim]") {
+    auto run = [](std::uint64_t seed) {
+        SimParams params;
+        params.scenario = Scenario::two_imu;
+        params.seed = seed;
+        Simulator sim(params);
+        std::vector<double> values;
+        Frame frame;
+        for (int i = 0; i < 2000 && sim.next(frame); ++i)
+            for (int imu = 0; imu < 2; ++imu) {
+                const auto& s = frame.imu[imu].sample;
+                values.insert(values.end(),
+                              {s.gyr.x(), s.acc.y(), s.mag.z(), frame.imu[imu].device_q_ns.w()});
+            }
+        return values;
+    };
+    const auto a = run(7), b = run(7), c = run(8);
+    CHECK(a == b);
+    CHECK(a != c);
+}
+
+TEST_CASE("two IMUs share the motion but have their own errors", "[sim]") {
+    SimParams params;
+    params.scenario = Scenario::two_imu;
+    Simulator sim(params);
+    REQUIRE(sim.imuCount() == 2);
+    Frame frame;
+    REQUIRE(sim.next(frame));
+    REQUIRE(frame.imu_count == 2);
+    CHECK(angleBetween(frame.imu[0].q_ns, frame.imu[1].q_ns) < 1e-12);
+    CHECK((frame.imu[0].gyro_bias - frame.imu[1].gyro_bias).norm() > 1e-4);
+    CHECK((frame.imu[0].hard_iron - frame.imu[1].hard_iron).norm() > 0.1);
+    CHECK(frame.imu[0].sample.gyr != frame.imu[1].sample.gyr);
+}
+
+TEST_CASE("counters advance as the device's and wrap", "[sim]") {
+    SimParams params;
+    params.rate_hz = 400;
+    params.mag_rate_hz = 100;
+    params.first_packet_counter = 65530;
+    params.first_sample_time_fine = kSampleTimeFineWrap - 50;
+    Simulator sim(params);
+    Frame frame;
+    std::vector<std::uint16_t> counters;
+    std::vector<std::uint32_t> times;
+    std::vector<bool> mags;
+    for (int i = 0; i < 10 && sim.next(frame); ++i) {
+        counters.push_back(frame.imu[0].packet_counter);
+        times.push_back(frame.imu[0].sample_time_fine);
+        mags.push_back(frame.imu[0].sample.has_mag);
+    }
+    CHECK(counters == std::vector<std::uint16_t>{65530, 65531, 65532, 65533, 65534, 65535, 0, 1, 2, 3});
+    CHECK(times[0] == kSampleTimeFineWrap - 50);
+    CHECK(times[1] == kSampleTimeFineWrap - 25);
+    CHECK(times[2] == 0);
+    CHECK(times[3] == 25);
+    CHECK(mags == std::vector<bool>{true, false, false, false, true, false, false, false, true, false});
+}
