@@ -1,0 +1,3 @@
+target_sources(maghead_core PRIVATE
+  static_detector.cpp
+  hard_iron_filter.cpp)

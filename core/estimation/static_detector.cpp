@@ -1,0 +1,90 @@
+#include "estimation/static_detector.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace maghead::estimation {
+
+StaticDetector::StaticDetector(const StaticDetectorParams& params) : params_(params) { reset(); }
+
+void StaticDetector::reset() {
+    window_size_ = std::clamp(params_.window_samples, 2, kMaxWindow);
+    count_ = 0;
+    next_ = 0;
+    samples_since_resum_ = 0;
+    acc_sum_.setZero();
+    acc_sq_sum_ = 0.0;
+    gyr_sq_sum_ = 0.0;
+    statistic_ = std::numeric_limits<double>::quiet_NaN();
+    gravity_error_ = std::numeric_limits<double>::quiet_NaN();
+    quiet_time_ = 0.0;
+    loud_time_ = 0.0;
+    time_in_state_ = 0.0;
+    static_ = false;
+}
+
+bool StaticDetector::update(const Vec3& acc, const Vec3& gyr, double dt_s) {
+    if (count_ == window_size_) {  // drop the oldest sample from the running sums
+        const Vec3& old_acc = acc_window_[next_];
+        acc_sum_ -= old_acc;
+        acc_sq_sum_ -= old_acc.squaredNorm();
+        gyr_sq_sum_ -= gyr_window_[next_].squaredNorm();
+    } else {
+        ++count_;
+    }
+    acc_window_[next_] = acc;
+    gyr_window_[next_] = gyr;
+    acc_sum_ += acc;
+    acc_sq_sum_ += acc.squaredNorm();
+    gyr_sq_sum_ += gyr.squaredNorm();
+    next_ = (next_ + 1) % window_size_;
+
+    // Running sums drift by rounding; rebuild them once per window (O(1) amortised).
+    if (++samples_since_resum_ >= window_size_ && count_ == window_size_) {
+        samples_since_resum_ = 0;
+        acc_sum_.setZero();
+        acc_sq_sum_ = 0.0;
+        gyr_sq_sum_ = 0.0;
+        for (int i = 0; i < window_size_; ++i) {
+            acc_sum_ += acc_window_[i];
+            acc_sq_sum_ += acc_window_[i].squaredNorm();
+            gyr_sq_sum_ += gyr_window_[i].squaredNorm();
+        }
+    }
+
+    const double dt = std::isfinite(dt_s) && dt_s > 0.0 ? dt_s : 0.0;
+    time_in_state_ += dt;
+    if (count_ < window_size_) return static_;
+
+    const double n = static_cast<double>(window_size_);
+    const Vec3 acc_mean = acc_sum_ / n;
+    const double mean_norm = acc_mean.norm();
+    const double g = params_.gravity;
+    // sum |f_i - g u|^2 = sum |f_i|^2 - 2 g u . sum f_i + N g^2
+    const double acc_residual =
+        mean_norm > 0.0 ? std::max(0.0, acc_sq_sum_ - 2.0 * g * mean_norm * n + n * g * g) : 0.0;
+    const double sa2 = params_.acc_noise_std * params_.acc_noise_std;
+    const double sg2 = params_.gyr_noise_std * params_.gyr_noise_std;
+    statistic_ = (acc_residual / sa2 + std::max(0.0, gyr_sq_sum_) / sg2) / (3.0 * n);
+    gravity_error_ = std::abs(mean_norm - g);
+
+    const bool quiet = statistic_ < params_.threshold && gravity_error_ < params_.gravity_tolerance;
+    if (quiet) {
+        quiet_time_ += dt;
+        loud_time_ = 0.0;
+    } else {
+        loud_time_ += dt;
+        quiet_time_ = 0.0;
+    }
+    if (!static_ && quiet && quiet_time_ >= params_.enter_static_s) {
+        static_ = true;
+        time_in_state_ = 0.0;
+    } else if (static_ && !quiet && loud_time_ >= params_.leave_static_s) {
+        static_ = false;
+        time_in_state_ = 0.0;
+    }
+    return static_;
+}
+
+}  // namespace maghead::estimation

@@ -1,0 +1,73 @@
+#pragma once
+
+#include <array>
+#include <cstdint>
+
+#include "estimation/rotation.hpp"
+
+namespace maghead::estimation {
+
+/// Static/moving detector: a windowed SHOE/GLRT test over accelerometer and gyro, plus a test
+/// that the mean specific force is close to gravity, with hysteresis.
+///
+/// Statistic over the last N samples (N = window):
+///   T = 1/N sum_i ( |f_i - g u|^2 / s_a^2 + |w_i|^2 / s_g^2 ),   u = mean(f) / |mean(f)|
+/// The window is "quiet" when T < threshold AND | |mean(f)| - g | < gravity_tolerance. The second
+/// test matters: a car accelerating steadily in a straight line has a low variance but a mean
+/// specific force tilted and longer than g (docs/algorithm.md, pitfalls).
+/// Hysteresis: static is declared after the window has been quiet for enter_static_s, and
+/// left after it has been loud for leave_static_s. Leaving is fast by default: calling a moving
+/// vehicle static is the expensive mistake (the accelerometer update then reads acceleration as
+/// tilt). Feed the gyro bias-corrected when a bias estimate exists.
+struct StaticDetectorParams {
+    int window_samples = 25;          ///< N, samples (at 100 Hz: 0.25 s). Default 25, max 256.
+    double acc_noise_std = 0.05;      ///< s_a, m/s^2: accel noise plus vibration at rest. Default 0.05
+    double gyr_noise_std = 0.01;      ///< s_g, rad/s: gyro noise plus residual bias. Default 0.01
+    double threshold = 3.0;           ///< threshold on T (dimensionless, per-axis mean ~1). Default 3
+    double gravity = 9.81;            ///< g, m/s^2. Default 9.81
+    double gravity_tolerance = 0.15;  ///< m/s^2, allowed | |mean f| - g | (bias, local g). Default 0.15
+    double enter_static_s = 0.5;      ///< s, quiet time before static is declared. Default 0.5
+    double leave_static_s = 0.0;      ///< s, loud time before moving is declared. Default 0 (at once)
+};
+
+class StaticDetector {
+public:
+    static constexpr int kMaxWindow = 256;
+
+    explicit StaticDetector(const StaticDetectorParams& params = {});
+
+    /// One accel + gyro sample; dt_s is the time since the previous sample (device clock).
+    /// Returns isStatic() after the sample.
+    bool update(const Vec3& acc, const Vec3& gyr, double dt_s);
+
+    bool isStatic() const { return static_; }
+    /// The statistic T of the last full window (NaN until the window is full).
+    double statistic() const { return statistic_; }
+    /// | |mean f| - g | of the last window, m/s^2.
+    double gravityError() const { return gravity_error_; }
+    /// Time spent in the current static/moving state, s.
+    double timeInState() const { return time_in_state_; }
+
+    void reset();
+    const StaticDetectorParams& params() const { return params_; }
+
+private:
+    StaticDetectorParams params_;
+    std::array<Vec3, kMaxWindow> acc_window_{};
+    std::array<Vec3, kMaxWindow> gyr_window_{};
+    int window_size_ = 0;
+    int count_ = 0;
+    int next_ = 0;
+    int samples_since_resum_ = 0;
+    Vec3 acc_sum_ = Vec3::Zero();
+    double acc_sq_sum_ = 0.0;
+    double gyr_sq_sum_ = 0.0;
+    double statistic_ = 0.0;
+    double gravity_error_ = 0.0;
+    double quiet_time_ = 0.0;
+    double loud_time_ = 0.0;
+    double time_in_state_ = 0.0;
+    bool static_ = false;
+};
+
+}  // namespace maghead::estimation
