@@ -1,3 +1,4 @@
 target_sources(maghead_core PRIVATE
   static_detector.cpp
-  hard_iron_filter.cpp)
+  hard_iron_filter.cpp
+  heading_filter.cpp)

@@ -1,0 +1,161 @@
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+
+#include "common/imu_sample.hpp"
+#include "estimation/calibration.hpp"
+#include "estimation/rotation.hpp"
+
+namespace maghead::estimation {
+
+/// Why a magnetometer sample was or was not used by the heading filter.
+enum class MagStatus : std::uint8_t {
+    kUsed = 0,
+    kNoSample = 1,            ///< this sample carried no magnetometer reading
+    kRejectedNorm = 2,        ///< |m| too far from the reference intensity (disturbance)
+    kRejectedDip = 3,         ///< dip angle too far from the reference inclination
+    kRejectedInnovation = 4,  ///< innovation test (NIS) failed
+    kNotInitialized = 5,      ///< the filter had no attitude yet (this sample initialised it)
+};
+const char* toString(MagStatus status);
+
+enum class MotionMode : std::uint8_t {
+    kVehicle = 0,  ///< ground vehicle: magnetometer only in motion, plus the flat-road pseudo-observation
+    kFree = 1,     ///< handheld / 3-D: the accelerometer also corrects tilt in motion when |f| ~ g
+};
+
+/// Stage 2: the INS/magnetometer heading filter (error-state EKF) in the BODY frame b (FRD).
+/// Samples arrive in the sensor frame s, are corrected with the stage-1 calibration and rotated
+/// by the mounting R_bs: x_b = R_bs (x_s - bias_s).
+///
+/// Nominal state: q = q_nb [w x y z] (body to NED against MAGNETIC north), residual gyro bias
+/// b_r (rad/s, body). Error state x (6): [phi(0..2), db_r(3..5)], attitude error on the left in
+/// n: C_true = exp([phi x]) C_hat.
+/// Models (dt from the device clock):
+///   propagation  q <- q * exp((w_b - b_r) dt);  phi_dot = -C db_r + n_g;  db_r: random walk.
+///   static       zero rate  z = w_b - b_r           = db_r + n
+///                accel      z = f_b - C^T (-g_n)    = C^T [(-g_n) x] phi + n
+///   always       mag        z = m_b - C^T m_n       = C^T [m_n x] phi + n   (when the gate passes)
+///   moving       vehicle: level  z = -(C e3)_xy     = -[(C e3) x]_xy phi + n (flat road, std level_std)
+///                free:    accel as static, std free_acc_std, when ||f| - g| and |w| are small.
+/// After each update phi is folded into q (q <- [1, phi/2] * q, normalised), phi reset to zero
+/// and P transformed by G = I + 1/2 [phi x] on the attitude block (consistent reset).
+/// Magnetometer gate (each check can be switched off): norm | |m_b| - F | / F, dip against I,
+/// and NIS against chi2(3). While rejected the gyro carries the heading and P grows, so the
+/// NIS test reopens by itself; a long run of NIS-only rejections with norm and dip fine means
+/// the filter, not the field, is wrong, and the update is forced after nis_lockout_s.
+/// Heading psi = atan2(C[1,0], C[0,0]) (magnetic); true heading = psi + declination.
+/// Hooks: setCalibration() may be called at any time (an online hard-iron estimator feeds it);
+/// setReference() likewise (a WMM update from a new GNSS position).
+struct HeadingFilterParams {
+    Mat3 mounting = Eigen::Vector3d(1.0, -1.0, -1.0).asDiagonal();  ///< R_bs, sensor to body. Default diag(1,-1,-1): flat MTi, x forward
+    MotionMode mode = MotionMode::kVehicle;  ///< Default kVehicle
+    double gravity = 9.81;                   ///< m/s^2. Default 9.81
+    double gyr_noise_density = 1.75e-4;      ///< rad/s/sqrt(Hz). Default 1.75e-4 (MTi-G710)
+    double gyr_bias_walk = 2e-5;             ///< rad/s/sqrt(s). Default 2e-5
+    double gyr_rest_std = 0.003;             ///< rad/s, zero-rate observation at rest. Default 0.003
+    double acc_rest_std = 0.05;              ///< m/s^2, accel observation at rest. Default 0.05
+    double mag_noise_rel = 0.02;             ///< magnetometer std per sample, fraction of F. Default 0.02
+    double level_std = 0.1;                  ///< rad, flat-road pseudo-observation per sample (vehicle mode). Default 0.1
+    double free_acc_std = 0.5;               ///< m/s^2, accel in motion (free mode). Default 0.5
+    double free_acc_norm_tolerance = 0.5;    ///< m/s^2, ||f| - g| allowed for it. Default 0.5
+    double free_max_rate = 2.0;              ///< rad/s, |w| allowed for it. Default 2
+    double initial_tilt_std = 0.05;          ///< rad. Default 0.05
+    double initial_heading_std = 0.2;        ///< rad. Default 0.2
+    double initial_bias_std = 0.002;         ///< rad/s, residual after stage 1. Default 0.002
+    bool gate_norm = true;                   ///< Default true (needs a calibrated magnetometer)
+    double gate_norm_rel = 0.06;             ///< fraction of F. Default 0.06
+    bool gate_dip = true;                    ///< Default true
+    double gate_dip_rad = 0.07;              ///< rad (4 deg). Default 0.07
+    bool gate_nis = true;                    ///< Default true
+    double gate_nis_threshold = 16.27;       ///< chi2(3) at 0.999. Default 16.27
+    double nis_lockout_s = 5.0;              ///< s of NIS-only rejections before forcing. Default 5
+    double max_dt = 0.1;                     ///< s, longer steps are clamped (a gap). Default 0.1
+};
+
+/// The Earth field the heading filter works against, in the magnetometer's units.
+struct HeadingReference {
+    double intensity = 1.0;        ///< F, mag units
+    double inclination = 0.0;      ///< I, rad, positive down
+    double declination = 0.0;      ///< D, rad, east positive (for the true heading only)
+};
+
+class HeadingFilter {
+public:
+    static constexpr int kStates = 6;
+    using StateVector = Eigen::Matrix<double, kStates, 1>;
+    using Covariance = Eigen::Matrix<double, kStates, kStates>;
+
+    struct State {
+        bool initialized = false;
+        Quat q_nb = Quat::Identity();  ///< body to NED, magnetic north
+        Vec3 residual_gyr_bias = Vec3::Zero();  ///< rad/s, body
+        Covariance P = Covariance::Zero();
+        std::int64_t last_time_us = 0;
+        double nis_reject_time = 0.0;  ///< s of consecutive NIS-only rejections
+    };
+
+    explicit HeadingFilter(const HeadingFilterParams& params = {});
+
+    void setCalibration(const Calibration& calibration) { calibration_ = calibration; }
+    const Calibration& calibration() const { return calibration_; }
+    void setReference(const HeadingReference& reference);
+    const HeadingReference& reference() const { return reference_; }
+
+    /// One sample (sensor frame, raw). `at_rest`: the detector's verdict.
+    /// Returns what happened to the magnetometer reading.
+    MagStatus update(const ImuSample& sample, bool at_rest);
+
+    /// Starts from a known attitude (body to NED, magnetic north), e.g. stage 1's.
+    void initialize(const Quat& q_nb, std::int64_t time_us);
+
+    bool initialized() const { return state_.initialized; }
+    Quat attitude() const { return state_.q_nb; }              ///< q_nb, magnetic north
+    Quat attitudeTrue() const;                                   ///< q_nb, true north
+    Quat sensorAttitudeTrue() const;                             ///< q_ns = q_nb(true) * q_bs
+    double headingMagnetic() const;                              ///< rad, (-pi, pi]
+    double headingTrue() const;                                  ///< rad, (-pi, pi]
+    double headingStd() const;                                   ///< rad
+    double roll() const;                                         ///< rad
+    double pitch() const;                                        ///< rad
+    double rollStd() const;                                      ///< rad, first order
+    double pitchStd() const;                                     ///< rad, first order
+    Vec3 residualGyrBias() const { return state_.residual_gyr_bias; }
+    MagStatus lastMagStatus() const { return last_mag_status_; }
+    double lastMagNis() const { return last_mag_nis_; }
+
+    const State& state() const { return state_; }
+    void setState(const State& state) { state_ = state; }
+    void reset();
+    const HeadingFilterParams& params() const { return params_; }
+
+    // For the Jacobian tests: predictions and Jacobians at the current state.
+    Vec3 predictAcc() const;
+    Vec3 predictMag() const;
+    Eigen::Vector2d predictLevel() const;
+    Eigen::Matrix<double, 3, kStates> accJacobian() const;
+    Eigen::Matrix<double, 3, kStates> magJacobian() const;
+    Eigen::Matrix<double, 2, kStates> levelJacobian() const;
+    State injected(const StateVector& dx) const;
+    Eigen::Matrix<double, 1, 3> headingJacobian() const;  ///< d psi / d phi
+
+private:
+    void propagate(const Vec3& gyr_b, double dt);
+    template <int M>
+    void applyUpdate(const Eigen::Matrix<double, M, kStates>& H,
+                     const Eigen::Matrix<double, M, M>& R,
+                     const Eigen::Matrix<double, M, 1>& z);
+    MagStatus magUpdate(const Vec3& mag_b, double dt);
+
+    HeadingFilterParams params_;
+    Calibration calibration_;
+    HeadingReference reference_;
+    Vec3 field_n_ = Vec3::UnitX();
+    Quat q_bs_ = Quat::Identity();
+    State state_;
+    MagStatus last_mag_status_ = MagStatus::kNoSample;
+    double last_mag_nis_ = 0.0;
+};
+
+}  // namespace maghead::estimation
