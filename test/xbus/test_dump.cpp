@@ -1,6 +1,7 @@
 // maghead-dump, the program, on the real captures: every golden value of einride/xsens-go comes
 // out of its JSON lines, every frame is found, and the summary counts what was wrong.
 #include <catch2/catch.hpp>
+#include <unistd.h>
 
 #include <bitset>
 #include <cstdio>
@@ -36,7 +37,9 @@ std::string slurp(const std::string& path) {
 // Runs build/bin/maghead-dump with `argument` (and optionally a file on stdin).
 DumpResult runDump(const std::string& argument, const std::string& stdin_path = "") {
     static int run_number = 0;
-    const std::string base = std::string(MAGHEAD_BIN_DIR) + "/test_dump_" + std::to_string(++run_number);
+    // The pid keeps test processes that CTest runs in parallel off each other's files.
+    const std::string base = std::string(MAGHEAD_BIN_DIR) + "/test_dump_" + std::to_string(::getpid()) + "_" +
+                             std::to_string(++run_number);
     std::string command = std::string(MAGHEAD_BIN_DIR) + "/maghead-dump '" + argument + "'";
     if (!stdin_path.empty()) command += " < '" + stdin_path + "'";
     command += " > '" + base + ".out' 2> '" + base + ".err'";
