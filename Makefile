@@ -4,7 +4,7 @@ BUILD_ASAN ?= build-asan
 JOBS       ?= $(shell nproc)
 CMAKE_GEN  := -G Ninja
 
-.PHONY: all deps configure build test test-unit test-asan bench install format clean
+.PHONY: all deps configure build test test-unit test-asan bench eval install format clean
 
 all: build
 
@@ -19,9 +19,11 @@ configure: $(BUILD)/build.ninja
 build: deps configure
 	cmake --build $(BUILD) -j $(JOBS)
 
-# The sanitizer build: clang, ASan + UBSan, core, unit tests and fuzz targets only.
+# The sanitizer build: clang, ASan + UBSan, core, unit tests and fuzz targets only. -O1 as the
+# sanitizers advise: unoptimised Eigen would make the tests crawl; assertions stay on.
 $(BUILD_ASAN)/build.ninja: deps CMakeLists.txt
 	CC=clang CXX=clang++ cmake -S . -B $(BUILD_ASAN) $(CMAKE_GEN) -DCMAKE_BUILD_TYPE=Debug \
+	    -DCMAKE_C_FLAGS_DEBUG="-O1 -g" -DCMAKE_CXX_FLAGS_DEBUG="-O1 -g" \
 	    -DMAGHEAD_WERROR=ON -DMAGHEAD_SANITIZE=ON
 
 test-asan: deps $(BUILD_ASAN)/build.ninja
@@ -38,6 +40,11 @@ test: build
 # Benchmarks print figures; they are not tests and never fail on speed.
 bench: build
 	@for bench in $(BUILD)/bin/bench_*; do [ -x "$$bench" ] || continue; echo "== $$bench"; "$$bench" || exit 1; done
+
+# Accuracy against VQF and x-io Fusion on BROAD and simulated drives (a venv in the build tree;
+# needs PyPI). Not part of `make test`.
+eval: build
+	tools/eval/run $(BUILD)
 
 install: build
 	cmake --install $(BUILD)
