@@ -1,7 +1,7 @@
 // maghead-dump, the program, on the real captures: every golden value of einride/xsens-go comes
 // out of its JSON lines, every frame is found, and the summary counts what was wrong.
-#include <catch2/catch.hpp>
 #include <unistd.h>
+#include <catch2/catch.hpp>
 
 #include <bitset>
 #include <cstdio>
@@ -199,7 +199,8 @@ TEST_CASE("maghead-dump on a damaged stream: replies, junk and a bad frame", "[x
     // The first frame of the capture (4 + 0x62 + 1 = 103 bytes) with a data byte broken, then the rest.
     capture[0x62 + 4] ^= 0xFF;
     stream.insert(stream.end(), capture.begin(), capture.end());
-    const std::string path = std::string(MAGHEAD_BIN_DIR) + "/test_dump_damaged.bin";
+    const std::string path =
+        std::string(MAGHEAD_BIN_DIR) + "/test_dump_damaged_" + std::to_string(::getpid()) + ".bin";
     {
         std::ofstream out(path, std::ios::binary);
         out.write(reinterpret_cast<const char*>(stream.data()), static_cast<std::streamsize>(stream.size()));
