@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
+#include <ctime>
 #include <fstream>
 #include <iterator>
 #include <new>
@@ -85,8 +86,16 @@ std::vector<std::uint8_t> daemonStream(std::size_t target_bytes) {
     return stream;
 }
 
+// CPU time of this thread: on a shared machine the wall clock also counts other processes' turns.
+double cpuSeconds() {
+    timespec t{};
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+    return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
+}
+
 struct Result {
     double seconds = 0;
+    double cpu_seconds = 0;
     std::uint64_t messages = 0;
     std::uint64_t allocations = 0;
     double checksum = 0;  // keeps the decoded values alive
@@ -107,6 +116,7 @@ Result run(const std::vector<std::uint8_t>& stream, std::size_t chunk, bool deco
         if (message.packet_counter) r.checksum += *message.packet_counter;
     };
     const std::uint64_t allocations_before = g_allocations.load();
+    const double cpu_start = cpuSeconds();
     const auto start = std::chrono::steady_clock::now();
     for (std::size_t pos = 0; pos < stream.size(); pos += chunk) {
         const std::size_t n = std::min(chunk, stream.size() - pos);
@@ -114,6 +124,7 @@ Result run(const std::vector<std::uint8_t>& stream, std::size_t chunk, bool deco
     }
     framer.finish(on_frame);
     const auto end = std::chrono::steady_clock::now();
+    r.cpu_seconds = cpuSeconds() - cpu_start;
     r.allocations = g_allocations.load() - allocations_before;
     r.seconds = std::chrono::duration<double>(end - start).count();
     return r;
@@ -122,19 +133,22 @@ Result run(const std::vector<std::uint8_t>& stream, std::size_t chunk, bool deco
 void report(const char* name, const std::vector<std::uint8_t>& stream, std::size_t chunk, bool decode) {
     Result best;
     best.seconds = 1e30;
+    double best_cpu = 1e30;
     std::uint64_t allocations = 0;
     for (int repeat = 0; repeat < 5; ++repeat) {
         const Result r = run(stream, chunk, decode);
         allocations += r.allocations;
         if (r.seconds < best.seconds) best = r;
+        if (r.cpu_seconds < best_cpu) best_cpu = r.cpu_seconds;
     }
     const double mb = static_cast<double>(stream.size()) / 1e6;
+    const double messages = static_cast<double>(best.messages);
     std::printf(
-        "%-34s chunk %6zu B: %8.1f MB/s %10.0f messages/s  %.3f allocations/message (%llu in %llu)  [%.0f]\n",
-        name, chunk, mb / best.seconds, static_cast<double>(best.messages) / best.seconds,
-        static_cast<double>(allocations) / static_cast<double>(5 * best.messages),
-        static_cast<unsigned long long>(allocations), static_cast<unsigned long long>(5 * best.messages),
-        best.checksum);
+        "%-32s chunk %4zu B: %7.1f MB/s %9.0f msg/s wall | %7.1f MB/s %9.0f msg/s CPU | "
+        "%.3f allocations/message (%llu in %llu) [%.0f]\n",
+        name, chunk, mb / best.seconds, messages / best.seconds, mb / best_cpu, messages / best_cpu,
+        static_cast<double>(allocations) / (5.0 * messages), static_cast<unsigned long long>(allocations),
+        static_cast<unsigned long long>(5 * best.messages), best.checksum);
 }
 
 }  // namespace
@@ -143,7 +157,8 @@ int main() {
     const auto real = realStream(64u << 20);
     const auto daemon = daemonStream(64u << 20);
     std::printf(
-        "bench_xbus: best of 5 runs; streams of %.1f MB (real captures repeated) and %.1f MB (daemon set)\n",
+        "bench_xbus: best of 5 runs (wall clock; CPU = this thread's CPU time); streams of %.1f MB (real "
+        "captures repeated) and %.1f MB (daemon set)\n",
         static_cast<double>(real.size()) / 1e6, static_cast<double>(daemon.size()) / 1e6);
     report("framer + decoder, real captures", real, 4096, true);
     report("framer + decoder, real captures", real, 64, true);
