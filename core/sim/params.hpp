@@ -138,12 +138,12 @@ struct SimParams {
     // Where and when.
     double latitude_deg = 45.75;  ///< the paper's site, Harbin
     double longitude_deg = 126.63;
-    double altitude_m = 150.0;
-    double decimal_year = 2026.0;  ///< for the field model
+    double altitude_m = 150.0;     ///< above the WGS84 ellipsoid
+    double decimal_year = 2026.0;  ///< for the field model (WMM2025: 2025.0 to 2030.0)
     double gravity_mps2 = kStandardGravity;
-    /// The Earth's field in NED, intensity in nT. Default: Harbin, 2026 (F 53,700 nT, I 62.4 deg,
-    /// D -10.8 deg; replace by the World Magnetic Model once core/geomag has it).
-    GeomagneticReference earth_field_nT = defaultEarthField();
+    /// The Earth's field (intensity in nT). Empty (the default): the World Magnetic Model 2025
+    /// at the place and date above; at the defaults F 55,559 nT, I 63.59 deg, D -11.34 deg.
+    std::optional<GeomagneticReference> earth_field_nT;
     /// One Xsens arbitrary unit of the magnetometer, in nT. Default 50,000 nT: a factory
     /// normalisation that is not the local field, as on a real device.
     double mag_unit_nT = 50000.0;
@@ -162,13 +162,6 @@ struct SimParams {
     std::uint16_t first_packet_counter = 0;
     std::uint32_t first_sample_time_fine = 0;  ///< 10 kHz ticks; wraps at kSampleTimeFineWrap
 
-    static GeomagneticReference defaultEarthField() {
-        GeomagneticReference field;
-        field.intensity = 53700.0;
-        field.inclination_rad = degToRad(62.4);
-        field.declination_rad = degToRad(-10.8);
-        return field;
-    }
     int imuCount() const { return scenario == Scenario::two_imu ? 2 : 1; }
 };
 

@@ -4,6 +4,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "geomag/wmm.hpp"
 #include "sim/rotation.hpp"
 
 namespace maghead::sim {
@@ -70,7 +71,20 @@ void validate(const SimParams& p) {
 Simulator::Simulator(const SimParams& params)
     : params_((validate(params), params)), motion_(params_), gnss_rng_(params.seed, kGnssStream) {
     sample_count_ = static_cast<std::int64_t>(std::floor(motion_.duration_s() * params_.rate_hz + 1e-9)) + 1;
-    earth_field_n_ = params_.earth_field_nT.fieldNedTrue() / params_.mag_unit_nT;
+    if (params_.earth_field_nT) {
+        earth_field_nT_ = *params_.earth_field_nT;
+    } else {
+        const geomag::GeodeticPosition where{params_.latitude_deg, params_.longitude_deg,
+                                             params_.altitude_m / 1000.0};
+        const geomag::FieldResult field = geomag::MagneticModel::wmm2025().field(where, params_.decimal_year);
+        if (!field)
+            throw std::invalid_argument("simulator: no WMM2025 field at the configured place and date: " +
+                                        std::string(geomag::describe(field.error)));
+        earth_field_nT_.intensity = field->total_nt;
+        earth_field_nT_.inclination_rad = degToRad(field->inclination_deg);
+        earth_field_nT_.declination_rad = degToRad(field->declination_deg);
+    }
+    earth_field_n_ = earth_field_nT_.fieldNedTrue() / params_.mag_unit_nT;
 
     const Kinematics start = motion_.evaluate(0.0);
     previous_q_nb_ = start.q_nb;

@@ -83,7 +83,9 @@ public:
     std::int64_t sampleCount() const { return sample_count_; }
     double samplePeriod() const { return 1.0 / params_.rate_hz; }
     int imuCount() const { return params_.imuCount(); }
-    /// The Earth's field in device units (NED, true north) the magnetometers see.
+    /// The Earth's field the magnetometers see (as configured, or from the WMM), intensity in nT.
+    const GeomagneticReference& earthField_nT() const { return earth_field_nT_; }
+    /// The same field in device units, NED against true north.
     Eigen::Vector3d earthFieldNed() const { return earth_field_n_; }
 
     /// The next frame; false (frame untouched) once the scenario has ended.
@@ -106,6 +108,7 @@ private:
     Motion motion_;
     std::int64_t sample_count_ = 0;
     std::int64_t index_ = 0;
+    GeomagneticReference earth_field_nT_;
     Eigen::Vector3d earth_field_n_;
     Eigen::Quaterniond previous_q_nb_;
     Eigen::Vector3d pos_ned_ = Eigen::Vector3d::Zero();

@@ -270,3 +270,28 @@ TEST_CASE("counters advance as the device's and wrap", "[sim]") {
     CHECK(times[3] == 25);
     CHECK(mags == std::vector<bool>{true, false, false, false, true, false, false, false, true, false});
 }
+
+TEST_CASE("the Earth's field comes from WMM2025 at the place and date, or from the config", "[sim]") {
+    SimParams params;
+    Simulator harbin(params);
+    // WMM2025 at 45.75 N 126.63 E, 150 m, 2026.0 (core/geomag, checked against the official values).
+    CHECK(harbin.earthField_nT().intensity == Approx(55559.0).margin(5.0));
+    CHECK(radToDeg(harbin.earthField_nT().inclination_rad) == Approx(63.59).margin(0.01));
+    CHECK(radToDeg(harbin.earthField_nT().declination_rad) == Approx(-11.34).margin(0.01));
+    CHECK(harbin.earthFieldNed().norm() == Approx(55559.0 / params.mag_unit_nT).margin(1e-4));
+
+    params.latitude_deg = 52.5;  // Berlin: another place, another field
+    params.longitude_deg = 13.4;
+    CHECK(Simulator(params).earthField_nT().declination_rad > 0.0);
+
+    params.decimal_year = 2031.0;  // outside the model's validity
+    CHECK_THROWS_WITH(Simulator(params), Catch::Contains("WMM"));
+
+    maghead::GeomagneticReference configured;
+    configured.intensity = 50000.0;
+    configured.inclination_rad = degToRad(60.0);
+    params.earth_field_nT = configured;
+    Simulator fixed(params);
+    CHECK(fixed.earthFieldNed().x() == Approx(0.5));
+    CHECK(fixed.earthFieldNed().z() == Approx(std::sin(degToRad(60.0))));
+}
