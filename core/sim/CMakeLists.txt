@@ -1,5 +1,5 @@
 # The simulator: an MTi-G710 with ground truth (motion, sensor errors, the emulated device).
-set(maghead_sim_sources params.cpp motion.cpp simulator.cpp device.cpp)
+set(maghead_sim_sources params.cpp motion.cpp simulator.cpp device.cpp csv.cpp)
 target_sources(maghead_core PRIVATE ${maghead_sim_sources})
 if(MAGHEAD_SANITIZE)
   # Unoptimised Eigen under ASan costs about 1 ms per simulated sample, and the tests simulate

@@ -136,6 +136,10 @@ void EmulatedDevice::powerUp(double t_s) {
     packet_counter_ = 0;
     config_ack_due_s_ = -1.0;
     framer_.reset();
+    if (params_.power_up_in_measurement) {
+        enterMeasurement();
+        return;
+    }
     mode_ = DeviceMode::waking_up;
     reply(xbus::mid::kWakeUp);
 }

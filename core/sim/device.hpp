@@ -51,6 +51,8 @@ struct DeviceParams {
     xbus::OutputConfiguration output_configuration;
     Misbehaviour misbehaviour;
     double filter_valid_after_s = 1.0;  ///< StatusWord "filter valid" and the quaternion from then on
+    /// Start streaming at once, without WakeUp (a capture of a configured device, for files).
+    bool power_up_in_measurement = false;
 };
 
 /// The configuration the emulator ships with: PacketCounter, SampleTimeFine, Quaternion (NED),

@@ -1,0 +1,425 @@
+// maghead-sim: an MTi-G710 with ground truth. The model and the device's protocol live in
+// core/sim (I/O-free); this file does the files, the pseudo-terminals and the timing.
+#include <fcntl.h>
+#include <poll.h>
+#include <termios.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <memory>
+#include <stdexcept>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "sim/csv.hpp"
+#include "sim/device.hpp"
+#include "sim/simulator.hpp"
+
+namespace {
+
+using namespace maghead::sim;
+
+const char kUsage[] = R"(usage: maghead-sim [options]
+
+Simulates an Xsens MTi-G710 (and the truth) and streams Xbus MTData2 as the device does.
+
+Output (one of; default stdout):
+  --out FILE            write the byte stream to FILE (the device starts streaming at once)
+  --pty                 create a pseudo-terminal, print its path on stdout, and act as the
+                        device on it (WakeUp, acks, configuration, then streaming)
+  --pty-link PATH       with --pty: also keep a symlink PATH to it (follows an unplug)
+  --out2 FILE           two-imu: the second IMU's stream (default FILE.imu2; with --pty a
+                        second pty is created and printed on the next line)
+  --truth FILE          truth CSV (t_s, heading_deg, q_nb, roll, pitch, static, disturbed, ...)
+  --csv FILE            the CSV interchange format of shared/data/README.md (mag in uT)
+  --fast                as fast as possible (default: real time). With --pty, the scenario
+                        advances as fast as the reader takes the data while it is measuring
+Scenario:
+  --scenario NAME       calibration | vehicle | parked | two-imu (default vehicle)
+  --seed N              (default 1)
+  --rate HZ             inertial rate, 1..400, dividing 10000 (default 100)
+  --mag-rate HZ         magnetometer rate, <= 100 (default 100)
+  --hold S              calibration hold, and parked time at each heading (default 120)
+  --random-poses N      calibration: N arbitrary static poses instead of x, y, z up
+  --tremor              calibration: hand tremor during holds and moves
+  --with-calibration    vehicle/two-imu: the calibration holds first, then mount and drive
+  --slopes              vehicle: road grades up to +-3 deg
+  --disturbance F       peak power-line disturbance as a fraction of the field (default 0.25)
+  --hard-iron X,Y,Z     first IMU's hard iron in nT, sensor frame
+  --hard-iron2 X,Y,Z    second IMU's hard iron in nT
+  --mag-unit NT         nT per Xsens arbitrary unit (default 50000)
+  --lat DEG --lon DEG --alt M --year Y   place and date for WMM2025 (default Harbin, 2026.0)
+  --orientation-error DEG   yaw error (std) of the device's own orientation (default 0.8)
+  --ideal               no noise, no biases, no hard iron
+Misbehaviour (for tests of the host):
+  --drop-rate P         lose each byte sent with probability P
+  --flip-rate P         flip one bit of each byte sent with probability P
+  --stall-at S --stall-for S     go silent at device time S for a while
+  --unplug-at S --unplug-for S   close the pty at S, reopen it (a new path) later
+  --stream-during-config S       keep streaming S seconds after GoToConfig before the ack
+  --refuse-config       answer SetOutputConfiguration with an error
+  --help
+)";
+
+[[noreturn]] void die(const std::string& message) {
+    std::fprintf(stderr, "maghead-sim: %s\n", message.c_str());
+    std::exit(2);
+}
+
+double parseNumber(const std::string& option, const char* text) {
+    char* end = nullptr;
+    errno = 0;
+    const double value = std::strtod(text, &end);
+    if (errno != 0 || end == text || *end != '\0' || !std::isfinite(value))
+        die(option + ": '" + text + "' is not a number");
+    return value;
+}
+
+Eigen::Vector3d parseVector(const std::string& option, const char* text) {
+    Eigen::Vector3d v;
+    char tail = 0;
+    if (std::sscanf(text, "%lf,%lf,%lf%c", &v.x(), &v.y(), &v.z(), &tail) != 3)
+        die(option + ": expected X,Y,Z, got '" + text + "'");
+    return v;
+}
+
+struct Options {
+    SimParams sim;
+    DeviceParams device;
+    std::string out_path, out2_path, truth_path, csv_path, pty_link;
+    bool pty = false;
+    bool fast = false;
+};
+
+Options parse(int argc, char** argv) {
+    Options o;
+    bool ideal = false;
+    std::optional<Eigen::Vector3d> hard_iron[2];
+    std::optional<double> orientation_error_deg;
+    for (int i = 1; i < argc; ++i) {
+        const std::string arg = argv[i];
+        auto value = [&]() -> const char* {
+            if (i + 1 >= argc) die(arg + " needs a value");
+            return argv[++i];
+        };
+        auto number = [&]() { return parseNumber(arg, value()); };
+        auto integer = [&]() {
+            const double v = number();
+            if (v != std::floor(v) || v < 0 || v > 1e9) die(arg + " needs a whole number >= 0");
+            return static_cast<long long>(v);
+        };
+        if (arg == "--help" || arg == "-h") {
+            std::fputs(kUsage, stdout);
+            std::exit(0);
+        } else if (arg == "--out")
+            o.out_path = value();
+        else if (arg == "--out2")
+            o.out2_path = value();
+        else if (arg == "--pty")
+            o.pty = true;
+        else if (arg == "--pty-link")
+            o.pty_link = value();
+        else if (arg == "--truth")
+            o.truth_path = value();
+        else if (arg == "--csv")
+            o.csv_path = value();
+        else if (arg == "--fast")
+            o.fast = true;
+        else if (arg == "--scenario") {
+            try {
+                o.sim.scenario = parseScenario(value());
+            } catch (const std::invalid_argument& e) {
+                die(e.what());
+            }
+        } else if (arg == "--seed")
+            o.sim.seed = static_cast<std::uint64_t>(integer());
+        else if (arg == "--rate")
+            o.sim.rate_hz = static_cast<int>(integer());
+        else if (arg == "--mag-rate")
+            o.sim.mag_rate_hz = static_cast<int>(integer());
+        else if (arg == "--hold")
+            o.sim.calibration.hold_s = o.sim.parked.hold_s = number();
+        else if (arg == "--random-poses")
+            o.sim.calibration.random_pose_count = static_cast<int>(integer());
+        else if (arg == "--tremor")
+            o.sim.calibration.withTremor();
+        else if (arg == "--with-calibration")
+            o.sim.vehicle.with_calibration = true;
+        else if (arg == "--slopes")
+            o.sim.vehicle.slopes = true;
+        else if (arg == "--disturbance")
+            o.sim.vehicle.disturbance_strength = number();
+        else if (arg == "--hard-iron")
+            hard_iron[0] = parseVector(arg, value());
+        else if (arg == "--hard-iron2")
+            hard_iron[1] = parseVector(arg, value());
+        else if (arg == "--mag-unit")
+            o.sim.mag_unit_nT = number();
+        else if (arg == "--lat")
+            o.sim.latitude_deg = number();
+        else if (arg == "--lon")
+            o.sim.longitude_deg = number();
+        else if (arg == "--alt")
+            o.sim.altitude_m = number();
+        else if (arg == "--year")
+            o.sim.decimal_year = number();
+        else if (arg == "--orientation-error")
+            orientation_error_deg = number();
+        else if (arg == "--ideal")
+            ideal = true;
+        else if (arg == "--drop-rate")
+            o.device.misbehaviour.drop_byte_probability = number();
+        else if (arg == "--flip-rate")
+            o.device.misbehaviour.flip_bit_probability = number();
+        else if (arg == "--stall-at")
+            o.device.misbehaviour.stall_at_s = number();
+        else if (arg == "--stall-for")
+            o.device.misbehaviour.stall_s = number();
+        else if (arg == "--unplug-at")
+            o.device.misbehaviour.unplug_at_s = number();
+        else if (arg == "--unplug-for")
+            o.device.misbehaviour.unplug_s = number();
+        else if (arg == "--stream-during-config")
+            o.device.misbehaviour.stream_during_config_s = number();
+        else if (arg == "--refuse-config")
+            o.device.misbehaviour.refuse_output_configuration = true;
+        else
+            die("unknown option '" + arg + "' (see --help)");
+    }
+    if (ideal) o.sim.imu[0] = o.sim.imu[1] = ImuErrorParams::ideal();
+    for (int k = 0; k < 2; ++k)
+        if (hard_iron[k]) o.sim.imu[k].hard_iron_nT = *hard_iron[k];
+    if (orientation_error_deg)
+        o.sim.device_orientation.yaw_std_rad = maghead::degToRad(*orientation_error_deg);
+    if (o.pty && !o.out_path.empty()) die("--pty and --out exclude each other");
+    if (!o.pty_link.empty() && !o.pty) die("--pty-link needs --pty");
+    if (o.device.misbehaviour.unplug_at_s >= 0.0 && !o.pty) die("--unplug-at needs --pty");
+    const auto& m = o.device.misbehaviour;
+    if (m.drop_byte_probability < 0 || m.drop_byte_probability > 1 || m.flip_bit_probability < 0 ||
+        m.flip_bit_probability > 1)
+        die("--drop-rate and --flip-rate are probabilities in [0, 1]");
+    // A file or stdout is a capture of a configured device: streaming from the first sample.
+    o.device.power_up_in_measurement = !o.pty;
+    return o;
+}
+
+/// Where one device's bytes go: a file, stdout, or a pty whose other side is the host.
+class Port {
+public:
+    static Port file(const std::string& path) {
+        Port port;
+        port.fd_ = path == "-" ? STDOUT_FILENO : ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+        if (port.fd_ < 0) die("cannot write " + path + ": " + std::strerror(errno));
+        return port;
+    }
+    static Port pty(const std::string& link) {
+        Port port;
+        port.is_pty_ = true;
+        port.link_ = link;
+        port.openPty();
+        return port;
+    }
+    Port(Port&& other) noexcept { *this = std::move(other); }
+    Port& operator=(Port&& other) noexcept {
+        std::swap(fd_, other.fd_);
+        std::swap(slave_fd_, other.slave_fd_);
+        std::swap(is_pty_, other.is_pty_);
+        std::swap(path_, other.path_);
+        std::swap(link_, other.link_);
+        return *this;
+    }
+    ~Port() { close(); }
+
+    const std::string& path() const { return path_; }
+    bool isPty() const { return is_pty_; }
+    bool open() const { return fd_ >= 0; }
+
+    /// What the host has sent (pty only), without waiting.
+    std::size_t read(std::uint8_t* buffer, std::size_t size) {
+        if (!is_pty_ || fd_ < 0) return 0;
+        const ssize_t got = ::read(fd_, buffer, size);
+        return got > 0 ? static_cast<std::size_t>(got) : 0;
+    }
+    /// Sends bytes. A pty nobody reads fills up: then, like a serial line, the rest is lost
+    /// (returns false), unless `wait` (fast mode), which waits for the reader.
+    bool write(std::span<const std::uint8_t> bytes, bool wait) {
+        std::size_t done = 0;
+        while (done < bytes.size() && fd_ >= 0) {
+            const ssize_t n = ::write(fd_, bytes.data() + done, bytes.size() - done);
+            if (n > 0) {
+                done += static_cast<std::size_t>(n);
+                continue;
+            }
+            if (n < 0 && errno == EINTR) continue;
+            if (n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK) && wait) {
+                pollfd p{fd_, POLLOUT, 0};
+                ::poll(&p, 1, 100);
+                continue;
+            }
+            if (n < 0 && !(errno == EAGAIN || errno == EWOULDBLOCK) && !is_pty_)
+                die(std::string("write failed: ") + std::strerror(errno));
+            return false;
+        }
+        return true;
+    }
+    /// An unplug: the host sees the line go away.
+    void close() {
+        if (fd_ >= 0 && fd_ != STDOUT_FILENO) ::close(fd_);
+        if (slave_fd_ >= 0) ::close(slave_fd_);
+        fd_ = slave_fd_ = -1;
+    }
+    /// The device is plugged in again: a new pty (the kernel picks a new path; the link follows).
+    void reopen() {
+        close();
+        openPty();
+    }
+
+private:
+    Port() = default;
+
+    void openPty() {
+        fd_ = ::posix_openpt(O_RDWR | O_NOCTTY | O_NONBLOCK);
+        if (fd_ < 0 || ::grantpt(fd_) != 0 || ::unlockpt(fd_) != 0)
+            die(std::string("cannot create a pty: ") + std::strerror(errno));
+        path_ = ::ptsname(fd_);
+        // Hold the slave open ourselves: raw mode sticks, and the pty lives while clients come
+        // and go, as a serial port does.
+        slave_fd_ = ::open(path_.c_str(), O_RDWR | O_NOCTTY);
+        if (slave_fd_ < 0) die("cannot open " + path_ + ": " + std::strerror(errno));
+        termios tio{};
+        if (::tcgetattr(slave_fd_, &tio) != 0) die("tcgetattr " + path_ + ": " + std::strerror(errno));
+        ::cfmakeraw(&tio);
+        ::cfsetispeed(&tio, B115200);
+        ::cfsetospeed(&tio, B115200);
+        if (::tcsetattr(slave_fd_, TCSANOW, &tio) != 0)
+            die("tcsetattr " + path_ + ": " + std::strerror(errno));
+        if (!link_.empty()) {
+            const std::string temporary = link_ + ".new";
+            ::unlink(temporary.c_str());
+            if (::symlink(path_.c_str(), temporary.c_str()) != 0 ||
+                ::rename(temporary.c_str(), link_.c_str()) != 0)
+                die("cannot link " + link_ + " to " + path_ + ": " + std::strerror(errno));
+        }
+    }
+
+    int fd_ = -1;
+    int slave_fd_ = -1;
+    bool is_pty_ = false;
+    std::string path_;
+    std::string link_;
+};
+
+struct CsvFile {
+    std::FILE* file = nullptr;
+    explicit CsvFile(const std::string& path, const std::string& header) {
+        if (path.empty()) return;
+        file = std::fopen(path.c_str(), "w");
+        if (!file) die("cannot write " + path + ": " + std::strerror(errno));
+        std::fprintf(file, "%s\n", header.c_str());
+    }
+    ~CsvFile() {
+        if (file) std::fclose(file);
+    }
+    void row(std::span<const char> text) {
+        if (!file) return;
+        std::fwrite(text.data(), 1, text.size(), file);
+        std::fputc('\n', file);
+    }
+};
+
+int run(const Options& o) {
+    Simulator sim(o.sim);
+    const int imu_count = sim.imuCount();
+    std::vector<std::unique_ptr<EmulatedDevice>> devices;
+    std::vector<Port> ports;
+    for (int i = 0; i < imu_count; ++i) {
+        DeviceParams params = o.device;
+        params.device_id += static_cast<std::uint32_t>(i);
+        devices.push_back(std::make_unique<EmulatedDevice>(o.sim, params, i));
+        if (o.pty) {
+            const std::string link = o.pty_link.empty() ? "" : o.pty_link + (i == 0 ? "" : "2");
+            ports.push_back(Port::pty(link));
+            std::printf("%s\n", ports.back().path().c_str());
+        } else {
+            std::string path = o.out_path.empty() ? "-" : o.out_path;
+            if (i == 1) path = !o.out2_path.empty() ? o.out2_path : (path == "-" ? "" : path + ".imu2");
+            if (path.empty()) die("two-imu on stdout: give --out and --out2 (or --pty)");
+            ports.push_back(Port::file(path));
+        }
+    }
+    std::fflush(stdout);
+
+    CsvFile truth(o.truth_path, truthCsvHeader(imu_count));
+    std::string interchange_header = "# maghead-sim " + std::string(scenarioName(o.sim.scenario)) + " seed " +
+                                     std::to_string(o.sim.seed) + "; mag in uT\n" + interchangeCsvHeader();
+    CsvFile interchange(o.csv_path, interchange_header);
+    const double declination = sim.earthField_nT().declination_rad;
+
+    const auto start = std::chrono::steady_clock::now();
+    const Misbehaviour& m = o.device.misbehaviour;
+    bool unplugged = false, replugged = false;
+    Frame frame;
+    char row[2048];
+    std::uint8_t input[4096];
+    while (sim.next(frame)) {
+        const double t = frame.truth.t_s;
+        const bool measuring = devices[0]->mode() == DeviceMode::measurement;
+        if (!o.fast || (o.pty && !measuring))
+            std::this_thread::sleep_until(start + std::chrono::duration<double>(t));
+        if (m.unplug_at_s >= 0.0 && !unplugged && t >= m.unplug_at_s) {
+            unplugged = true;
+            for (Port& port : ports) port.close();
+            std::fprintf(stderr, "maghead-sim: unplugged at %.2f s\n", t);
+        }
+        if (unplugged && !replugged && t >= m.unplug_at_s + m.unplug_s) {
+            replugged = true;
+            for (std::size_t i = 0; i < ports.size(); ++i) {
+                ports[i].reopen();
+                devices[i]->powerUp(t);
+                std::printf("%s\n", ports[i].path().c_str());
+            }
+            std::fflush(stdout);
+            std::fprintf(stderr, "maghead-sim: plugged in again at %.2f s\n", t);
+        }
+        for (std::size_t i = 0; i < ports.size(); ++i) {
+            EmulatedDevice& device = *devices[i];
+            if (const std::size_t got = ports[i].read(input, sizeof input); got > 0)
+                device.receive({input, got});
+            device.onSample(frame);
+            if (ports[i].open()) ports[i].write(device.output(), o.fast);
+            device.clearOutput();
+        }
+        if (truth.file) truth.row({row, formatTruthCsvRow(frame, row)});
+        if (interchange.file)
+            interchange.row({row, formatInterchangeCsvRow(frame, 0, o.sim.mag_unit_nT, declination, row)});
+    }
+    for (std::size_t i = 0; i < devices.size(); ++i) {
+        const DeviceStats& s = devices[i]->stats();
+        std::fprintf(
+            stderr,
+            "maghead-sim: imu %zu: %llu packets, %llu bytes, %llu commands, %llu errors sent, "
+            "%llu bytes dropped, %llu bits flipped\n",
+            i + 1, static_cast<unsigned long long>(s.packets), static_cast<unsigned long long>(s.bytes_sent),
+            static_cast<unsigned long long>(s.commands), static_cast<unsigned long long>(s.errors_sent),
+            static_cast<unsigned long long>(s.bytes_dropped),
+            static_cast<unsigned long long>(s.bits_flipped));
+    }
+    return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    const Options options = parse(argc, argv);
+    try {
+        return run(options);
+    } catch (const std::exception& e) {
+        die(e.what());
+    }
+}
