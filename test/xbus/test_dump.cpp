@@ -1,5 +1,6 @@
 // maghead-dump, the program, on the real captures: every golden value of einride/xsens-go comes
 // out of its JSON lines, every frame is found, and the summary counts what was wrong.
+#include <unistd.h>
 #include <catch2/catch.hpp>
 
 #include <bitset>
@@ -36,7 +37,9 @@ std::string slurp(const std::string& path) {
 // Runs build/bin/maghead-dump with `argument` (and optionally a file on stdin).
 DumpResult runDump(const std::string& argument, const std::string& stdin_path = "") {
     static int run_number = 0;
-    const std::string base = std::string(MAGHEAD_BIN_DIR) + "/test_dump_" + std::to_string(++run_number);
+    // The pid keeps test processes that CTest runs in parallel off each other's files.
+    const std::string base = std::string(MAGHEAD_BIN_DIR) + "/test_dump_" + std::to_string(::getpid()) + "_" +
+                             std::to_string(++run_number);
     std::string command = std::string(MAGHEAD_BIN_DIR) + "/maghead-dump '" + argument + "'";
     if (!stdin_path.empty()) command += " < '" + stdin_path + "'";
     command += " > '" + base + ".out' 2> '" + base + ".err'";
@@ -196,7 +199,8 @@ TEST_CASE("maghead-dump on a damaged stream: replies, junk and a bad frame", "[x
     // The first frame of the capture (4 + 0x62 + 1 = 103 bytes) with a data byte broken, then the rest.
     capture[0x62 + 4] ^= 0xFF;
     stream.insert(stream.end(), capture.begin(), capture.end());
-    const std::string path = std::string(MAGHEAD_BIN_DIR) + "/test_dump_damaged.bin";
+    const std::string path =
+        std::string(MAGHEAD_BIN_DIR) + "/test_dump_damaged_" + std::to_string(::getpid()) + ".bin";
     {
         std::ofstream out(path, std::ios::binary);
         out.write(reinterpret_cast<const char*>(stream.data()), static_cast<std::streamsize>(stream.size()));
