@@ -20,13 +20,23 @@ Vec3 blockStd(const HardIronFilter::Covariance& P, int i0) {
 }
 }  // namespace
 
-HardIronFilter::HardIronFilter(const HardIronFilterParams& params) : params_(params) { reset(); }
+HardIronFilter::HardIronFilter(const HardIronFilterParams& params) : params_(params) {
+    reset();
+}
 
-void HardIronFilter::reset() { state_ = State{}; }
+void HardIronFilter::reset() {
+    state_ = State{};
+}
 
-Vec3 HardIronFilter::hardIronStd() const { return blockStd(state_.P, kHardIron); }
-Vec3 HardIronFilter::gyrBiasStd() const { return blockStd(state_.P, kGyrBias); }
-Vec3 HardIronFilter::accBiasStd() const { return blockStd(state_.P, kAccBias); }
+Vec3 HardIronFilter::hardIronStd() const {
+    return blockStd(state_.P, kHardIron);
+}
+Vec3 HardIronFilter::gyrBiasStd() const {
+    return blockStd(state_.P, kGyrBias);
+}
+Vec3 HardIronFilter::accBiasStd() const {
+    return blockStd(state_.P, kAccBias);
+}
 
 double HardIronFilter::fieldIntensityStd() const {
     const double norm = state_.field_g.norm();
@@ -75,10 +85,12 @@ void HardIronFilter::initialize(const ImuSample& sample) {
     P(0, 0) = tilt2;
     P(1, 1) = tilt2;
     P(2, 2) = params_.initial_heading_std * params_.initial_heading_std;
-    P.block<3, 3>(kGyrBias, kGyrBias).diagonal().setConstant(
-        params_.initial_gyr_bias_std * params_.initial_gyr_bias_std);
-    P.block<3, 3>(kAccBias, kAccBias).diagonal().setConstant(
-        params_.initial_acc_bias_std * params_.initial_acc_bias_std);
+    P.block<3, 3>(kGyrBias, kGyrBias)
+        .diagonal()
+        .setConstant(params_.initial_gyr_bias_std * params_.initial_gyr_bias_std);
+    P.block<3, 3>(kAccBias, kAccBias)
+        .diagonal()
+        .setConstant(params_.initial_acc_bias_std * params_.initial_acc_bias_std);
     const double hi = params_.initial_hard_iron_rel * s.field_scale;
     const double fi = params_.initial_field_rel * s.field_scale;
     P.block<3, 3>(kHardIron, kHardIron).diagonal().setConstant(hi * hi);
@@ -150,8 +162,7 @@ HardIronFilter::State HardIronFilter::injected(const StateVector& dx) const {
 
 template <int M>
 void HardIronFilter::applyUpdate(const Eigen::Matrix<double, M, kStates>& H,
-                                 const Eigen::Matrix<double, M, M>& R,
-                                 const Eigen::Matrix<double, M, 1>& z) {
+                                 const Eigen::Matrix<double, M, M>& R, const Eigen::Matrix<double, M, 1>& z) {
     const auto result = kalmanUpdate<kStates, M>(state_.P, H, R, z);
     if (!result.ok) return;
     State& s = state_;
@@ -199,7 +210,10 @@ void HardIronFilter::update(const ImuSample& sample, bool at_rest) {
     state_.last_time_us = sample.device_time_us;
     if (!(dt > 0.0)) dt = 0.0;
     dt = std::min(dt, params_.max_dt);
-    if (sample.has_gyr && dt > 0.0) propagate(sample.gyr, dt);
+    // At rest the true rate is zero: hold the gyro frame still (rate = bias estimate) so that
+    // gyro noise does not random-walk it; the field in that frame then stays put while it is
+    // still poorly known (its Jacobian couples frame drift and field error).
+    if (sample.has_gyr && dt > 0.0) propagate(at_rest ? state_.gyr_bias : sample.gyr, dt);
     if (!at_rest) return;
 
     using Mat33 = Eigen::Matrix<double, 3, 3>;

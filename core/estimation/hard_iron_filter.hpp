@@ -34,7 +34,8 @@ namespace maghead::estimation {
 ///   reference, and the reference for stage 2 (the field where the vehicle is, as measured).
 ///
 /// Models (dt from the device clock):
-///   propagation  q_g <- q_g * exp((w~ - b_g) dt);
+///   propagation  q_g <- q_g * exp((w~ - b_g) dt) in motion; at rest w~ := b_g (held still:
+///                gyro noise would random-walk the frame the field lives in);
 ///                phi_dot = -C db_g + n_g;  m_g_dot = [m_g x] C_g db_g - [m_g x] C_c^T n_g
 ///                (the gyro frame drifts with the bias error, so the field in it turns);
 ///                b_g, b_a: random walks; b_hi constant.
@@ -48,24 +49,26 @@ namespace maghead::estimation {
 /// vertical axis' hard iron in a single pose, as in the paper; without it, poses spanning 3-D are
 /// needed (three poses: the paper's procedure). P reports which axis still lacks information.
 struct HardIronFilterParams {
-    double gravity = 9.81;                 ///< m/s^2. Default 9.81
-    double gyr_noise_density = 1.75e-4;    ///< rad/s/sqrt(Hz), attitude random walk. Default 1.75e-4 (0.01 deg/s/sqrt(Hz), MTi-G710)
-    double gyr_bias_walk = 2e-6;           ///< rad/s/sqrt(s), gyro bias random walk. Default 2e-6
-    double acc_bias_walk = 1e-5;           ///< m/s^2/sqrt(s), accel bias random walk. Default 1e-5
-    double gyr_rest_std = 0.003;           ///< rad/s, zero-rate observation std per sample. Default 0.003
-    double acc_rest_std = 0.03;            ///< m/s^2, accel observation std per sample (noise + tremor). Default 0.03
-    double mag_noise_rel = 0.004;          ///< magnetometer std per sample, fraction of the field. Default 0.004
-    double initial_tilt_std = 0.05;        ///< rad, tilt after levelling on one sample. Default 0.05
-    double initial_heading_std = 1e-4;     ///< rad, the gauge (see above). Default 1e-4
-    double initial_gyr_bias_std = 0.01;    ///< rad/s. Default 0.01 (MTi-G710 initial bias 0.2 deg/s)
-    double initial_acc_bias_std = 0.1;     ///< m/s^2. Default 0.1 (MTi-G710 initial bias 0.05)
-    double initial_hard_iron_rel = 2.0;    ///< std of b_hi, fraction of the field. Default 2
-    double initial_field_rel = 2.0;        ///< std of m_n, fraction of the field. Default 2
-    double nominal_field = 0.0;            ///< mag units, the field's size for the relative figures; <= 0: |first m~|. Default 0
-    double max_dt = 0.1;                   ///< s, longer steps are clamped (a gap). Default 0.1
+    double gravity = 9.80665;  ///< m/s^2. Default 9.80665
+    double gyr_noise_density =
+        1.75e-4;  ///< rad/s/sqrt(Hz), attitude random walk. Default 1.75e-4 (0.01 deg/s/sqrt(Hz), MTi-G710)
+    double gyr_bias_walk = 2e-6;   ///< rad/s/sqrt(s), gyro bias random walk. Default 2e-6
+    double acc_bias_walk = 1e-5;   ///< m/s^2/sqrt(s), accel bias random walk. Default 1e-5
+    double gyr_rest_std = 0.003;   ///< rad/s, zero-rate observation std per sample. Default 0.003
+    double acc_rest_std = 0.03;    ///< m/s^2, accel observation std per sample (noise + tremor). Default 0.03
+    double mag_noise_rel = 0.004;  ///< magnetometer std per sample, fraction of the field. Default 0.004
+    double initial_tilt_std = 0.05;      ///< rad, tilt after levelling on one sample. Default 0.05
+    double initial_heading_std = 1e-4;   ///< rad, the gauge (see above). Default 1e-4
+    double initial_gyr_bias_std = 0.01;  ///< rad/s. Default 0.01 (MTi-G710 initial bias 0.2 deg/s)
+    double initial_acc_bias_std = 0.1;   ///< m/s^2. Default 0.1 (MTi-G710 initial bias 0.05)
+    double initial_hard_iron_rel = 2.0;  ///< std of b_hi, fraction of the field. Default 2
+    double initial_field_rel = 2.0;      ///< std of m_n, fraction of the field. Default 2
+    double nominal_field =
+        0.0;  ///< mag units, the field's size for the relative figures; <= 0: |first m~|. Default 0
+    double max_dt = 0.1;  ///< s, longer steps are clamped (a gap). Default 0.1
     /// Known vertical field F sin(I) in mag units (positive down); NaN: unknown. Default NaN
     double reference_vertical = std::numeric_limits<double>::quiet_NaN();
-    double reference_vertical_std = 0.0;   ///< mag units, its uncertainty; <= 0: 2 % of it. Default 0
+    double reference_vertical_std = 0.0;  ///< mag units, its uncertainty; <= 0: 2 % of it. Default 0
 };
 
 class HardIronFilter {
@@ -76,14 +79,14 @@ public:
 
     struct State {
         bool initialized = false;
-        Quat q_gyro = Quat::Identity();   ///< gyro-integrated attitude, sensor to level frame
-        Quat q_corr = Quat::Identity();   ///< the filter's correction: attitude = q_corr * q_gyro
-        Vec3 gyr_bias = Vec3::Zero();     ///< rad/s
-        Vec3 acc_bias = Vec3::Zero();     ///< m/s^2
-        Vec3 hard_iron = Vec3::Zero();    ///< mag units, sensor frame
-        Vec3 field_g = Vec3::Zero();      ///< mag units, the Earth field in the frame of q_gyro
+        Quat q_gyro = Quat::Identity();  ///< gyro-integrated attitude, sensor to level frame
+        Quat q_corr = Quat::Identity();  ///< the filter's correction: attitude = q_corr * q_gyro
+        Vec3 gyr_bias = Vec3::Zero();    ///< rad/s
+        Vec3 acc_bias = Vec3::Zero();    ///< m/s^2
+        Vec3 hard_iron = Vec3::Zero();   ///< mag units, sensor frame
+        Vec3 field_g = Vec3::Zero();     ///< mag units, the Earth field in the frame of q_gyro
         Covariance P = Covariance::Zero();
-        double field_scale = 1.0;         ///< mag units, the nominal field size
+        double field_scale = 1.0;  ///< mag units, the nominal field size
         std::int64_t last_time_us = 0;
     };
 
@@ -134,8 +137,7 @@ private:
     void initialize(const ImuSample& sample);
     void propagate(const Vec3& gyr, double dt);
     template <int M>
-    void applyUpdate(const Eigen::Matrix<double, M, kStates>& H,
-                     const Eigen::Matrix<double, M, M>& R,
+    void applyUpdate(const Eigen::Matrix<double, M, kStates>& H, const Eigen::Matrix<double, M, M>& R,
                      const Eigen::Matrix<double, M, 1>& z);
 
     HardIronFilterParams params_;

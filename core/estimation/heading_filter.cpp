@@ -17,12 +17,18 @@ using Vec3z = Eigen::Matrix<double, 3, 1>;
 
 const char* toString(MagStatus status) {
     switch (status) {
-        case MagStatus::kUsed: return "used";
-        case MagStatus::kNoSample: return "no_sample";
-        case MagStatus::kRejectedNorm: return "rejected_norm";
-        case MagStatus::kRejectedDip: return "rejected_dip";
-        case MagStatus::kRejectedInnovation: return "rejected_innovation";
-        case MagStatus::kNotInitialized: return "not_initialized";
+        case MagStatus::kUsed:
+            return "used";
+        case MagStatus::kNoSample:
+            return "no_sample";
+        case MagStatus::kRejectedNorm:
+            return "rejected_norm";
+        case MagStatus::kRejectedDip:
+            return "rejected_dip";
+        case MagStatus::kRejectedInnovation:
+            return "rejected_innovation";
+        case MagStatus::kNotInitialized:
+            return "not_initialized";
     }
     return "unknown";
 }
@@ -56,17 +62,20 @@ void HeadingFilter::initialize(const Quat& q_nb, std::int64_t time_us) {
     P(0, 0) = tilt2;
     P(1, 1) = tilt2;
     P(2, 2) = params_.initial_heading_std * params_.initial_heading_std;
-    P.block<3, 3>(kBias, kBias).diagonal().setConstant(params_.initial_bias_std *
-                                                       params_.initial_bias_std);
+    P.block<3, 3>(kBias, kBias).diagonal().setConstant(params_.initial_bias_std * params_.initial_bias_std);
 }
 
 Quat HeadingFilter::attitudeTrue() const {
     return (Quat(rotationAboutDown(reference_.declination)) * state_.q_nb).normalized();
 }
 
-Quat HeadingFilter::sensorAttitudeTrue() const { return (attitudeTrue() * q_bs_).normalized(); }
+Quat HeadingFilter::sensorAttitudeTrue() const {
+    return (attitudeTrue() * q_bs_).normalized();
+}
 
-double HeadingFilter::headingMagnetic() const { return headingOf(state_.q_nb.toRotationMatrix()); }
+double HeadingFilter::headingMagnetic() const {
+    return headingOf(state_.q_nb.toRotationMatrix());
+}
 
 double HeadingFilter::headingTrue() const {
     return maghead::wrapRadPi(headingMagnetic() + reference_.declination);
@@ -87,8 +96,12 @@ double HeadingFilter::headingStd() const {
     return std::sqrt(std::max(0.0, (J * state_.P.block<3, 3>(kPhi, kPhi) * J.transpose())(0, 0)));
 }
 
-double HeadingFilter::roll() const { return rollOf(state_.q_nb.toRotationMatrix()); }
-double HeadingFilter::pitch() const { return pitchOf(state_.q_nb.toRotationMatrix()); }
+double HeadingFilter::roll() const {
+    return rollOf(state_.q_nb.toRotationMatrix());
+}
+double HeadingFilter::pitch() const {
+    return pitchOf(state_.q_nb.toRotationMatrix());
+}
 
 double HeadingFilter::rollStd() const {
     const Vec3 axis = state_.q_nb.toRotationMatrix().col(0);  // roll turns about body x
@@ -125,8 +138,7 @@ HeadingFilter::State HeadingFilter::injected(const StateVector& dx) const {
 
 template <int M>
 void HeadingFilter::applyUpdate(const Eigen::Matrix<double, M, kStates>& H,
-                                const Eigen::Matrix<double, M, M>& R,
-                                const Eigen::Matrix<double, M, 1>& z) {
+                                const Eigen::Matrix<double, M, M>& R, const Eigen::Matrix<double, M, 1>& z) {
     const auto result = kalmanUpdate<kStates, M>(state_.P, H, R, z);
     if (!result.ok) return;
     const Vec3 dphi = result.dx.template segment<3>(kPhi);
@@ -150,8 +162,8 @@ Eigen::Vector2d HeadingFilter::predictLevel() const {
 
 Eigen::Matrix<double, 3, HeadingFilter::kStates> HeadingFilter::accJacobian() const {
     Eigen::Matrix<double, 3, kStates> H = Eigen::Matrix<double, 3, kStates>::Zero();
-    H.block<3, 3>(0, kPhi) = state_.q_nb.toRotationMatrix().transpose() *
-                             skew(Vec3(0.0, 0.0, -params_.gravity));
+    H.block<3, 3>(0, kPhi) =
+        state_.q_nb.toRotationMatrix().transpose() * skew(Vec3(0.0, 0.0, -params_.gravity));
     return H;
 }
 
@@ -237,8 +249,7 @@ MagStatus HeadingFilter::update(const ImuSample& sample, bool at_rest) {
         const Eigen::Vector2d z = -predictLevel();
         applyUpdate<2>(levelJacobian(), R, z);
     } else if (sample.has_acc) {
-        const bool near_gravity =
-            std::abs(acc_b.norm() - params_.gravity) < params_.free_acc_norm_tolerance;
+        const bool near_gravity = std::abs(acc_b.norm() - params_.gravity) < params_.free_acc_norm_tolerance;
         const bool slow = (gyr_b - state_.residual_gyr_bias).norm() < params_.free_max_rate;
         if (near_gravity && slow) {
             const Mat33 R = Mat33::Identity() * (params_.free_acc_std * params_.free_acc_std);

@@ -49,36 +49,38 @@ enum class MotionMode : std::uint8_t {
 /// Hooks: setCalibration() may be called at any time (an online hard-iron estimator feeds it);
 /// setReference() likewise (a WMM update from a new GNSS position).
 struct HeadingFilterParams {
-    Mat3 mounting = Eigen::Vector3d(1.0, -1.0, -1.0).asDiagonal();  ///< R_bs, sensor to body. Default diag(1,-1,-1): flat MTi, x forward
+    Mat3 mounting = Eigen::Vector3d(1.0, -1.0, -1.0)
+                        .asDiagonal();  ///< R_bs, sensor to body. Default diag(1,-1,-1): flat MTi, x forward
     MotionMode mode = MotionMode::kVehicle;  ///< Default kVehicle
-    double gravity = 9.81;                   ///< m/s^2. Default 9.81
+    double gravity = 9.80665;                ///< m/s^2. Default 9.80665
     double gyr_noise_density = 1.75e-4;      ///< rad/s/sqrt(Hz). Default 1.75e-4 (MTi-G710)
     double gyr_bias_walk = 2e-5;             ///< rad/s/sqrt(s). Default 2e-5
     double gyr_rest_std = 0.003;             ///< rad/s, zero-rate observation at rest. Default 0.003
-    double acc_rest_std = 0.05;              ///< m/s^2, accel observation at rest. Default 0.05
-    double mag_noise_rel = 0.02;             ///< magnetometer std per sample, fraction of F. Default 0.02
-    double level_std = 0.1;                  ///< rad, flat-road pseudo-observation per sample (vehicle mode). Default 0.1
-    double free_acc_std = 0.5;               ///< m/s^2, accel in motion (free mode). Default 0.5
-    double free_acc_norm_tolerance = 0.5;    ///< m/s^2, ||f| - g| allowed for it. Default 0.5
-    double free_max_rate = 2.0;              ///< rad/s, |w| allowed for it. Default 2
-    double initial_tilt_std = 0.05;          ///< rad. Default 0.05
-    double initial_heading_std = 0.2;        ///< rad. Default 0.2
-    double initial_bias_std = 0.002;         ///< rad/s, residual after stage 1. Default 0.002
-    bool gate_norm = true;                   ///< Default true (needs a calibrated magnetometer)
-    double gate_norm_rel = 0.06;             ///< fraction of F. Default 0.06
-    bool gate_dip = true;                    ///< Default true
-    double gate_dip_rad = 0.07;              ///< rad (4 deg). Default 0.07
-    bool gate_nis = true;                    ///< Default true
-    double gate_nis_threshold = 16.27;       ///< chi2(3) at 0.999. Default 16.27
-    double nis_lockout_s = 5.0;              ///< s of NIS-only rejections before forcing. Default 5
-    double max_dt = 0.1;                     ///< s, longer steps are clamped (a gap). Default 0.1
+    double acc_rest_std = 0.3;    ///< m/s^2, accel observation at rest (weak: a stop that is not quite one
+                                  ///< reads as tilt). Default 0.3
+    double mag_noise_rel = 0.02;  ///< magnetometer std per sample, fraction of F. Default 0.02
+    double level_std = 0.1;     ///< rad, flat-road pseudo-observation per sample (vehicle mode). Default 0.1
+    double free_acc_std = 0.5;  ///< m/s^2, accel in motion (free mode). Default 0.5
+    double free_acc_norm_tolerance = 0.5;  ///< m/s^2, ||f| - g| allowed for it. Default 0.5
+    double free_max_rate = 2.0;            ///< rad/s, |w| allowed for it. Default 2
+    double initial_tilt_std = 0.05;        ///< rad. Default 0.05
+    double initial_heading_std = 0.2;      ///< rad. Default 0.2
+    double initial_bias_std = 0.002;       ///< rad/s, residual after stage 1. Default 0.002
+    bool gate_norm = true;                 ///< Default true (needs a calibrated magnetometer)
+    double gate_norm_rel = 0.06;           ///< fraction of F. Default 0.06
+    bool gate_dip = true;                  ///< Default true
+    double gate_dip_rad = 0.07;            ///< rad (4 deg). Default 0.07
+    bool gate_nis = true;                  ///< Default true
+    double gate_nis_threshold = 16.27;     ///< chi2(3) at 0.999. Default 16.27
+    double nis_lockout_s = 5.0;            ///< s of NIS-only rejections before forcing. Default 5
+    double max_dt = 0.1;                   ///< s, longer steps are clamped (a gap). Default 0.1
 };
 
 /// The Earth field the heading filter works against, in the magnetometer's units.
 struct HeadingReference {
-    double intensity = 1.0;        ///< F, mag units
-    double inclination = 0.0;      ///< I, rad, positive down
-    double declination = 0.0;      ///< D, rad, east positive (for the true heading only)
+    double intensity = 1.0;    ///< F, mag units
+    double inclination = 0.0;  ///< I, rad, positive down
+    double declination = 0.0;  ///< D, rad, east positive (for the true heading only)
 };
 
 class HeadingFilter {
@@ -89,7 +91,7 @@ public:
 
     struct State {
         bool initialized = false;
-        Quat q_nb = Quat::Identity();  ///< body to NED, magnetic north
+        Quat q_nb = Quat::Identity();           ///< body to NED, magnetic north
         Vec3 residual_gyr_bias = Vec3::Zero();  ///< rad/s, body
         Covariance P = Covariance::Zero();
         std::int64_t last_time_us = 0;
@@ -111,16 +113,16 @@ public:
     void initialize(const Quat& q_nb, std::int64_t time_us);
 
     bool initialized() const { return state_.initialized; }
-    Quat attitude() const { return state_.q_nb; }              ///< q_nb, magnetic north
-    Quat attitudeTrue() const;                                   ///< q_nb, true north
-    Quat sensorAttitudeTrue() const;                             ///< q_ns = q_nb(true) * q_bs
-    double headingMagnetic() const;                              ///< rad, (-pi, pi]
-    double headingTrue() const;                                  ///< rad, (-pi, pi]
-    double headingStd() const;                                   ///< rad
-    double roll() const;                                         ///< rad
-    double pitch() const;                                        ///< rad
-    double rollStd() const;                                      ///< rad, first order
-    double pitchStd() const;                                     ///< rad, first order
+    Quat attitude() const { return state_.q_nb; }  ///< q_nb, magnetic north
+    Quat attitudeTrue() const;                     ///< q_nb, true north
+    Quat sensorAttitudeTrue() const;               ///< q_ns = q_nb(true) * q_bs
+    double headingMagnetic() const;                ///< rad, (-pi, pi]
+    double headingTrue() const;                    ///< rad, (-pi, pi]
+    double headingStd() const;                     ///< rad
+    double roll() const;                           ///< rad
+    double pitch() const;                          ///< rad
+    double rollStd() const;                        ///< rad, first order
+    double pitchStd() const;                       ///< rad, first order
     Vec3 residualGyrBias() const { return state_.residual_gyr_bias; }
     MagStatus lastMagStatus() const { return last_mag_status_; }
     double lastMagNis() const { return last_mag_nis_; }
@@ -143,8 +145,7 @@ public:
 private:
     void propagate(const Vec3& gyr_b, double dt);
     template <int M>
-    void applyUpdate(const Eigen::Matrix<double, M, kStates>& H,
-                     const Eigen::Matrix<double, M, M>& R,
+    void applyUpdate(const Eigen::Matrix<double, M, kStates>& H, const Eigen::Matrix<double, M, M>& R,
                      const Eigen::Matrix<double, M, 1>& z);
     MagStatus magUpdate(const Vec3& mag_b, double dt);
 

@@ -17,10 +17,8 @@ struct KalmanInnovation {
 
 /// Innovation test without an update: the NIS of z under H, R and P (a gate looks at it first).
 template <int N, int M>
-double normalisedInnovation(const Eigen::Matrix<double, N, N>& P,
-                            const Eigen::Matrix<double, M, N>& H,
-                            const Eigen::Matrix<double, M, M>& R,
-                            const Eigen::Matrix<double, M, 1>& z) {
+double normalisedInnovation(const Eigen::Matrix<double, N, N>& P, const Eigen::Matrix<double, M, N>& H,
+                            const Eigen::Matrix<double, M, M>& R, const Eigen::Matrix<double, M, 1>& z) {
     const Eigen::Matrix<double, M, M> S = H * P * H.transpose() + R;
     const Eigen::LLT<Eigen::Matrix<double, M, M>> llt(S);
     if (llt.info() != Eigen::Success) return -1.0;
@@ -29,8 +27,7 @@ double normalisedInnovation(const Eigen::Matrix<double, N, N>& P,
 
 /// P <- (I - K H) P (I - K H)^T + K R K^T, returns dx = K z.
 template <int N, int M>
-KalmanInnovation<N, M> kalmanUpdate(Eigen::Matrix<double, N, N>& P,
-                                    const Eigen::Matrix<double, M, N>& H,
+KalmanInnovation<N, M> kalmanUpdate(Eigen::Matrix<double, N, N>& P, const Eigen::Matrix<double, M, N>& H,
                                     const Eigen::Matrix<double, M, M>& R,
                                     const Eigen::Matrix<double, M, 1>& z) {
     KalmanInnovation<N, M> out;

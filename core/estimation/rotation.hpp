@@ -27,8 +27,7 @@ inline Quat quatFromRotationVector(const Vec3& rotation) {
     const double angle = rotation.norm();
     if (angle < 1e-12) {
         // Second-order series keeps the result unit length to machine precision.
-        const Quat q(1.0 - angle * angle / 8.0, 0.5 * rotation.x(), 0.5 * rotation.y(),
-                     0.5 * rotation.z());
+        const Quat q(1.0 - angle * angle / 8.0, 0.5 * rotation.x(), 0.5 * rotation.y(), 0.5 * rotation.z());
         return q.normalized();
     }
     const double half = 0.5 * angle;
@@ -43,10 +42,14 @@ inline Quat smallAngleQuat(const Vec3& phi) {
 }
 
 /// Heading psi = atan2(C_nb[1,0], C_nb[0,0]): 0 = north, +pi/2 = east (rad, in (-pi, pi]).
-inline double headingOf(const Mat3& c_nb) { return std::atan2(c_nb(1, 0), c_nb(0, 0)); }
+inline double headingOf(const Mat3& c_nb) {
+    return std::atan2(c_nb(1, 0), c_nb(0, 0));
+}
 
 /// Roll and pitch of a body-to-NED rotation (ZYX Euler angles, rad).
-inline double rollOf(const Mat3& c_nb) { return std::atan2(c_nb(2, 1), c_nb(2, 2)); }
+inline double rollOf(const Mat3& c_nb) {
+    return std::atan2(c_nb(2, 1), c_nb(2, 2));
+}
 inline double pitchOf(const Mat3& c_nb) {
     return std::asin(std::clamp(-c_nb(2, 0), -1.0, 1.0));
 }
@@ -64,7 +67,7 @@ inline Mat3 rotationAboutDown(double angle) {
 /// both in the body frame: roll and pitch from f_b, heading from the horizontal part of m_b
 /// against magnetic north. Returns q_nb. Needs f_b not parallel to m_b.
 inline Quat attitudeFromAccMag(const Vec3& f_b, const Vec3& m_b) {
-    const Vec3 down_b = -f_b.normalized();              // n-frame z axis seen in b
+    const Vec3 down_b = -f_b.normalized();               // n-frame z axis seen in b
     const Vec3 east_b = down_b.cross(m_b).normalized();  // n-frame y axis seen in b
     const Vec3 north_b = east_b.cross(down_b);           // n-frame x axis seen in b
     Mat3 c_nb;  // rows: the n axes in b coordinates, so it maps b to n

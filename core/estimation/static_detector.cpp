@@ -6,7 +6,9 @@
 
 namespace maghead::estimation {
 
-StaticDetector::StaticDetector(const StaticDetectorParams& params) : params_(params) { reset(); }
+StaticDetector::StaticDetector(const StaticDetectorParams& params) : params_(params) {
+    reset();
+}
 
 void StaticDetector::reset() {
     window_size_ = std::clamp(params_.window_samples, 2, kMaxWindow);
@@ -14,6 +16,7 @@ void StaticDetector::reset() {
     next_ = 0;
     samples_since_resum_ = 0;
     acc_sum_.setZero();
+    gyr_sum_.setZero();
     acc_sq_sum_ = 0.0;
     gyr_sq_sum_ = 0.0;
     statistic_ = std::numeric_limits<double>::quiet_NaN();
@@ -29,6 +32,7 @@ bool StaticDetector::update(const Vec3& acc, const Vec3& gyr, double dt_s) {
         const Vec3& old_acc = acc_window_[next_];
         acc_sum_ -= old_acc;
         acc_sq_sum_ -= old_acc.squaredNorm();
+        gyr_sum_ -= gyr_window_[next_];
         gyr_sq_sum_ -= gyr_window_[next_].squaredNorm();
     } else {
         ++count_;
@@ -36,6 +40,7 @@ bool StaticDetector::update(const Vec3& acc, const Vec3& gyr, double dt_s) {
     acc_window_[next_] = acc;
     gyr_window_[next_] = gyr;
     acc_sum_ += acc;
+    gyr_sum_ += gyr;
     acc_sq_sum_ += acc.squaredNorm();
     gyr_sq_sum_ += gyr.squaredNorm();
     next_ = (next_ + 1) % window_size_;
@@ -44,10 +49,12 @@ bool StaticDetector::update(const Vec3& acc, const Vec3& gyr, double dt_s) {
     if (++samples_since_resum_ >= window_size_ && count_ == window_size_) {
         samples_since_resum_ = 0;
         acc_sum_.setZero();
+        gyr_sum_.setZero();
         acc_sq_sum_ = 0.0;
         gyr_sq_sum_ = 0.0;
         for (int i = 0; i < window_size_; ++i) {
             acc_sum_ += acc_window_[i];
+            gyr_sum_ += gyr_window_[i];
             acc_sq_sum_ += acc_window_[i].squaredNorm();
             gyr_sq_sum_ += gyr_window_[i].squaredNorm();
         }
@@ -69,7 +76,17 @@ bool StaticDetector::update(const Vec3& acc, const Vec3& gyr, double dt_s) {
     statistic_ = (acc_residual / sa2 + std::max(0.0, gyr_sq_sum_) / sg2) / (3.0 * n);
     gravity_error_ = std::abs(mean_norm - g);
 
-    const bool quiet = statistic_ < params_.threshold && gravity_error_ < params_.gravity_tolerance;
+    const bool slow = !bias_known_ || (gyr_sum_ / n).norm() < params_.max_mean_rate;
+    const bool steady = statistic_ < params_.threshold && gravity_error_ < params_.gravity_tolerance && slow;
+    // The anchor is the window mean at the start of the current quiet stretch: a slow ramp of
+    // acceleration keeps moving the mean away from it, so it can neither enter nor stay static.
+    if (steady && quiet_time_ == 0.0 && !static_) acc_anchor_ = acc_mean;
+    const bool anchored =
+        !(params_.max_acc_drift > 0.0) || (acc_mean - acc_anchor_).norm() < params_.max_acc_drift;
+    const bool quiet = steady && anchored;
+    // While static the anchor follows the mean slowly (2 s): its own noise drops out of the
+    // test, and a bias drifting over minutes does not end the rest.
+    if (static_ && quiet) acc_anchor_ += (acc_mean - acc_anchor_) * std::min(1.0, dt / 2.0);
     if (quiet) {
         quiet_time_ += dt;
         loud_time_ = 0.0;

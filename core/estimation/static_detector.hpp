@@ -20,14 +20,22 @@ namespace maghead::estimation {
 /// vehicle static is the expensive mistake (the accelerometer update then reads acceleration as
 /// tilt). Feed the gyro bias-corrected when a bias estimate exists.
 struct StaticDetectorParams {
-    int window_samples = 25;          ///< N, samples (at 100 Hz: 0.25 s). Default 25, max 256.
-    double acc_noise_std = 0.05;      ///< s_a, m/s^2: accel noise plus vibration at rest. Default 0.05
-    double gyr_noise_std = 0.01;      ///< s_g, rad/s: gyro noise plus residual bias. Default 0.01
-    double threshold = 3.0;           ///< threshold on T (dimensionless, per-axis mean ~1). Default 3
-    double gravity = 9.81;            ///< g, m/s^2. Default 9.81
-    double gravity_tolerance = 0.15;  ///< m/s^2, allowed | |mean f| - g | (bias, local g). Default 0.15
-    double enter_static_s = 0.5;      ///< s, quiet time before static is declared. Default 0.5
-    double leave_static_s = 0.0;      ///< s, loud time before moving is declared. Default 0 (at once)
+    int window_samples = 15;         ///< N, samples (at 100 Hz: 0.15 s). Default 15, max 256.
+    double acc_noise_std = 0.05;     ///< s_a, m/s^2: accel noise plus vibration at rest. Default 0.05
+    double gyr_noise_std = 0.01;     ///< s_g, rad/s: gyro noise plus residual bias. Default 0.01
+    double threshold = 1.0;          ///< threshold on T (dimensionless). Default 1
+    double gravity = 9.80665;        ///< g, m/s^2. Default 9.80665
+    double gravity_tolerance = 0.2;  ///< m/s^2, allowed | |mean f| - g | (bias, local g). Default 0.2
+    double enter_static_s = 0.25;    ///< s, quiet time before static is declared. Default 0.25
+    double leave_static_s = 0.0;     ///< s, loud time before moving is declared. Default 0 (at once)
+    /// rad/s, |mean w| over the window at most, applied once the caller knows the gyro bias
+    /// (setGyroBiasKnown): catches the slow ends of a rotation the noise-scaled test lets by.
+    double max_mean_rate = 0.004;  ///< Default 0.004
+    /// m/s^2: the window's mean specific force may move this far from its value at the start
+    /// of the quiet stretch (entering and while static). A vehicle pulling away or creeping to
+    /// a stop changes f long before the variance grows.
+    /// <= 0 disables. Default 0.01
+    double max_acc_drift = 0.01;
 };
 
 class StaticDetector {
@@ -48,6 +56,9 @@ public:
     /// Time spent in the current static/moving state, s.
     double timeInState() const { return time_in_state_; }
 
+    /// The gyro fed in is bias-corrected from now on: also test |mean w| < max_mean_rate.
+    void setGyroBiasKnown(bool known) { bias_known_ = known; }
+
     void reset();
     const StaticDetectorParams& params() const { return params_; }
 
@@ -60,6 +71,9 @@ private:
     int next_ = 0;
     int samples_since_resum_ = 0;
     Vec3 acc_sum_ = Vec3::Zero();
+    Vec3 gyr_sum_ = Vec3::Zero();
+    Vec3 acc_anchor_ = Vec3::Zero();
+    bool bias_known_ = false;
     double acc_sq_sum_ = 0.0;
     double gyr_sq_sum_ = 0.0;
     double statistic_ = 0.0;

@@ -53,11 +53,9 @@ TEST_CASE("stage 1 Jacobians match finite differences", "[estimation][stage1]") 
         minus.setState(filter.injected(dx));
         const Vec3 dAcc = (plus.predictAcc() - minus.predictAcc()) / (2 * eps);
         const Vec3 dMag = (plus.predictMag() - minus.predictMag()) / (2 * eps);
-        INFO("state " << i << ": acc numeric " << dAcc.transpose() << " analytic "
-                      << Ha.col(i).transpose());
+        INFO("state " << i << ": acc numeric " << dAcc.transpose() << " analytic " << Ha.col(i).transpose());
         CHECK((dAcc - Ha.col(i)).norm() < 1e-6);
-        INFO("state " << i << ": mag numeric " << dMag.transpose() << " analytic "
-                      << Hm.col(i).transpose());
+        INFO("state " << i << ": mag numeric " << dMag.transpose() << " analytic " << Hm.col(i).transpose());
         CHECK((dMag - Hm.col(i)).norm() < 1e-6);
     }
 }
@@ -69,26 +67,22 @@ TEST_CASE("stage 1 finds the hard iron from three axes up", "[estimation][stage1
     for (const auto& t : run.samples()) filter.update(t.sample, t.at_rest);
     const double field = sensor.field_n.norm();
     const Vec3 error = filter.hardIron() - sensor.hard_iron;
-    INFO("hard iron expected " << sensor.hard_iron.transpose() << " got "
-                               << filter.hardIron().transpose() << " std "
-                               << filter.hardIronStd().transpose());
+    INFO("hard iron expected " << sensor.hard_iron.transpose() << " got " << filter.hardIron().transpose()
+                               << " std " << filter.hardIronStd().transpose());
     CHECK(error.cwiseAbs().maxCoeff() < 0.005 * field);
     CHECK(filter.hardIronStd().maxCoeff() < 0.005 * field);
     INFO("intensity expected " << field << " got " << filter.fieldIntensity());
     CHECK(std::abs(filter.fieldIntensity() - field) < 0.005 * field);
     const double dip = std::atan2(sensor.field_n.z(), sensor.field_n.x());
     CHECK(std::abs(filter.inclination() - dip) < degToRad(0.3));
-    INFO("gyro bias expected " << sensor.gyr_bias.transpose() << " got "
-                               << filter.gyrBias().transpose());
+    INFO("gyro bias expected " << sensor.gyr_bias.transpose() << " got " << filter.gyrBias().transpose());
     CHECK((filter.gyrBias() - sensor.gyr_bias).cwiseAbs().maxCoeff() < 2e-4);
-    INFO("acc bias expected " << sensor.acc_bias.transpose() << " got "
-                              << filter.accBias().transpose());
+    INFO("acc bias expected " << sensor.acc_bias.transpose() << " got " << filter.accBias().transpose());
     CHECK((filter.accBias() - sensor.acc_bias).cwiseAbs().maxCoeff() < 0.01);
     // Heading against magnetic north (the field here points north): the true attitude.
     const Quat truth = run.attitude();
-    const double heading_error =
-        radToDeg(wrapRadPi(headingOf(filter.attitudeMagnetic().toRotationMatrix()) -
-                           headingOf(truth.toRotationMatrix())));
+    const double heading_error = radToDeg(wrapRadPi(headingOf(filter.attitudeMagnetic().toRotationMatrix()) -
+                                                    headingOf(truth.toRotationMatrix())));
     INFO("heading error " << heading_error << " deg");
     CHECK(std::abs(heading_error) < 0.5);
 }

@@ -1,0 +1,180 @@
+#include "estimation/calibration_procedure.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace maghead::estimation {
+
+const char* toString(CalibrationStep step) {
+    switch (step) {
+        case CalibrationStep::kHoldStill:
+            return "hold_still";
+        case CalibrationStep::kHolding:
+            return "holding";
+        case CalibrationStep::kTurn:
+            return "turn";
+        case CalibrationStep::kDone:
+            return "done";
+        case CalibrationStep::kFailed:
+            return "failed";
+    }
+    return "unknown";
+}
+
+const char* toString(CalibrationFailure failure) {
+    switch (failure) {
+        case CalibrationFailure::kNone:
+            return "none";
+        case CalibrationFailure::kTimeout:
+            return "timeout";
+        case CalibrationFailure::kMovedDuringHold:
+            return "moved_during_hold";
+        case CalibrationFailure::kHardIronTooLarge:
+            return "hard_iron_too_large";
+        case CalibrationFailure::kFieldOutOfBounds:
+            return "field_out_of_bounds";
+        case CalibrationFailure::kAccBiasTooLarge:
+            return "acc_bias_too_large";
+        case CalibrationFailure::kGyrBiasTooLarge:
+            return "gyr_bias_too_large";
+    }
+    return "unknown";
+}
+
+CalibrationProcedure::CalibrationProcedure(const CalibrationProcedureParams& params,
+                                           const HardIronFilterParams& filter_params)
+    : params_(params), filter_(filter_params) {
+    reset();
+}
+
+void CalibrationProcedure::reset() {
+    filter_.reset();
+    step_ = CalibrationStep::kHoldStill;
+    failure_ = CalibrationFailure::kNone;
+    requested_axis_ = 2;
+    pose_count_ = 0;
+    hold_time_ = 0.0;
+    elapsed_ = 0.0;
+    last_time_us_ = 0;
+    started_ = false;
+}
+
+void CalibrationProcedure::setStep(CalibrationStep step) {
+    step_ = step;
+    if (step != CalibrationStep::kHolding) hold_time_ = 0.0;
+    interruption_ = 0.0;
+}
+
+void CalibrationProcedure::fail(CalibrationFailure failure) {
+    failure_ = failure;
+    setStep(CalibrationStep::kFailed);
+}
+
+bool CalibrationProcedure::poseIsNew(const Vec3& up) const {
+    const double min_cos = std::cos(params_.min_pose_separation);
+    for (int i = 0; i < pose_count_; ++i) {
+        if (poses_[i].dot(up) > min_cos) return false;
+    }
+    return true;
+}
+
+std::string CalibrationProcedure::instruction() const {
+    const char* axis = requested_axis_ == 0 ? "x" : requested_axis_ == 1 ? "y" : "z";
+    switch (step_) {
+        case CalibrationStep::kHoldStill:
+            return std::string("hold the device still with its ") + axis + " axis up";
+        case CalibrationStep::kHolding:
+            return "keep still (" + std::to_string(static_cast<int>(hold_time_)) + " of " +
+                   std::to_string(static_cast<int>(params_.hold_s)) + " s)";
+        case CalibrationStep::kTurn:
+            return std::string("turn the device so that its ") + axis + " axis points up";
+        case CalibrationStep::kDone:
+            return "calibration done";
+        case CalibrationStep::kFailed:
+            return std::string("calibration failed: ") + toString(failure_);
+    }
+    return "";
+}
+
+Calibration CalibrationProcedure::result() const {
+    Calibration c;
+    c.valid = step_ == CalibrationStep::kDone;
+    c.hard_iron = filter_.hardIron();
+    c.hard_iron_std = filter_.hardIronStd();
+    c.gyr_bias = filter_.gyrBias();
+    c.acc_bias = filter_.accBias();
+    c.field_intensity = filter_.fieldIntensity();
+    c.field_inclination = filter_.inclination();
+    return c;
+}
+
+void CalibrationProcedure::checkResult() {
+    const double F = filter_.fieldIntensity();
+    if (filter_.hardIron().norm() > params_.max_hard_iron_rel * F) {
+        fail(CalibrationFailure::kHardIronTooLarge);
+    } else if (params_.expected_intensity > 0.0 &&
+               std::abs(F / params_.expected_intensity - 1.0) > params_.intensity_tolerance_rel) {
+        fail(CalibrationFailure::kFieldOutOfBounds);
+    } else if (filter_.accBias().norm() > params_.max_acc_bias) {
+        fail(CalibrationFailure::kAccBiasTooLarge);
+    } else if (filter_.gyrBias().norm() > params_.max_gyr_bias) {
+        fail(CalibrationFailure::kGyrBiasTooLarge);
+    } else {
+        setStep(CalibrationStep::kDone);
+    }
+}
+
+void CalibrationProcedure::finishPose(const Vec3& up) {
+    if (pose_count_ < kMaxPoses) poses_[pose_count_++] = up;
+    const double F = std::max(filter_.fieldIntensity(), 1e-12);
+    const bool precise = filter_.hardIronStd().maxCoeff() < params_.good_enough_rel * F;
+    if (pose_count_ >= params_.min_poses && precise) {
+        checkResult();
+        return;
+    }
+    requested_axis_ = filter_.weakestAxis();
+    setStep(CalibrationStep::kTurn);
+}
+
+CalibrationStep CalibrationProcedure::update(const ImuSample& sample, bool at_rest) {
+    if (step_ == CalibrationStep::kDone || step_ == CalibrationStep::kFailed) return step_;
+    double dt = 0.0;
+    if (started_) dt = std::max(0.0, static_cast<double>(sample.device_time_us - last_time_us_) * 1e-6);
+    started_ = true;
+    last_time_us_ = sample.device_time_us;
+    elapsed_ += dt;
+
+    filter_.update(sample, at_rest);
+    if (elapsed_ > params_.timeout_s) {
+        fail(CalibrationFailure::kTimeout);
+        return step_;
+    }
+    if (!filter_.initialized() || !sample.has_acc) return step_;
+
+    const Vec3 up = (sample.acc - filter_.accBias()).normalized();
+    switch (step_) {
+        case CalibrationStep::kHoldStill:
+        case CalibrationStep::kTurn:
+            if (at_rest && poseIsNew(up)) {
+                hold_up_ = up;
+                setStep(CalibrationStep::kHolding);
+            }
+            break;
+        case CalibrationStep::kHolding:
+            if (!at_rest) {
+                interruption_ += dt;
+                if (interruption_ > params_.max_interruption_s) fail(CalibrationFailure::kMovedDuringHold);
+                break;
+            }
+            interruption_ = 0.0;
+            hold_time_ += dt;
+            if (hold_time_ >= params_.hold_s) finishPose(hold_up_);
+            break;
+        case CalibrationStep::kDone:
+        case CalibrationStep::kFailed:
+            break;
+    }
+    return step_;
+}
+
+}  // namespace maghead::estimation

@@ -1,0 +1,176 @@
+#include "estimation/estimator.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+
+namespace maghead::estimation {
+
+const char* toString(EstimatorPhase phase) {
+    switch (phase) {
+        case EstimatorPhase::kCalibrating:
+            return "calibrating";
+        case EstimatorPhase::kLearningReference:
+            return "learning_reference";
+        case EstimatorPhase::kHeading:
+            return "heading";
+        case EstimatorPhase::kCalibrationFailed:
+            return "calibration_failed";
+    }
+    return "unknown";
+}
+
+Estimator::Estimator(const EstimatorParams& params)
+    : params_(params),
+      detector_(params.detector),
+      procedure_(params.procedure, params.stage1),
+      heading_(params.stage2) {
+    phase_ = params_.calibrate_first ? EstimatorPhase::kCalibrating : EstimatorPhase::kLearningReference;
+}
+
+void Estimator::setCalibration(const Calibration& calibration) {
+    calibration_ = calibration;
+    heading_.setCalibration(calibration);
+}
+
+void Estimator::startHeading(const HeadingReference& reference, const ImuSample& sample,
+                             const Quat* q_ns_magnetic) {
+    heading_.setCalibration(calibration_);
+    heading_.setReference(reference);
+    heading_.reset();
+    if (q_ns_magnetic != nullptr) {
+        const Quat q_bs(params_.stage2.mounting);
+        heading_.initialize((*q_ns_magnetic * q_bs.conjugate()).normalized(), sample.device_time_us);
+    }
+    phase_ = EstimatorPhase::kHeading;
+}
+
+bool Estimator::learnReference(const ImuSample& sample, bool at_rest, double dt) {
+    learn_elapsed_ += dt;
+    if (!sample.has_acc || !sample.has_mag) return false;
+    const bool give_up = learn_elapsed_ > params_.reference.learn_give_up_s;
+    if (!at_rest && !give_up) {  // a rest was interrupted: start again
+        learn_acc_sum_.setZero();
+        learn_mag_sum_.setZero();
+        learn_count_ = 0;
+        learn_rest_time_ = 0.0;
+        return false;
+    }
+    learn_acc_sum_ += sample.acc - calibration_.acc_bias;
+    learn_mag_sum_ += sample.mag - calibration_.hard_iron;
+    ++learn_count_;
+    learn_rest_time_ += dt;
+    return learn_rest_time_ >= params_.reference.learn_rest_s;
+}
+
+EstimatorOutput Estimator::update(const ImuSample& sample) {
+    double dt = 0.0;
+    if (started_) dt = std::max(0.0, static_cast<double>(sample.device_time_us - last_time_us_) * 1e-6);
+    started_ = true;
+    last_time_us_ = sample.device_time_us;
+
+    // The detector sees the gyro with the best bias known so far.
+    Vec3 gyr_bias = calibration_.gyr_bias;
+    if (phase_ == EstimatorPhase::kCalibrating && procedure_.filter().initialized()) {
+        gyr_bias = procedure_.filter().gyrBias();
+    } else if (phase_ == EstimatorPhase::kHeading) {
+        gyr_bias += params_.stage2.mounting.transpose() * heading_.residualGyrBias();
+    }
+    const bool heading_bias_known = phase_ == EstimatorPhase::kHeading && heading_.initialized() &&
+                                    heading_.state().P.block<3, 3>(3, 3).diagonal().maxCoeff() < 1e-6;
+    detector_.setGyroBiasKnown(calibration_.valid || heading_bias_known ||
+                               (phase_ == EstimatorPhase::kCalibrating && procedure_.filter().initialized() &&
+                                procedure_.filter().gyrBiasStd().maxCoeff() < 1e-3));
+    bool at_rest = detector_.isStatic();
+    if (sample.has_acc && sample.has_gyr) at_rest = detector_.update(sample.acc, sample.gyr - gyr_bias, dt);
+
+    EstimatorOutput out;
+    out.device_time_us = sample.device_time_us;
+    out.is_static = at_rest;
+
+    if (phase_ == EstimatorPhase::kCalibrating) {
+        const CalibrationStep step = procedure_.update(sample, at_rest);
+        if (step == CalibrationStep::kDone) {
+            calibration_ = procedure_.result();
+            HeadingReference reference;
+            reference.intensity = params_.reference.intensity > 0.0 ? params_.reference.intensity
+                                                                    : calibration_.field_intensity;
+            reference.inclination = std::isfinite(params_.reference.inclination)
+                                        ? params_.reference.inclination
+                                        : calibration_.field_inclination;
+            reference.declination = params_.reference.declination;
+            const Quat q_ns = procedure_.attitudeMagnetic();
+            startHeading(reference, sample, &q_ns);
+        } else if (step == CalibrationStep::kFailed) {
+            phase_ = EstimatorPhase::kCalibrationFailed;
+        } else {
+            const HardIronFilter& f = procedure_.filter();
+            if (f.initialized()) {
+                const Quat q_bs(params_.stage2.mounting);
+                const Quat q_ns = f.attitudeMagnetic();
+                const Quat q_nb = (q_ns * q_bs.conjugate()).normalized();
+                const Quat rot(rotationAboutDown(params_.reference.declination));
+                out.valid = true;
+                out.q_nb_true = (rot * q_nb).normalized();
+                out.q_ns_true = (rot * q_ns).normalized();
+                const Mat3 C = q_nb.toRotationMatrix();
+                out.heading_magnetic = headingOf(C);
+                out.heading_true = std::remainder(out.heading_magnetic + params_.reference.declination,
+                                                  2.0 * std::numbers::pi);
+                out.heading_std = std::numeric_limits<double>::quiet_NaN();
+                out.roll = rollOf(C);
+                out.pitch = pitchOf(C);
+            }
+            out.phase = phase_;
+            out.mag_status = sample.has_mag ? MagStatus::kNotInitialized : MagStatus::kNoSample;
+            return out;
+        }
+    }
+
+    if (phase_ == EstimatorPhase::kLearningReference) {
+        const bool known = params_.reference.intensity > 0.0 && std::isfinite(params_.reference.inclination);
+        HeadingReference reference;
+        reference.declination = params_.reference.declination;
+        if (known) {
+            reference.intensity = params_.reference.intensity;
+            reference.inclination = params_.reference.inclination;
+            startHeading(reference, sample, nullptr);
+        } else if (calibration_.valid && calibration_.field_intensity > 0.0) {
+            reference.intensity = params_.reference.intensity > 0.0 ? params_.reference.intensity
+                                                                    : calibration_.field_intensity;
+            reference.inclination = std::isfinite(params_.reference.inclination)
+                                        ? params_.reference.inclination
+                                        : calibration_.field_inclination;
+            startHeading(reference, sample, nullptr);
+        } else if (learnReference(sample, at_rest, dt)) {
+            const double n = static_cast<double>(learn_count_);
+            const Vec3 up = (learn_acc_sum_ / n).normalized();
+            const Vec3 m = learn_mag_sum_ / n;
+            reference.intensity = params_.reference.intensity > 0.0 ? params_.reference.intensity : m.norm();
+            reference.inclination = std::isfinite(params_.reference.inclination)
+                                        ? params_.reference.inclination
+                                        : std::asin(std::clamp(-m.dot(up) / m.norm(), -1.0, 1.0));
+            startHeading(reference, sample, nullptr);
+        }
+    }
+
+    if (phase_ == EstimatorPhase::kHeading) {
+        out.mag_status = heading_.update(sample, at_rest);
+        if (heading_.initialized()) {
+            out.valid = true;
+            out.q_nb_true = heading_.attitudeTrue();
+            out.q_ns_true = heading_.sensorAttitudeTrue();
+            out.heading_true = heading_.headingTrue();
+            out.heading_magnetic = heading_.headingMagnetic();
+            out.heading_std = heading_.headingStd();
+            out.roll = heading_.roll();
+            out.pitch = heading_.pitch();
+            out.roll_std = heading_.rollStd();
+            out.pitch_std = heading_.pitchStd();
+        }
+    }
+    out.phase = phase_;
+    return out;
+}
+
+}  // namespace maghead::estimation

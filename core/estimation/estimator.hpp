@@ -1,0 +1,98 @@
+#pragma once
+
+#include <cstdint>
+#include <limits>
+
+#include "common/imu_sample.hpp"
+#include "estimation/calibration.hpp"
+#include "estimation/calibration_procedure.hpp"
+#include "estimation/heading_filter.hpp"
+#include "estimation/static_detector.hpp"
+
+namespace maghead::estimation {
+
+/// Where the heading filter's reference field comes from.
+struct ReferenceParams {
+    /// F in mag units; <= 0: from the calibration if there is one, else learnt at the first rest.
+    double intensity = 0.0;
+    /// I, rad; NaN: as the intensity.
+    double inclination = std::numeric_limits<double>::quiet_NaN();
+    double declination = 0.0;      ///< D, rad (true heading = magnetic + D). Default 0
+    double learn_rest_s = 1.0;     ///< s of rest averaged to learn the field. Default 1
+    double learn_give_up_s = 5.0;  ///< s without rest after which the first learn_rest_s are used. Default 5
+};
+
+struct EstimatorParams {
+    StaticDetectorParams detector;
+    HardIronFilterParams stage1;
+    CalibrationProcedureParams procedure;
+    HeadingFilterParams stage2;
+    ReferenceParams reference;
+    bool calibrate_first = false;  ///< run the calibration procedure until done, then stage 2
+};
+
+enum class EstimatorPhase : std::uint8_t {
+    kCalibrating = 0,        ///< the procedure runs; the attitude is stage 1's
+    kLearningReference = 1,  ///< waiting for a rest to learn the field; no attitude yet
+    kHeading = 2,            ///< stage 2 runs
+    kCalibrationFailed = 3,  ///< the procedure failed; nothing more is estimated
+};
+const char* toString(EstimatorPhase phase);
+
+/// One estimate per input sample.
+struct EstimatorOutput {
+    std::int64_t device_time_us = 0;
+    EstimatorPhase phase = EstimatorPhase::kLearningReference;
+    bool valid = false;                 ///< an attitude exists
+    Quat q_nb_true = Quat::Identity();  ///< body to NED, true north
+    Quat q_ns_true = Quat::Identity();  ///< sensor to NED, true north
+    double heading_true = 0.0;          ///< rad, (-pi, pi]
+    double heading_magnetic = 0.0;      ///< rad
+    double heading_std = 0.0;           ///< rad
+    double roll = 0.0, pitch = 0.0;     ///< rad
+    double roll_std = 0.0, pitch_std = 0.0;
+    bool is_static = false;
+    MagStatus mag_status = MagStatus::kNoSample;
+};
+
+/// The whole estimation chain for one IMU, as the daemon and maghead-offline run it:
+/// detector -> (calibration procedure, stage 1) -> reference -> heading filter (stage 2).
+/// No I/O, no clocks, no allocation per sample.
+class Estimator {
+public:
+    explicit Estimator(const EstimatorParams& params);
+
+    /// Use a stored calibration (instead of, or before, running the procedure).
+    void setCalibration(const Calibration& calibration);
+
+    EstimatorOutput update(const ImuSample& sample);
+
+    EstimatorPhase phase() const { return phase_; }
+    const Calibration& calibration() const { return calibration_; }
+    const CalibrationProcedure& procedure() const { return procedure_; }
+    const HeadingFilter& headingFilter() const { return heading_; }
+    const StaticDetector& detector() const { return detector_; }
+    /// The reference the heading filter runs against (valid in kHeading).
+    const HeadingReference& reference() const { return heading_.reference(); }
+
+private:
+    bool learnReference(const ImuSample& sample, bool at_rest, double dt);
+    void startHeading(const HeadingReference& reference, const ImuSample& sample, const Quat* q_ns_magnetic);
+
+    EstimatorParams params_;
+    StaticDetector detector_;
+    CalibrationProcedure procedure_;
+    HeadingFilter heading_;
+    Calibration calibration_;
+    EstimatorPhase phase_ = EstimatorPhase::kLearningReference;
+    std::int64_t last_time_us_ = 0;
+    bool started_ = false;
+    // Learning the field: sums over the current rest (sensor frame, corrected).
+    Vec3 learn_acc_sum_ = Vec3::Zero();
+    Vec3 learn_mag_sum_ = Vec3::Zero();
+    int learn_count_ = 0;
+    double learn_rest_time_ = 0.0;
+    double learn_elapsed_ = 0.0;
+};
+
+}  // namespace maghead::estimation
