@@ -24,7 +24,7 @@ struct SyntheticSensor {
     double gyr_std = 1.2e-3;               ///< rad/s per sample (MTi-G710 at 100 Hz)
     double acc_std = 4.2e-3;               ///< m/s^2 per sample
     double mag_std = 1e-3;                 ///< mag units per sample
-    double gravity = 9.81;
+    double gravity = 9.80665;
 };
 
 struct TruthSample {

@@ -102,7 +102,7 @@ TEST_CASE("stage 1 in one pose knows only the vertical axis, given the vertical 
     // The sensor z axis is vertical (level, z down): it is the known one (the paper's point).
     CHECK(std.z() < 0.01 * std.x());
     CHECK(std.z() < 0.01 * std.y());
-    CHECK(std::abs(filter.hardIron().z() - sensor.hard_iron.z()) < 0.005);
+    CHECK(std::abs(filter.hardIron().z() - sensor.hard_iron.z()) < 3.0 * std.z());
     CHECK(filter.weakestAxis() != 2);
 }
 
