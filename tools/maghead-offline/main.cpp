@@ -1,0 +1,268 @@
+// maghead-offline: the estimation core run on a file, one estimate per input sample.
+// Exit status: 0 done, 1 the run itself failed (calibration failed), 2 bad options or files.
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <ctime>
+#include <fstream>
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include "common/angles.hpp"
+#include "config.hpp"
+#include "estimation/estimator.hpp"
+#include "geomag/wmm.hpp"
+#include "input.hpp"
+
+using namespace maghead;
+using namespace maghead::offline;
+
+namespace {
+
+const char* kUsage = R"(usage: maghead-offline (--csv IN | --xbus CAPTURE) --out OUT.csv [options]
+
+input
+  --csv IN                  interchange CSV (t_s,gyr_*,acc_*,mag_* by column name)
+  --xbus CAPTURE            raw Xbus byte stream from an MTi
+  --mag-unit uT|nT|au       the magnetometer's unit (default: au for --xbus, uT for --csv)
+output
+  --out OUT.csv             t_s,qw,qx,qy,qz,heading_deg,heading_std_deg,roll_deg,pitch_deg,
+                            is_static,mag_status (heading: true, 0..360)
+  --frame ned|enu           ned (default): q rotates body vectors into NED;
+                            enu: q rotates sensor vectors into ENU
+estimation
+  --mode vehicle|free       vehicle (default): magnetometer only in motion, flat-road
+                            pseudo-observation; free: accelerometer also in motion
+  --calibrate               run the calibration procedure on the start of the file
+  --calibration FILE        use a stored calibration
+  --save-calibration FILE   write the calibration found by --calibrate
+  --config FILE             YAML configuration
+reference field (default: learnt from the data: calibration, else the first rest)
+  --declination-deg D  --inclination-deg I  --field-intensity F (magnetometer units)
+  --lat DEG --lon DEG [--date YYYY-MM-DD|decimal-year]   World Magnetic Model 2025
+)";
+
+std::string needValue(int& i, int argc, char** argv) {
+    if (i + 1 >= argc) throw UsageError(std::string(argv[i]) + " needs a value");
+    return argv[++i];
+}
+
+double needNumber(int& i, int argc, char** argv) {
+    const std::string name = argv[i];
+    const std::string text = needValue(i, argc, argv);
+    char* end = nullptr;
+    const double value = std::strtod(text.c_str(), &end);
+    if (end == text.c_str() || *end != '\0' || !std::isfinite(value))
+        throw UsageError(name + " needs a number (got '" + text + "')");
+    return value;
+}
+
+double decimalYearOf(const std::optional<std::string>& date) {
+    if (!date) {  // today, from the system clock (the tool may read clocks; the core may not)
+        const std::time_t now = std::time(nullptr);
+        std::tm utc{};
+        gmtime_r(&now, &utc);
+        geomag::CalendarDate d;
+        d.year = utc.tm_year + 1900;
+        d.month = utc.tm_mon + 1;
+        d.day = utc.tm_mday;
+        return *geomag::decimalYear(d);
+    }
+    int y = 0, m = 0, d = 0;
+    char tail = 0;
+    if (std::sscanf(date->c_str(), "%d-%d-%d%c", &y, &m, &d, &tail) == 3) {
+        geomag::CalendarDate cd;
+        cd.year = y;
+        cd.month = m;
+        cd.day = d;
+        const auto year = geomag::decimalYear(cd);
+        if (!year) throw UsageError("--date: no such date " + *date);
+        return *year;
+    }
+    char* end = nullptr;
+    const double year = std::strtod(date->c_str(), &end);
+    if (end == date->c_str() || *end != '\0') throw UsageError("--date must be YYYY-MM-DD or a decimal year");
+    return year;
+}
+
+struct Options {
+    std::string csv, xbus, out, calibration_in, calibration_out;
+    bool calibrate = false;
+    bool enu = false;
+};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    Options opt;
+    ToolConfig config;
+    try {
+        // The config file first, so that command-line options override it.
+        for (int i = 1; i < argc; ++i) {
+            if (std::string(argv[i]) == "--config") loadConfigFile(needValue(i, argc, argv), config);
+        }
+        std::optional<std::string> mode;
+        for (int i = 1; i < argc; ++i) {
+            const std::string arg = argv[i];
+            if (arg == "--csv")
+                opt.csv = needValue(i, argc, argv);
+            else if (arg == "--xbus")
+                opt.xbus = needValue(i, argc, argv);
+            else if (arg == "--out")
+                opt.out = needValue(i, argc, argv);
+            else if (arg == "--mag-unit")
+                config.mag_unit = parseMagUnit(needValue(i, argc, argv));
+            else if (arg == "--frame") {
+                const std::string frame = needValue(i, argc, argv);
+                if (frame != "ned" && frame != "enu")
+                    throw UsageError("--frame must be ned or enu (got '" + frame + "')");
+                opt.enu = frame == "enu";
+            } else if (arg == "--mode") {
+                mode = needValue(i, argc, argv);
+                if (*mode == "vehicle")
+                    config.estimator.stage2.mode = estimation::MotionMode::kVehicle;
+                else if (*mode == "free")
+                    config.estimator.stage2.mode = estimation::MotionMode::kFree;
+                else
+                    throw UsageError("--mode must be vehicle or free (got '" + *mode + "')");
+            } else if (arg == "--calibrate")
+                opt.calibrate = true;
+            else if (arg == "--calibration")
+                opt.calibration_in = needValue(i, argc, argv);
+            else if (arg == "--save-calibration")
+                opt.calibration_out = needValue(i, argc, argv);
+            else if (arg == "--config")
+                ++i;  // read above
+            else if (arg == "--declination-deg")
+                config.reference.declination_deg = needNumber(i, argc, argv);
+            else if (arg == "--inclination-deg")
+                config.reference.inclination_deg = needNumber(i, argc, argv);
+            else if (arg == "--field-intensity")
+                config.reference.field_intensity = needNumber(i, argc, argv);
+            else if (arg == "--lat")
+                config.reference.latitude_deg = needNumber(i, argc, argv);
+            else if (arg == "--lon")
+                config.reference.longitude_deg = needNumber(i, argc, argv);
+            else if (arg == "--date")
+                config.reference.date = needValue(i, argc, argv);
+            else if (arg == "--help" || arg == "-h") {
+                std::cout << kUsage;
+                return 0;
+            } else
+                throw UsageError("unknown option " + arg);
+        }
+        if (opt.csv.empty() == opt.xbus.empty()) throw UsageError("give exactly one of --csv and --xbus");
+        if (opt.out.empty()) throw UsageError("--out is required");
+        if (!opt.calibration_out.empty() && !opt.calibrate)
+            throw UsageError("--save-calibration needs --calibrate");
+        if (opt.calibrate && !opt.calibration_in.empty())
+            throw UsageError("--calibrate and --calibration exclude each other");
+        if (config.reference.latitude_deg.has_value() != config.reference.longitude_deg.has_value())
+            throw UsageError("--lat and --lon go together");
+        if (config.reference.field_intensity && !(*config.reference.field_intensity > 0.0))
+            throw UsageError("--field-intensity must be > 0");
+    } catch (const UsageError& error) {
+        std::cerr << "maghead-offline: " << error.what() << "\n" << kUsage;
+        return 2;
+    }
+
+    try {
+        const InputRecording rec = opt.csv.empty() ? readXbus(opt.xbus) : readCsv(opt.csv);
+        const MagUnit unit =
+            config.mag_unit.value_or(opt.csv.empty() ? MagUnit::kArbitrary : MagUnit::kMicroTesla);
+        auto& ref = config.reference;
+        estimation::EstimatorParams params = config.estimator;
+        params.calibrate_first = opt.calibrate;
+
+        // The World Magnetic Model where asked (--lat/--lon) or where the capture's GNSS says.
+        std::optional<double> lat = ref.latitude_deg, lon = ref.longitude_deg;
+        if (!lat && rec.latitude_deg) {
+            lat = rec.latitude_deg;
+            lon = rec.longitude_deg;
+        }
+        if (lat) {
+            geomag::GeodeticPosition where;
+            where.latitude_deg = *lat;
+            where.longitude_deg = *lon;
+            const auto field = geomag::MagneticModel::wmm2025().field(where, decimalYearOf(ref.date));
+            if (!field)
+                throw UsageError(std::string("World Magnetic Model: ") +
+                                 std::string(geomag::describe(field.error)));
+            if (!ref.declination_deg) ref.declination_deg = field->declination_deg;
+            // Intensity and dip from the model only where the unit is known and the data give
+            // none (a calibration measures them where the vehicle is).
+            const auto nt = nanoTeslaPerUnit(unit);
+            if (nt && !opt.calibrate && opt.calibration_in.empty()) {
+                if (!ref.field_intensity) ref.field_intensity = field->total_nt / *nt;
+                if (!ref.inclination_deg) ref.inclination_deg = field->inclination_deg;
+            }
+        }
+        params.reference.declination = degToRad(ref.declination_deg.value_or(0.0));
+        if (ref.field_intensity) params.reference.intensity = *ref.field_intensity;
+        if (ref.inclination_deg) params.reference.inclination = degToRad(*ref.inclination_deg);
+
+        estimation::Estimator estimator(params);
+        if (!opt.calibration_in.empty()) estimator.setCalibration(loadCalibrationFile(opt.calibration_in));
+
+        std::vector<estimation::EstimatorOutput> outputs(rec.samples.size());
+        const auto start = std::chrono::steady_clock::now();
+        for (std::size_t i = 0; i < rec.samples.size(); ++i) outputs[i] = estimator.update(rec.samples[i]);
+        const auto stop = std::chrono::steady_clock::now();
+        const double ns = std::chrono::duration<double, std::nano>(stop - start).count() /
+                          static_cast<double>(rec.samples.size());
+
+        std::ofstream out(opt.out);
+        if (!out) throw UsageError("cannot write " + opt.out);
+        out << "t_s,qw,qx,qy,qz,heading_deg,heading_std_deg,roll_deg,pitch_deg,is_static,mag_status\n";
+        const estimation::Quat q_bs(params.stage2.mounting);
+        estimation::Mat3 enu_from_ned;
+        enu_from_ned << 0, 1, 0, 1, 0, 0, 0, 0, -1;
+        const estimation::Quat q_enu_ned(enu_from_ned);
+        char line[512];
+        for (std::size_t i = 0; i < outputs.size(); ++i) {
+            const auto& o = outputs[i];
+            const char* status = o.phase == estimation::EstimatorPhase::kHeading
+                                     ? estimation::toString(o.mag_status)
+                                     : estimation::toString(o.phase);
+            if (!o.valid) {
+                std::snprintf(line, sizeof line, "%.6f,nan,nan,nan,nan,nan,nan,nan,nan,%d,%s\n", rec.t_s[i],
+                              o.is_static ? 1 : 0, status);
+            } else {
+                const estimation::Quat q = opt.enu ? (q_enu_ned * o.q_ns_true).normalized() : o.q_nb_true;
+                std::snprintf(line, sizeof line, "%.6f,%.9f,%.9f,%.9f,%.9f,%.4f,%.4f,%.4f,%.4f,%d,%s\n",
+                              rec.t_s[i], q.w(), q.x(), q.y(), q.z(), wrapDeg360(radToDeg(o.heading_true)),
+                              radToDeg(o.heading_std), radToDeg(o.roll), radToDeg(o.pitch),
+                              o.is_static ? 1 : 0, status);
+            }
+            out << line;
+        }
+        out.close();
+        if (!out) throw UsageError("error writing " + opt.out);
+
+        std::cerr << "maghead-offline: " << rec.description << "; " << ns << " ns/sample\n";
+        if (opt.calibrate) {
+            const auto& procedure = estimator.procedure();
+            const auto c = procedure.result();
+            std::cerr << "calibration: " << estimation::toString(procedure.step());
+            if (procedure.step() == estimation::CalibrationStep::kFailed)
+                std::cerr << " (" << estimation::toString(procedure.failure()) << ")";
+            std::cerr << " after " << procedure.elapsed() << " s, " << procedure.posesCounted()
+                      << " poses; hard iron [" << c.hard_iron.transpose() << "] std ["
+                      << c.hard_iron_std.transpose() << "], field " << c.field_intensity << " dip "
+                      << radToDeg(c.field_inclination) << " deg\n";
+            if (procedure.step() != estimation::CalibrationStep::kDone) {
+                std::cerr << "maghead-offline: calibration did not finish: " << procedure.instruction()
+                          << "\n";
+                return 1;
+            }
+            if (!opt.calibration_out.empty()) saveCalibrationFile(opt.calibration_out, c);
+        }
+    } catch (const UsageError& error) {
+        std::cerr << "maghead-offline: " << error.what() << "\n";
+        return 2;
+    }
+    return 0;
+}
