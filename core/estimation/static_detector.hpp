@@ -34,8 +34,8 @@ struct StaticDetectorParams {
     /// m/s^2: the window's mean specific force may move this far from its value at the start
     /// of the quiet stretch (entering and while static). A vehicle pulling away or creeping to
     /// a stop changes f long before the variance grows.
-    /// <= 0 disables. Default 0.01
-    double max_acc_drift = 0.01;
+    /// <= 0 disables. Default 0.008
+    double max_acc_drift = 0.008;
 };
 
 class StaticDetector {

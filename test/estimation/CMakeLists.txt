@@ -1,3 +1,3 @@
 maghead_add_test(test_estimation LABEL unit
-  SOURCES test_hard_iron_filter.cpp
+  SOURCES test_hard_iron_filter.cpp test_heading_filter.cpp test_sim_accuracy.cpp
   LIBS maghead_core)

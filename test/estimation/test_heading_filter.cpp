@@ -1,0 +1,130 @@
+#include <catch2/catch.hpp>
+#include <cmath>
+
+#include "common/angles.hpp"
+#include "estimation/heading_filter.hpp"
+#include "synthetic.hpp"
+
+using namespace maghead;
+using namespace maghead::estimation;
+using maghead::testing::SyntheticRun;
+using maghead::testing::SyntheticSensor;
+
+namespace {
+
+HeadingFilter filterAt(const Quat& q_nb, const Vec3& bias) {
+    HeadingFilter filter;
+    HeadingReference reference;
+    reference.intensity = 1.0;
+    reference.inclination = degToRad(62.0);
+    filter.setReference(reference);
+    filter.initialize(q_nb, 0);
+    HeadingFilter::State s = filter.state();
+    s.residual_gyr_bias = bias;
+    filter.setState(s);
+    return filter;
+}
+
+}  // namespace
+
+TEST_CASE("stage 2 Jacobians match finite differences", "[estimation][stage2]") {
+    const Quat q = quatFromRotationVector(Vec3(0.2, -0.3, 2.1));  // tilted, heading ~120 deg
+    const HeadingFilter filter = filterAt(q, Vec3(1e-3, -2e-3, 5e-4));
+    const double eps = 1e-6;
+    const auto Ha = filter.accJacobian();
+    const auto Hm = filter.magJacobian();
+    const auto Hl = filter.levelJacobian();
+    const auto Jpsi = filter.headingJacobian();
+    for (int i = 0; i < HeadingFilter::kStates; ++i) {
+        HeadingFilter::StateVector dx = HeadingFilter::StateVector::Zero();
+        dx(i) = eps;
+        HeadingFilter plus = filter;
+        plus.setState(filter.injected(dx));
+        dx(i) = -eps;
+        HeadingFilter minus = filter;
+        minus.setState(filter.injected(dx));
+        const Vec3 dAcc = (plus.predictAcc() - minus.predictAcc()) / (2 * eps);
+        const Vec3 dMag = (plus.predictMag() - minus.predictMag()) / (2 * eps);
+        const Eigen::Vector2d dLevel = (plus.predictLevel() - minus.predictLevel()) / (2 * eps);
+        INFO("state " << i << " acc numeric " << dAcc.transpose() << " analytic " << Ha.col(i).transpose());
+        CHECK((dAcc - Ha.col(i)).norm() < 1e-6);
+        INFO("mag numeric " << dMag.transpose() << " analytic " << Hm.col(i).transpose());
+        CHECK((dMag - Hm.col(i)).norm() < 1e-6);
+        INFO("level numeric " << dLevel.transpose() << " analytic " << Hl.col(i).transpose());
+        CHECK((dLevel - Hl.col(i)).norm() < 1e-6);
+        if (i < 3) {
+            const double dPsi = wrapRadPi(plus.headingMagnetic() - minus.headingMagnetic()) / (2 * eps);
+            INFO("heading numeric " << dPsi << " analytic " << Jpsi(0, i));
+            CHECK(std::abs(dPsi - Jpsi(0, i)) < 1e-6);
+        }
+    }
+}
+
+TEST_CASE("stage 2 converges at rest to the true attitude and gyro bias", "[estimation][stage2]") {
+    SyntheticSensor sensor;
+    const Vec3 bias_s(0.002, -0.001, 0.0015);
+    sensor.gyr_bias = bias_s;
+    const double dip = degToRad(62.0);
+    sensor.field_n = Vec3(std::cos(dip), 0.0, std::sin(dip));
+    // Sensor frame = Xsens housing; the body is FRD: the default mounting diag(1,-1,-1).
+    const Mat3 R_bs = Eigen::Vector3d(1.0, -1.0, -1.0).asDiagonal();
+    const Quat q_nb_true(rotationAboutDown(degToRad(-140.0)));
+    const Quat q_ns_true = q_nb_true * Quat(R_bs);
+    SyntheticRun run(sensor, q_ns_true, 21);
+    run.hold(60.0);
+
+    HeadingFilter filter;
+    HeadingReference reference;
+    reference.intensity = 1.0;
+    reference.inclination = dip;
+    reference.declination = degToRad(5.0);
+    filter.setReference(reference);
+    for (const auto& t : run.samples()) filter.update(t.sample, true);
+
+    const double error = radToDeg(wrapRadPi(filter.headingMagnetic() - degToRad(-140.0)));
+    INFO("heading error " << error << " deg, std " << radToDeg(filter.headingStd()));
+    CHECK(std::abs(error) < 0.3);
+    CHECK(radToDeg(filter.headingStd()) < 1.0);
+    CHECK(std::abs(error) < 4.0 * radToDeg(filter.headingStd()));
+    CHECK(std::abs(radToDeg(wrapRadPi(filter.headingTrue() - filter.headingMagnetic())) - 5.0) < 1e-9);
+    const Vec3 bias_b = R_bs * bias_s;
+    INFO("bias expected " << bias_b.transpose() << " got " << filter.residualGyrBias().transpose());
+    CHECK((filter.residualGyrBias() - bias_b).cwiseAbs().maxCoeff() < 1e-4);
+    CHECK(std::abs(radToDeg(filter.roll())) < 0.2);
+    CHECK(std::abs(radToDeg(filter.pitch())) < 0.2);
+}
+
+TEST_CASE("stage 2 gate rejects a field of the wrong size or dip and says why", "[estimation][stage2]") {
+    SyntheticSensor sensor;
+    const double dip = degToRad(62.0);
+    sensor.field_n = Vec3(std::cos(dip), 0.0, std::sin(dip));
+    const Mat3 R_bs = Eigen::Vector3d(1.0, -1.0, -1.0).asDiagonal();
+    SyntheticRun run(sensor, Quat(R_bs), 5);
+    run.hold(5.0);
+    HeadingFilter filter;
+    HeadingReference reference;
+    reference.intensity = 1.0;
+    reference.inclination = dip;
+    filter.setReference(reference);
+    for (const auto& t : run.samples()) filter.update(t.sample, true);
+    REQUIRE(filter.lastMagStatus() == MagStatus::kUsed);
+
+    ImuSample strong = run.samples().back().sample;
+    strong.device_time_us += 10000;
+    strong.mag *= 1.2;  // 20 % too strong
+    CHECK(filter.update(strong, true) == MagStatus::kRejectedNorm);
+
+    ImuSample tilted = strong;
+    tilted.device_time_us += 10000;
+    tilted.mag = run.samples().back().sample.mag;
+    // Same size, dip turned by 10 deg: rotate the field about the sensor's y axis.
+    tilted.mag = Eigen::AngleAxisd(degToRad(10.0), Vec3::UnitY()) * tilted.mag;
+    CHECK(filter.update(tilted, true) == MagStatus::kRejectedDip);
+
+    ImuSample turned = tilted;
+    turned.device_time_us += 10000;
+    // Same size and dip, heading 20 deg off: only the innovation test can see it.
+    turned.mag = Eigen::AngleAxisd(degToRad(20.0), Vec3::UnitZ()) * run.samples().back().sample.mag;
+    CHECK(filter.update(turned, true) == MagStatus::kRejectedInnovation);
+    CHECK(filter.lastMagNis() > 16.27);
+}

@@ -1,0 +1,262 @@
+// The estimators against the simulator's truth (core/sim: MTi-G710 noise, biases, hard iron,
+// vibration, power-line disturbances). Fixed seeds; figures from issue 5.
+#include <catch2/catch.hpp>
+#include <cmath>
+#include <vector>
+
+#include "common/angles.hpp"
+#include "estimation/estimator.hpp"
+#include "estimation/hard_iron_filter.hpp"
+#include "estimation/static_detector.hpp"
+#include "sim/simulator.hpp"
+
+using namespace maghead;
+using namespace maghead::estimation;
+
+namespace {
+
+struct DetectorScore {
+    double precision = 0.0, recall = 0.0;
+};
+
+DetectorScore scoreDetector(sim::SimParams params) {
+    sim::Simulator simulator(params);
+    StaticDetector detector;
+    detector.setGyroBiasKnown(true);  // fed the true bias: scores the detector alone
+    sim::Frame frame;
+    long tp = 0, fp = 0, fn = 0;
+    while (simulator.next(frame)) {
+        const auto& imu = frame.imu[0];
+        const bool detected =
+            detector.update(imu.sample.acc, imu.sample.gyr - imu.gyro_bias, simulator.samplePeriod());
+        tp += detected && frame.truth.is_static;
+        fp += detected && !frame.truth.is_static;
+        fn += !detected && frame.truth.is_static;
+    }
+    return {static_cast<double>(tp) / static_cast<double>(tp + fp),
+            static_cast<double>(tp) / static_cast<double>(tp + fn)};
+}
+
+struct HeadingScore {
+    double rmse_deg = 0.0, max_deg = 0.0;
+    double disturbed_max_deg = 0.0;
+    long samples = 0;
+    Calibration calibration;
+    bool calibrated = false;
+};
+
+EstimatorParams paramsFor(const sim::SimParams& sim_params, bool calibrate) {
+    EstimatorParams params;
+    params.calibrate_first = calibrate;
+    params.reference.declination = sim_params.earth_field_nT.declination_rad;
+    if (!calibrate) {  // an uncalibrated field is far from any reference: no gate can work
+        params.stage2.gate_norm = false;
+        params.stage2.gate_dip = false;
+        params.stage2.gate_nis = false;
+    }
+    return params;
+}
+
+HeadingScore scoreDrive(const sim::SimParams& sim_params, bool calibrate) {
+    sim::Simulator simulator(sim_params);
+    Estimator estimator(paramsFor(sim_params, calibrate));
+    sim::Frame frame;
+    HeadingScore score;
+    double sum_sq = 0.0;
+    while (simulator.next(frame)) {
+        const EstimatorOutput out = estimator.update(frame.imu[0].sample);
+        const auto& phase = simulator.phases()[static_cast<std::size_t>(frame.truth.phase)];
+        const bool driving_part = phase.kind == sim::PhaseKind::drive || phase.kind == sim::PhaseKind::stop;
+        if (out.phase != EstimatorPhase::kHeading || !out.valid || !driving_part) continue;
+        const double error = std::abs(radToDeg(wrapRadPi(out.heading_true - frame.truth.heading_rad)));
+        if (frame.truth.disturbed) {
+            score.disturbed_max_deg = std::max(score.disturbed_max_deg, error);
+            continue;
+        }
+        sum_sq += error * error;
+        score.max_deg = std::max(score.max_deg, error);
+        ++score.samples;
+    }
+    score.rmse_deg = std::sqrt(sum_sq / static_cast<double>(std::max(1L, score.samples)));
+    score.calibration = estimator.calibration();
+    score.calibrated = estimator.calibration().valid;
+    return score;
+}
+
+sim::SimParams driveWithCalibration(std::uint64_t seed) {
+    sim::SimParams params;
+    params.scenario = sim::Scenario::vehicle;
+    params.vehicle.with_calibration = true;
+    params.seed = seed;
+    return params;
+}
+
+}  // namespace
+
+TEST_CASE("detector precision and recall on a simulated calibration session and drive",
+          "[estimation][detector][sim]") {
+    sim::SimParams calibration;
+    calibration.scenario = sim::Scenario::calibration;
+    const DetectorScore cal = scoreDetector(calibration);
+    INFO("calibration: precision " << cal.precision << " recall " << cal.recall);
+    CHECK(cal.precision >= 0.99);
+    CHECK(cal.recall >= 0.99);
+
+    sim::SimParams drive;
+    drive.scenario = sim::Scenario::vehicle;
+    const DetectorScore veh = scoreDetector(drive);
+    INFO("drive: precision " << veh.precision << " recall " << veh.recall);
+    CHECK(veh.precision >= 0.99);
+    CHECK(veh.recall >= 0.99);
+}
+
+TEST_CASE("stage 1 on a simulated calibration session finds the hard iron", "[estimation][stage1][sim]") {
+    sim::SimParams params;
+    params.scenario = sim::Scenario::calibration;
+    params.seed = 3;
+    sim::Simulator simulator(params);
+    StaticDetector detector;
+    HardIronFilter filter;
+    sim::Frame frame;
+    std::vector<ImuSample> rest_samples;
+    Vec3 true_hard_iron = Vec3::Zero();
+    while (simulator.next(frame)) {
+        const ImuSample& s = frame.imu[0].sample;
+        detector.setGyroBiasKnown(filter.initialized() && filter.gyrBiasStd().maxCoeff() < 1e-3);
+        const bool rest = detector.update(s.acc, s.gyr - filter.gyrBias(), simulator.samplePeriod());
+        filter.update(s, rest);
+        if (frame.truth.is_static && s.has_mag) rest_samples.push_back(s);
+        true_hard_iron = frame.imu[0].hard_iron;
+    }
+    const double F = simulator.earthFieldNed().norm();
+    const Vec3 error = filter.hardIron() - true_hard_iron;
+    INFO("hard iron expected " << true_hard_iron.transpose() << " got " << filter.hardIron().transpose()
+                               << " (error " << (100.0 * error / F).transpose() << " % of F, std "
+                               << (100.0 * filter.hardIronStd() / F).transpose() << " %)");
+    CHECK(error.cwiseAbs().maxCoeff() < 0.005 * F);
+
+    // The paper's Fig. 5 pattern: the field modulus at rest, before and after calibration
+    // (before, it changes from pose to pose by the hard iron; after, it is the reference).
+    double after = 0.0, before_min = 1e9, before_max = 0.0, after_worst = 0.0;
+    for (const ImuSample& s : rest_samples) {
+        const double raw = s.mag.norm();
+        const double corrected = (s.mag - filter.hardIron()).norm();
+        before_min = std::min(before_min, raw);
+        before_max = std::max(before_max, raw);
+        after += corrected;
+        after_worst = std::max(after_worst, std::abs(corrected / F - 1.0));
+    }
+    after /= static_cast<double>(rest_samples.size());
+    INFO("|m| at rest: before " << before_min << " to " << before_max << ", after: mean " << after
+                                << " worst " << 100.0 * after_worst << " % off, reference " << F);
+    CHECK(std::abs(after / F - 1.0) < 0.005);
+    CHECK((before_max - before_min) / F > 0.3);
+    CHECK(after_worst < 0.02);  // single samples: noise (50 nT) and the remaining error
+    CHECK(std::abs(filter.fieldIntensity() / F - 1.0) < 0.005);
+    CHECK(std::abs(radToDeg(filter.inclination() - params.earth_field_nT.inclination_rad)) < 0.5);
+}
+
+TEST_CASE("calibration procedure on a simulated session: three poses, then done", "[estimation][sim]") {
+    sim::SimParams params;
+    params.scenario = sim::Scenario::calibration;
+    sim::Simulator simulator(params);
+    StaticDetector detector;
+    CalibrationProcedure procedure;
+    sim::Frame frame;
+    int turns_requested = 0;
+    CalibrationStep last = procedure.step();
+    while (simulator.next(frame) && procedure.step() != CalibrationStep::kDone &&
+           procedure.step() != CalibrationStep::kFailed) {
+        const ImuSample& s = frame.imu[0].sample;
+        const HardIronFilter& f = procedure.filter();
+        detector.setGyroBiasKnown(f.initialized() && f.gyrBiasStd().maxCoeff() < 1e-3);
+        const bool rest = detector.update(s.acc, s.gyr - f.gyrBias(), simulator.samplePeriod());
+        const CalibrationStep step = procedure.update(s, rest);
+        if (step == CalibrationStep::kTurn && last != CalibrationStep::kTurn) ++turns_requested;
+        last = step;
+    }
+    INFO("step " << toString(procedure.step()) << " failure " << toString(procedure.failure()) << ": "
+                 << procedure.instruction());
+    REQUIRE(procedure.step() == CalibrationStep::kDone);
+    CHECK(procedure.posesCounted() == 3);
+    CHECK(turns_requested == 2);
+    CHECK(procedure.result().valid);
+}
+
+TEST_CASE("calibration procedure fails when the device moves during a hold", "[estimation][sim]") {
+    sim::SimParams params;
+    params.scenario = sim::Scenario::calibration;
+    params.calibration.hold_s = 10.0;  // shorter than the procedure's 30 s holds
+    sim::Simulator simulator(params);
+    StaticDetector detector;
+    CalibrationProcedure procedure;
+    sim::Frame frame;
+    while (simulator.next(frame)) {
+        const ImuSample& s = frame.imu[0].sample;
+        const HardIronFilter& f = procedure.filter();
+        detector.setGyroBiasKnown(f.initialized() && f.gyrBiasStd().maxCoeff() < 1e-3);
+        procedure.update(s, detector.update(s.acc, s.gyr - f.gyrBias(), simulator.samplePeriod()));
+    }
+    CHECK(procedure.step() == CalibrationStep::kFailed);
+    CHECK(procedure.failure() == CalibrationFailure::kMovedDuringHold);
+}
+
+TEST_CASE("calibration procedure times out", "[estimation][sim]") {
+    sim::SimParams params;
+    params.scenario = sim::Scenario::calibration;
+    sim::Simulator simulator(params);
+    CalibrationProcedureParams procedure_params;
+    procedure_params.timeout_s = 100.0;  // the session needs about 290 s
+    CalibrationProcedure procedure(procedure_params);
+    StaticDetector detector;
+    sim::Frame frame;
+    while (simulator.next(frame)) {
+        const ImuSample& s = frame.imu[0].sample;
+        procedure.update(s, detector.update(s.acc, s.gyr, simulator.samplePeriod()));
+    }
+    CHECK(procedure.step() == CalibrationStep::kFailed);
+    CHECK(procedure.failure() == CalibrationFailure::kTimeout);
+}
+
+TEST_CASE("stage 2 on a simulated drive after calibration, and without", "[estimation][stage2][sim]") {
+    const sim::SimParams params = driveWithCalibration(1);
+    const HeadingScore calibrated = scoreDrive(params, true);
+    INFO("after calibration: RMSE " << calibrated.rmse_deg << " deg, max " << calibrated.max_deg
+                                    << " deg outside disturbances (" << calibrated.samples
+                                    << " samples), max in disturbances " << calibrated.disturbed_max_deg);
+    REQUIRE(calibrated.calibrated);
+    REQUIRE(calibrated.samples > 30000);
+    CHECK(calibrated.rmse_deg <= 0.5);
+    CHECK(calibrated.max_deg <= 2.0);
+    CHECK(calibrated.disturbed_max_deg <= 5.0);  // issue 6: the paper saw 32 deg there
+
+    const HeadingScore raw = scoreDrive(params, false);
+    INFO("without calibration: RMSE " << raw.rmse_deg << " deg, max " << raw.max_deg);
+    CHECK(raw.rmse_deg > 10.0 * calibrated.rmse_deg);
+    CHECK(raw.max_deg > 5.0 * calibrated.max_deg);
+}
+
+TEST_CASE("two parallel IMUs agree when parked after calibration", "[estimation][stage2][sim]") {
+    sim::SimParams params = driveWithCalibration(2);
+    params.scenario = sim::Scenario::two_imu;
+    sim::Simulator simulator(params);
+    Estimator first(paramsFor(params, true));
+    Estimator second(paramsFor(params, true));
+    sim::Frame frame;
+    double max_difference = 0.0;
+    long parked = 0;
+    while (simulator.next(frame)) {
+        const EstimatorOutput a = first.update(frame.imu[0].sample);
+        const EstimatorOutput b = second.update(frame.imu[1].sample);
+        const auto& phase = simulator.phases()[static_cast<std::size_t>(frame.truth.phase)];
+        if (phase.kind != sim::PhaseKind::stop || a.phase != EstimatorPhase::kHeading ||
+            b.phase != EstimatorPhase::kHeading)
+            continue;
+        max_difference =
+            std::max(max_difference, std::abs(radToDeg(wrapRadPi(a.heading_true - b.heading_true))));
+        ++parked;
+    }
+    INFO("parked samples " << parked << ", max heading difference " << max_difference << " deg");
+    REQUIRE(parked > 5000);
+    CHECK(max_difference <= 0.3);
+}
