@@ -1,0 +1,161 @@
+// maghead-offline, the real binary, on real recordings (BROAD, Xsens captures) and bad input.
+#include <sys/wait.h>
+#include <Eigen/Geometry>
+#include <catch2/catch.hpp>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+namespace {
+
+const std::string kTool = std::string(MAGHEAD_BIN_DIR) + "/maghead-offline";
+const std::string kBroad = std::string(MAGHEAD_SHARED_DIR) + "/data/broad/";
+const std::string kTmp = std::string(MAGHEAD_BIN_DIR) + "/../test-output/";
+
+int run(const std::string& args) {
+    const std::string command =
+        "mkdir -p " + kTmp + " && " + kTool + " " + args + " >" + kTmp + "last.log 2>&1";
+    const int status = std::system(command.c_str());
+    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+std::string lastLog() {
+    std::ifstream file(kTmp + "last.log");
+    std::stringstream text;
+    text << file.rdbuf();
+    return text.str();
+}
+
+std::vector<std::vector<double>> readRows(const std::string& path,
+                                          std::vector<std::string>* status = nullptr) {
+    std::ifstream file(path);
+    std::vector<std::vector<double>> rows;
+    std::string line;
+    bool header = false;
+    while (std::getline(file, line)) {
+        if (line.empty() || line[0] == '#') continue;
+        if (!header) {
+            header = true;
+            continue;
+        }
+        std::vector<double> row;
+        std::stringstream fields(line);
+        std::string field;
+        while (std::getline(fields, field, ',')) {
+            char* end = nullptr;
+            const double value = std::strtod(field.c_str(), &end);
+            if (end == field.c_str() && status) status->push_back(field);
+            row.push_back(value);
+        }
+        rows.push_back(row);
+    }
+    return rows;
+}
+
+struct HeadingError {
+    double rmse = 0.0, max = 0.0;
+    long samples = 0;
+};
+
+// shared/data/README.md: e = q_est * inverse(q_ref), heading error = its rotation about the
+// vertical (ENU z), over samples with moving = 1 and a valid reference.
+HeadingError broadError(const std::string& input, const std::string& output) {
+    const auto in = readRows(input);
+    const auto out = readRows(output);
+    REQUIRE(in.size() == out.size());
+    HeadingError e;
+    double sum = 0.0;
+    for (std::size_t i = 0; i < in.size(); ++i) {
+        const auto& r = in[i];
+        const auto& o = out[i];
+        if (r[14] != 1.0 || !std::isfinite(r[10]) || !std::isfinite(o[1])) continue;
+        const Eigen::Quaterniond ref(r[10], r[11], r[12], r[13]), est(o[1], o[2], o[3], o[4]);
+        const Eigen::Quaterniond d = est * ref.inverse();
+        const double angle = std::remainder(2.0 * std::atan2(d.z(), d.w()), 2.0 * M_PI) * 180.0 / M_PI;
+        sum += angle * angle;
+        e.max = std::max(e.max, std::abs(angle));
+        ++e.samples;
+    }
+    e.rmse = std::sqrt(sum / static_cast<double>(std::max(1L, e.samples)));
+    return e;
+}
+
+}  // namespace
+
+TEST_CASE("maghead-offline on the five BROAD recordings: heading RMSE under 5 deg", "[offline][broad]") {
+    const char* trials[] = {"05_undisturbed_slow_rotation_with_breaks_B", "07_undisturbed_fast_rotation_B",
+                            "14_undisturbed_slow_translation_with_breaks_B",
+                            "30_disturbed_stationary_magnet_C", "32_disturbed_attached_magnet_1cm"};
+    for (const char* trial : trials) {
+        const std::string input = kBroad + trial + ".csv";
+        const std::string output = kTmp + trial + ".out.csv";
+        REQUIRE(run("--csv " + input + " --mag-unit uT --frame enu --mode free --out " + output) == 0);
+        const HeadingError e = broadError(input, output);
+        INFO(trial << ": heading RMSE " << e.rmse << " deg, max " << e.max << " deg over " << e.samples
+                   << " samples");
+        CHECK(e.samples > 20000);
+        CHECK(e.rmse < 5.0);
+    }
+}
+
+TEST_CASE("maghead-offline writes one row per Xbus message with inertial data", "[offline][xbus]") {
+    const std::string output = kTmp + "einride-1.out.csv";
+    REQUIRE(run("--xbus " + std::string(MAGHEAD_SHARED_DIR) + "/data/xsens/einride-1/output.bin --out " +
+                output) == 0);
+    std::vector<std::string> status;
+    const auto rows = readRows(output, &status);
+    INFO(lastLog());
+    // 100 frames: 96 carry inertial data (the others are GNSS-only messages).
+    CHECK(rows.size() == 96);
+    for (const auto& row : rows) REQUIRE(row.size() == 11);
+    CHECK(rows.back()[0] > rows.front()[0]);
+}
+
+TEST_CASE("maghead-offline rejects bad options and files with status 2", "[offline][errors]") {
+    const std::string broad = kBroad + "05_undisturbed_slow_rotation_with_breaks_B.csv";
+    CHECK(run("--bogus") == 2);
+    CHECK(lastLog().find("unknown option --bogus") != std::string::npos);
+    CHECK(run("--csv " + broad) == 2);  // no --out
+    CHECK(lastLog().find("--out is required") != std::string::npos);
+    CHECK(run("--csv /nonexistent.csv --out " + kTmp + "x.csv") == 2);
+    CHECK(lastLog().find("cannot read CSV file /nonexistent.csv") != std::string::npos);
+    CHECK(run("--csv " + broad + " --out " + kTmp + "x.csv --frame xyz") == 2);
+    CHECK(run("--csv " + broad + " --out " + kTmp + "x.csv --mag-unit gauss") == 2);
+    CHECK(run("--csv " + broad + " --out " + kTmp + "x.csv --lat 52") == 2);
+    CHECK(run("--csv " + broad + " --out " + kTmp + "x.csv --calibration /nonexistent.yaml") == 2);
+
+    {  // a CSV without the needed columns
+        std::ofstream bad(kTmp + "bad.csv");
+        bad << "t_s,acc_x,acc_y\n0,1,2\n";
+    }
+    CHECK(run("--csv " + kTmp + "bad.csv --out " + kTmp + "x.csv") == 2);
+    CHECK(lastLog().find("lacks column(s) gyr_x") != std::string::npos);
+    {  // a config with an unknown key
+        std::ofstream bad(kTmp + "bad.yaml");
+        bad << "heading:\n  gate_norm_rell: 0.1\n";
+    }
+    CHECK(run("--config " + kTmp + "bad.yaml --csv " + broad + " --out " + kTmp + "x.csv") == 2);
+    CHECK(lastLog().find("unknown key heading.gate_norm_rell") != std::string::npos);
+}
+
+TEST_CASE("maghead-offline uses the declination: true heading = magnetic + D", "[offline][reference]") {
+    const std::string input = kBroad + "05_undisturbed_slow_rotation_with_breaks_B.csv";
+    REQUIRE(run("--csv " + input + " --mode free --out " + kTmp + "d0.csv") == 0);
+    REQUIRE(run("--csv " + input + " --mode free --declination-deg 10 --out " + kTmp + "d10.csv") == 0);
+    const auto a = readRows(kTmp + "d0.csv");
+    const auto b = readRows(kTmp + "d10.csv");
+    REQUIRE(a.size() == b.size());
+    long compared = 0;
+    for (std::size_t i = 0; i < a.size(); i += 97) {
+        if (!std::isfinite(a[i][5])) continue;
+        const double difference = std::remainder(b[i][5] - a[i][5], 360.0);
+        INFO("row " << i << ": " << a[i][5] << " vs " << b[i][5]);
+        CHECK(std::abs(difference - 10.0) < 1e-3);
+        ++compared;
+    }
+    CHECK(compared > 100);
+}
