@@ -1,7 +1,9 @@
 #pragma once
 
-// The Kalman update shared by both stages: fixed sizes, no heap, Joseph form (keeps P symmetric
-// and positive semi-definite whatever the gain's rounding).
+// The Kalman update shared by both stages: fixed sizes, no heap. P <- P - K S K^T, written as
+// P - K (P H^T)^T and symmetrised: O(N^2 M) instead of the Joseph form's O(N^3), which cost
+// most of the time per sample; in double precision and with P re-symmetrised it stays PSD for
+// these small, well-conditioned filters (the tests watch the filters' consistency).
 
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
@@ -25,7 +27,7 @@ double normalisedInnovation(const Eigen::Matrix<double, N, N>& P, const Eigen::M
     return z.dot(llt.solve(z));
 }
 
-/// P <- (I - K H) P (I - K H)^T + K R K^T, returns dx = K z.
+/// P <- P - K S K^T, returns dx = K z.
 template <int N, int M>
 KalmanInnovation<N, M> kalmanUpdate(Eigen::Matrix<double, N, N>& P, const Eigen::Matrix<double, M, N>& H,
                                     const Eigen::Matrix<double, M, M>& R,
@@ -41,8 +43,7 @@ KalmanInnovation<N, M> kalmanUpdate(Eigen::Matrix<double, N, N>& P, const Eigen:
     const Eigen::Matrix<double, N, M> K = llt.solve(PHt.transpose()).transpose();
     out.dx = K * z;
     out.nis = z.dot(llt.solve(z));
-    const Eigen::Matrix<double, N, N> IKH = Eigen::Matrix<double, N, N>::Identity() - K * H;
-    P = IKH * P * IKH.transpose() + K * R * K.transpose();
+    P.noalias() -= K * PHt.transpose();
     P = 0.5 * (P + P.transpose()).eval();
     out.ok = true;
     return out;
@@ -53,11 +54,18 @@ KalmanInnovation<N, M> kalmanUpdate(Eigen::Matrix<double, N, N>& P, const Eigen:
 /// phi+ = phi - dphi + 1/2 dphi x phi to first order, so G = I + 1/2 [dphi x] (Sola 2017, 7.2).
 template <int N>
 void resetAttitudeCovariance(Eigen::Matrix<double, N, N>& P, int i0, const Eigen::Vector3d& dphi) {
-    Eigen::Matrix<double, N, N> G = Eigen::Matrix<double, N, N>::Identity();
-    Eigen::Matrix3d s;
-    s << 0.0, -dphi.z(), dphi.y(), dphi.z(), 0.0, -dphi.x(), -dphi.y(), dphi.x(), 0.0;
-    G.template block<3, 3>(i0, i0) += 0.5 * s;
-    P = G * P * G.transpose();
+    // G differs from I only in the attitude block: transform those rows, then those columns.
+    Eigen::Matrix3d g = Eigen::Matrix3d::Identity();
+    g(0, 1) = -0.5 * dphi.z();
+    g(0, 2) = 0.5 * dphi.y();
+    g(1, 0) = 0.5 * dphi.z();
+    g(1, 2) = -0.5 * dphi.x();
+    g(2, 0) = -0.5 * dphi.y();
+    g(2, 1) = 0.5 * dphi.x();
+    const Eigen::Matrix<double, 3, N> rows = g * P.template middleRows<3>(i0);
+    P.template middleRows<3>(i0) = rows;
+    const Eigen::Matrix<double, N, 3> cols = P.template middleCols<3>(i0) * g.transpose();
+    P.template middleCols<3>(i0) = cols;
 }
 
 }  // namespace maghead::estimation

@@ -1,0 +1,1 @@
+maghead_add_benchmark(estimation SOURCES bench_estimation.cpp LIBS maghead_core)

@@ -1,0 +1,120 @@
+// Cost per sample of each estimation stage, and heap allocations per sample (goal: zero),
+// on a simulated drive with calibration (core/sim, seed 1). Prints figures; never fails on speed.
+#include <atomic>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <new>
+#include <vector>
+
+#include "estimation/estimator.hpp"
+#include "estimation/hard_iron_filter.hpp"
+#include "estimation/heading_filter.hpp"
+#include "estimation/static_detector.hpp"
+#include "sim/simulator.hpp"
+
+namespace {
+std::atomic<long> g_allocations{0};
+}
+
+void* operator new(std::size_t size) {
+    g_allocations.fetch_add(1, std::memory_order_relaxed);
+    if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
+    throw std::bad_alloc();
+}
+void* operator new[](std::size_t size) { return operator new(size); }
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+
+using namespace maghead;
+using namespace maghead::estimation;
+
+namespace {
+
+struct Recorded {
+    std::vector<ImuSample> samples;
+    std::vector<char> at_rest;
+};
+
+template <typename Body>
+void measure(const char* name, std::size_t count, Body&& body) {
+    const long allocations_before = g_allocations.load();
+    const auto start = std::chrono::steady_clock::now();
+    for (std::size_t i = 0; i < count; ++i) body(i);
+    const auto stop = std::chrono::steady_clock::now();
+    const long allocations = g_allocations.load() - allocations_before;
+    const double ns = std::chrono::duration<double, std::nano>(stop - start).count() / static_cast<double>(count);
+    std::printf("%-44s %9.1f ns/sample  %.4f allocations/sample (%ld over %zu samples)\n", name, ns,
+                static_cast<double>(allocations) / static_cast<double>(count), allocations, count);
+}
+
+}  // namespace
+
+int main() {
+    sim::SimParams params;
+    params.scenario = sim::Scenario::vehicle;
+    params.vehicle.with_calibration = true;
+    sim::Simulator simulator(params);
+    Recorded rec;
+    rec.samples.reserve(static_cast<std::size_t>(simulator.sampleCount()));
+    rec.at_rest.reserve(static_cast<std::size_t>(simulator.sampleCount()));
+    sim::Frame frame;
+    while (simulator.next(frame)) {
+        rec.samples.push_back(frame.imu[0].sample);
+        rec.at_rest.push_back(frame.truth.is_static ? 1 : 0);
+    }
+    const std::size_t n = rec.samples.size();
+    std::printf("estimation benchmark: %zu samples of a simulated drive with calibration (100 Hz)\n", n);
+
+    volatile double sink = 0.0;
+    {
+        StaticDetector detector;
+        measure("static detector", n, [&](std::size_t i) {
+            sink = sink + (detector.update(rec.samples[i].acc, rec.samples[i].gyr, 0.01) ? 1.0 : 0.0);
+        });
+    }
+    {
+        HardIronFilter filter;
+        measure("stage 1 (hard iron, 15 states), all samples", n, [&](std::size_t i) {
+            filter.update(rec.samples[i], rec.at_rest[i] != 0);
+        });
+        sink = sink + filter.hardIron().x();
+        HardIronFilter moving;
+        moving.update(rec.samples[0], true);
+        measure("stage 1, propagation only (moving)", n, [&](std::size_t i) { moving.update(rec.samples[i], false); });
+        HardIronFilter still;
+        measure("stage 1, every sample at rest (3 updates)", n, [&](std::size_t i) { still.update(rec.samples[i], true); });
+        sink = sink + moving.hardIron().x() + still.hardIron().x();
+    }
+    {
+        HeadingFilterParams p;
+        p.gate_nis = false;
+        HeadingFilter filter(p);
+        HeadingReference reference;
+        reference.intensity = simulator.earthFieldNed().norm();
+        reference.inclination = params.earth_field_nT.inclination_rad;
+        filter.setReference(reference);
+        measure("stage 2 (heading, 6 states), truth rest flags", n, [&](std::size_t i) {
+            filter.update(rec.samples[i], rec.at_rest[i] != 0);
+        });
+        HeadingFilter moving(p);
+        moving.setReference(reference);
+        measure("stage 2, moving (mag + level)", n, [&](std::size_t i) { moving.update(rec.samples[i], false); });
+        HeadingFilter still(p);
+        still.setReference(reference);
+        measure("stage 2, at rest (zero rate + accel + mag)", n, [&](std::size_t i) { still.update(rec.samples[i], true); });
+        sink = sink + filter.headingMagnetic() + moving.headingMagnetic() + still.headingMagnetic();
+    }
+    {
+        EstimatorParams p;
+        p.calibrate_first = true;
+        p.reference.declination = params.earth_field_nT.declination_rad;
+        Estimator estimator(p);
+        measure("whole chain (Estimator: detector+stage1+stage2)", n, [&](std::size_t i) {
+            sink = sink + estimator.update(rec.samples[i]).heading_true;
+        });
+    }
+    return sink == 12345.0 ? 1 : 0;
+}
