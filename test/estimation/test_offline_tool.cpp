@@ -10,6 +10,9 @@
 #include <string>
 #include <vector>
 
+#include "common/angles.hpp"
+#include "sim/simulator.hpp"
+
 namespace {
 
 const std::string kTool = std::string(MAGHEAD_BIN_DIR) + "/maghead-offline";
@@ -158,4 +161,69 @@ TEST_CASE("maghead-offline uses the declination: true heading = magnetic + D", "
         ++compared;
     }
     CHECK(compared > 100);
+}
+
+TEST_CASE("maghead-offline --calibrate on a simulated session and drive, then --calibration",
+          "[offline][calibration]") {
+    // The simulator's drive with the calibration holds first, written as interchange CSV.
+    maghead::sim::SimParams params;
+    params.scenario = maghead::sim::Scenario::vehicle;
+    params.vehicle.with_calibration = true;
+    maghead::sim::Simulator simulator(params);
+    const std::string csv = kTmp + "sim_drive.csv";
+    std::vector<double> truth_heading_deg;
+    std::vector<char> scored;
+    {
+        std::system(("mkdir -p " + kTmp).c_str());
+        std::ofstream out(csv);
+        out << "# simulated MTi-G710, core/sim seed 1, mag in device units\n";
+        out << "t_s,gyr_x,gyr_y,gyr_z,acc_x,acc_y,acc_z,mag_x,mag_y,mag_z\n";
+        maghead::sim::Frame frame;
+        char line[400];
+        while (simulator.next(frame)) {
+            const auto& s = frame.imu[0].sample;
+            std::snprintf(line, sizeof line, "%.6f,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g\n",
+                          static_cast<double>(s.device_time_us) * 1e-6, s.gyr.x(), s.gyr.y(), s.gyr.z(),
+                          s.acc.x(), s.acc.y(), s.acc.z(), s.mag.x(), s.mag.y(), s.mag.z());
+            out << line;
+            truth_heading_deg.push_back(maghead::radToDeg(frame.truth.heading_rad));
+            const auto kind = simulator.phases()[static_cast<std::size_t>(frame.truth.phase)].kind;
+            scored.push_back(
+                (kind == maghead::sim::PhaseKind::drive || kind == maghead::sim::PhaseKind::stop) &&
+                !frame.truth.disturbed);
+        }
+    }
+    const std::string declination =
+        " --declination-deg " + std::to_string(maghead::radToDeg(params.earth_field_nT.declination_rad));
+    const std::string calibration = kTmp + "sim_calibration.yaml";
+    REQUIRE(run("--csv " + csv + " --mag-unit au --calibrate --save-calibration " + calibration +
+                declination + " --out " + kTmp + "sim_calibrated.csv") == 0);
+    INFO(lastLog());
+    CHECK(lastLog().find("calibration: done") != std::string::npos);
+
+    auto rmse = [&](const std::string& path) {
+        std::vector<std::string> status;
+        const auto rows = readRows(path, &status);
+        REQUIRE(rows.size() == truth_heading_deg.size());
+        double sum = 0.0;
+        long n = 0;
+        for (std::size_t i = 0; i < rows.size(); ++i) {
+            if (!scored[i] || !std::isfinite(rows[i][5])) continue;
+            const double e = std::remainder(rows[i][5] - truth_heading_deg[i], 360.0);
+            sum += e * e;
+            ++n;
+        }
+        REQUIRE(n > 30000);
+        return std::sqrt(sum / static_cast<double>(n));
+    };
+    const double calibrated = rmse(kTmp + "sim_calibrated.csv");
+    INFO("heading RMSE with --calibrate: " << calibrated << " deg");
+    CHECK(calibrated <= 0.5);
+
+    // The stored calibration gives the same drive without running the procedure again.
+    REQUIRE(run("--csv " + csv + " --mag-unit au --calibration " + calibration + declination + " --out " +
+                kTmp + "sim_stored.csv") == 0);
+    const double stored = rmse(kTmp + "sim_stored.csv");
+    INFO("heading RMSE with --calibration: " << stored << " deg");
+    CHECK(stored <= 1.0);
 }
