@@ -22,11 +22,21 @@ void* operator new(std::size_t size) {
     if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
     throw std::bad_alloc();
 }
-void* operator new[](std::size_t size) { return operator new(size); }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+void* operator new[](std::size_t size) {
+    return operator new(size);
+}
+void operator delete(void* p) noexcept {
+    std::free(p);
+}
+void operator delete[](void* p) noexcept {
+    std::free(p);
+}
+void operator delete(void* p, std::size_t) noexcept {
+    std::free(p);
+}
+void operator delete[](void* p, std::size_t) noexcept {
+    std::free(p);
+}
 
 using namespace maghead;
 using namespace maghead::estimation;
@@ -45,7 +55,8 @@ void measure(const char* name, std::size_t count, Body&& body) {
     for (std::size_t i = 0; i < count; ++i) body(i);
     const auto stop = std::chrono::steady_clock::now();
     const long allocations = g_allocations.load() - allocations_before;
-    const double ns = std::chrono::duration<double, std::nano>(stop - start).count() / static_cast<double>(count);
+    const double ns =
+        std::chrono::duration<double, std::nano>(stop - start).count() / static_cast<double>(count);
     std::printf("%-44s %9.1f ns/sample  %.4f allocations/sample (%ld over %zu samples)\n", name, ns,
                 static_cast<double>(allocations) / static_cast<double>(count), allocations, count);
 }
@@ -77,15 +88,16 @@ int main() {
     }
     {
         HardIronFilter filter;
-        measure("stage 1 (hard iron, 15 states), all samples", n, [&](std::size_t i) {
-            filter.update(rec.samples[i], rec.at_rest[i] != 0);
-        });
+        measure("stage 1 (hard iron, 15 states), all samples", n,
+                [&](std::size_t i) { filter.update(rec.samples[i], rec.at_rest[i] != 0); });
         sink = sink + filter.hardIron().x();
         HardIronFilter moving;
         moving.update(rec.samples[0], true);
-        measure("stage 1, propagation only (moving)", n, [&](std::size_t i) { moving.update(rec.samples[i], false); });
+        measure("stage 1, propagation only (moving)", n,
+                [&](std::size_t i) { moving.update(rec.samples[i], false); });
         HardIronFilter still;
-        measure("stage 1, every sample at rest (3 updates)", n, [&](std::size_t i) { still.update(rec.samples[i], true); });
+        measure("stage 1, every sample at rest (3 updates)", n,
+                [&](std::size_t i) { still.update(rec.samples[i], true); });
         sink = sink + moving.hardIron().x() + still.hardIron().x();
     }
     {
@@ -94,27 +106,27 @@ int main() {
         HeadingFilter filter(p);
         HeadingReference reference;
         reference.intensity = simulator.earthFieldNed().norm();
-        reference.inclination = params.earth_field_nT.inclination_rad;
+        reference.inclination = simulator.earthField_nT().inclination_rad;
         filter.setReference(reference);
-        measure("stage 2 (heading, 6 states), truth rest flags", n, [&](std::size_t i) {
-            filter.update(rec.samples[i], rec.at_rest[i] != 0);
-        });
+        measure("stage 2 (heading, 6 states), truth rest flags", n,
+                [&](std::size_t i) { filter.update(rec.samples[i], rec.at_rest[i] != 0); });
         HeadingFilter moving(p);
         moving.setReference(reference);
-        measure("stage 2, moving (mag + level)", n, [&](std::size_t i) { moving.update(rec.samples[i], false); });
+        measure("stage 2, moving (mag + level)", n,
+                [&](std::size_t i) { moving.update(rec.samples[i], false); });
         HeadingFilter still(p);
         still.setReference(reference);
-        measure("stage 2, at rest (zero rate + accel + mag)", n, [&](std::size_t i) { still.update(rec.samples[i], true); });
+        measure("stage 2, at rest (zero rate + accel + mag)", n,
+                [&](std::size_t i) { still.update(rec.samples[i], true); });
         sink = sink + filter.headingMagnetic() + moving.headingMagnetic() + still.headingMagnetic();
     }
     {
         EstimatorParams p;
         p.calibrate_first = true;
-        p.reference.declination = params.earth_field_nT.declination_rad;
+        p.reference.declination = simulator.earthField_nT().declination_rad;
         Estimator estimator(p);
-        measure("whole chain (Estimator: detector+stage1+stage2)", n, [&](std::size_t i) {
-            sink = sink + estimator.update(rec.samples[i]).heading_true;
-        });
+        measure("whole chain (Estimator: detector+stage1+stage2)", n,
+                [&](std::size_t i) { sink = sink + estimator.update(rec.samples[i]).heading_true; });
     }
     return sink == 12345.0 ? 1 : 0;
 }

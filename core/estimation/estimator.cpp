@@ -33,6 +33,40 @@ void Estimator::setCalibration(const Calibration& calibration) {
     heading_.setCalibration(calibration);
 }
 
+void Estimator::startCalibration() {
+    procedure_.reset();
+    phase_ = EstimatorPhase::kCalibrating;
+}
+
+void Estimator::abortCalibration() {
+    if (phase_ != EstimatorPhase::kCalibrating && phase_ != EstimatorPhase::kCalibrationFailed) return;
+    procedure_.reset();
+    heading_.reset();
+    learn_count_ = 0;
+    learn_rest_time_ = 0.0;
+    learn_elapsed_ = 0.0;
+    learn_acc_sum_.setZero();
+    learn_mag_sum_.setZero();
+    phase_ = EstimatorPhase::kLearningReference;
+}
+
+void Estimator::setReference(const ReferenceParams& reference) {
+    params_.reference = reference;
+    if (phase_ != EstimatorPhase::kHeading) return;
+    HeadingReference r = heading_.reference();
+    if (reference.intensity > 0.0) r.intensity = reference.intensity;
+    if (std::isfinite(reference.inclination)) r.inclination = reference.inclination;
+    r.declination = reference.declination;
+    heading_.setReference(r);
+}
+
+void Estimator::reset() {
+    const Calibration kept = calibration_;
+    const EstimatorParams params = params_;
+    *this = Estimator(params);
+    if (kept.valid) setCalibration(kept);
+}
+
 void Estimator::startHeading(const HeadingReference& reference, const ImuSample& sample,
                              const Quat* q_ns_magnetic) {
     heading_.setCalibration(calibration_);
@@ -63,7 +97,17 @@ bool Estimator::learnReference(const ImuSample& sample, bool at_rest, double dt)
     return learn_rest_time_ >= params_.reference.learn_rest_s;
 }
 
-EstimatorOutput Estimator::update(const ImuSample& sample) {
+const EstimatorOutput& Estimator::update(const ImuSample& sample) {
+    output_ = computeOutput(sample);
+    output_.calibration_step = procedure_.step();
+    output_.calibration_failure = procedure_.failure();
+    output_.calibration_axis = procedure_.requestedAxis();
+    output_.calibration_poses = procedure_.posesCounted();
+    output_.calibration_hold_s = procedure_.holdTime();
+    return output_;
+}
+
+EstimatorOutput Estimator::computeOutput(const ImuSample& sample) {
     double dt = 0.0;
     if (started_) dt = std::max(0.0, static_cast<double>(sample.device_time_us - last_time_us_) * 1e-6);
     started_ = true;

@@ -53,6 +53,12 @@ struct EstimatorOutput {
     double roll_std = 0.0, pitch_std = 0.0;
     bool is_static = false;
     MagStatus mag_status = MagStatus::kNoSample;
+    // Calibration progress (meaningful in kCalibrating and after it).
+    CalibrationStep calibration_step = CalibrationStep::kHoldStill;
+    CalibrationFailure calibration_failure = CalibrationFailure::kNone;
+    int calibration_axis = 2;         ///< the sensor axis to point up next (0 x, 1 y, 2 z)
+    int calibration_poses = 0;        ///< poses counted so far
+    double calibration_hold_s = 0.0;  ///< time in the current hold
 };
 
 /// The whole estimation chain for one IMU, as the daemon and maghead-offline run it:
@@ -64,8 +70,21 @@ public:
 
     /// Use a stored calibration (instead of, or before, running the procedure).
     void setCalibration(const Calibration& calibration);
+    /// Starts (or restarts) the calibration procedure; stage 2 resumes once it is done.
+    void startCalibration();
+    /// Stops a running procedure; the previous calibration stays; stage 2 restarts.
+    void abortCalibration();
+    /// A new reference field (e.g. the WMM at a new GNSS position). Fields <= 0 / NaN keep
+    /// learning from the data as in ReferenceParams.
+    void setReference(const ReferenceParams& reference);
+    /// Back to the state after construction (the stored calibration is kept).
+    void reset();
 
-    EstimatorOutput update(const ImuSample& sample);
+    /// One estimate per sample; the reference stays valid until the next call.
+    const EstimatorOutput& update(const ImuSample& sample);
+    const EstimatorOutput& output() const { return output_; }
+    /// The procedure's result so far (valid once its step is kDone).
+    Calibration calibrationResult() const { return procedure_.result(); }
 
     EstimatorPhase phase() const { return phase_; }
     const Calibration& calibration() const { return calibration_; }
@@ -79,7 +98,10 @@ private:
     bool learnReference(const ImuSample& sample, bool at_rest, double dt);
     void startHeading(const HeadingReference& reference, const ImuSample& sample, const Quat* q_ns_magnetic);
 
+    EstimatorOutput computeOutput(const ImuSample& sample);
+
     EstimatorParams params_;
+    EstimatorOutput output_;
     StaticDetector detector_;
     CalibrationProcedure procedure_;
     HeadingFilter heading_;

@@ -194,7 +194,7 @@ TEST_CASE("maghead-offline --calibrate on a simulated session and drive, then --
         }
     }
     const std::string declination =
-        " --declination-deg " + std::to_string(maghead::radToDeg(params.earth_field_nT.declination_rad));
+        " --declination-deg " + std::to_string(maghead::radToDeg(simulator.earthField_nT().declination_rad));
     const std::string calibration = kTmp + "sim_calibration.yaml";
     REQUIRE(run("--csv " + csv + " --mag-unit au --calibrate --save-calibration " + calibration +
                 declination + " --out " + kTmp + "sim_calibrated.csv") == 0);

@@ -48,7 +48,7 @@ struct HeadingScore {
 EstimatorParams paramsFor(const sim::SimParams& sim_params, bool calibrate) {
     EstimatorParams params;
     params.calibrate_first = calibrate;
-    params.reference.declination = sim_params.earth_field_nT.declination_rad;
+    params.reference.declination = sim::Simulator(sim_params).earthField_nT().declination_rad;
     if (!calibrate) {  // an uncalibrated field is far from any reference: no gate can work
         params.stage2.gate_norm = false;
         params.stage2.gate_dip = false;
@@ -153,7 +153,7 @@ TEST_CASE("stage 1 on a simulated calibration session finds the hard iron", "[es
     CHECK((before_max - before_min) / F > 0.3);
     CHECK(after_worst < 0.02);  // single samples: noise (50 nT) and the remaining error
     CHECK(std::abs(filter.fieldIntensity() / F - 1.0) < 0.005);
-    CHECK(std::abs(radToDeg(filter.inclination() - params.earth_field_nT.inclination_rad)) < 0.5);
+    CHECK(std::abs(radToDeg(filter.inclination() - simulator.earthField_nT().inclination_rad)) < 0.5);
 }
 
 TEST_CASE("calibration procedure on a simulated session: three poses, then done", "[estimation][sim]") {
@@ -259,4 +259,39 @@ TEST_CASE("two parallel IMUs agree when parked after calibration", "[estimation]
     INFO("parked samples " << parked << ", max heading difference " << max_difference << " deg");
     REQUIRE(parked > 5000);
     CHECK(max_difference <= 0.3);
+}
+
+TEST_CASE("Estimator: start, abort and finish a calibration; output carries the progress",
+          "[estimation][sim]") {
+    sim::SimParams params;
+    params.scenario = sim::Scenario::calibration;
+    sim::Simulator simulator(params);
+    Estimator estimator(EstimatorParams{});
+    sim::Frame frame;
+    int count = 0;
+    int max_poses = 0;
+    bool saw_turn = false;
+    while (simulator.next(frame)) {
+        if (count == 300) {  // runs stage 2 (learnt reference) first, then is asked to calibrate
+            CHECK(estimator.phase() == EstimatorPhase::kHeading);
+            estimator.startCalibration();
+        }
+        if (count == 3000) {  // abort in the first hold, then start again
+            CHECK(estimator.phase() == EstimatorPhase::kCalibrating);
+            estimator.abortCalibration();
+            CHECK(estimator.phase() == EstimatorPhase::kLearningReference);
+            estimator.startCalibration();
+        }
+        const EstimatorOutput& out = estimator.update(frame.imu[0].sample);
+        max_poses = std::max(max_poses, out.calibration_poses);
+        saw_turn = saw_turn || out.calibration_step == CalibrationStep::kTurn;
+        ++count;
+    }
+    CHECK(saw_turn);
+    CHECK(max_poses == 3);
+    REQUIRE(estimator.calibrationResult().valid);
+    CHECK(estimator.phase() == EstimatorPhase::kHeading);
+    CHECK(estimator.calibration().valid);
+    const double F = simulator.earthFieldNed().norm();
+    CHECK((estimator.calibration().hard_iron - frame.imu[0].hard_iron).cwiseAbs().maxCoeff() < 0.005 * F);
 }
