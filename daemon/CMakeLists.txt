@@ -5,9 +5,15 @@ add_library(magheadd_lib STATIC
   system.cpp
   calibration_store.cpp
   config.cpp
-  device_link.cpp)
-# daemon.cpp and main.cpp join once the estimator lands.
+  daemon.cpp
+  device_link.cpp
+  estimator_pipeline.cpp)
 target_include_directories(magheadd_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(magheadd_lib PUBLIC maghead_core maghead_lcmtypes spdlog::spdlog yaml-cpp::yaml-cpp
   PkgConfig::SERIALPORT Threads::Threads)
 maghead_set_warnings(magheadd_lib)
+
+add_executable(magheadd main.cpp)
+target_link_libraries(magheadd PRIVATE magheadd_lib)
+maghead_set_warnings(magheadd)
+install(TARGETS magheadd RUNTIME DESTINATION bin)

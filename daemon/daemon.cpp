@@ -22,7 +22,7 @@ namespace {
 
 constexpr long long kNsPerSecond = 1'000'000'000LL;
 
-void fillImuMessage(const QueuedSample& sample, std::uint32_t device_id, maghead::imu_sample_t& msg) {
+void fillImuMessage(const QueuedSample& sample, std::uint64_t device_id, maghead::imu_sample_t& msg) {
     msg.utime = sample.host_utime;
     msg.device_time_us = sample.imu.device_time_us;
     msg.device_id = device_id;
@@ -70,19 +70,20 @@ QueuedSample sampleFromMessage(const maghead::imu_sample_t& msg) {
 
 }  // namespace
 
-Daemon::Daemon(Config config, bool fast_replay)
-    : config_(std::move(config)), fast_replay_(fast_replay), lcm_(config_.lcm.url) {
+Daemon::Daemon(Config config, RunOptions run_options)
+    : config_(std::move(config)), run_options_(run_options), lcm_(config_.lcm.url) {
     parseDeviceSpec(config_.device.device, device_);  // validated before we get here
     pipeline_ = std::make_unique<EstimatorPipeline>(config_);
     if (device_.kind != DeviceSpec::Kind::lcm)
         link_ = std::make_unique<DeviceLink>(
-            config_, device_, fast_replay_, counters_,
-            [this](std::uint32_t device_id, const std::string& product, const std::string& firmware) {
+            config_, device_, run_options_.fast_replay, counters_,
+            [this](std::uint64_t device_id, const std::string& product, const std::string& firmware) {
                 std::lock_guard lock(identity_mutex_);
                 product_code_ = product;
                 firmware_ = firmware;
                 counters_.device_id.store(device_id);
             });
+    if (run_options_.calibrate_at_start) postCommand({maghead::command_t::CMD_START_CALIBRATION, {}});
 }
 
 Daemon::~Daemon() {
@@ -124,6 +125,12 @@ int Daemon::run() {
     stopConsumer();
     for (auto& thread : threads_) thread.join();
     threads_.clear();
+    spdlog::info(
+        "stopped: {} frames, {} samples estimated, {} checksum errors, {} bytes discarded, {} lost samples, "
+        "{} queue overruns, {} reconnects",
+        counters_.frames.load(), counters_.samples.load(), counters_.checksum_errors.load(),
+        counters_.bytes_discarded.load(), counters_.lost_samples.load(), counters_.queue_overruns.load(),
+        counters_.reconnects.load());
     return 0;
 }
 
@@ -154,8 +161,8 @@ void Daemon::estimatorThread() {
     const std::string calibration_channel = publisher.channel("CALIBRATION");
 
     // Loaded at start; then on SIGHUP or CMD_RELOAD_CONFIG, and whenever the device id changes.
-    std::uint32_t calibrated_device = 0;
-    auto loadCalibration = [&](std::uint32_t device_id) {
+    std::optional<std::uint64_t> calibrated_device;
+    auto loadCalibration = [&](std::uint64_t device_id) {
         calibrated_device = device_id;
         if (!config_.calibration.load_at_start) return;
         const auto lookup = findCalibration(config_.calibration.file, device_id);
@@ -179,8 +186,8 @@ void Daemon::estimatorThread() {
 
     // Returns false once stopped (or the replayed input ended) with nothing left in the ring.
     while (queue_.waitPop(sample, consumer_stop_)) {
-        const std::uint32_t device_id = counters_.device_id.load(std::memory_order_relaxed);
-        if (device_id != calibrated_device) {
+        const std::uint64_t device_id = counters_.device_id.load(std::memory_order_relaxed);
+        if (calibrated_device != device_id) {
             pipeline_->setDeviceId(device_id);
             loadCalibration(device_id);
         }
@@ -190,7 +197,7 @@ void Daemon::estimatorThread() {
                     case maghead::command_t::CMD_START_CALIBRATION:
                         spdlog::info("calibration started ({})",
                                      command.argument.empty() ? "three-axis" : command.argument);
-                        pipeline_->startCalibration(command.argument);
+                        pipeline_->startCalibration();
                         break;
                     case maghead::command_t::CMD_ABORT_CALIBRATION:
                         pipeline_->abortCalibration();
@@ -330,10 +337,10 @@ bool Daemon::takeCommand(PendingCommand& command) {
 }
 
 void Daemon::onCommand(const lcm::ReceiveBuffer*, const std::string&, const maghead::command_t* command) {
-    const std::uint32_t device_id = counters_.device_id.load();
-    if (command->device_id != 0 && static_cast<std::uint32_t>(command->device_id) != device_id) {
+    const std::uint64_t device_id = counters_.device_id.load();
+    if (command->device_id != 0 && static_cast<std::uint64_t>(command->device_id) != device_id) {
         spdlog::debug("command for device {} ignored (this is {})",
-                      formatDeviceId(static_cast<std::uint32_t>(command->device_id)),
+                      formatDeviceId(static_cast<std::uint64_t>(command->device_id)),
                       formatDeviceId(device_id));
         return;
     }
@@ -346,7 +353,7 @@ void Daemon::onLcmSample(const lcm::ReceiveBuffer* buffer, const std::string&) {
         counters_.decode_errors.fetch_add(1, std::memory_order_relaxed);
         return;
     }
-    if (msg.device_id != 0) counters_.device_id.store(static_cast<std::uint32_t>(msg.device_id));
+    if (msg.device_id != 0) counters_.device_id.store(static_cast<std::uint64_t>(msg.device_id));
     counters_.lost_samples.fetch_add(msg.lost_samples, std::memory_order_relaxed);
     if (!queue_.tryPush(sampleFromMessage(msg)))
         counters_.queue_overruns.fetch_add(1, std::memory_order_relaxed);

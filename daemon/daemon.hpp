@@ -41,9 +41,15 @@ struct PendingCommand {
     std::string argument;
 };
 
+/// What the command line adds to the configuration for one run.
+struct RunOptions {
+    bool fast_replay = false;         ///< file: sources as fast as the estimator takes them
+    bool calibrate_at_start = false;  ///< start the calibration procedure with the first sample
+};
+
 class Daemon {
 public:
-    Daemon(Config config, bool fast_replay);
+    Daemon(Config config, RunOptions run_options);
     ~Daemon();
     Daemon(const Daemon&) = delete;
     Daemon& operator=(const Daemon&) = delete;
@@ -66,7 +72,7 @@ private:
     void startWorkers();
 
     Config config_;
-    bool fast_replay_;
+    RunOptions run_options_;
     DeviceSpec device_;
     lcm::LCM lcm_;
 

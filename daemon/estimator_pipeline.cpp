@@ -173,7 +173,7 @@ void EstimatorPipeline::abortCalibration() {
 }
 
 void EstimatorPipeline::resetFilter() {
-    estimator_.resetHeading();
+    estimator_.reset();
 }
 
 bool EstimatorPipeline::fillCalibration(const QueuedSample& sample, bool at_rest,

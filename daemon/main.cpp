@@ -79,6 +79,6 @@ int main(int argc, char** argv) {
 
     // Before any thread starts, so that only the main thread takes SIGINT, SIGTERM and SIGHUP.
     blockStopSignals();
-    Daemon daemon(loaded.config, options.fast);
+    Daemon daemon(loaded.config, {options.fast, options.calibrate});
     return daemon.run();
 }

@@ -14,6 +14,7 @@ std::string usage() {
            "      --lcm-url URL        LCM provider (overrides lcm.url)\n"
            "      --channel-prefix P   LCM channel prefix (overrides lcm.channel_prefix)\n"
            "      --calibration-file F calibration file (overrides calibration.file)\n"
+           "      --calibrate          start the hard-iron calibration procedure at once\n"
            "      --fast               replay file: sources as fast as possible\n"
            "      --check-config       validate the configuration and exit (0 when valid)\n"
            "      --list-ports         list serial ports and exit\n"
@@ -46,6 +47,7 @@ OptionsResult parseOptions(int argc, const char* const* argv) {
         bool* target;
     };
     const FlagOption flag_options[] = {
+        {"--calibrate", "", &options.calibrate},
         {"--fast", "", &options.fast},
         {"--check-config", "", &options.check_config},
         {"--list-ports", "", &options.list_ports},

@@ -12,6 +12,7 @@ struct Options {
     std::optional<std::string> lcm_url;           ///< --lcm-url
     std::optional<std::string> calibration_file;  ///< --calibration-file
     std::optional<std::string> channel_prefix;    ///< --channel-prefix
+    bool calibrate = false;                       ///< start the calibration procedure at once
     bool fast = false;          ///< file: sources as fast as possible instead of the device clock
     bool verbose = false;       ///< log at debug level
     bool check_config = false;  ///< validate and exit

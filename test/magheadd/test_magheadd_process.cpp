@@ -1,13 +1,14 @@
 // magheadd run as users run it: a real process, real LCM over UDP multicast (inside the private
 // network namespace of test/netns-run), real captures.
-#include <catch2/catch.hpp>
 #include <fcntl.h>
-#include <lcm/lcm-cpp.hpp>
 #include <stdlib.h>
 #include <unistd.h>
+#include <catch2/catch.hpp>
+#include <lcm/lcm-cpp.hpp>
 
 #include <filesystem>
 #include <fstream>
+#include <thread>
 #include <vector>
 
 #include "child_process.hpp"
@@ -43,7 +44,8 @@ struct Pty {
     std::size_t pendingBytes() const {
         char buffer[4096];
         std::size_t total = 0;
-        for (ssize_t n; (n = ::read(master, buffer, sizeof buffer)) > 0;) total += static_cast<std::size_t>(n);
+        for (ssize_t n; (n = ::read(master, buffer, sizeof buffer)) > 0;)
+            total += static_cast<std::size_t>(n);
         return total;
     }
     int master = -1;
@@ -52,7 +54,9 @@ struct Pty {
 
 template <typename Message>
 struct Collector {
-    void onMessage(const lcm::ReceiveBuffer*, const std::string&, const Message* msg) { messages.push_back(*msg); }
+    void onMessage(const lcm::ReceiveBuffer*, const std::string&, const Message* msg) {
+        messages.push_back(*msg);
+    }
     std::vector<Message> messages;
 };
 
@@ -67,9 +71,10 @@ TEST_CASE("each bad configuration names its key and exits 2 before the device is
     const std::vector<Case> cases = {
         {"device:\n  baud: 12345\n", "magheadd.yaml:2: device.baud: must be one of"},
         {"device:\n  bauds: 115200\n", "magheadd.yaml:2: device.bauds: unknown key"},
-        {"lcm:\n  publish_imu: often\n", "magheadd.yaml:2: lcm.publish_imu: expected true or false, got 'often'"},
-        {"geomagnetic:\n  source: compass\n", "magheadd.yaml:2: geomagnetic.source: must be one of wmm, fixed"},
-        {"device:\n  path: udp://1.2.3.4:5\n", "device.path: unknown transport in 'udp://1.2.3.4:5'"},
+        {"lcm:\n  publish_imu: often\n",
+         "magheadd.yaml:2: lcm.publish_imu: expected true or false, got 'often'"},
+        {"geomagnetic:\n  source: compass\n",
+         "magheadd.yaml:2: geomagnetic.source: must be one of wmm, fixed"},
     };
     for (const auto& test_case : cases) {
         Pty device;  // were the daemon to open it, GoToConfig would arrive here
@@ -80,6 +85,12 @@ TEST_CASE("each bad configuration names its key and exits 2 before the device is
         CHECK(result.err.find(test_case.expected) != std::string::npos);
         CHECK(device.pendingBytes() == 0);
     }
+    // The device string itself, from the file.
+    const std::string config = writeConfig(folder, "device:\n  path: udp://1.2.3.4:5\n");
+    const auto result = runToEnd(binPath("magheadd"), {"-c", config});
+    CHECK(result.exit_code == 2);
+    CHECK(result.err.find("magheadd.yaml: device.path: unknown transport in 'udp://1.2.3.4:5'") !=
+          std::string::npos);
     std::filesystem::remove_all(folder);
 }
 
@@ -92,9 +103,10 @@ TEST_CASE("the command line is checked too", "[magheadd]") {
     CHECK(result.err.find("--device: expected tcp://HOST:PORT") != std::string::npos);
 }
 
-TEST_CASE("--check-config accepts the shipped configuration and exits 0", "[magheadd]") {
+TEST_CASE("the shipped configuration passes --check-config with exit 0", "[magheadd]") {
     const auto result =
-        runToEnd(binPath("magheadd"), {"--check-config", "-c", std::string(MAGHEAD_SOURCE_DIR) + "/config/magheadd.yaml"});
+        runToEnd(binPath("magheadd"),
+                 {"--check-config", "-c", std::string(MAGHEAD_SOURCE_DIR) + "/config/magheadd.yaml"});
     INFO(result.err);
     CHECK(result.exit_code == 0);
     CHECK(result.out.find("valid") != std::string::npos);
@@ -109,7 +121,9 @@ TEST_CASE("a real capture replays through the daemon as imu_sample_t messages", 
     lcm.subscribe("MAGHEAD_IMU", &Collector<maghead::imu_sample_t>::onMessage, &imu);
 
     const std::string capture = std::string(MAGHEAD_SHARED_DIR) + "/data/xsens/einride-1/output.bin";
-    ChildProcess daemon(binPath("magheadd"), {"-c", config, "--device", "file:" + capture, "--fast", "--lcm-url", kLcmUrl});
+    // Paced by the device clock (about 1 s): a burst faster than that would overrun UDP buffers.
+    ChildProcess daemon(binPath("magheadd"),
+                        {"-c", config, "--device", "file:" + capture, "--lcm-url", kLcmUrl});
     std::optional<int> exit_code;
     for (int i = 0; i < 200 && !exit_code; ++i) {  // bounded: at most about 20 s
         lcm.handleTimeout(100);
@@ -118,8 +132,8 @@ TEST_CASE("a real capture replays through the daemon as imu_sample_t messages", 
     while (lcm.handleTimeout(200) > 0) {
     }
     INFO(daemon.stderrText());
-    REQUIRE(exit_code == 0);  // the end of a capture is the end of the work
-    REQUIRE(imu.messages.size() == 100);
+    REQUIRE(exit_code == 0);             // the end of a capture is the end of the work
+    REQUIRE(imu.messages.size() == 96);  // 100 frames, of which 4 carry only GNSS data
     // The first message as einride's own decoder saw it (output.golden).
     const auto& first = imu.messages.front();
     CHECK(first.packet_counter == 43398);
@@ -131,6 +145,13 @@ TEST_CASE("a real capture replays through the daemon as imu_sample_t messages", 
     // Device time from SampleTimeFine: 100 Hz is 10 ms between samples.
     CHECK(imu.messages[1].device_time_us - first.device_time_us == 10'000);
     CHECK(imu.messages.back().packet_counter == 43398 + 99);
+    // Every inertial sample was published, in order, one device period apart; the GNSS messages
+    // between them take a packet counter value each but are no lost samples.
+    for (std::size_t i = 1; i < imu.messages.size(); ++i) {
+        INFO("message " << i);
+        CHECK(imu.messages[i].device_time_us - imu.messages[i - 1].device_time_us == 10'000);
+        CHECK(imu.messages[i].lost_samples == 0);
+    }
     std::filesystem::remove_all(folder);
 }
 
@@ -138,8 +159,10 @@ TEST_CASE("SIGTERM and SIGINT stop the daemon with exit 0", "[magheadd]") {
     for (const int signal_number : {SIGTERM, SIGINT}) {
         Pty device;  // a device that never answers: the daemon keeps retrying its setup
         const std::string folder = freshTempDir("signal");
-        const std::string config = writeConfig(folder, "calibration:\n  file: " + folder + "/calibration.yaml\n");
-        ChildProcess daemon(binPath("magheadd"), {"-c", config, "--device", device.slave, "--lcm-url", kLcmUrl});
+        const std::string config =
+            writeConfig(folder, "calibration:\n  file: " + folder + "/calibration.yaml\n");
+        ChildProcess daemon(binPath("magheadd"),
+                            {"-c", config, "--device", device.slave, "--lcm-url", kLcmUrl});
         // It has started when it tries to talk to the device.
         std::size_t sent = 0;
         for (int i = 0; i < 100 && sent == 0; ++i) {

@@ -22,8 +22,9 @@ int counter = 0;
 }  // namespace
 
 ChildProcess::ChildProcess(const std::string& program, const std::vector<std::string>& args) {
-    const std::string base = std::filesystem::temp_directory_path() /
-                             ("maghead-child-" + std::to_string(::getpid()) + "-" + std::to_string(counter++));
+    const std::string base =
+        std::filesystem::temp_directory_path() /
+        ("maghead-child-" + std::to_string(::getpid()) + "-" + std::to_string(counter++));
     stdout_path_ = base + ".out";
     stderr_path_ = base + ".err";
     std::vector<std::string> argv_storage{program};
@@ -59,7 +60,9 @@ ChildProcess::~ChildProcess() {
     std::filesystem::remove(stderr_path_);
 }
 
-void ChildProcess::signal(int signal_number) const { ::kill(pid_, signal_number); }
+void ChildProcess::signal(int signal_number) const {
+    ::kill(pid_, signal_number);
+}
 
 std::optional<int> ChildProcess::wait(std::chrono::milliseconds timeout) {
     const auto until = std::chrono::steady_clock::now() + timeout;
@@ -76,12 +79,20 @@ std::optional<int> ChildProcess::wait(std::chrono::milliseconds timeout) {
     return exit_code_;
 }
 
-bool ChildProcess::running() { return !wait(std::chrono::milliseconds(0)).has_value(); }
+bool ChildProcess::running() {
+    return !wait(std::chrono::milliseconds(0)).has_value();
+}
 
-std::string ChildProcess::stdoutText() const { return readFile(stdout_path_); }
-std::string ChildProcess::stderrText() const { return readFile(stderr_path_); }
+std::string ChildProcess::stdoutText() const {
+    return readFile(stdout_path_);
+}
+std::string ChildProcess::stderrText() const {
+    return readFile(stderr_path_);
+}
 
-std::string binPath(const std::string& name) { return std::string(MAGHEAD_BIN_DIR) + "/" + name; }
+std::string binPath(const std::string& name) {
+    return std::string(MAGHEAD_BIN_DIR) + "/" + name;
+}
 
 RunResult runToEnd(const std::string& program, const std::vector<std::string>& args,
                    std::chrono::milliseconds timeout) {
@@ -94,8 +105,9 @@ RunResult runToEnd(const std::string& program, const std::vector<std::string>& a
 }
 
 std::string freshTempDir(const std::string& name) {
-    const auto folder = std::filesystem::temp_directory_path() /
-                        ("maghead-" + name + "-" + std::to_string(::getpid()) + "-" + std::to_string(counter++));
+    const auto folder =
+        std::filesystem::temp_directory_path() /
+        ("maghead-" + name + "-" + std::to_string(::getpid()) + "-" + std::to_string(counter++));
     std::filesystem::remove_all(folder);
     std::filesystem::create_directories(folder);
     return folder.string();

@@ -40,6 +40,7 @@ Output (one of; default stdout):
   --csv FILE            the CSV interchange format of shared/data/README.md (mag in uT)
   --fast                as fast as possible (default: real time). With --pty, the scenario
                         advances as fast as the reader takes the data while it is measuring
+  --speed X             X times real time (default 1), paced: a fast-forward a host keeps up with
 Scenario:
   --scenario NAME       calibration | vehicle | parked | two-imu (default vehicle)
   --seed N              (default 1)
@@ -95,6 +96,7 @@ struct Options {
     std::string out_path, out2_path, truth_path, csv_path, pty_link;
     bool pty = false;
     bool fast = false;
+    double speed = 1.0;  // device time per real time, when not fast
 };
 
 Options parse(int argc, char** argv) {
@@ -131,6 +133,10 @@ Options parse(int argc, char** argv) {
             o.csv_path = value();
         else if (arg == "--fast")
             o.fast = true;
+        else if (arg == "--speed") {
+            o.speed = std::strtod(value(), nullptr);
+            if (!(o.speed > 0.0 && o.speed <= 1000.0)) die("--speed takes a factor between 0 and 1000");
+        }
         else if (arg == "--scenario") {
             try {
                 o.sim.scenario = parseScenario(value());
@@ -371,7 +377,7 @@ int run(const Options& o) {
         const double t = frame.truth.t_s;
         const bool measuring = devices[0]->mode() == DeviceMode::measurement;
         if (!o.fast || (o.pty && !measuring))
-            std::this_thread::sleep_until(start + std::chrono::duration<double>(t));
+            std::this_thread::sleep_until(start + std::chrono::duration<double>(t / (o.fast ? 1.0 : o.speed)));
         if (m.unplug_at_s >= 0.0 && !unplugged && t >= m.unplug_at_s) {
             unplugged = true;
             for (Port& port : ports) port.close();
