@@ -1,0 +1,22 @@
+# The LCM tools as real processes, over UDP multicast in test/netns-run's private namespace.
+if(NOT TARGET maghead-monitor)
+  return()  # the sanitizer build has no tools
+endif()
+maghead_add_test(test_tools LABEL integration
+  SOURCES test_monitor.cpp test_calibrate.cpp test_python_example.cpp
+  LIBS maghead_lcmtypes)
+add_dependencies(test_tools maghead-monitor maghead-calibrate)
+
+# The Python example runs only where LCM's Python binding is importable (pip install lcm); make test
+# installs nothing. MAGHEAD_PYTHON chooses the interpreter (e.g. a venv's python).
+set(MAGHEAD_PYTHON python3 CACHE STRING "Python interpreter for the Python example's test")
+execute_process(COMMAND ${MAGHEAD_PYTHON} -c "import lcm" RESULT_VARIABLE python_lcm_missing
+  OUTPUT_QUIET ERROR_QUIET)
+if(python_lcm_missing EQUAL 0)
+  find_program(python_path NAMES ${MAGHEAD_PYTHON} NO_CACHE)
+  target_compile_definitions(test_tools PRIVATE MAGHEAD_PYTHON_WITH_LCM="${python_path}"
+    MAGHEAD_LCMTYPES_PYTHON_DIR="${CMAKE_BINARY_DIR}/lcmtypes/python")
+  message(STATUS "Python example test: ${python_path} (it has lcm)")
+else()
+  message(STATUS "Python example test: off (${MAGHEAD_PYTHON} cannot import lcm; pip install lcm to run it)")
+endif()

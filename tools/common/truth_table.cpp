@@ -1,0 +1,126 @@
+#include "truth_table.hpp"
+
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <fstream>
+#include <limits>
+
+#include "common/angles.hpp"
+
+namespace maghead::tools {
+namespace {
+
+std::string_view trim(std::string_view text) {
+    const auto first = text.find_first_not_of(" \t\r");
+    if (first == std::string_view::npos) return {};
+    const auto last = text.find_last_not_of(" \t\r");
+    return text.substr(first, last - first + 1);
+}
+
+std::vector<std::string_view> splitFields(std::string_view line) {
+    std::vector<std::string_view> fields;
+    std::size_t start = 0;
+    while (true) {
+        const auto comma = line.find(',', start);
+        fields.push_back(trim(line.substr(start, comma == std::string_view::npos ? comma : comma - start)));
+        if (comma == std::string_view::npos) break;
+        start = comma + 1;
+    }
+    return fields;
+}
+
+std::optional<double> parseNumber(std::string_view field) {
+    double value = 0.0;
+    const char* end = field.data() + field.size();
+    const auto [ptr, ec] = std::from_chars(field.data(), end, value);
+    if (ec != std::errc() || ptr != end || !std::isfinite(value)) return std::nullopt;
+    return value;
+}
+
+}  // namespace
+
+TruthLoadResult loadTruthCsv(const std::string& path, std::string_view time_column,
+                             std::string_view heading_column) {
+    TruthLoadResult result;
+    std::ifstream in(path);
+    if (!in) {
+        result.error = path + ": cannot open the truth file";
+        return result;
+    }
+    TruthTable table;
+    std::optional<std::size_t> time_index, heading_index;
+    std::size_t field_count = 0;
+    std::string line;
+    int line_number = 0;
+    auto fail = [&](const std::string& what) {
+        result.error = path + ":" + std::to_string(line_number) + ": " + what;
+        return result;
+    };
+    while (std::getline(in, line)) {
+        ++line_number;
+        const std::string_view text = trim(line);
+        if (text.empty() || text.front() == '#') continue;
+        const std::vector<std::string_view> fields = splitFields(text);
+        if (field_count == 0) {  // the header
+            field_count = fields.size();
+            std::string names;
+            for (std::size_t i = 0; i < fields.size(); ++i) {
+                if (fields[i] == time_column) time_index = i;
+                if (fields[i] == heading_column) heading_index = i;
+                names += (i ? ", " : "") + std::string(fields[i]);
+            }
+            if (!time_index || !heading_index) {
+                return fail("the header needs columns '" + std::string(time_column) + "' and '" +
+                            std::string(heading_column) + "'; it has: " + names);
+            }
+            continue;
+        }
+        if (fields.size() != field_count) {
+            return fail("expected " + std::to_string(field_count) + " fields as in the header, got " +
+                        std::to_string(fields.size()));
+        }
+        const auto t = parseNumber(fields[*time_index]);
+        const auto heading = parseNumber(fields[*heading_index]);
+        if (!t)
+            return fail("'" + std::string(time_column) + "' is not a finite number: '" +
+                        std::string(fields[*time_index]) + "'");
+        if (!heading)
+            return fail("'" + std::string(heading_column) + "' is not a finite number: '" +
+                        std::string(fields[*heading_index]) + "'");
+        if (!table.t_s.empty() && *t <= table.t_s.back()) {
+            return fail("time " + std::string(fields[*time_index]) +
+                        " s does not increase (the line before has " + std::to_string(table.t_s.back()) +
+                        " s)");
+        }
+        table.t_s.push_back(*t);
+        table.heading_deg.push_back(*heading);
+    }
+    if (field_count == 0) return fail("no header line");
+    if (table.t_s.size() < 2) return fail("fewer than two data lines");
+    result.table = std::move(table);
+    return result;
+}
+
+std::optional<double> TruthInterpolator::headingAt(double t_s) {
+    const std::vector<double>& times = table_.t_s;
+    if (!(t_s >= times.front() && t_s <= times.back())) return std::nullopt;
+    // Increasing queries stay in this segment or move to the next; anything else searches.
+    if (segment_ + 2 < times.size() && t_s > times[segment_ + 1] && t_s <= times[segment_ + 2]) {
+        ++segment_;
+    } else if (t_s < times[segment_] || t_s > times[segment_ + 1]) {
+        const auto after = std::upper_bound(times.begin(), times.end(), t_s);
+        segment_ = std::min(static_cast<std::size_t>(after - times.begin()), times.size() - 1) - 1;
+    }
+    const double t0 = times[segment_], t1 = times[segment_ + 1];
+    const double h0 = table_.heading_deg[segment_], h1 = table_.heading_deg[segment_ + 1];
+    const double fraction = (t_s - t0) / (t1 - t0);
+    return wrapDeg360(h0 + fraction * wrapDeg180(h1 - h0));
+}
+
+double ErrorStats::rmse() const {
+    if (count == 0) return std::numeric_limits<double>::quiet_NaN();
+    return std::sqrt(sum_squares / static_cast<double>(count));
+}
+
+}  // namespace maghead::tools

@@ -1,0 +1,62 @@
+#pragma once
+
+#include <cstddef>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace maghead::tools {
+
+/// Heading truth over time, as the simulator writes it (`maghead-sim --truth FILE`): a CSV file with
+/// a header line naming the columns; only the time and heading columns are read.
+struct TruthTable {
+    std::vector<double> t_s;          ///< strictly increasing, s
+    std::vector<double> heading_deg;  ///< deg, any range (wrapped when used)
+};
+
+struct TruthLoadResult {
+    std::optional<TruthTable> table;
+    std::string error;  ///< "FILE:LINE: what is wrong" when table is empty
+};
+
+/// Reads a truth CSV. Lines that are empty or start with '#' are skipped; the first other line is
+/// the header. Every data line must have as many fields as the header, finite numbers in the two
+/// columns, and a time greater than the line before. At least two data lines.
+TruthLoadResult loadTruthCsv(const std::string& path, std::string_view time_column = "t_s",
+                             std::string_view heading_column = "heading_deg");
+
+/// Linear interpolation of the truth heading, along the shorter arc between two rows. Queries in
+/// increasing time (the usual case) cost O(1): a cursor remembers the last segment.
+class TruthInterpolator {
+public:
+    explicit TruthInterpolator(const TruthTable& table) : table_(table) {}
+
+    /// The heading at t_s in [0, 360), or nothing outside the table's time span.
+    std::optional<double> headingAt(double t_s);
+
+    double firstTime() const { return table_.t_s.front(); }
+    double lastTime() const { return table_.t_s.back(); }
+
+private:
+    const TruthTable& table_;
+    std::size_t segment_ = 0;  ///< index i of the segment [t_i, t_i+1] used last
+};
+
+/// Running heading-error figures without storing the errors.
+struct ErrorStats {
+    std::size_t count = 0;
+    double sum_squares = 0.0;
+    double max_abs = 0.0;
+
+    void add(double error_deg) {
+        ++count;
+        sum_squares += error_deg * error_deg;
+        const double magnitude = error_deg < 0.0 ? -error_deg : error_deg;
+        if (magnitude > max_abs) max_abs = magnitude;
+    }
+    /// Root mean square, NaN without samples.
+    double rmse() const;
+};
+
+}  // namespace maghead::tools

@@ -1,0 +1,375 @@
+// maghead-calibrate: walks a person through magheadd's hard-iron calibration. Sends
+// CMD_START_CALIBRATION, then turns each calibration_t into plain instructions ("hold the device
+// with its Y axis pointing up and keep still"), progress bars and the running estimate, until the
+// daemon reports DONE, FAILED or ABORTED. Ctrl-C (or the timeout) sends CMD_ABORT_CALIBRATION.
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cinttypes>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <optional>
+#include <string>
+
+#include "command_line.hpp"
+#include "common/angles.hpp"
+#include "lcm_wait.hpp"
+#include "maghead/calibration_t.hpp"
+#include "maghead/command_t.hpp"
+#include "words.hpp"
+
+namespace maghead::tools {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+constexpr const char* kUsage =
+    "usage: maghead-calibrate [options]\n"
+    "Runs magheadd's hard-iron calibration with a person holding the device.\n"
+    "\n"
+    "  --lcm-url URL            LCM provider (default udpm://239.255.76.67:7667?ttl=0)\n"
+    "  --channel-prefix P       channel prefix of the daemon (default MAGHEAD_)\n"
+    "  --procedure NAME         three-axis (default) or poses\n"
+    "  --device-id HEX          the device to calibrate (default 0: whichever magheadd has)\n"
+    "  --timeout S              give up (and abort the run) after S seconds (default 600, 0 = never)\n"
+    "  --save FILE              when done, ask magheadd to save the result to FILE\n"
+    "  --save-default           when done, ask magheadd to save to its configured calibration file\n"
+    "  -h, --help               this text\n"
+    "Exit codes: 0 done (and save requested), 1 failed, 2 bad command line, 3 aborted by the\n"
+    "daemon or another client, 4 timeout, 130 interrupted by SIGINT/SIGTERM (abort sent).\n";
+
+constexpr int kExitDone = 0, kExitFailed = 1, kExitUsage = 2, kExitAborted = 3, kExitTimeout = 4,
+              kExitInterrupted = 130;
+
+// START travels by UDP: resent when the daemon shows no sign of life, a bounded number of times.
+constexpr auto kStartRetryInterval = std::chrono::seconds(1);
+constexpr int kStartAttempts = 5;
+// After asking for a save, how long to wait for the daemon's answer on CALIBRATION.
+constexpr auto kSaveReplyWait = std::chrono::milliseconds(1500);
+constexpr int kBarCells = 20;
+
+struct CalibrateOptions {
+    std::string lcm_url = kDefaultLcmUrl;
+    std::string channel_prefix = kDefaultChannelPrefix;
+    std::string procedure = "three-axis";
+    std::int64_t device_id = 0;
+    double timeout_s = 600.0;
+    std::string save_path;
+    bool save_default = false;
+    bool help = false;
+};
+
+/// The instruction for the person, in plain words.
+std::string instruction(const calibration_t& c) {
+    const std::string axis(axisName(c.axis_up));
+    switch (c.state) {
+        case calibration_t::STATE_IDLE:
+            return "magheadd reports no calibration running";
+        case calibration_t::STATE_WAIT_STATIC:
+            return axis.empty() ? "hold the device still in the next pose"
+                                : "hold the device with its " + axis + " axis pointing up and keep still";
+        case calibration_t::STATE_HOLDING:
+            return axis.empty() ? "keep still: measuring this pose"
+                                : "keep still: measuring with the " + axis + " axis pointing up";
+        case calibration_t::STATE_MOVE:
+            return axis.empty()
+                       ? "this pose is done: turn the device to a new pose"
+                       : "this pose is done: turn the device so that its " + axis + " axis points up";
+        case calibration_t::STATE_DONE:
+            return "calibration done";
+        case calibration_t::STATE_FAILED:
+            return "calibration failed";
+        case calibration_t::STATE_ABORTED:
+            return "calibration aborted";
+        default:
+            return "unknown state " + std::to_string(c.state);
+    }
+}
+
+int barCells(double progress) {
+    const double clamped = std::isfinite(progress) ? std::clamp(progress, 0.0, 1.0) : 0.0;
+    return static_cast<int>(clamped * kBarCells + 1e-9);
+}
+
+std::string progressLine(const calibration_t& c) {
+    std::string line = "  progress";
+    const char* names[3] = {"X", "Y", "Z"};
+    for (int axis = 0; axis < 3; ++axis) {
+        const int cells = barCells(c.axis_progress[axis]);
+        const double percent =
+            std::isfinite(c.axis_progress[axis]) ? std::clamp(c.axis_progress[axis], 0.0, 1.0) * 100.0 : 0.0;
+        char text[64];
+        std::snprintf(text, sizeof text, "  %s [%s%s] %3.0f%%", names[axis], std::string(cells, '#').c_str(),
+                      std::string(kBarCells - cells, '-').c_str(), percent);
+        line += text;
+    }
+    return line;
+}
+
+std::string estimateLines(const calibration_t& c) {
+    char text[512];
+    std::snprintf(text, sizeof text,
+                  "  hard iron x %.4f +- %.4f   y %.4f +- %.4f   z %.4f +- %.4f a.u.\n"
+                  "  field |m| before %.4f, after %.4f, reference %.4f a.u. (after/reference %.4f)\n",
+                  c.hard_iron[0], c.hard_iron_std[0], c.hard_iron[1], c.hard_iron_std[1], c.hard_iron[2],
+                  c.hard_iron_std[2], c.field_norm_before, c.field_norm_after, c.field_norm_reference,
+                  c.field_norm_reference > 0.0 ? c.field_norm_after / c.field_norm_reference : std::nan(""));
+    return text;
+}
+
+/// Output for a person on a terminal (a live block redrawn in place) or for a log (lines only when
+/// something changed).
+class Display {
+public:
+    explicit Display(bool terminal) : terminal_(terminal) {}
+
+    void show(const calibration_t& c) {
+        const bool step_changed = !last_ || last_->state != c.state || last_->axis_up != c.axis_up;
+        const bool message_changed = !last_ || last_->message != c.message;
+        int cells[3];
+        bool progress_changed = !last_;
+        for (int axis = 0; axis < 3; ++axis) {
+            cells[axis] = barCells(c.axis_progress[axis]);
+            progress_changed = progress_changed || cells[axis] != last_cells_[axis];
+            last_cells_[axis] = cells[axis];
+        }
+        last_ = c;
+        if (terminal_) {
+            std::string block = progressLine(c) + "\n" + estimateLines(c);
+            if (!step_changed && !message_changed && block == last_block_) return;  // nothing new to see
+            eraseBlock();
+            if (step_changed) std::printf(">> %s\n", instruction(c).c_str());
+            if (message_changed && !c.message.empty()) std::printf("   magheadd: %s\n", c.message.c_str());
+            std::fputs(block.c_str(), stdout);
+            last_block_ = std::move(block);
+            block_lines_ = 3;
+        } else {
+            if (step_changed) std::printf(">> %s\n", instruction(c).c_str());
+            if (message_changed && !c.message.empty()) std::printf("   magheadd: %s\n", c.message.c_str());
+            if (step_changed || progress_changed) {
+                std::printf("%s\n%s", progressLine(c).c_str(), estimateLines(c).c_str());
+            }
+        }
+        std::fflush(stdout);
+    }
+
+    /// A line outside the live block (it stays on the screen).
+    void note(const std::string& text) {
+        eraseBlock();
+        std::printf("%s\n", text.c_str());
+        std::fflush(stdout);
+    }
+
+private:
+    void eraseBlock() {
+        if (terminal_ && block_lines_ > 0) std::printf("\033[%dA\033[J", block_lines_);
+        block_lines_ = 0;
+    }
+
+    bool terminal_;
+    std::optional<calibration_t> last_;
+    int last_cells_[3] = {0, 0, 0};
+    int block_lines_ = 0;
+    std::string last_block_;
+};
+
+void printResult(const calibration_t& c) {
+    std::printf("result for device %08" PRIX64 ":\n", static_cast<std::uint64_t>(c.device_id));
+    std::printf("  hard iron   x %.4f +- %.4f   y %.4f +- %.4f   z %.4f +- %.4f a.u. (sensor frame)\n",
+                c.hard_iron[0], c.hard_iron_std[0], c.hard_iron[1], c.hard_iron_std[1], c.hard_iron[2],
+                c.hard_iron_std[2]);
+    std::printf("  accel bias  x %.4f   y %.4f   z %.4f m/s^2\n", c.accel_bias[0], c.accel_bias[1],
+                c.accel_bias[2]);
+    std::printf("  gyro bias   x %.4f   y %.4f   z %.4f deg/s\n", radToDeg(c.gyro_bias[0]),
+                radToDeg(c.gyro_bias[1]), radToDeg(c.gyro_bias[2]));
+    std::printf("  field |m|   before %.4f, after %.4f, reference %.4f a.u. (after/reference %.4f)\n",
+                c.field_norm_before, c.field_norm_after, c.field_norm_reference,
+                c.field_norm_reference > 0.0 ? c.field_norm_after / c.field_norm_reference : std::nan(""));
+}
+
+class Calibrator {
+public:
+    Calibrator(const CalibrateOptions& options, lcm::LCM& lcm)
+        : options_(options), lcm_(lcm), display_(isatty(STDOUT_FILENO) == 1) {}
+
+    void onCalibration(const lcm::ReceiveBuffer*, const std::string&, const calibration_t* c) {
+        if (options_.device_id != 0 && c->device_id != 0 && c->device_id != options_.device_id) {
+            if (!warned_foreign_) {
+                std::fprintf(stderr,
+                             "maghead-calibrate: ignoring calibration messages of device %08" PRIX64 "\n",
+                             static_cast<std::uint64_t>(c->device_id));
+                warned_foreign_ = true;
+            }
+            return;
+        }
+        heard_ = true;
+        latest_ = *c;
+        display_.show(*c);
+    }
+
+    bool sendCommand(std::int8_t command, const std::string& argument) {
+        command_t message{};
+        message.utime = unixTimeUs();
+        message.device_id = options_.device_id;
+        message.command = command;
+        message.argument = argument;
+        return lcm_.publish(options_.channel_prefix + "COMMAND", &message) == 0;
+    }
+
+    bool heard() const { return heard_; }
+    const std::optional<calibration_t>& latest() const { return latest_; }
+    Display& display() { return display_; }
+
+private:
+    const CalibrateOptions& options_;
+    lcm::LCM& lcm_;
+    Display display_;
+    bool heard_ = false;
+    bool warned_foreign_ = false;
+    std::optional<calibration_t> latest_;
+};
+
+bool isFinalState(std::int8_t state) {
+    return state == calibration_t::STATE_DONE || state == calibration_t::STATE_FAILED ||
+           state == calibration_t::STATE_ABORTED;
+}
+
+int run(int argc, const char* const* argv) {
+    CalibrateOptions options;
+    CommandLine command_line;
+    command_line.text("--lcm-url", &options.lcm_url);
+    command_line.text("--channel-prefix", &options.channel_prefix);
+    command_line.text("--procedure", &options.procedure);
+    command_line.hex("--device-id", &options.device_id);
+    command_line.number("--timeout", &options.timeout_s, 0.0, 1e9);
+    command_line.text("--save", &options.save_path);
+    command_line.flag("--save-default", &options.save_default);
+    command_line.flag("--help", &options.help);
+    command_line.flag("-h", &options.help);
+    if (!command_line.parse(argc, argv)) {
+        std::fprintf(stderr, "maghead-calibrate: %s (see --help)\n", command_line.error().c_str());
+        return kExitUsage;
+    }
+    if (options.help) {
+        std::fputs(kUsage, stdout);
+        return 0;
+    }
+    if (options.procedure != "three-axis" && options.procedure != "poses") {
+        std::fprintf(stderr, "maghead-calibrate: --procedure: '%s' is neither 'three-axis' nor 'poses'\n",
+                     options.procedure.c_str());
+        return kExitUsage;
+    }
+    if (!options.save_path.empty() && options.save_default) {
+        std::fprintf(stderr, "maghead-calibrate: --save and --save-default exclude each other\n");
+        return kExitUsage;
+    }
+    // The daemon runs elsewhere (another working directory): give it an absolute path.
+    if (!options.save_path.empty()) {
+        std::error_code error;
+        const std::filesystem::path absolute = std::filesystem::absolute(options.save_path, error);
+        if (error) {
+            std::fprintf(stderr, "maghead-calibrate: --save: %s: %s\n", options.save_path.c_str(),
+                         error.message().c_str());
+            return kExitUsage;
+        }
+        options.save_path = absolute.lexically_normal().string();
+    }
+
+    SignalWatch signals;  // before lcm::LCM: its threads must not take SIGINT/SIGTERM
+    if (!signals.good()) {
+        std::perror("maghead-calibrate: signalfd");
+        return kExitFailed;
+    }
+    lcm::LCM lcm(options.lcm_url);
+    if (!lcm.good()) {
+        std::fprintf(stderr, "maghead-calibrate: cannot open LCM at '%s'\n", options.lcm_url.c_str());
+        return kExitFailed;
+    }
+    Calibrator calibrator(options, lcm);
+    const std::string calibration_channel = options.channel_prefix + "CALIBRATION";
+    lcm.subscribe(calibration_channel, &Calibrator::onCalibration, &calibrator);
+
+    const Clock::time_point start = Clock::now();
+    const auto deadline =
+        start + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(options.timeout_s));
+    std::printf("starting the %s calibration (on %sCOMMAND)\n", options.procedure.c_str(),
+                options.channel_prefix.c_str());
+    std::fflush(stdout);
+    int start_attempts = 0;
+    Clock::time_point next_start = start;
+    int exit_code = kExitTimeout;
+    while (true) {
+        const Clock::time_point now = Clock::now();
+        if (options.timeout_s > 0.0 && now >= deadline) {
+            calibrator.sendCommand(command_t::CMD_ABORT_CALIBRATION, "");
+            char text[96];
+            std::snprintf(text, sizeof text, "no result within %g s: sent abort to magheadd",
+                          options.timeout_s);
+            calibrator.display().note(text);
+            return kExitTimeout;
+        }
+        if (!calibrator.heard() && start_attempts < kStartAttempts && now >= next_start) {
+            if (start_attempts == 1) {
+                std::fprintf(stderr, "maghead-calibrate: waiting for magheadd on %s ...\n",
+                             calibration_channel.c_str());
+            }
+            calibrator.sendCommand(command_t::CMD_START_CALIBRATION, options.procedure);
+            ++start_attempts;
+            next_start = now + kStartRetryInterval;
+        }
+        Clock::time_point wake = options.timeout_s > 0.0 ? deadline : now + std::chrono::hours(1);
+        if (!calibrator.heard() && start_attempts < kStartAttempts) wake = std::min(wake, next_start);
+        const auto wait =
+            std::chrono::duration_cast<std::chrono::milliseconds>(wake - now) + std::chrono::milliseconds(1);
+        const Wake woke = waitAndHandle(lcm, signals, wait);
+        if (woke == Wake::signal) {
+            calibrator.sendCommand(command_t::CMD_ABORT_CALIBRATION, "");
+            calibrator.display().note("interrupted: sent abort to magheadd");
+            return kExitInterrupted;
+        }
+        if (woke == Wake::message && calibrator.latest() && isFinalState(calibrator.latest()->state)) {
+            const calibration_t& c = *calibrator.latest();
+            if (c.state == calibration_t::STATE_DONE) {
+                printResult(c);
+                exit_code = kExitDone;
+            } else if (c.state == calibration_t::STATE_FAILED) {
+                std::printf("calibration failed: %s\n",
+                            c.message.empty() ? "(no reason given)" : c.message.c_str());
+                exit_code = kExitFailed;
+            } else {
+                std::printf("calibration aborted: %s\n",
+                            c.message.empty() ? "(no reason given)" : c.message.c_str());
+                exit_code = kExitAborted;
+            }
+            break;
+        }
+    }
+    if (exit_code == kExitDone && (!options.save_path.empty() || options.save_default)) {
+        calibrator.sendCommand(command_t::CMD_SAVE_CALIBRATION, options.save_path);
+        std::printf("asked magheadd to save the calibration to %s\n",
+                    options.save_default ? "its configured file" : options.save_path.c_str());
+        std::fflush(stdout);
+        // The daemon may answer with a calibration_t (its message says where it saved, or why not).
+        const Clock::time_point reply_deadline = Clock::now() + kSaveReplyWait;
+        const std::string done_message = calibrator.latest()->message;
+        while (Clock::now() < reply_deadline) {
+            const auto wait =
+                std::chrono::duration_cast<std::chrono::milliseconds>(reply_deadline - Clock::now()) +
+                std::chrono::milliseconds(1);
+            const Wake woke = waitAndHandle(lcm, signals, wait);
+            if (woke == Wake::signal) break;
+            if (woke == Wake::message && calibrator.latest()->message != done_message) break;
+        }
+    }
+    std::fflush(stdout);
+    return exit_code;
+}
+
+}  // namespace
+}  // namespace maghead::tools
+
+int main(int argc, char** argv) {
+    return maghead::tools::run(argc, argv);
+}
