@@ -245,7 +245,8 @@ TEST_CASE("monitor prints a live table in words with the status counters, and SI
     }
     INFO(monitor.transcript());
     REQUIRE(seen);
-    CHECK(monitor.out().find("     12.346   123.45   120.25    0.75     1.50    -2.25") != std::string::npos);
+    CHECK(monitor.out().find("     12.346   123.45   120.25    0.75      1.50     -2.25") !=
+          std::string::npos);
     CHECK(monitor.out().find("dev_time_s") != std::string::npos);
     CHECK(monitor.out().find("err_deg") == std::string::npos);  // no truth, no error column
     CHECK(monitor.out().find("# calibration holding, axis Y, progress x 0.00 y 0.00 z 0.00: keep still") !=

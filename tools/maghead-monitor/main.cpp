@@ -152,7 +152,7 @@ public:
                 std::printf(" %8s", "-");
             }
         }
-        std::printf(" %8.2f %8.2f %6s  %-11s %-15s |", h.roll_deg, h.pitch_deg, h.is_static ? "yes" : "no",
+        std::printf(" %9.2f %9.2f %6s  %-11s %-15s |", h.roll_deg, h.pitch_deg, h.is_static ? "yes" : "no",
                     std::string(stageWords(h.stage)).c_str(),
                     std::string(magStatusWords(h.mag_status)).c_str());
         if (status_) {
@@ -209,7 +209,7 @@ private:
     void printHeader() const {
         std::printf("%11s %8s %8s %7s", "dev_time_s", "true_deg", "mag_deg", "std_deg");
         if (truth_) std::printf(" %8s", "err_deg");
-        std::printf(" %8s %8s %6s  %-11s %-15s | %7s %9s %7s %6s %7s %6s %8s\n", "roll_deg", "pitch_deg",
+        std::printf(" %9s %9s %6s  %-11s %-15s | %7s %9s %7s %6s %7s %6s %8s\n", "roll_deg", "pitch_deg",
                     "static", "stage", "mag", "rate_hz", "frames", "chk_err", "lost", "overrun", "reconn",
                     "p99_us");
     }

@@ -1,0 +1,82 @@
+// The truth table the monitor scores against: reading the simulator's CSV and interpolating it.
+#include <catch2/catch.hpp>
+
+#include <fstream>
+#include <string>
+
+#include "child_process.hpp"
+#include "truth_table.hpp"
+
+using maghead::test::TestDirectory;
+using maghead::tools::ErrorStats;
+using maghead::tools::loadTruthCsv;
+using maghead::tools::TruthInterpolator;
+using maghead::tools::TruthTable;
+
+TEST_CASE("truth CSV: columns found by name, comments and blank lines skipped", "[tools][truth]") {
+    TestDirectory directory("truth-csv");
+    const std::string path = directory.path + "/truth.csv";
+    std::ofstream(path) << "# written by maghead-sim\n"
+                           "index, t_s , q_w, heading_deg\n"
+                           "\n"
+                           "0, 0.00, 1, 179.5\n"
+                           "1, 0.01, 1, -179.5\r\n"
+                           "2, 0.02, 1, -178.0\n";
+    const auto result = loadTruthCsv(path);
+    INFO(result.error);
+    REQUIRE(result.table.has_value());
+    CHECK(result.table->t_s == std::vector<double>{0.0, 0.01, 0.02});
+    CHECK(result.table->heading_deg == std::vector<double>{179.5, -179.5, -178.0});
+
+    const auto other_columns = loadTruthCsv(path, "index", "q_w");
+    REQUIRE(other_columns.table.has_value());
+    CHECK(other_columns.table->t_s == std::vector<double>{0.0, 1.0, 2.0});
+}
+
+TEST_CASE("truth CSV: a broken file names the line and what is wrong", "[tools][truth]") {
+    TestDirectory directory("truth-bad");
+    const std::string path = directory.path + "/truth.csv";
+    const std::vector<std::pair<std::string, std::string>> cases = {
+        {"t_s,heading_deg\n0,1\n0.1,2,3\n", path + ":3: expected 2 fields as in the header, got 3"},
+        {"t_s,heading_deg\n0,1\n0.1,nan\n", path + ":3: 'heading_deg' is not a finite number: 'nan'"},
+        {"t_s,heading_deg\n0,1\n", path + ":2: fewer than two data lines"},
+        {"# only a comment\n", path + ":1: no header line"},
+        {"time,heading_deg\n0,1\n1,2\n",
+         path + ":1: the header needs columns 't_s' and 'heading_deg'; it has: time, heading_deg"},
+    };
+    for (const auto& [content, expected] : cases) {
+        std::ofstream(path) << content;
+        const auto result = loadTruthCsv(path);
+        INFO("content:\n" << content);
+        CHECK_FALSE(result.table.has_value());
+        CHECK(result.error == expected);
+    }
+}
+
+TEST_CASE("truth interpolation takes the shorter arc through north and stays in [0, 360)", "[tools][truth]") {
+    const TruthTable table{{0.0, 1.0, 2.0, 4.0}, {350.0, 10.0, -170.0, 180.0}};
+    TruthInterpolator truth(table);
+    CHECK(*truth.headingAt(0.0) == Approx(350.0));
+    CHECK(*truth.headingAt(0.25) == Approx(355.0));
+    CHECK(*truth.headingAt(0.5) == Approx(0.0).margin(1e-9));
+    CHECK(*truth.headingAt(0.75) == Approx(5.0));
+    // 10 -> -170 (190) is half a turn either way: differences wrap to [-180, 180), so it turns west.
+    CHECK(*truth.headingAt(1.5) == Approx(280.0));
+    CHECK(*truth.headingAt(3.0) == Approx(185.0));  // -170 (190) -> 180: 10 deg the short way
+    CHECK(*truth.headingAt(4.0) == Approx(180.0));
+    CHECK_FALSE(truth.headingAt(-0.001).has_value());
+    CHECK_FALSE(truth.headingAt(4.001).has_value());
+    // Out of order: the cursor searches back and forward again.
+    CHECK(*truth.headingAt(0.25) == Approx(355.0));
+    CHECK(*truth.headingAt(3.5) == Approx(182.5));
+    CHECK(*truth.headingAt(1.0) == Approx(10.0));
+}
+
+TEST_CASE("error figures: RMSE and max of absolute error", "[tools][truth]") {
+    ErrorStats stats;
+    CHECK(std::isnan(stats.rmse()));
+    for (const double error : {3.0, -4.0, 0.0, 0.0}) stats.add(error);
+    CHECK(stats.count == 4);
+    CHECK(stats.rmse() == Approx(2.5));  // sqrt(25 / 4)
+    CHECK(stats.max_abs == 4.0);
+}
