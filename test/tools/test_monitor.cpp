@@ -213,6 +213,31 @@ TEST_CASE("monitor scores the magnetic heading when asked, and the text summary 
     CHECK(monitor.out().find("(magnetic heading)") != std::string::npos);
 }
 
+TEST_CASE("monitor says so when no heading falls within the truth's time span", "[tools][monitor]") {
+    TestDirectory directory("monitor-offset");
+    const std::string truth_path = directory.path + "/truth.csv";
+    writeTruthFile(truth_path);
+    // The headings carry device times around 500 s, the truth covers 0 .. 10 s: the offset is missing.
+    ChildProcess monitor(
+        {kMonitor, "--lcm-url", kUrl, "--truth", truth_path, "--summary-only", "--json", "--idle", "0.5"});
+    REQUIRE(monitor.waitForOutput("listening on", 5s));
+    lcm::LCM lcm(kUrl);
+    for (int k = 0; k < 5; ++k) {
+        maghead::heading_t heading{};
+        heading.device_time_us = 500'000'000 + 10'000 * k;
+        REQUIRE(lcm.publish("MAGHEAD_HEADING", &heading) == 0);
+    }
+    const auto exit_code = monitor.waitExit(10s);
+    INFO(monitor.transcript());
+    REQUIRE(exit_code == 0);
+    CHECK(jsonField(monitor.out(), "samples") == "0");
+    CHECK(jsonField(monitor.out(), "rmse_deg") == "null");
+    CHECK(jsonField(monitor.out(), "outside_truth") == "5");
+    CHECK(
+        monitor.err().find("no heading fell within the truth's time span 0.000 .. 10.000 s; device time ran "
+                           "500.000 .. 500.040 s: check --truth-offset-s (now 0)") != std::string::npos);
+}
+
 TEST_CASE("monitor prints a live table in words with the status counters, and SIGTERM ends it with exit 0",
           "[tools][monitor]") {
     ChildProcess monitor({kMonitor, "--lcm-url", kUrl, "--channel-prefix", "CAR2_", "--interval-ms", "20"});

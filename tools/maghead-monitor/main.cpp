@@ -175,6 +175,17 @@ public:
         std::fflush(stdout);
     }
 
+    /// A hint on stderr when no heading fell within the truth's time span: the offset is wrong.
+    void warnIfNothingScored() const {
+        if (!truth_ || heading_messages_ == 0 || outside_truth_ < heading_messages_) return;
+        std::fprintf(
+            stderr,
+            "maghead-monitor: no heading fell within the truth's time span %.3f .. %.3f s; device time "
+            "ran %.3f .. %.3f s: check --truth-offset-s (now %g)\n",
+            truth_->firstTime(), truth_->lastTime(), first_device_time_s_, last_device_time_s_,
+            options_.truth_offset_s);
+    }
+
     std::int64_t headingMessages() const { return heading_messages_; }
     Clock::time_point lastHeadingTime() const { return last_heading_time_; }
 
@@ -416,6 +427,7 @@ int run(int argc, const char* const* argv) {
     }
     monitor.printRowIfNew();
     monitor.printSummary(end_reason);
+    monitor.warnIfNothingScored();
     if (monitor.headingMessages() == 0 && signals.received() == 0) {
         std::fprintf(stderr, "maghead-monitor: no message on %s\n", heading_channel.c_str());
         return 1;
