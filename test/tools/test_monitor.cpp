@@ -213,6 +213,33 @@ TEST_CASE("monitor scores the magnetic heading when asked, and the text summary 
     CHECK(monitor.out().find("(magnetic heading)") != std::string::npos);
 }
 
+TEST_CASE("monitor with --heading-stage-only leaves out the estimates made before stage 2",
+          "[tools][monitor]") {
+    TestDirectory directory("monitor-stage");
+    const std::string truth_path = directory.path + "/truth.csv";
+    writeTruthFile(truth_path);
+    ChildProcess monitor({kMonitor, "--lcm-url", kUrl, "--truth", truth_path, "--heading-stage-only",
+                          "--summary-only", "--json", "--idle", "0.5"});
+    REQUIRE(monitor.waitForOutput("listening on", 5s));
+    lcm::LCM lcm(kUrl);
+    for (int k = 0; k < 20; ++k) {
+        maghead::heading_t heading{};
+        heading.device_time_us = 200'000 * k;
+        const bool calibrating = k < 10;
+        heading.stage =
+            calibrating ? maghead::heading_t::STAGE_CALIBRATING : maghead::heading_t::STAGE_HEADING;
+        heading.heading_true_deg = wrap360(truthHeadingDeg(0.2 * k) + (calibrating ? 50.0 : -1.5));
+        REQUIRE(lcm.publish("MAGHEAD_HEADING", &heading) == 0);
+    }
+    const auto exit_code = monitor.waitExit(10s);
+    INFO(monitor.transcript());
+    REQUIRE(exit_code == 0);
+    CHECK(jsonField(monitor.out(), "not_scored_stage") == "10");
+    CHECK(jsonField(monitor.out(), "samples") == "10");
+    CHECK(jsonNumber(monitor.out(), "rmse_deg") == Approx(1.5).margin(1e-9));
+    CHECK(jsonNumber(monitor.out(), "max_abs_error_deg") == Approx(1.5).margin(1e-9));
+}
+
 TEST_CASE("monitor says so when no heading falls within the truth's time span", "[tools][monitor]") {
     TestDirectory directory("monitor-offset");
     const std::string truth_path = directory.path + "/truth.csv";
