@@ -182,6 +182,78 @@ TEST_CASE("monitor scores heading against the truth file: RMSE and max as comput
     CHECK(jsonField(json, "link_state") == "\"measuring\"");
 }
 
+TEST_CASE("monitor reads the truth maghead-sim writes, matched on its device_time_us column",
+          "[tools][monitor][sim]") {
+    TestDirectory directory("monitor-sim");
+    const std::string truth_path = directory.path + "/truth.csv";
+    // The real simulator's truth file. Matched on its device_time_us column, the device time that
+    // magheadd publishes in heading_t, no offset is needed whatever the device clock's start.
+    ChildProcess sim({std::string(MAGHEAD_BIN_DIR) + "/maghead-sim", "--scenario", "calibration", "--hold",
+                      "1", "--fast", "--out", "/dev/null", "--truth", truth_path});
+    const auto sim_exit = sim.waitExit(60s);
+    INFO(sim.transcript());
+    REQUIRE(sim_exit == 0);
+
+    // Read the columns back as a user would, to know what the monitor should find.
+    std::ifstream in(truth_path);
+    std::string line;
+    std::vector<std::string> header;
+    std::vector<std::pair<std::int64_t, double>> rows;  // device_time_us, heading_deg
+    while (std::getline(in, line)) {
+        if (line.empty() || line[0] == '#') continue;
+        std::vector<std::string> fields;
+        std::size_t start = 0;
+        for (std::size_t comma; (comma = line.find(',', start)) != std::string::npos; start = comma + 1) {
+            fields.push_back(line.substr(start, comma - start));
+        }
+        fields.push_back(line.substr(start));
+        if (header.empty()) {
+            header = fields;
+            continue;
+        }
+        const auto column = [&](const char* name) {
+            return fields.at(std::find(header.begin(), header.end(), name) - header.begin());
+        };
+        rows.emplace_back(std::stoll(column("device_time_us")), std::stod(column("heading_deg")));
+    }
+    REQUIRE(rows.size() > 200);
+
+    ChildProcess monitor({kMonitor, "--lcm-url", kUrl, "--truth", truth_path, "--truth-time-column",
+                          "device_time_us", "--truth-time-unit", "us", "--skip-s", "1", "--interval-ms", "10",
+                          "--json", "--idle", "1.0"});
+    REQUIRE(monitor.waitForOutput("listening on", 5s));
+    lcm::LCM lcm(kUrl);
+    Figures all, after_skip;
+    int published = 0;
+    for (std::size_t row = 0; row < rows.size(); row += 5) {
+        maghead::heading_t heading{};
+        heading.device_time_us = rows[row].first;
+        const double error = 2.0 * std::cos(0.3 * published) - 0.25;
+        heading.heading_true_deg = wrap360(rows[row].second + error);
+        all.add(error);
+        if (static_cast<double>(rows[row].first - rows.front().first) * 1e-6 >= 1.0) after_skip.add(error);
+        REQUIRE(lcm.publish("MAGHEAD_HEADING", &heading) == 0);
+        if (++published % 25 == 0) {  // let the monitor catch up (see the first test)
+            char row_start[32];
+            std::snprintf(row_start, sizeof row_start, "\n%11.3f ",
+                          static_cast<double>(heading.device_time_us) * 1e-6);
+            INFO(monitor.transcript());
+            REQUIRE(monitor.waitForOutput(row_start, 5s));
+        }
+    }
+    const auto exit_code = monitor.waitExit(10s);
+    INFO(monitor.transcript());
+    REQUIRE(exit_code == 0);
+    const std::string json = monitor.out().substr(monitor.out().rfind("\n{") + 1);
+    CHECK(jsonNumber(json, "heading_messages") == published);
+    CHECK(jsonNumber(json, "outside_truth") == 0);
+    CHECK(jsonNumber(json, "samples") == all.count);
+    CHECK(jsonNumber(json, "rmse_deg") == Approx(all.rmse()).margin(1e-6));
+    CHECK(jsonNumber(json, "max_abs_error_deg") == Approx(all.max_abs).margin(1e-6));
+    CHECK(jsonNumber(json, "after_skip_samples") == after_skip.count);
+    CHECK(jsonNumber(json, "after_skip_rmse_deg") == Approx(after_skip.rmse()).margin(1e-6));
+}
+
 TEST_CASE("monitor scores the magnetic heading when asked, and the text summary gives the same figures",
           "[tools][monitor]") {
     TestDirectory directory("monitor-magnetic");
@@ -341,12 +413,13 @@ TEST_CASE("monitor refuses a bad truth file or option with one clear line and ex
         std::string expected_error;
     };
     const std::vector<Case> cases = {
-        {{"--truth", decreasing}, decreasing + ":4: time 0.1 s does not increase"},
+        {{"--truth", decreasing}, decreasing + ":4: time 0.1 does not increase"},
         {{"--truth", no_heading}, "needs columns 't_s' and 'heading_deg'; it has: t_s, yaw"},
         {{"--truth", not_number}, not_number + ":3: 'heading_deg' is not a finite number: 'north'"},
         {{"--truth", directory.path + "/missing.csv"}, "cannot open the truth file"},
         {{"--interval-ms", "fast"}, "--interval-ms: 'fast' is not a number"},
         {{"--compare", "grid"}, "--compare: 'grid' is neither 'true' nor 'magnetic'"},
+        {{"--truth-time-unit", "ms"}, "--truth-time-unit: 'ms' is neither 's' nor 'us'"},
         {{"--colour"}, "unknown option '--colour'"},
     };
     for (const Case& c : cases) {

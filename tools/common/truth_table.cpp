@@ -41,7 +41,7 @@ std::optional<double> parseNumber(std::string_view field) {
 }  // namespace
 
 TruthLoadResult loadTruthCsv(const std::string& path, std::string_view time_column,
-                             std::string_view heading_column) {
+                             std::string_view heading_column, double time_scale) {
     TruthLoadResult result;
     std::ifstream in(path);
     if (!in) {
@@ -80,7 +80,8 @@ TruthLoadResult loadTruthCsv(const std::string& path, std::string_view time_colu
             return fail("expected " + std::to_string(field_count) + " fields as in the header, got " +
                         std::to_string(fields.size()));
         }
-        const auto t = parseNumber(fields[*time_index]);
+        auto t = parseNumber(fields[*time_index]);
+        if (t) *t *= time_scale;
         const auto heading = parseNumber(fields[*heading_index]);
         if (!t)
             return fail("'" + std::string(time_column) + "' is not a finite number: '" +
@@ -89,9 +90,7 @@ TruthLoadResult loadTruthCsv(const std::string& path, std::string_view time_colu
             return fail("'" + std::string(heading_column) + "' is not a finite number: '" +
                         std::string(fields[*heading_index]) + "'");
         if (!table.t_s.empty() && *t <= table.t_s.back()) {
-            return fail("time " + std::string(fields[*time_index]) +
-                        " s does not increase (the line before has " + std::to_string(table.t_s.back()) +
-                        " s)");
+            return fail("time " + std::string(fields[*time_index]) + " does not increase");
         }
         table.t_s.push_back(*t);
         table.heading_deg.push_back(*heading);

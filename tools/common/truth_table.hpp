@@ -11,7 +11,7 @@ namespace maghead::tools {
 /// Heading truth over time, as the simulator writes it (`maghead-sim --truth FILE`): a CSV file with
 /// a header line naming the columns; only the time and heading columns are read.
 struct TruthTable {
-    std::vector<double> t_s;          ///< strictly increasing, s
+    std::vector<double> t_s;          ///< strictly increasing, s (whatever the column's unit)
     std::vector<double> heading_deg;  ///< deg, any range (wrapped when used)
 };
 
@@ -23,8 +23,9 @@ struct TruthLoadResult {
 /// Reads a truth CSV. Lines that are empty or start with '#' are skipped; the first other line is
 /// the header. Every data line must have as many fields as the header, finite numbers in the two
 /// columns, and a time greater than the line before. At least two data lines.
+/// time_scale turns the time column into seconds (1e-6 for the simulator's device_time_us).
 TruthLoadResult loadTruthCsv(const std::string& path, std::string_view time_column = "t_s",
-                             std::string_view heading_column = "heading_deg");
+                             std::string_view heading_column = "heading_deg", double time_scale = 1.0);
 
 /// Linear interpolation of the truth heading, along the shorter arc between two rows. Queries in
 /// increasing time (the usual case) cost O(1): a cursor remembers the last segment.

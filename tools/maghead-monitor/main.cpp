@@ -35,9 +35,12 @@ constexpr const char* kUsage =
     "  --truth-offset-s S         device time in s at truth t_s = 0 (default 0):\n"
     "                             truth time = heading_t.device_time_us / 1e6 - S\n"
     "  --truth-time-column NAME   time column of the truth file (default t_s)\n"
+    "  --truth-time-unit s|us     its unit (default s). maghead-sim's truth also has device_time_us:\n"
+    "                             --truth-time-column device_time_us --truth-time-unit us needs no\n"
+    "                             offset, whatever the device's first SampleTimeFine\n"
     "  --truth-heading-column N   heading column of the truth file (default heading_deg)\n"
     "  --compare true|magnetic    which heading to score against truth (default true)\n"
-    "  --skip-s S                 warm-up: the second figures use truth time >= S (default 0)\n"
+    "  --skip-s S                 warm-up: the second figures leave out the truth's first S seconds\n"
     "  --heading-stage-only       score only estimates of stage 2 (STAGE_HEADING)\n"
     "  --duration S               stop after S seconds (default: no limit)\n"
     "  --idle S                   stop when no heading has come for S seconds (default: no limit)\n"
@@ -55,6 +58,7 @@ struct MonitorOptions {
     double truth_offset_s = 0.0;
     std::string truth_time_column = "t_s";
     std::string truth_heading_column = "heading_deg";
+    std::string truth_time_unit = "s";
     std::string compare = "true";
     double skip_s = 0.0;
     bool heading_stage_only = false;
@@ -214,7 +218,7 @@ private:
             return;
         }
         all_.add(error_deg);
-        if (truth_time_s >= options_.skip_s) after_skip_.add(error_deg);
+        if (truth_time_s - truth_->firstTime() >= options_.skip_s) after_skip_.add(error_deg);
     }
 
     void printHeader() const {
@@ -340,8 +344,9 @@ int run(int argc, const char* const* argv) {
     command_line.number("--truth-offset-s", &options.truth_offset_s, -1e12, 1e12);
     command_line.text("--truth-time-column", &options.truth_time_column);
     command_line.text("--truth-heading-column", &options.truth_heading_column);
+    command_line.text("--truth-time-unit", &options.truth_time_unit);
     command_line.text("--compare", &options.compare);
-    command_line.number("--skip-s", &options.skip_s, -1e12, 1e12);
+    command_line.number("--skip-s", &options.skip_s, 0.0, 1e9);
     command_line.flag("--heading-stage-only", &options.heading_stage_only);
     command_line.number("--duration", &options.duration_s, 0.0, 1e9);
     command_line.number("--idle", &options.idle_s, 0.0, 1e9);
@@ -362,10 +367,16 @@ int run(int argc, const char* const* argv) {
                      options.compare.c_str());
         return 2;
     }
+    if (options.truth_time_unit != "s" && options.truth_time_unit != "us") {
+        std::fprintf(stderr, "maghead-monitor: --truth-time-unit: '%s' is neither 's' nor 'us'\n",
+                     options.truth_time_unit.c_str());
+        return 2;
+    }
     std::optional<TruthTable> truth;
     if (!options.truth_path.empty()) {
         TruthLoadResult loaded =
-            loadTruthCsv(options.truth_path, options.truth_time_column, options.truth_heading_column);
+            loadTruthCsv(options.truth_path, options.truth_time_column, options.truth_heading_column,
+                         options.truth_time_unit == "us" ? 1e-6 : 1.0);
         if (!loaded.table) {
             std::fprintf(stderr, "maghead-monitor: %s\n", loaded.error.c_str());
             return 2;
