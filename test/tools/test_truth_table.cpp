@@ -53,7 +53,8 @@ TEST_CASE("truth CSV: a broken file names the line and what is wrong", "[tools][
     }
 }
 
-TEST_CASE("truth interpolation takes the shorter arc through north and stays in [0, 360)", "[tools][truth]") {
+TEST_CASE("truth interpolation takes the shorter arc through north and stays within 0 .. 360 deg",
+          "[tools][truth]") {
     const TruthTable table{{0.0, 1.0, 2.0, 4.0}, {350.0, 10.0, -170.0, 180.0}};
     TruthInterpolator truth(table);
     CHECK(*truth.headingAt(0.0) == Approx(350.0));
