@@ -4,7 +4,7 @@ BUILD_ASAN ?= build-asan
 JOBS       ?= $(shell nproc)
 CMAKE_GEN  := -G Ninja
 
-.PHONY: all deps configure build test test-unit test-asan bench eval install format clean
+.PHONY: all deps configure build test test-unit test-asan bench demo eval install format clean
 
 all: build
 
@@ -40,6 +40,10 @@ test: build
 # Benchmarks print figures; they are not tests and never fail on speed.
 bench: build
 	@for bench in $(BUILD)/bin/bench_*; do [ -x "$$bench" ] || continue; echo "== $$bench"; "$$bench" || exit 1; done
+
+# The README's first command: an emulated MTi on a pty, magheadd on it, heading against truth.
+demo: build
+	@tools/demo/run $(BUILD)
 
 # Accuracy against VQF and x-io Fusion on BROAD and simulated drives (a venv in the build tree;
 # needs PyPI). Not part of `make test`.
