@@ -2,7 +2,7 @@
 # for the end-to-end tests. Integration label: they run inside test/netns-run.
 if(TARGET magheadd)
   maghead_add_test(test_magheadd LABEL integration
-    SOURCES test_magheadd_process.cpp
+    SOURCES test_magheadd_process.cpp test_magheadd_sim.cpp
     LIBS maghead_test_support maghead_lcmtypes
-    PROGRAMS magheadd)
+    PROGRAMS magheadd maghead-sim)
 endif()

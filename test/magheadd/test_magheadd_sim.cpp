@@ -1,0 +1,264 @@
+// magheadd end to end: maghead-sim is the MTi on a pty, magheadd configures and reads it, and this
+// test is the LCM subscriber. Real processes, real LCM over UDP multicast inside the private
+// network namespace of test/netns-run.
+#include <catch2/catch.hpp>
+#include <lcm/lcm-cpp.hpp>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <sstream>
+#include <thread>
+#include <vector>
+
+#include "child_process.hpp"
+#include "maghead/heading_t.hpp"
+#include "maghead/status_t.hpp"
+
+using namespace std::chrono_literals;
+using maghead::test::binPath;
+using maghead::test::ChildProcess;
+using maghead::test::freshTempDir;
+
+namespace {
+
+constexpr const char* kLcmUrl = "udpm://239.255.76.67:7667?ttl=0";
+
+struct Received {
+    std::vector<maghead::heading_t> headings;
+    std::vector<maghead::status_t> statuses;
+    void onHeading(const lcm::ReceiveBuffer*, const std::string&, const maghead::heading_t* msg) {
+        headings.push_back(*msg);
+    }
+    void onStatus(const lcm::ReceiveBuffer*, const std::string&, const maghead::status_t* msg) {
+        statuses.push_back(*msg);
+    }
+};
+
+// The truth heading by device time (us), from maghead-sim --truth.
+std::map<std::int64_t, double> readTruth(const std::string& path) {
+    std::map<std::int64_t, double> truth;
+    std::ifstream in(path);
+    std::string line;
+    std::getline(in, line);  // header: t_s,device_time_us,phase,heading_deg,...
+    while (std::getline(in, line)) {
+        std::istringstream fields(line);
+        std::string t_s, device_time_us, phase, heading_deg;
+        std::getline(fields, t_s, ',');
+        std::getline(fields, device_time_us, ',');
+        std::getline(fields, phase, ',');
+        std::getline(fields, heading_deg, ',');
+        truth[std::stoll(device_time_us)] = std::stod(heading_deg);
+    }
+    return truth;
+}
+
+double angleDifferenceDeg(double a, double b) {
+    return std::remainder(a - b, 360.0);
+}
+
+// One run: simulator on a pty with `sim_args`, magheadd on it with `daemon_yaml`, collected until
+// the simulator's scenario ends (bounded by `limit`).
+struct Run {
+    std::string folder;
+    Received received;
+    std::string daemon_log;
+    std::string sim_log;
+    std::optional<int> daemon_exit;
+};
+
+Run runChain(const std::vector<std::string>& sim_args, const std::string& daemon_yaml,
+             const std::vector<std::string>& daemon_args = {}, std::chrono::seconds limit = 60s) {
+    Run run;
+    run.folder = freshTempDir("chain");
+    const std::string link = run.folder + "/mti";
+    std::vector<std::string> args = sim_args;
+    args.insert(args.end(), {"--pty", "--pty-link", link});
+    ChildProcess sim(binPath("maghead-sim"), args);
+    for (int i = 0; i < 200 && !std::filesystem::exists(link); ++i) std::this_thread::sleep_for(10ms);
+    REQUIRE(std::filesystem::exists(link));
+
+    const std::string config = run.folder + "/magheadd.yaml";
+    std::ofstream(config) << "calibration:\n  file: " << run.folder << "/calibration.yaml\n" << daemon_yaml;
+    lcm::LCM lcm(kLcmUrl);
+    REQUIRE(lcm.good());
+    lcm.subscribe("MAGHEAD_HEADING", &Received::onHeading, &run.received);
+    lcm.subscribe("MAGHEAD_STATUS", &Received::onStatus, &run.received);
+    std::vector<std::string> command{"-c", config, "--device", link, "--lcm-url", kLcmUrl};
+    command.insert(command.end(), daemon_args.begin(), daemon_args.end());
+    ChildProcess daemon(binPath("magheadd"), command);
+
+    const auto until = std::chrono::steady_clock::now() + limit;
+    while (sim.running() && std::chrono::steady_clock::now() < until) lcm.handleTimeout(50);
+    // One more status after the end of the stream.
+    for (int i = 0; i < 30; ++i) lcm.handleTimeout(50);
+    daemon.signal(SIGTERM);
+    run.daemon_exit = daemon.wait(5s);
+    run.daemon_log = daemon.stderrText();
+    run.sim_log = sim.stderrText();
+    return run;
+}
+
+}  // namespace
+
+TEST_CASE("magheadd calibrates on the emulated MTi and its heading matches the truth", "[magheadd][sim]") {
+    const std::vector<std::string> scenario{"--scenario", "vehicle", "--with-calibration", "--hold", "45",
+                                            "--seed",     "2"};
+    const std::string folder = freshTempDir("truth");
+    const std::string truth_path = folder + "/truth.csv";
+    // Same seed, same drive: the truth of the run below, written ahead of it.
+    std::vector<std::string> truth_args = scenario;
+    truth_args.insert(truth_args.end(), {"--fast", "--out", "/dev/null", "--truth", truth_path});
+    REQUIRE(maghead::test::runToEnd(binPath("maghead-sim"), truth_args).exit_code == 0);
+    const auto truth = readTruth(truth_path);
+    REQUIRE(truth.size() > 50'000);
+
+    std::vector<std::string> sim_args = scenario;
+    // Ten times real time: 1000 frames/s through a pty buffer of a few kilobytes.
+    sim_args.insert(sim_args.end(), {"--speed", "10"});
+    const Run run =
+        runChain(sim_args, "geomagnetic:\n  decimal_year: 2026.0\nestimator:\n  heading_decimation: 5\n",
+                 {"--calibrate"}, 120s);
+    INFO(run.daemon_log);
+    CHECK(run.daemon_exit == 0);
+    CHECK(run.daemon_log.find("calibration for device 037003F8 saved") != std::string::npos);
+
+    // The configured rate: every 5th of 100 Hz.
+    std::size_t in_heading_stage = 0;
+    double sum_sq = 0.0, max_error = 0.0;
+    for (const auto& heading : run.received.headings) {
+        if (heading.stage != maghead::heading_t::STAGE_HEADING) continue;
+        const auto found = truth.find(heading.device_time_us);
+        REQUIRE(found != truth.end());
+        const double error = angleDifferenceDeg(heading.heading_true_deg, found->second);
+        sum_sq += error * error;
+        max_error = std::max(max_error, std::abs(error));
+        ++in_heading_stage;
+        CHECK(heading.calibrated);
+    }
+    const double rmse = std::sqrt(sum_sq / static_cast<double>(std::max<std::size_t>(1, in_heading_stage)));
+    INFO("headings " << run.received.headings.size() << ", in the heading stage " << in_heading_stage
+                     << ", rmse " << rmse << " deg, max " << max_error << " deg");
+    CHECK(static_cast<double>(run.received.headings.size()) ==
+          Approx(static_cast<double>(truth.size()) / 5.0).epsilon(0.02));
+    CHECK(in_heading_stage > 8'000);
+    // The estimator's figures on this drive (issue: RMSE 0.5 deg, max 2 deg; these include the
+    // stretches near the power lines).
+    CHECK(rmse < 0.5);
+    CHECK(max_error < 2.5);
+    REQUIRE_FALSE(run.received.statuses.empty());
+    // The emulator drops what a full pty cannot take, as a UART would: on a loaded machine a few
+    // frames go, and each is counted. The estimator never falls behind.
+    CHECK(run.received.statuses.back().lost_samples < static_cast<std::int64_t>(truth.size() / 200));
+    CHECK(run.received.statuses.back().queue_overruns == 0);
+    std::filesystem::remove_all(folder);
+}
+
+TEST_CASE("a device that keeps streaming during GoToConfig is configured all the same", "[magheadd][sim]") {
+    const Run run = runChain(
+        {"--scenario", "parked", "--hold", "6", "--stream-during-config", "1.5", "--speed", "4"}, "");
+    INFO(run.daemon_log);
+    CHECK(run.daemon_exit == 0);
+    CHECK(run.daemon_log.find("measuring") != std::string::npos);
+    CHECK(run.received.headings.size() > 500);
+}
+
+TEST_CASE("a device that refuses the output configuration is reported and retried", "[magheadd][sim]") {
+    const Run run = runChain({"--scenario", "parked", "--hold", "4", "--refuse-config", "--speed", "2"}, "");
+    INFO(run.daemon_log);
+    CHECK(run.daemon_exit == 0);
+    CHECK(run.daemon_log.find("device rejected the output configuration") != std::string::npos);
+    CHECK(run.received.headings.empty());
+    REQUIRE_FALSE(run.received.statuses.empty());
+    CHECK(run.received.statuses.front().link_state != maghead::status_t::LINK_MEASURING);
+}
+
+TEST_CASE("an unplugged device is reopened, set up again and counted", "[magheadd][sim]") {
+    const Run run = runChain({"--scenario", "parked", "--hold", "8", "--unplug-at", "6", "--unplug-for", "2"},
+                             "device:\n  reconnect_min_s: 0.1\n  reconnect_max_s: 0.5\n", {}, 40s);
+    INFO(run.daemon_log << run.sim_log);
+    CHECK(run.daemon_exit == 0);
+    REQUIRE_FALSE(run.received.statuses.empty());
+    CHECK(run.received.statuses.back().reconnects >= 1);
+    // Headings before and after the unplug: the device restarts its clock when plugged in again.
+    std::size_t after_replug = 0;
+    for (std::size_t i = 1; i < run.received.headings.size(); ++i)
+        if (run.received.headings[i].device_time_us < run.received.headings[i - 1].device_time_us)
+            after_replug = i;
+    CHECK(after_replug > 100);
+    CHECK(run.received.headings.size() - after_replug > 100);
+}
+
+TEST_CASE("bit flips on the line cost only the corrupted frames", "[magheadd][sim]") {
+    const Run run = runChain({"--scenario", "parked", "--hold", "6", "--flip-rate", "2e-4", "--speed", "4"},
+                             "estimator:\n  heading_decimation: 1\n");
+    INFO(run.daemon_log << run.sim_log);
+    CHECK(run.daemon_exit == 0);
+    REQUIRE_FALSE(run.received.statuses.empty());
+    const auto& status = run.received.statuses.back();
+    // The simulator says how many packets it sent and bits it flipped.
+    const auto packets_at = run.sim_log.find(" packets");
+    const auto flipped_at = run.sim_log.find(" bits flipped");
+    REQUIRE(packets_at != std::string::npos);
+    REQUIRE(flipped_at != std::string::npos);
+    const long packets = std::stol(run.sim_log.substr(run.sim_log.rfind(' ', packets_at - 1) + 1));
+    const long flipped = std::stol(run.sim_log.substr(run.sim_log.rfind(' ', flipped_at - 1) + 1));
+    INFO("packets " << packets << ", bits flipped " << flipped << ", frames " << status.frames
+                    << ", checksum errors " << status.checksum_errors << ", lost " << status.lost_samples);
+    CHECK(flipped > 10);
+    CHECK(status.checksum_errors > 0);
+    // Each flip spoils at most one frame (and costs at most the frame behind it, whose preamble
+    // may hide in the damaged one): everything else arrives.
+    CHECK(status.lost_samples <= 2 * flipped);
+    CHECK(status.frames >= packets - 2 * flipped);
+    CHECK(status.frames + status.lost_samples >= packets - 10);
+}
+
+TEST_CASE("an LCM log of MAGHEAD_IMU replayed into magheadd gives the live run's headings",
+          "[magheadd][sim][replay]") {
+    const std::string folder = freshTempDir("lcmlog");
+    const std::string log = folder + "/drive.lcmlog";
+    // The live run, recorded the way users record: lcm-logger on the IMU channel.
+    ChildProcess logger("/usr/bin/lcm-logger",
+                        {std::string("--lcm-url=") + kLcmUrl, "--channel=MAGHEAD_IMU", "-f", log});
+    std::this_thread::sleep_for(300ms);
+    const Run live = runChain({"--scenario", "parked", "--hold", "5", "--speed", "2"}, "", {}, 40s);
+    std::this_thread::sleep_for(300ms);
+    logger.signal(SIGINT);
+    REQUIRE(logger.wait(5s).has_value());
+    INFO(live.daemon_log);
+    REQUIRE(live.received.headings.size() > 500);
+
+    // The replay: lcm-logplayer into magheadd --device lcm:MAGHEAD_IMU, on another prefix.
+    lcm::LCM lcm(kLcmUrl);
+    Received replayed;
+    lcm.subscribe("REPLAY_HEADING", &Received::onHeading, &replayed);
+    const std::string config = folder + "/magheadd.yaml";
+    std::ofstream(config) << "calibration:\n  file: " << folder << "/calibration.yaml\n";
+    ChildProcess daemon(binPath("magheadd"), {"-c", config, "--device", "lcm:MAGHEAD_IMU", "--channel-prefix",
+                                              "REPLAY_", "--lcm-url", kLcmUrl});
+    std::this_thread::sleep_for(500ms);  // subscribed before the first message
+    ChildProcess player("/usr/bin/lcm-logplayer", {"-l", kLcmUrl, "-s", "2", log});
+    const auto until = std::chrono::steady_clock::now() + 40s;
+    while (player.running() && std::chrono::steady_clock::now() < until) lcm.handleTimeout(50);
+    for (int i = 0; i < 20; ++i) lcm.handleTimeout(50);
+    daemon.signal(SIGTERM);
+    CHECK(daemon.wait(5s) == 0);
+    INFO(daemon.stderrText());
+
+    std::map<std::int64_t, const maghead::heading_t*> live_by_time;
+    for (const auto& heading : live.received.headings) live_by_time[heading.device_time_us] = &heading;
+    REQUIRE(replayed.headings.size() == live.received.headings.size());
+    std::size_t identical = 0;
+    for (const auto& heading : replayed.headings) {
+        const auto found = live_by_time.find(heading.device_time_us);
+        REQUIRE(found != live_by_time.end());
+        if (heading.heading_true_deg == found->second->heading_true_deg &&
+            heading.heading_std_deg == found->second->heading_std_deg &&
+            heading.stage == found->second->stage)
+            ++identical;
+    }
+    CHECK(identical == replayed.headings.size());
+    std::filesystem::remove_all(folder);
+}
