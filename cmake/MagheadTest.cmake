@@ -44,6 +44,7 @@ function(maghead_add_benchmark name)
   endif()
   add_executable(bench_${name} ${B_SOURCES})
   target_link_libraries(bench_${name} PRIVATE ${B_LIBS})
+  target_include_directories(bench_${name} PRIVATE ${CMAKE_SOURCE_DIR}/bench)  # support/
   target_compile_definitions(bench_${name} PRIVATE
     MAGHEAD_SHARED_DIR="${MAGHEAD_SHARED_DIR}" MAGHEAD_DATA_DIR="${MAGHEAD_DATA_DIR}"
     MAGHEAD_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")

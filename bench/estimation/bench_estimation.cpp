@@ -7,36 +7,13 @@
 #include <new>
 #include <vector>
 
+#include "support/allocation_counter.hpp"
 #include "estimation/estimator.hpp"
 #include "estimation/hard_iron_filter.hpp"
 #include "estimation/heading_filter.hpp"
 #include "estimation/static_detector.hpp"
 #include "sim/simulator.hpp"
 
-namespace {
-std::atomic<long> g_allocations{0};
-}
-
-void* operator new(std::size_t size) {
-    g_allocations.fetch_add(1, std::memory_order_relaxed);
-    if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
-    throw std::bad_alloc();
-}
-void* operator new[](std::size_t size) {
-    return operator new(size);
-}
-void operator delete(void* p) noexcept {
-    std::free(p);
-}
-void operator delete[](void* p) noexcept {
-    std::free(p);
-}
-void operator delete(void* p, std::size_t) noexcept {
-    std::free(p);
-}
-void operator delete[](void* p, std::size_t) noexcept {
-    std::free(p);
-}
 
 using namespace maghead;
 using namespace maghead::estimation;
@@ -50,11 +27,11 @@ struct Recorded {
 
 template <typename Body>
 void measure(const char* name, std::size_t count, Body&& body) {
-    const long allocations_before = g_allocations.load();
+    const long allocations_before = static_cast<long>(maghead::bench::heapAllocations());
     const auto start = std::chrono::steady_clock::now();
     for (std::size_t i = 0; i < count; ++i) body(i);
     const auto stop = std::chrono::steady_clock::now();
-    const long allocations = g_allocations.load() - allocations_before;
+    const long allocations = static_cast<long>(maghead::bench::heapAllocations()) - allocations_before;
     const double ns =
         std::chrono::duration<double, std::nano>(stop - start).count() / static_cast<double>(count);
     std::printf("%-44s %9.1f ns/sample  %.4f allocations/sample (%ld over %zu samples)\n", name, ns,

@@ -157,6 +157,7 @@ void runRate(int rate_hz) {
     daemon.signal(SIGTERM);
     daemon.wait(std::chrono::seconds(5));
     ::close(master);
+    if (subscriber.headings == 0) std::fprintf(stderr, "no heading at %d Hz; magheadd said:\n%s", rate_hz, daemon.stderrText().c_str());
 
     // Latency after the warm-up only.
     const auto warm = static_cast<std::size_t>(kWarmupSeconds * rate_hz);

@@ -13,34 +13,11 @@
 #include <string>
 #include <vector>
 
+#include "support/allocation_counter.hpp"
 #include "xbus/framer.hpp"
 #include "xbus/mtdata2.hpp"
 #include "xbus/mtdata2_builder.hpp"
 
-namespace {
-std::atomic<std::uint64_t> g_allocations{0};
-}  // namespace
-
-void* operator new(std::size_t size) {
-    g_allocations.fetch_add(1, std::memory_order_relaxed);
-    if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
-    throw std::bad_alloc();
-}
-void* operator new[](std::size_t size) {
-    return operator new(size);
-}
-void operator delete(void* p) noexcept {
-    std::free(p);
-}
-void operator delete[](void* p) noexcept {
-    std::free(p);
-}
-void operator delete(void* p, std::size_t) noexcept {
-    std::free(p);
-}
-void operator delete[](void* p, std::size_t) noexcept {
-    std::free(p);
-}
 
 namespace {
 
@@ -115,7 +92,7 @@ Result run(const std::vector<std::uint8_t>& stream, std::size_t chunk, bool deco
         if (message.acceleration) r.checksum += message.acceleration->values[2];
         if (message.packet_counter) r.checksum += *message.packet_counter;
     };
-    const std::uint64_t allocations_before = g_allocations.load();
+    const std::uint64_t allocations_before = static_cast<std::uint64_t>(maghead::bench::heapAllocations());
     const double cpu_start = cpuSeconds();
     const auto start = std::chrono::steady_clock::now();
     for (std::size_t pos = 0; pos < stream.size(); pos += chunk) {
@@ -125,7 +102,7 @@ Result run(const std::vector<std::uint8_t>& stream, std::size_t chunk, bool deco
     framer.finish(on_frame);
     const auto end = std::chrono::steady_clock::now();
     r.cpu_seconds = cpuSeconds() - cpu_start;
-    r.allocations = g_allocations.load() - allocations_before;
+    r.allocations = static_cast<std::uint64_t>(maghead::bench::heapAllocations()) - allocations_before;
     r.seconds = std::chrono::duration<double>(end - start).count();
     return r;
 }
