@@ -87,6 +87,7 @@ sim::SimParams driveWithCalibration(std::uint64_t seed) {
     sim::SimParams params;
     params.scenario = sim::Scenario::vehicle;
     params.vehicle.with_calibration = true;
+    params.calibration.hold_s = 45.0;  // the procedure needs 30 s per pose (the paper held 120 s)
     params.seed = seed;
     return params;
 }
@@ -239,6 +240,11 @@ TEST_CASE("stage 2 on a simulated drive after calibration, and without", "[estim
 TEST_CASE("two parallel IMUs agree when parked after calibration", "[estimation][stage2][sim]") {
     sim::SimParams params = driveWithCalibration(2);
     params.scenario = sim::Scenario::two_imu;
+    // A short drive with two stops is enough to compare them parked.
+    sim::DriveSegment segment;
+    segment.length_m = 200.0;
+    segment.stop_after = true;
+    params.vehicle.segments = {segment, segment, segment};
     sim::Simulator simulator(params);
     Estimator first(paramsFor(params, true));
     Estimator second(paramsFor(params, true));
@@ -261,7 +267,7 @@ TEST_CASE("two parallel IMUs agree when parked after calibration", "[estimation]
     CHECK(max_difference <= 0.3);
 }
 
-TEST_CASE("Estimator: start, abort and finish a calibration; output carries the progress",
+TEST_CASE("Estimator: start, abort and finish a calibration, output carries the progress",
           "[estimation][sim]") {
     sim::SimParams params;
     params.scenario = sim::Scenario::calibration;
