@@ -81,7 +81,6 @@ void Estimator::startHeading(const HeadingReference& reference, const ImuSample&
 
 bool Estimator::learnReference(const ImuSample& sample, bool at_rest, double dt) {
     learn_elapsed_ += dt;
-    if (!sample.has_acc || !sample.has_mag) return false;
     const bool give_up = learn_elapsed_ > params_.reference.learn_give_up_s;
     if (!at_rest && !give_up) {  // a rest was interrupted: start again
         learn_acc_sum_.setZero();
@@ -90,11 +89,15 @@ bool Estimator::learnReference(const ImuSample& sample, bool at_rest, double dt)
         learn_rest_time_ = 0.0;
         return false;
     }
-    learn_acc_sum_ += sample.acc - calibration_.acc_bias;
-    learn_mag_sum_ += sample.mag - calibration_.hard_iron;
-    ++learn_count_;
+    // Rest time counts on every sample; the sums take the samples that carry both readings
+    // (the magnetometer may run slower than the inertial sensors).
     learn_rest_time_ += dt;
-    return learn_rest_time_ >= params_.reference.learn_rest_s;
+    if (sample.has_acc && sample.has_mag) {
+        learn_acc_sum_ += sample.acc - calibration_.acc_bias;
+        learn_mag_sum_ += sample.mag - calibration_.hard_iron;
+        ++learn_count_;
+    }
+    return learn_count_ > 0 && learn_rest_time_ >= params_.reference.learn_rest_s;
 }
 
 const EstimatorOutput& Estimator::update(const ImuSample& sample) {

@@ -25,9 +25,24 @@ void StaticDetector::reset() {
     loud_time_ = 0.0;
     time_in_state_ = 0.0;
     static_ = false;
+    window_fixed_ = false;
 }
 
 bool StaticDetector::update(const Vec3& acc, const Vec3& gyr, double dt_s) {
+    if (!window_fixed_ && params_.window_s > 0.0 && std::isfinite(dt_s) && dt_s > 0.0) {
+        window_fixed_ = true;  // sized once, from the first sample period
+        const int n = std::clamp(static_cast<int>(std::lround(params_.window_s / dt_s)), 2, kMaxWindow);
+        if (n != window_size_) {
+            window_size_ = n;
+            count_ = 0;
+            next_ = 0;
+            samples_since_resum_ = 0;
+            acc_sum_.setZero();
+            gyr_sum_.setZero();
+            acc_sq_sum_ = 0.0;
+            gyr_sq_sum_ = 0.0;
+        }
+    }
     if (count_ == window_size_) {  // drop the oldest sample from the running sums
         const Vec3& old_acc = acc_window_[next_];
         acc_sum_ -= old_acc;

@@ -20,7 +20,10 @@ namespace maghead::estimation {
 /// vehicle static is the expensive mistake (the accelerometer update then reads acceleration as
 /// tilt). Feed the gyro bias-corrected when a bias estimate exists.
 struct StaticDetectorParams {
-    int window_samples = 15;         ///< N, samples (at 100 Hz: 0.15 s). Default 15, max 256.
+    int window_samples = 15;  ///< N, samples, when window_s <= 0. Default 15, max 256.
+    /// s, the window as a duration: N = window_s / dt from the first sample period (so the
+    /// detector behaves the same at 100 and 400 Hz), at most 256. <= 0: window_samples. Default 0.15
+    double window_s = 0.15;
     double acc_noise_std = 0.05;     ///< s_a, m/s^2: accel noise plus vibration at rest. Default 0.05
     double gyr_noise_std = 0.01;     ///< s_g, rad/s: gyro noise plus residual bias. Default 0.01
     double threshold = 1.0;          ///< threshold on T (dimensionless). Default 1
@@ -74,6 +77,7 @@ private:
     Vec3 gyr_sum_ = Vec3::Zero();
     Vec3 acc_anchor_ = Vec3::Zero();
     bool bias_known_ = false;
+    bool window_fixed_ = false;
     double acc_sq_sum_ = 0.0;
     double gyr_sq_sum_ = 0.0;
     double statistic_ = 0.0;

@@ -2,7 +2,10 @@
 #include <cmath>
 
 #include "common/angles.hpp"
+#include "estimation/estimator.hpp"
 #include "estimation/heading_filter.hpp"
+
+#include <random>
 #include "synthetic.hpp"
 
 using namespace maghead;
@@ -127,4 +130,30 @@ TEST_CASE("stage 2 gate rejects a field of the wrong size or dip and says why", 
     turned.mag = Eigen::AngleAxisd(degToRad(20.0), Vec3::UnitZ()) * run.samples().back().sample.mag;
     CHECK(filter.update(turned, true) == MagStatus::kRejectedInnovation);
     CHECK(filter.lastMagNis() > 16.27);
+}
+
+TEST_CASE("Estimator at 400 Hz with the magnetometer at 100 Hz: static, then a heading",
+          "[estimation][rates]") {
+    std::mt19937 rng(7);
+    std::normal_distribution<double> noise(0.0, 1.0);
+    Estimator estimator(EstimatorParams{});
+    int static_count = 0, heading_count = 0;
+    const int rate = 400;
+    for (int i = 0; i < rate * 8; ++i) {
+        ImuSample s;
+        s.device_time_us = static_cast<std::int64_t>(i) * 1000000 / rate;
+        s.acc = Vec3(0.01 * noise(rng), 0.01 * noise(rng), 9.81 + 0.01 * noise(rng));
+        s.gyr = Vec3(1e-3 * noise(rng), 1e-3 * noise(rng), 1e-3 * noise(rng));
+        s.has_acc = s.has_gyr = true;
+        if (i % 4 == 0) {
+            s.mag = Vec3(0.4 + 1e-3 * noise(rng), 0.05 + 1e-3 * noise(rng), -0.9 + 1e-3 * noise(rng));
+            s.has_mag = true;
+        }
+        const EstimatorOutput& out = estimator.update(s);
+        static_count += out.is_static ? 1 : 0;
+        heading_count += out.valid ? 1 : 0;
+    }
+    INFO("static " << static_count << ", with heading " << heading_count << " of " << rate * 8);
+    CHECK(static_count > rate * 7);   // the window is 0.15 s whatever the rate
+    CHECK(heading_count > rate * 6);  // the field is learnt after 1 s of rest, mag or not on every sample
 }
