@@ -3,4 +3,5 @@ target_sources(maghead_core PRIVATE
   hard_iron_filter.cpp
   heading_filter.cpp
   calibration_procedure.cpp
-  estimator.cpp)
+  estimator.cpp
+  online_hard_iron.cpp)

@@ -1,0 +1,135 @@
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+
+#include "common/imu_sample.hpp"
+#include "estimation/rotation.hpp"
+
+namespace maghead::estimation {
+
+/// Online hard-iron estimation while the sensor moves (issue 6): no separate procedure.
+/// Everything is in the SENSOR frame s.
+///
+/// Idea: m~ = h + b_hi + n, where h is the Earth field seen in the sensor frame and b_hi the
+/// hard iron. When the sensor turns, h turns the other way (h_dot = -w x h, w from the gyro)
+/// while b_hi stays put, so the gyro tells the two apart; at rest nothing separates them, but
+/// rests between moves keep what the moves taught, as in stage 1 (h is held still at rest, and
+/// poses linked by gyro-tracked moves observe b_hi once they span 3-D).
+///
+/// State x (9): [h (0..2) mag units, b_hi (3..5) mag units, b_g (6..8) rad/s gyro bias].
+/// Propagation (dt from the device clock):
+///   h <- exp(-[(w~ - b_g) dt] x) h       (at rest: w := b_g, h held, as stage 1 holds its frame)
+///   F_h,bg = [h x] dt;  Q_h = (gyr_noise^2 dt + (gyr_scale |w dt|)^2) |h|^2 (I - u u^T)
+///            + (field_walk F)^2 dt I     (the room's field changes as the sensor translates)
+///   b_hi: constant (a tiny random walk keeps P honest); b_g: random walk.
+/// Observations: magnetometer z = m~ - h - b_hi (H = [I I 0], linear), zero rate at rest
+/// z = w~ - b_g. The Kalman filter is exact for h and b_hi (linear); only b_g enters by a
+/// first-order Jacobian.
+///
+/// Disturbances not fixed to the sensor (a magnet in the room): a uniform world-fixed field
+/// turns with the Earth's and goes into h by construction; a field that varies as the sensor
+/// passes by makes innovations that fit neither, and the NIS gate rejects them (robust: b_hi
+/// converges with a small P and its gain falls, so what passes the gate moves h, not b_hi).
+/// A hard iron that changes (a magnet attached or removed) makes most samples fail the gate:
+/// when the rejected fraction (time-averaged) stays high, the filter re-acquires: b_hi and h
+/// get their initial uncertainty back (m~ = h + b_hi kept exact), and the next rotations decide.
+///
+/// converged(): hard-iron std below converged_std_rel F on every axis (3-D rotation coverage),
+/// the innovations' RMS over the last residual_window_s below residual_rel F, and the rejected
+/// fraction low. quality() says which condition is missing.
+struct OnlineHardIronParams {
+    double gyr_noise_density = 1.75e-4;  ///< rad/s/sqrt(Hz). Default 1.75e-4 (MTi-G710)
+    double gyr_scale_error = 0.01;  ///< fraction of each rotation step (scale, misalignment). Default 0.01
+    double gyr_bias_walk = 2e-5;    ///< rad/s/sqrt(s). Default 2e-5
+    double initial_gyr_bias_std = 0.01;  ///< rad/s. Default 0.01
+    double gyr_rest_std = 0.003;         ///< rad/s, zero-rate observation at rest. Default 0.003
+    double mag_noise_rel = 0.02;         ///< magnetometer std per sample, fraction of F. Default 0.02
+    double field_walk_rel = 0.02;        ///< world-field change, fraction of F per sqrt(s). Default 0.02
+    double hard_iron_walk_rel = 1e-4;    ///< fraction of F per sqrt(s). Default 1e-4
+    double initial_hard_iron_rel =
+        2.0;                  ///< std of b_hi at start and re-acquisition, fraction of F. Default 2
+    double gate_nis = 16.27;  ///< chi2(3) at 0.999: above it a sample is rejected. Default 16.27
+    double reject_time_constant_s = 1.0;     ///< s, averaging of the rejected fraction. Default 1
+    double reacquire_fraction = 0.7;         ///< rejected fraction that triggers re-acquisition. Default 0.7
+    double converged_std_rel = 0.02;         ///< max hard-iron std, fraction of F. Default 0.02
+    double residual_window_s = 2.0;          ///< s, time constant of the residual RMS. Default 2
+    double residual_rel = 0.05;              ///< max innovation RMS, fraction of F. Default 0.05
+    double converged_reject_fraction = 0.2;  ///< max rejected fraction. Default 0.2
+    double nominal_field = 0.0;  ///< mag units, F for the relative figures; <= 0: |first m~|. Default 0
+    double max_dt = 0.1;         ///< s, longer steps are clamped (a gap). Default 0.1
+};
+
+/// Why the estimate is or is not to be used.
+enum class OnlineHardIronQuality : std::uint8_t {
+    kConverged = 0,
+    kNotInitialized = 1,  ///< no magnetometer sample yet
+    kLowCoverage = 2,     ///< not enough rotation in 3-D yet (some axis' std too large)
+    kHighResidual = 3,    ///< the innovations are larger than the model allows
+    kDisturbed = 4,       ///< many samples rejected recently
+};
+const char* toString(OnlineHardIronQuality quality);
+
+class OnlineHardIron {
+public:
+    static constexpr int kStates = 9;
+    using StateVector = Eigen::Matrix<double, kStates, 1>;
+    using Covariance = Eigen::Matrix<double, kStates, kStates>;
+
+    struct State {
+        bool initialized = false;
+        Vec3 field_s = Vec3::Zero();    ///< h, mag units, sensor frame
+        Vec3 hard_iron = Vec3::Zero();  ///< mag units, sensor frame
+        Vec3 gyr_bias = Vec3::Zero();   ///< rad/s
+        Covariance P = Covariance::Zero();
+        double field_scale = 1.0;      ///< mag units
+        double reject_fraction = 0.0;  ///< time-averaged share of rejected magnetometer samples
+        double residual_ms = 0.0;      ///< time-averaged squared innovation norm, mag units^2
+        int reacquisitions = 0;
+        double time_since_mag = 0.0;  ///< s since the last magnetometer sample
+        std::int64_t last_time_us = 0;
+    };
+
+    explicit OnlineHardIron(const OnlineHardIronParams& params = {});
+
+    /// One sample (sensor frame, raw). `at_rest`: the detector's verdict (false if unknown).
+    void update(const ImuSample& sample, bool at_rest);
+
+    bool initialized() const { return state_.initialized; }
+    Vec3 hardIron() const { return state_.hard_iron; }
+    Vec3 hardIronStd() const { return state_.P.block<3, 3>(3, 3).diagonal().cwiseSqrt(); }
+    Eigen::Matrix3d hardIronCovariance() const { return state_.P.block<3, 3>(3, 3); }
+    /// The Earth field as the sensor sees it now (h), its intensity and that intensity's std.
+    Vec3 fieldInSensorFrame() const { return state_.field_s; }
+    double fieldIntensity() const { return state_.field_s.norm(); }
+    double fieldIntensityStd() const;
+    Vec3 gyrBias() const { return state_.gyr_bias; }
+    /// RMS of the recent innovations (mag units) and the recent rejected fraction.
+    double residualRms() const;
+    double rejectFraction() const { return state_.reject_fraction; }
+    int reacquisitions() const { return state_.reacquisitions; }
+    bool lastRejected() const { return last_rejected_; }
+    double lastNis() const { return last_nis_; }
+    double fieldScale() const { return state_.field_scale; }
+
+    OnlineHardIronQuality quality() const;
+    bool converged() const { return quality() == OnlineHardIronQuality::kConverged; }
+
+    const State& state() const { return state_; }
+    void setState(const State& state) { state_ = state; }
+    void reset();
+    const OnlineHardIronParams& params() const { return params_; }
+
+private:
+    void initialize(const Vec3& mag);
+    void reacquire(const Vec3& mag);
+    void propagate(const Vec3& gyr, bool at_rest, double dt);
+    void magUpdate(const Vec3& mag, double dt);
+
+    OnlineHardIronParams params_;
+    State state_;
+    bool last_rejected_ = false;
+    double last_nis_ = 0.0;
+};
+
+}  // namespace maghead::estimation
