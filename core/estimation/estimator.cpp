@@ -24,12 +24,47 @@ Estimator::Estimator(const EstimatorParams& params)
     : params_(params),
       detector_(params.detector),
       procedure_(params.procedure, params.stage1),
-      heading_(params.stage2) {
+      heading_(params.stage2),
+      online_hard_iron_(params.online_hard_iron.filter) {
     phase_ = params_.calibrate_first ? EstimatorPhase::kCalibrating : EstimatorPhase::kLearningReference;
 }
 
+// --- online hard iron (branch online-hi) ---
+bool Estimator::onlineHardIronEnabled() const {
+    switch (params_.online_hard_iron.use) {
+        case OnlineHardIronUse::kOff:
+            return false;
+        case OnlineHardIronUse::kFreeModeOnly:
+            return params_.stage2.mode == MotionMode::kFree;
+        case OnlineHardIronUse::kAlways:
+            return true;
+    }
+    return false;
+}
+
+void Estimator::updateOnlineHardIron(const ImuSample& sample, bool at_rest) {
+    online_hard_iron_.update(sample, at_rest);
+    // While the procedure runs it owns the calibration.
+    if (phase_ == EstimatorPhase::kCalibrating || !online_hard_iron_.converged()) return;
+    // The hard iron of the last calibration (procedure or stored; zero without one) is the base:
+    // an estimate near it restores it (a magnet was taken off), one far from it replaces it (a
+    // magnet fixed to the board). Small differences are the filter's own error, not news.
+    const Vec3 estimate = online_hard_iron_.hardIron();
+    const double tolerance = params_.online_hard_iron.apply_rel * online_hard_iron_.fieldIntensity();
+    const bool near_base = (estimate - base_hard_iron_).norm() <= tolerance;
+    const Vec3 wanted = near_base ? base_hard_iron_ : estimate;
+    if ((wanted - calibration_.hard_iron).norm() <= (near_base ? 0.0 : tolerance)) return;
+    calibration_.hard_iron = wanted;
+    calibration_.hard_iron_std = near_base ? base_hard_iron_std_ : online_hard_iron_.hardIronStd();
+    heading_.setCalibration(calibration_);
+    ++online_hard_iron_applied_;
+}
+// --- end online hard iron ---
+
 void Estimator::setCalibration(const Calibration& calibration) {
     calibration_ = calibration;
+    base_hard_iron_ = calibration.hard_iron;  // online-hi branch
+    base_hard_iron_std_ = calibration.hard_iron_std;
     heading_.setCalibration(calibration);
 }
 
@@ -131,11 +166,17 @@ EstimatorOutput Estimator::computeOutput(const ImuSample& sample) {
     EstimatorOutput out;
     out.device_time_us = sample.device_time_us;
     out.is_static = at_rest;
+    if (onlineHardIronEnabled()) {  // online-hi branch
+        updateOnlineHardIron(sample, at_rest);
+        out.online_hard_iron = online_hard_iron_.quality();
+    }
 
     if (phase_ == EstimatorPhase::kCalibrating) {
         const CalibrationStep step = procedure_.update(sample, at_rest);
         if (step == CalibrationStep::kDone) {
             calibration_ = procedure_.result();
+            base_hard_iron_ = calibration_.hard_iron;  // online-hi branch
+            base_hard_iron_std_ = calibration_.hard_iron_std;
             HeadingReference reference;
             reference.intensity = params_.reference.intensity > 0.0 ? params_.reference.intensity
                                                                     : calibration_.field_intensity;

@@ -7,6 +7,7 @@
 #include "estimation/calibration.hpp"
 #include "estimation/calibration_procedure.hpp"
 #include "estimation/heading_filter.hpp"
+#include "estimation/online_hard_iron.hpp"
 #include "estimation/static_detector.hpp"
 
 namespace maghead::estimation {
@@ -22,13 +23,33 @@ struct ReferenceParams {
     double learn_give_up_s = 5.0;  ///< s without rest after which the first learn_rest_s are used. Default 5
 };
 
+// --- online hard iron (branch online-hi) ---
+/// When the online hard-iron filter runs and feeds the heading filter's calibration.
+enum class OnlineHardIronUse : std::uint8_t {
+    kOff = 0,
+    kFreeModeOnly = 1,  ///< in MotionMode::kFree (3-D motion turns the field); Default
+    kAlways = 2,
+};
+
+struct OnlineHardIronWiring {
+    OnlineHardIronUse use = OnlineHardIronUse::kFreeModeOnly;  ///< Default kFreeModeOnly
+    /// A converged estimate farther than this fraction of the field from the last calibration's
+    /// hard iron (zero without one) replaces it; one nearer restores that calibration. So an
+    /// attached magnet (BROAD 32: 1.3 F) is taken and its removal undone, while the filter's own
+    /// error on an undisturbed sensor (up to ~0.05 F on BROAD) changes nothing. Default 0.1
+    double apply_rel = 0.1;
+    OnlineHardIronParams filter;
+};
+// --- end online hard iron ---
+
 struct EstimatorParams {
     StaticDetectorParams detector;
     HardIronFilterParams stage1;
     CalibrationProcedureParams procedure;
     HeadingFilterParams stage2;
     ReferenceParams reference;
-    bool calibrate_first = false;  ///< run the calibration procedure until done, then stage 2
+    bool calibrate_first = false;           ///< run the calibration procedure until done, then stage 2
+    OnlineHardIronWiring online_hard_iron;  ///< online-hi branch
 };
 
 enum class EstimatorPhase : std::uint8_t {
@@ -59,6 +80,8 @@ struct EstimatorOutput {
     int calibration_axis = 2;         ///< the sensor axis to point up next (0 x, 1 y, 2 z)
     int calibration_poses = 0;        ///< poses counted so far
     double calibration_hold_s = 0.0;  ///< time in the current hold
+    /// The online hard-iron filter's state (kNotInitialized when it does not run); online-hi branch.
+    OnlineHardIronQuality online_hard_iron = OnlineHardIronQuality::kNotInitialized;
 };
 
 /// The whole estimation chain for one IMU, as the daemon and maghead-offline run it:
@@ -91,11 +114,17 @@ public:
     const CalibrationProcedure& procedure() const { return procedure_; }
     const HeadingFilter& headingFilter() const { return heading_; }
     const StaticDetector& detector() const { return detector_; }
+    const OnlineHardIron& onlineHardIron() const { return online_hard_iron_; }
+    bool onlineHardIronEnabled() const;
+    int onlineHardIronApplied() const {
+        return online_hard_iron_applied_;
+    }  ///< times it changed the calibration
     /// The reference the heading filter runs against (valid in kHeading).
     const HeadingReference& reference() const { return heading_.reference(); }
 
 private:
     bool learnReference(const ImuSample& sample, bool at_rest, double dt);
+    void updateOnlineHardIron(const ImuSample& sample, bool at_rest);
     void startHeading(const HeadingReference& reference, const ImuSample& sample, const Quat* q_ns_magnetic);
 
     EstimatorOutput computeOutput(const ImuSample& sample);
@@ -115,6 +144,11 @@ private:
     int learn_count_ = 0;
     double learn_rest_time_ = 0.0;
     double learn_elapsed_ = 0.0;
+    // Online hard iron (online-hi branch).
+    OnlineHardIron online_hard_iron_;
+    int online_hard_iron_applied_ = 0;
+    Vec3 base_hard_iron_ = Vec3::Zero();  // of the last calibration given or found
+    Vec3 base_hard_iron_std_ = Vec3::Zero();
 };
 
 }  // namespace maghead::estimation

@@ -1,5 +1,6 @@
 #include "estimation/online_hard_iron.hpp"
 
+#include <Eigen/Cholesky>
 #include <algorithm>
 #include <cmath>
 
@@ -19,6 +20,8 @@ const char* toString(OnlineHardIronQuality quality) {
             return "high_residual";
         case OnlineHardIronQuality::kDisturbed:
             return "disturbed";
+        case OnlineHardIronQuality::kSettling:
+            return "settling";
     }
     return "unknown";
 }
@@ -29,6 +32,7 @@ void OnlineHardIron::reset() {
     state_ = State{};
     last_rejected_ = false;
     last_nis_ = 0.0;
+    last_rate_.setZero();
 }
 
 double OnlineHardIron::fieldIntensityStd() const {
@@ -42,14 +46,20 @@ double OnlineHardIron::residualRms() const {
     return std::sqrt(state_.residual_ms);
 }
 
-OnlineHardIronQuality OnlineHardIron::quality() const {
+OnlineHardIronQuality OnlineHardIron::conditions() const {
     if (!state_.initialized) return OnlineHardIronQuality::kNotInitialized;
-    const double scale = state_.field_scale;
     if (state_.reject_fraction > params_.converged_reject_fraction) return OnlineHardIronQuality::kDisturbed;
-    if (hardIronStd().maxCoeff() > params_.converged_std_rel * scale)
+    if (hardIronStd().maxCoeff() > params_.converged_std_rel * state_.field_scale)
         return OnlineHardIronQuality::kLowCoverage;
-    if (residualRms() > params_.residual_rel * scale) return OnlineHardIronQuality::kHighResidual;
+    if (state_.mean_nis > params_.residual_nis) return OnlineHardIronQuality::kHighResidual;
     return OnlineHardIronQuality::kConverged;
+}
+
+OnlineHardIronQuality OnlineHardIron::quality() const {
+    const OnlineHardIronQuality q = conditions();
+    if (q == OnlineHardIronQuality::kConverged && state_.settled_time < params_.settle_s)
+        return OnlineHardIronQuality::kSettling;
+    return q;
 }
 
 void OnlineHardIron::initialize(const Vec3& mag) {
@@ -61,6 +71,7 @@ void OnlineHardIron::initialize(const Vec3& mag) {
     state_.hard_iron.setZero();
     state_.gyr_bias.setZero();
     state_.residual_ms = 0.0;
+    state_.mean_nis = 0.0;
     reacquire(mag);
     state_.reacquisitions = 0;
 }
@@ -78,6 +89,7 @@ void OnlineHardIron::reacquire(const Vec3& mag) {
     state_.P.block<3, 3>(0, 3) = -Mat3::Identity() * var_b;
     state_.P.block<3, 3>(3, 0) = -Mat3::Identity() * var_b;
     state_.reject_fraction = 0.0;
+    state_.settled_time = 0.0;
     ++state_.reacquisitions;
 }
 
@@ -122,7 +134,8 @@ void OnlineHardIron::magUpdate(const Vec3& mag, double dt) {
     Eigen::Matrix<double, 3, kStates> H = Eigen::Matrix<double, 3, kStates>::Zero();
     H.block<3, 3>(0, 0).setIdentity();
     H.block<3, 3>(0, 3).setIdentity();
-    const Mat3 R = Mat3::Identity() * std::pow(params_.mag_noise_rel * scale, 2);
+    const double timing = params_.mag_lag_s * last_rate_.norm() * state_.field_s.norm();
+    const Mat3 R = Mat3::Identity() * (std::pow(params_.mag_noise_rel * scale, 2) + timing * timing);
     const Vec3 z = mag - state_.field_s - state_.hard_iron;
 
     last_nis_ = normalisedInnovation<kStates, 3>(state_.P, H, R, z);
@@ -135,12 +148,30 @@ void OnlineHardIron::magUpdate(const Vec3& mag, double dt) {
     }
     const double beta = std::clamp(dt / params_.residual_window_s, 0.0, 1.0);
     state_.residual_ms += beta * (z.squaredNorm() - state_.residual_ms);
+    state_.mean_nis += beta * (last_nis_ - state_.mean_nis);
 
-    const auto result = kalmanUpdate<kStates, 3>(state_.P, H, R, z);
-    if (!result.ok) return;
-    state_.field_s += result.dx.segment<3>(0);
-    state_.hard_iron += result.dx.segment<3>(3);
-    state_.gyr_bias += result.dx.segment<3>(6);
+    if (params_.gyr_bias_from_mag) {
+        const auto result = kalmanUpdate<kStates, 3>(state_.P, H, R, z);
+        if (!result.ok) return;
+        state_.field_s += result.dx.segment<3>(0);
+        state_.hard_iron += result.dx.segment<3>(3);
+        state_.gyr_bias += result.dx.segment<3>(6);
+        return;
+    }
+    // Schmidt (consider) update: the gyro bias' uncertainty counts, the bias is not moved.
+    Covariance& P = state_.P;
+    const Eigen::Matrix<double, kStates, 3> PHt = P.leftCols<3>() + P.middleCols<3>(3);
+    const Mat3 S = PHt.topRows<3>() + PHt.middleRows<3>(3) + R;
+    const Eigen::LLT<Mat3> llt(S);
+    if (llt.info() != Eigen::Success) return;
+    Eigen::Matrix<double, kStates, 3> K = llt.solve(PHt.transpose()).transpose();
+    K.bottomRows<3>().setZero();
+    const StateVector dx = K * z;
+    const Covariance KPH = K * PHt.transpose();
+    P += -KPH - KPH.transpose() + K * S * K.transpose();
+    P = 0.5 * (P + P.transpose()).eval();
+    state_.field_s += dx.segment<3>(0);
+    state_.hard_iron += dx.segment<3>(3);
 }
 
 void OnlineHardIron::update(const ImuSample& sample, bool at_rest) {
@@ -155,6 +186,7 @@ void OnlineHardIron::update(const ImuSample& sample, bool at_rest) {
     dt = std::clamp(dt, 0.0, params_.max_dt);
 
     if (sample.has_gyr) {
+        last_rate_ = at_rest ? Vec3::Zero() : Vec3(sample.gyr - state_.gyr_bias);
         propagate(sample.gyr, at_rest, dt);
         if (at_rest) {
             Eigen::Matrix<double, 3, kStates> H = Eigen::Matrix<double, 3, kStates>::Zero();
@@ -174,6 +206,7 @@ void OnlineHardIron::update(const ImuSample& sample, bool at_rest) {
         magUpdate(sample.mag, state_.time_since_mag);
         state_.time_since_mag = 0.0;
     }
+    state_.settled_time = conditions() == OnlineHardIronQuality::kConverged ? state_.settled_time + dt : 0.0;
 }
 
 }  // namespace maghead::estimation

@@ -23,7 +23,8 @@ namespace maghead::estimation {
 ///   F_h,bg = [h x] dt;  Q_h = (gyr_noise^2 dt + (gyr_scale |w dt|)^2) |h|^2 (I - u u^T)
 ///            + (field_walk F)^2 dt I     (the room's field changes as the sensor translates)
 ///   b_hi: constant (a tiny random walk keeps P honest); b_g: random walk.
-/// Observations: magnetometer z = m~ - h - b_hi (H = [I I 0], linear), zero rate at rest
+/// Observations: magnetometer z = m~ - h - b_hi (H = [I I 0], linear; its variance grows with
+/// the rate, as a timing error between magnetometer and gyro does), zero rate at rest
 /// z = w~ - b_g. The Kalman filter is exact for h and b_hi (linear); only b_g enters by a
 /// first-order Jacobian.
 ///
@@ -36,25 +37,37 @@ namespace maghead::estimation {
 /// get their initial uncertainty back (m~ = h + b_hi kept exact), and the next rotations decide.
 ///
 /// converged(): hard-iron std below converged_std_rel F on every axis (3-D rotation coverage),
-/// the innovations' RMS over the last residual_window_s below residual_rel F, and the rejected
-/// fraction low. quality() says which condition is missing.
+/// the innovations consistent with the model (mean NIS over the last residual_window_s below
+/// residual_nis), the rejected fraction low, all three for settle_s (the first fast turn makes
+/// the std small before the estimate has settled). quality() says which condition is missing.
 struct OnlineHardIronParams {
     double gyr_noise_density = 1.75e-4;  ///< rad/s/sqrt(Hz). Default 1.75e-4 (MTi-G710)
     double gyr_scale_error = 0.01;  ///< fraction of each rotation step (scale, misalignment). Default 0.01
     double gyr_bias_walk = 2e-5;    ///< rad/s/sqrt(s). Default 2e-5
+    /// Let the magnetometer move the gyro bias (else only the zero-rate update at rest does, and
+    /// the magnetometer update treats the bias as a consider state: its uncertainty counts).
+    /// In fast turns the bias absorbs gyro scale and timing errors. Default true
+    bool gyr_bias_from_mag = true;
     double initial_gyr_bias_std = 0.01;  ///< rad/s. Default 0.01
     double gyr_rest_std = 0.003;         ///< rad/s, zero-rate observation at rest. Default 0.003
     double mag_noise_rel = 0.02;         ///< magnetometer std per sample, fraction of F. Default 0.02
-    double field_walk_rel = 0.02;        ///< world-field change, fraction of F per sqrt(s). Default 0.02
-    double hard_iron_walk_rel = 1e-4;    ///< fraction of F per sqrt(s). Default 1e-4
+    /// s: the magnetometer's timing against the gyro (sampling lag, its own filter). A rotation
+    /// at w makes an error of about lag |w| F, added to its noise. Default 0.005 (BROAD's
+    /// magnetometer repeats about 30 % of its samples at 286 Hz)
+    double mag_lag_s = 0.005;
+    double field_walk_rel = 0.02;      ///< world-field change, fraction of F per sqrt(s). Default 0.02
+    double hard_iron_walk_rel = 1e-4;  ///< fraction of F per sqrt(s). Default 1e-4
     double initial_hard_iron_rel =
         2.0;                  ///< std of b_hi at start and re-acquisition, fraction of F. Default 2
     double gate_nis = 16.27;  ///< chi2(3) at 0.999: above it a sample is rejected. Default 16.27
-    double reject_time_constant_s = 1.0;     ///< s, averaging of the rejected fraction. Default 1
-    double reacquire_fraction = 0.7;         ///< rejected fraction that triggers re-acquisition. Default 0.7
-    double converged_std_rel = 0.02;         ///< max hard-iron std, fraction of F. Default 0.02
-    double residual_window_s = 2.0;          ///< s, time constant of the residual RMS. Default 2
-    double residual_rel = 0.05;              ///< max innovation RMS, fraction of F. Default 0.05
+    double reject_time_constant_s = 1.0;  ///< s, averaging of the rejected fraction. Default 1
+    double reacquire_fraction = 0.7;      ///< rejected fraction that triggers re-acquisition. Default 0.7
+    double converged_std_rel = 0.02;      ///< max hard-iron std, fraction of F. Default 0.02
+    double residual_window_s = 2.0;       ///< s, time constant of the residual averages. Default 2
+    /// Max mean NIS of the accepted samples (3 when the model holds; the innovation against its
+    /// own expected size, so a fast turn with its timing error is not called inconsistent). Default 4
+    double residual_nis = 4.0;
+    double settle_s = 2.0;  ///< s the other conditions must hold before converged(). Default 2
     double converged_reject_fraction = 0.2;  ///< max rejected fraction. Default 0.2
     double nominal_field = 0.0;  ///< mag units, F for the relative figures; <= 0: |first m~|. Default 0
     double max_dt = 0.1;         ///< s, longer steps are clamped (a gap). Default 0.1
@@ -67,6 +80,7 @@ enum class OnlineHardIronQuality : std::uint8_t {
     kLowCoverage = 2,     ///< not enough rotation in 3-D yet (some axis' std too large)
     kHighResidual = 3,    ///< the innovations are larger than the model allows
     kDisturbed = 4,       ///< many samples rejected recently
+    kSettling = 5,        ///< all conditions met for less than settle_s
 };
 const char* toString(OnlineHardIronQuality quality);
 
@@ -85,6 +99,8 @@ public:
         double field_scale = 1.0;      ///< mag units
         double reject_fraction = 0.0;  ///< time-averaged share of rejected magnetometer samples
         double residual_ms = 0.0;      ///< time-averaged squared innovation norm, mag units^2
+        double mean_nis = 0.0;         ///< time-averaged NIS of the accepted samples
+        double settled_time = 0.0;     ///< s the conditions of converged() have held
         int reacquisitions = 0;
         double time_since_mag = 0.0;  ///< s since the last magnetometer sample
         std::int64_t last_time_us = 0;
@@ -106,6 +122,7 @@ public:
     Vec3 gyrBias() const { return state_.gyr_bias; }
     /// RMS of the recent innovations (mag units) and the recent rejected fraction.
     double residualRms() const;
+    double meanNis() const { return state_.mean_nis; }
     double rejectFraction() const { return state_.reject_fraction; }
     int reacquisitions() const { return state_.reacquisitions; }
     bool lastRejected() const { return last_rejected_; }
@@ -125,6 +142,9 @@ private:
     void reacquire(const Vec3& mag);
     void propagate(const Vec3& gyr, bool at_rest, double dt);
     void magUpdate(const Vec3& mag, double dt);
+    OnlineHardIronQuality conditions() const;  // quality() without the settling time
+
+    Vec3 last_rate_ = Vec3::Zero();  // rad/s, bias-corrected, of the last gyro sample
 
     OnlineHardIronParams params_;
     State state_;

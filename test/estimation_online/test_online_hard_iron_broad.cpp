@@ -1,0 +1,197 @@
+// The online hard-iron filter on real BROAD recordings (../shared/data/broad, mag in uT):
+// 32 has a magnet fixed 1 cm from the IMU from about 37 s to about 94 s (a real hard iron that
+// comes and goes), 30 a magnet fixed in the room, 05/07/14 nothing. The truth for 32 comes from
+// the optical reference: a least-squares fit of m = R^T m_n + b over the magnet's span.
+#include <Eigen/Dense>
+#include <catch2/catch.hpp>
+#include <cmath>
+#include <fstream>
+#include <limits>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "estimation/online_hard_iron.hpp"
+#include "estimation/static_detector.hpp"
+
+using namespace maghead;
+using namespace maghead::estimation;
+
+namespace {
+
+const std::string kBroad = std::string(MAGHEAD_SHARED_DIR) + "/data/broad/";
+
+struct Row {
+    double t = 0.0;
+    ImuSample sample;
+    Quat q_ref = Quat::Identity();  // sensor to ENU
+    bool ref_valid = false;
+};
+
+std::vector<Row> readBroad(const std::string& name) {
+    std::ifstream in(kBroad + name);
+    REQUIRE(in.good());
+    std::vector<Row> rows;
+    std::string line, cell;
+    double v[15];
+    while (std::getline(in, line)) {
+        if (line.empty() || line[0] == '#' || line[0] == 't') continue;
+        std::stringstream ss(line);
+        int n = 0;
+        while (n < 15 && std::getline(ss, cell, ','))
+            v[n++] = cell == "nan" ? std::numeric_limits<double>::quiet_NaN() : std::stod(cell);
+        REQUIRE(n == 15);
+        Row r;
+        r.t = v[0];
+        r.sample.device_time_us = static_cast<std::int64_t>(std::llround(v[0] * 1e6));
+        r.sample.gyr = Vec3(v[1], v[2], v[3]);
+        r.sample.acc = Vec3(v[4], v[5], v[6]);
+        r.sample.mag = Vec3(v[7], v[8], v[9]);
+        r.sample.has_acc = r.sample.has_gyr = r.sample.has_mag = true;
+        r.ref_valid =
+            std::isfinite(v[10]) && std::isfinite(v[11]) && std::isfinite(v[12]) && std::isfinite(v[13]);
+        if (r.ref_valid) r.q_ref = Quat(v[10], v[11], v[12], v[13]).normalized();
+        rows.push_back(r);
+    }
+    return rows;
+}
+
+struct Trace {
+    std::vector<Vec3> hard_iron;
+    std::vector<bool> converged;
+    int reacquisitions = 0;
+};
+
+Trace runFilter(const std::vector<Row>& rows) {
+    OnlineHardIron filter;
+    StaticDetector detector;
+    Trace trace;
+    double last_t = rows.front().t;
+    for (const Row& r : rows) {
+        const bool rest = detector.update(r.sample.acc, r.sample.gyr, r.t - last_t);
+        last_t = r.t;
+        filter.update(r.sample, rest);
+        trace.hard_iron.push_back(filter.hardIron());
+        trace.converged.push_back(filter.converged());
+    }
+    trace.reacquisitions = filter.reacquisitions();
+    return trace;
+}
+
+// Least squares m_k = R_k^T m_n + b over [t0, t1) with the optical attitude: returns b.
+Vec3 referenceHardIron(const std::vector<Row>& rows, double t0, double t1) {
+    Eigen::Matrix<double, 6, 6> AtA = Eigen::Matrix<double, 6, 6>::Zero();
+    Eigen::Matrix<double, 6, 1> Atb = Eigen::Matrix<double, 6, 1>::Zero();
+    for (const Row& r : rows) {
+        if (r.t < t0 || r.t >= t1 || !r.ref_valid) continue;
+        Eigen::Matrix<double, 3, 6> A;
+        A.leftCols<3>() = r.q_ref.toRotationMatrix().transpose();
+        A.rightCols<3>().setIdentity();
+        AtA += A.transpose() * A;
+        Atb += A.transpose() * r.sample.mag;
+    }
+    return AtA.ldlt().solve(Atb).tail<3>();
+}
+
+double stdOfNorm(const std::vector<Row>& rows, const std::vector<Vec3>& offsets, double t0, double t1) {
+    double sum = 0.0, sum_sq = 0.0;
+    long n = 0;
+    for (std::size_t i = 0; i < rows.size(); ++i) {
+        if (rows[i].t < t0 || rows[i].t >= t1) continue;
+        const double norm = (rows[i].sample.mag - offsets[i]).norm();
+        sum += norm;
+        sum_sq += norm * norm;
+        ++n;
+    }
+    const double mean = sum / static_cast<double>(n);
+    return std::sqrt(std::max(0.0, sum_sq / static_cast<double>(n) - mean * mean));
+}
+
+std::size_t indexAt(const std::vector<Row>& rows, double t) {
+    std::size_t i = 0;
+    while (i + 1 < rows.size() && rows[i].t < t) ++i;
+    return i;
+}
+
+constexpr double kField = 44.0;  // uT, |m| at rest in these recordings (data README: 43.8)
+
+}  // namespace
+
+TEST_CASE("BROAD 32: the attached magnet is estimated online and |m - b| becomes near-constant",
+          "[online_hard_iron][broad]") {
+    const auto rows = readBroad("32_disturbed_attached_magnet_1cm.csv");
+    const Trace trace = runFilter(rows);
+    const Vec3 magnet = referenceHardIron(rows, 42.0, 93.0);
+    const Vec3 without = referenceHardIron(rows, 96.0, 124.0);
+
+    // With the magnet: converged within 5 s of the first rotation (motion from about 41 s).
+    const std::size_t i_with = indexAt(rows, 46.0), i_end_with = indexAt(rows, 93.0);
+    for (std::size_t i = i_with; i < i_end_with; i += 285) {
+        INFO("t " << rows[i].t << " s: expected (optical fit) " << magnet.transpose() << " uT, got "
+                  << trace.hard_iron[i].transpose());
+        REQUIRE(trace.converged[i]);
+        REQUIRE((trace.hard_iron[i] - magnet).norm() < 0.03 * kField);
+    }
+    // After the magnet is taken off (about 94 s): back near zero within 6 s.
+    const std::size_t i_without = indexAt(rows, 100.0);
+    for (std::size_t i = i_without; i < rows.size(); i += 285) {
+        INFO("t " << rows[i].t << " s: expected (optical fit) " << without.transpose() << " uT, got "
+                  << trace.hard_iron[i].transpose());
+        REQUIRE(trace.converged[i]);
+        REQUIRE((trace.hard_iron[i] - without).norm() < 0.05 * kField);
+    }
+
+    // |m - b| over the magnet's span: raw (b = 0) against the online estimate of that moment.
+    const std::vector<Vec3> zero(rows.size(), Vec3::Zero());
+    const double before = stdOfNorm(rows, zero, 46.0, 93.0);
+    const double after = stdOfNorm(rows, trace.hard_iron, 46.0, 93.0);
+    INFO("std of |m - b| over 46-93 s: " << before << " uT with b = 0, " << after << " uT online");
+    CHECK(before > 10.0);
+    CHECK(after < 1.5);
+    CHECK(trace.reacquisitions >= 2);  // the magnet came and went
+}
+
+TEST_CASE("BROAD 05, 07, 14 (undisturbed): the estimate stays near zero", "[online_hard_iron][broad]") {
+    for (const char* name :
+         {"05_undisturbed_slow_rotation_with_breaks_B.csv", "07_undisturbed_fast_rotation_B.csv",
+          "14_undisturbed_slow_translation_with_breaks_B.csv"}) {
+        const auto rows = readBroad(name);
+        const Trace trace = runFilter(rows);
+        double worst = 0.0;
+        long converged = 0;
+        for (std::size_t i = 0; i < rows.size(); ++i) {
+            if (!trace.converged[i]) continue;
+            worst = std::max(worst, trace.hard_iron[i].norm());
+            ++converged;
+        }
+        INFO(name << ": largest |b| while converged " << worst << " uT over " << converged << " samples, "
+                  << trace.reacquisitions << " re-acquisitions");
+        CHECK(converged > static_cast<long>(rows.size()) / 2);
+        CHECK(worst < 0.06 * kField);  // the heading filter's norm gate: 6 % of F
+    }
+}
+
+TEST_CASE("BROAD 30: a magnet in the room does not drag the estimate", "[online_hard_iron][broad]") {
+    const auto rows = readBroad("30_disturbed_stationary_magnet_C.csv");
+    const Trace trace = runFilter(rows);
+    double worst = 0.0;
+    long converged = 0;
+    for (std::size_t i = 0; i < rows.size(); ++i) {
+        if (!trace.converged[i]) continue;
+        worst = std::max(worst, trace.hard_iron[i].norm());
+        ++converged;
+    }
+    // The passes near the magnet (up to 60 % of F, 0.1 s each, at 45.6, 84.4 and 126.4 s).
+    const Vec3 before = trace.hard_iron[indexAt(rows, 125.0)], after = trace.hard_iron[indexAt(rows, 128.0)];
+    INFO("largest |b| while converged " << worst << " uT; across the 126 s pass " << before.transpose()
+                                        << " -> " << after.transpose() << "; " << trace.reacquisitions
+                                        << " re-acquisitions");
+    CHECK(converged > static_cast<long>(rows.size()) / 2);
+    // 8 % of F: the largest value (3.2 uT, measured) comes at about 35 s, in the first seconds of
+    // 8 rad/s turns and before any pass near the magnet (gyro timing and scale errors, as on 07);
+    // the Estimator ignores estimates within 10 % of F of its calibration. What the magnet itself
+    // does is checked next: the estimate across the strongest pass, and no re-acquisition.
+    CHECK(worst < 0.08 * kField);
+    CHECK((after - before).norm() < 0.02 * kField);
+    CHECK(trace.reacquisitions == 0);
+}
