@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "estimation/estimator.hpp"
 #include "estimation/online_hard_iron.hpp"
 #include "estimation/static_detector.hpp"
 
@@ -194,4 +195,33 @@ TEST_CASE("BROAD 30: a magnet in the room does not drag the estimate", "[online_
     CHECK(worst < 0.08 * kField);
     CHECK((after - before).norm() < 0.02 * kField);
     CHECK(trace.reacquisitions == 0);
+}
+
+TEST_CASE("BROAD 32 through the Estimator in free mode: the magnet's hard iron reaches the heading filter",
+          "[online_hard_iron][broad][estimator]") {
+    const auto rows = readBroad("32_disturbed_attached_magnet_1cm.csv");
+    const Vec3 magnet = referenceHardIron(rows, 42.0, 93.0);
+    EstimatorParams params;
+    params.stage2.mode = MotionMode::kFree;
+    Estimator estimator(params);
+    EstimatorParams vehicle_params;  // vehicle mode: the online filter does not run by default
+    Estimator vehicle(vehicle_params);
+    Vec3 during = Vec3::Zero();
+    OnlineHardIronQuality vehicle_quality = OnlineHardIronQuality::kConverged;
+    for (const Row& r : rows) {
+        const EstimatorOutput& out = estimator.update(r.sample);
+        vehicle_quality = vehicle.update(r.sample).online_hard_iron;
+        if (r.t < 90.0) during = estimator.headingFilter().calibration().hard_iron;
+        (void)out;
+    }
+    const Vec3 after = estimator.headingFilter().calibration().hard_iron;
+    INFO("heading filter's hard iron at 90 s "
+         << during.transpose() << " uT (optical fit " << magnet.transpose() << "), at the end "
+         << after.transpose() << " (expected zero: "
+         << "the magnet is off), applied " << estimator.onlineHardIronApplied() << " times");
+    CHECK((during - magnet).norm() < 0.05 * kField);
+    CHECK(after.norm() == 0.0);  // the base (no calibration) restored exactly
+    CHECK(estimator.onlineHardIronApplied() >= 2);
+    CHECK(vehicle_quality == OnlineHardIronQuality::kNotInitialized);
+    CHECK(vehicle.headingFilter().calibration().hard_iron.norm() == 0.0);
 }
