@@ -53,7 +53,14 @@ void Estimator::updateOnlineHardIron(const ImuSample& sample, bool at_rest) {
     const double tolerance = params_.online_hard_iron.apply_rel * online_hard_iron_.fieldIntensity();
     const bool near_base = (estimate - base_hard_iron_).norm() <= tolerance;
     const Vec3 wanted = near_base ? base_hard_iron_ : estimate;
-    if ((wanted - calibration_.hard_iron).norm() <= (near_base ? 0.0 : tolerance)) return;
+    // Once an estimate is in use it follows the filter as it refines (steps of refine_rel F).
+    const bool estimate_in_use = (calibration_.hard_iron - base_hard_iron_).norm() > tolerance;
+    const double step =
+        near_base
+            ? 0.0
+            : (estimate_in_use ? params_.online_hard_iron.refine_rel * online_hard_iron_.fieldIntensity()
+                               : tolerance);
+    if ((wanted - calibration_.hard_iron).norm() <= step) return;
     calibration_.hard_iron = wanted;
     calibration_.hard_iron_std = near_base ? base_hard_iron_std_ : online_hard_iron_.hardIronStd();
     heading_.setCalibration(calibration_);

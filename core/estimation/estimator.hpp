@@ -38,6 +38,8 @@ struct OnlineHardIronWiring {
     /// attached magnet (BROAD 32: 1.3 F) is taken and its removal undone, while the filter's own
     /// error on an undisturbed sensor (up to ~0.05 F on BROAD) changes nothing. Default 0.1
     double apply_rel = 0.1;
+    /// An estimate in use is updated when the filter's has moved by this fraction of F. Default 0.01
+    double refine_rel = 0.01;
     OnlineHardIronParams filter;
 };
 // --- end online hard iron ---
