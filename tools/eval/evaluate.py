@@ -34,7 +34,7 @@ def parse_args():
 def simulated_drives(build_dir, work_dir):
     """Recordings from BUILD_DIR/bin/maghead-sim --csv, if that tool exists. Each entry of
     MAGHEAD_EVAL_SIM_ARGS (';'-separated argument lists) is one drive; by default one drive
-    with the simulator's defaults."""
+    with no hard iron."""
     sim = build_dir / "bin" / "maghead-sim"
     if not sim.exists():
         print(f"simulated drives: skipped, {sim} does not exist (branch sim not merged or not built)")
@@ -43,7 +43,9 @@ def simulated_drives(build_dir, work_dir):
     drives = []
     for index, extra in enumerate(arg_sets):
         out = work_dir / f"sim_drive_{index}.csv"
-        command = [str(sim), *extra, "--csv", str(out)]
+        # A car drive with no hard iron: the filters are compared on motion, not on calibration.
+        defaults = ["--scenario", "vehicle", "--hard-iron", "0,0,0"] if not extra else []
+        command = [str(sim), *defaults, *extra, "--fast", "--out", "/dev/null", "--csv", str(out)]
         proc = subprocess.run(command, capture_output=True, text=True)
         if proc.returncode != 0:
             print(f"simulated drive {index}: skipped, `{shlex.join(command)}` failed: {proc.stderr.strip()[:300]}")

@@ -50,7 +50,8 @@ def read_columns(path):
                 break
         else:
             raise ValueError(f"{path}: no header line")
-    data = np.loadtxt(path, delimiter=",", comments="#", skiprows=header_index + 1, ndmin=2)
+    # Text columns (maghead-offline's mag_status) read as NaN; only numeric columns are used.
+    data = np.atleast_2d(np.genfromtxt(path, delimiter=",", comments="#", skip_header=header_index + 1))
     if data.shape[1] != len(names):
         raise ValueError(f"{path}: {len(names)} column names but {data.shape[1]} columns of data")
     return names, data
