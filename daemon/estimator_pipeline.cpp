@@ -140,7 +140,8 @@ void EstimatorPipeline::updateDeclination(const QueuedSample& sample) {
         return;
     }
     declination_rad_ = degToRad(field->declination_deg);
-    spdlog::info("declination {:.2f} deg from WMM2025 at {:.4f}, {:.4f}", field->declination_deg,
+    // Debug level: this runs on the estimator thread (once per km of travel at most).
+    spdlog::debug("declination {:.2f} deg from WMM2025 at {:.4f}, {:.4f}", field->declination_deg,
                  sample.latitude_deg, sample.longitude_deg);
 }
 
