@@ -95,7 +95,8 @@ void runRate(int rate_hz) {
     ::grantpt(master);
     ::unlockpt(master);
     const std::string slave = ::ptsname(master);
-    const std::string folder = maghead::test::freshTempDir("bench-latency");
+    const maghead::test::TestDirectory directory("bench-latency");
+    const std::string& folder = directory.path;
     const std::string config = folder + "/magheadd.yaml";
     std::ofstream(config) << "device:\n  read_only: true\n  silence_timeout_s: 5\n"
                           << "calibration:\n  file: " << folder << "/calibration.yaml\n";
@@ -154,10 +155,11 @@ void runRate(int rate_hz) {
     std::this_thread::sleep_for(std::chrono::milliseconds(1500));  // the last status
     done.store(true);
     receiver.join();
-    daemon.signal(SIGTERM);
-    daemon.wait(std::chrono::seconds(5));
+    daemon.sendSignal(SIGTERM);
+    daemon.waitExit(std::chrono::seconds(5));
     ::close(master);
-    if (subscriber.headings == 0) std::fprintf(stderr, "no heading at %d Hz; magheadd said:\n%s", rate_hz, daemon.stderrText().c_str());
+    if (subscriber.headings == 0)
+        std::fprintf(stderr, "no heading at %d Hz; magheadd said:\n%s", rate_hz, daemon.err().c_str());
 
     // Latency after the warm-up only.
     const auto warm = static_cast<std::size_t>(kWarmupSeconds * rate_hz);

@@ -1,5 +1,4 @@
 // maghead-offline, the real binary, on real recordings (BROAD, Xsens captures) and bad input.
-#include <sys/wait.h>
 #include <Eigen/Geometry>
 #include <catch2/catch.hpp>
 #include <cmath>
@@ -10,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "child_process.hpp"
 #include "common/angles.hpp"
 #include "sim/simulator.hpp"
 
@@ -17,20 +17,23 @@ namespace {
 
 const std::string kTool = std::string(MAGHEAD_BIN_DIR) + "/maghead-offline";
 const std::string kBroad = std::string(MAGHEAD_SHARED_DIR) + "/data/broad/";
-const std::string kTmp = std::string(MAGHEAD_BIN_DIR) + "/../test-output/";
+const maghead::test::TestDirectory kTmpDirectory("offline");
+const std::string kTmp = kTmpDirectory.path + "/";
 
+std::string last_log;  // stdout and stderr of the last run()
+
+// Runs maghead-offline with whitespace-separated `args` (no path here has a space).
 int run(const std::string& args) {
-    const std::string command =
-        "mkdir -p " + kTmp + " && " + kTool + " " + args + " >" + kTmp + "last.log 2>&1";
-    const int status = std::system(command.c_str());
-    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    std::vector<std::string> argv{kTool};
+    std::istringstream words(args);
+    for (std::string word; words >> word;) argv.push_back(word);
+    const auto result = maghead::test::runToEnd(argv, {}, std::chrono::minutes(5));
+    last_log = result.out + result.err;
+    return result.exit_code.value_or(-1);
 }
 
-std::string lastLog() {
-    std::ifstream file(kTmp + "last.log");
-    std::stringstream text;
-    text << file.rdbuf();
-    return text.str();
+const std::string& lastLog() {
+    return last_log;
 }
 
 std::vector<std::vector<double>> readRows(const std::string& path,
@@ -174,7 +177,6 @@ TEST_CASE("maghead-offline --calibrate on a simulated session and drive, then --
     std::vector<double> truth_heading_deg;
     std::vector<char> scored;
     {
-        std::system(("mkdir -p " + kTmp).c_str());
         std::ofstream out(csv);
         out << "# simulated MTi-G710, core/sim seed 1, mag in device units\n";
         out << "t_s,gyr_x,gyr_y,gyr_z,acc_x,acc_y,acc_z,mag_x,mag_y,mag_z\n";

@@ -18,8 +18,8 @@
 using namespace std::chrono_literals;
 using maghead::test::binPath;
 using maghead::test::ChildProcess;
-using maghead::test::freshTempDir;
 using maghead::test::runToEnd;
+using maghead::test::TestDirectory;
 
 namespace {
 
@@ -63,7 +63,8 @@ struct Collector {
 }  // namespace
 
 TEST_CASE("each bad configuration names its key and exits 2 before the device is touched", "[magheadd]") {
-    const std::string folder = freshTempDir("badconfig");
+    const TestDirectory directory("badconfig");
+    const std::string& folder = directory.path;
     struct Case {
         std::string yaml;
         std::string expected;
@@ -113,7 +114,8 @@ TEST_CASE("the shipped configuration passes --check-config with exit 0", "[maghe
 }
 
 TEST_CASE("a real capture replays through the daemon as imu_sample_t messages", "[magheadd][replay]") {
-    const std::string folder = freshTempDir("capture");
+    const TestDirectory directory("capture");
+    const std::string& folder = directory.path;
     const std::string config = writeConfig(folder, "calibration:\n  file: " + folder + "/calibration.yaml\n");
     lcm::LCM lcm(kLcmUrl);
     REQUIRE(lcm.good());
@@ -127,11 +129,11 @@ TEST_CASE("a real capture replays through the daemon as imu_sample_t messages", 
     std::optional<int> exit_code;
     for (int i = 0; i < 200 && !exit_code; ++i) {  // bounded: at most about 20 s
         lcm.handleTimeout(100);
-        exit_code = daemon.wait(0ms);
+        exit_code = daemon.waitExit(0ms);
     }
     while (lcm.handleTimeout(200) > 0) {
     }
-    INFO(daemon.stderrText());
+    INFO(daemon.err());
     REQUIRE(exit_code == 0);             // the end of a capture is the end of the work
     REQUIRE(imu.messages.size() == 96);  // 100 frames, of which 4 carry only GNSS data
     // The first message as einride's own decoder saw it (output.golden).
@@ -158,7 +160,8 @@ TEST_CASE("a real capture replays through the daemon as imu_sample_t messages", 
 TEST_CASE("SIGTERM and SIGINT stop the daemon with exit 0", "[magheadd]") {
     for (const int signal_number : {SIGTERM, SIGINT}) {
         Pty device;  // a device that never answers: the daemon keeps retrying its setup
-        const std::string folder = freshTempDir("signal");
+        const TestDirectory directory("signal");
+        const std::string& folder = directory.path;
         const std::string config =
             writeConfig(folder, "calibration:\n  file: " + folder + "/calibration.yaml\n");
         ChildProcess daemon(binPath("magheadd"),
@@ -170,9 +173,9 @@ TEST_CASE("SIGTERM and SIGINT stop the daemon with exit 0", "[magheadd]") {
             sent = device.pendingBytes();
         }
         REQUIRE(sent > 0);
-        daemon.signal(signal_number);
-        const auto exit_code = daemon.wait(5s);
-        INFO(daemon.stderrText());
+        daemon.sendSignal(signal_number);
+        const auto exit_code = daemon.waitExit(5s);
+        INFO(daemon.err());
         CHECK(exit_code == 0);
         std::filesystem::remove_all(folder);
     }

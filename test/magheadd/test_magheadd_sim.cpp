@@ -19,7 +19,7 @@
 using namespace std::chrono_literals;
 using maghead::test::binPath;
 using maghead::test::ChildProcess;
-using maghead::test::freshTempDir;
+using maghead::test::TestDirectory;
 
 namespace {
 
@@ -61,7 +61,6 @@ double angleDifferenceDeg(double a, double b) {
 // One run: simulator on a pty with `sim_args`, magheadd on it with `daemon_yaml`, collected until
 // the simulator's scenario ends (bounded by `limit`).
 struct Run {
-    std::string folder;
     Received received;
     std::string daemon_log;
     std::string sim_log;
@@ -71,16 +70,17 @@ struct Run {
 Run runChain(const std::vector<std::string>& sim_args, const std::string& daemon_yaml,
              const std::vector<std::string>& daemon_args = {}, std::chrono::seconds limit = 60s) {
     Run run;
-    run.folder = freshTempDir("chain");
-    const std::string link = run.folder + "/mti";
+    const TestDirectory directory("chain");
+    const std::string link = directory.path + "/mti";
     std::vector<std::string> args = sim_args;
     args.insert(args.end(), {"--pty", "--pty-link", link});
     ChildProcess sim(binPath("maghead-sim"), args);
     for (int i = 0; i < 200 && !std::filesystem::exists(link); ++i) std::this_thread::sleep_for(10ms);
     REQUIRE(std::filesystem::exists(link));
 
-    const std::string config = run.folder + "/magheadd.yaml";
-    std::ofstream(config) << "calibration:\n  file: " << run.folder << "/calibration.yaml\n" << daemon_yaml;
+    const std::string config = directory.path + "/magheadd.yaml";
+    std::ofstream(config) << "calibration:\n  file: " << directory.path << "/calibration.yaml\n"
+                          << daemon_yaml;
     lcm::LCM lcm(kLcmUrl);
     REQUIRE(lcm.good());
     lcm.subscribe("MAGHEAD_HEADING", &Received::onHeading, &run.received);
@@ -93,10 +93,10 @@ Run runChain(const std::vector<std::string>& sim_args, const std::string& daemon
     while (sim.running() && std::chrono::steady_clock::now() < until) lcm.handleTimeout(50);
     // One more status after the end of the stream.
     for (int i = 0; i < 30; ++i) lcm.handleTimeout(50);
-    daemon.signal(SIGTERM);
-    run.daemon_exit = daemon.wait(5s);
-    run.daemon_log = daemon.stderrText();
-    run.sim_log = sim.stderrText();
+    daemon.sendSignal(SIGTERM);
+    run.daemon_exit = daemon.waitExit(5s);
+    run.daemon_log = daemon.err();
+    run.sim_log = sim.err();
     return run;
 }
 
@@ -105,7 +105,8 @@ Run runChain(const std::vector<std::string>& sim_args, const std::string& daemon
 TEST_CASE("magheadd calibrates on the emulated MTi and its heading matches the truth", "[magheadd][sim]") {
     const std::vector<std::string> scenario{"--scenario", "vehicle", "--with-calibration", "--hold", "45",
                                             "--seed",     "2"};
-    const std::string folder = freshTempDir("truth");
+    const TestDirectory directory("truth");
+    const std::string& folder = directory.path;
     const std::string truth_path = folder + "/truth.csv";
     // Same seed, same drive: the truth of the run below, written ahead of it.
     std::vector<std::string> truth_args = scenario;
@@ -217,7 +218,8 @@ TEST_CASE("bit flips on the line cost only the corrupted frames", "[magheadd][si
 
 TEST_CASE("an LCM log of MAGHEAD_IMU replayed into magheadd gives the live run's headings",
           "[magheadd][sim][replay]") {
-    const std::string folder = freshTempDir("lcmlog");
+    const TestDirectory directory("lcmlog");
+    const std::string& folder = directory.path;
     const std::string log = folder + "/drive.lcmlog";
     // The live run, recorded the way users record: lcm-logger on the IMU channel.
     ChildProcess logger("/usr/bin/lcm-logger",
@@ -225,8 +227,8 @@ TEST_CASE("an LCM log of MAGHEAD_IMU replayed into magheadd gives the live run's
     std::this_thread::sleep_for(300ms);
     const Run live = runChain({"--scenario", "parked", "--hold", "5", "--speed", "2"}, "", {}, 40s);
     std::this_thread::sleep_for(300ms);
-    logger.signal(SIGINT);
-    REQUIRE(logger.wait(5s).has_value());
+    logger.sendSignal(SIGINT);
+    REQUIRE(logger.waitExit(5s).has_value());
     INFO(live.daemon_log);
     REQUIRE(live.received.headings.size() > 500);
 
@@ -243,9 +245,9 @@ TEST_CASE("an LCM log of MAGHEAD_IMU replayed into magheadd gives the live run's
     const auto until = std::chrono::steady_clock::now() + 40s;
     while (player.running() && std::chrono::steady_clock::now() < until) lcm.handleTimeout(50);
     for (int i = 0; i < 20; ++i) lcm.handleTimeout(50);
-    daemon.signal(SIGTERM);
-    CHECK(daemon.wait(5s) == 0);
-    INFO(daemon.stderrText());
+    daemon.sendSignal(SIGTERM);
+    CHECK(daemon.waitExit(5s) == 0);
+    INFO(daemon.err());
 
     std::map<std::int64_t, const maghead::heading_t*> live_by_time;
     for (const auto& heading : live.received.headings) live_by_time[heading.device_time_us] = &heading;

@@ -7,7 +7,7 @@ if(MAGHEAD_SANITIZE)
                               PROPERTIES COMPILE_OPTIONS "-O2")
 endif()
 # Starts build/bin/maghead-sim on a pty and talks to it through termios.
-maghead_add_test(test_sim_pty LABEL integration SOURCES test_sim_pty.cpp LIBS maghead_core)
+maghead_add_test(test_sim_pty LABEL integration SOURCES test_sim_pty.cpp LIBS maghead_core maghead_test_support)
 if(TARGET test_sim_pty AND TARGET maghead-sim)
   add_dependencies(test_sim_pty maghead-sim)
 endif()

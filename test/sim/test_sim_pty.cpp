@@ -13,8 +13,10 @@
 #include <cmath>
 #include <cstring>
 #include <string>
+#include <thread>
 #include <vector>
 
+#include "child_process.hpp"
 #include "xbus/framer.hpp"
 #include "xbus/messages.hpp"
 #include "xbus/mtdata2.hpp"
@@ -31,51 +33,29 @@ std::int64_t nowUs() {
 }
 
 /// maghead-sim running in the background; the lines it prints on stdout (pty paths) are read
-/// on demand. Killed (by its own pid) when the test ends.
+/// one by one. Killed when the test ends.
 class SimProcess {
 public:
-    explicit SimProcess(std::vector<std::string> args) {
-        int out[2];
-        REQUIRE(::pipe(out) == 0);
-        pid_ = ::fork();
-        REQUIRE(pid_ >= 0);
-        if (pid_ == 0) {
-            ::dup2(out[1], STDOUT_FILENO);
-            ::close(out[0]);
-            ::close(out[1]);
-            const std::string program = std::string(MAGHEAD_BIN_DIR) + "/maghead-sim";
-            std::vector<char*> argv{const_cast<char*>(program.c_str())};
-            for (std::string& a : args) argv.push_back(a.data());
-            argv.push_back(nullptr);
-            ::execv(program.c_str(), argv.data());
-            ::_exit(127);
-        }
-        ::close(out[1]);
-        stdout_fd_ = out[0];
-    }
-    ~SimProcess() {
-        ::kill(pid_, SIGTERM);
-        ::waitpid(pid_, nullptr, 0);
-        ::close(stdout_fd_);
-    }
+    explicit SimProcess(const std::vector<std::string>& args)
+        : process_(maghead::test::binPath("maghead-sim"), args) {}
     /// The next line on its stdout, or "" after timeout_ms.
     std::string readLine(int timeout_ms) {
-        std::string line;
-        const auto deadline = nowUs() + std::int64_t{timeout_ms} * 1000;
-        while (nowUs() < deadline) {
-            pollfd p{stdout_fd_, POLLIN, 0};
-            if (::poll(&p, 1, 50) <= 0) continue;
-            char c;
-            if (::read(stdout_fd_, &c, 1) != 1) break;
-            if (c == '\n') return line;
-            line += c;
+        const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(timeout_ms);
+        while (std::chrono::steady_clock::now() < deadline) {
+            const std::string out = process_.out();
+            if (const auto end = out.find('\n', consumed_); end != std::string::npos) {
+                const std::string line = out.substr(consumed_, end - consumed_);
+                consumed_ = end + 1;
+                return line;
+            }
+            std::this_thread::sleep_for(std::chrono::milliseconds(20));
         }
         return "";
     }
 
 private:
-    pid_t pid_ = -1;
-    int stdout_fd_ = -1;
+    maghead::test::ChildProcess process_;
+    std::size_t consumed_ = 0;
 };
 
 /// Opens a serial device the way a host does for a pty: termios, raw, 115200 8N1.

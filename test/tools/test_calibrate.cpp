@@ -105,9 +105,11 @@ TEST_CASE("calibrate starts the three-axis procedure, follows the poses, exits 0
     ScriptedDaemon daemon("CAR1_");
     REQUIRE(daemon.good());
     // A relative --save path: the daemon has another working directory, so it must get an absolute one.
+    ChildProcess::Options in_directory;
+    in_directory.cwd = directory.path;
     ChildProcess tool({kCalibrate, "--lcm-url", kUrl, "--channel-prefix", "CAR1_", "--device-id", "0380abcd",
                        "--save", "calibrations/./imu1.yaml", "--timeout", "30"},
-                      directory.path);
+                      in_directory);
     const command_t* start = daemon.waitForCommand(command_t::CMD_START_CALIBRATION, 5s);
     INFO(tool.transcript());
     REQUIRE(start != nullptr);

@@ -12,10 +12,12 @@
 TEST_CASE("the Python example prints each heading message in words", "[tools][python]") {
     using namespace std::chrono_literals;
     constexpr const char* kUrl = "udpm://239.255.76.67:7667?ttl=0";
+    maghead::test::ChildProcess::Options with_types;
+    with_types.environment = {std::string("PYTHONPATH=") + MAGHEAD_LCMTYPES_PYTHON_DIR};
     maghead::test::ChildProcess example(
         {MAGHEAD_PYTHON_WITH_LCM, std::string(MAGHEAD_SOURCE_DIR) + "/tools/examples/subscribe_heading.py",
          "--lcm-url", kUrl, "--count", "3"},
-        {}, {std::string("PYTHONPATH=") + MAGHEAD_LCMTYPES_PYTHON_DIR});
+        with_types);
     INFO(example.transcript());
     REQUIRE(example.waitForOutput("listening on MAGHEAD_HEADING", 20s));
     lcm::LCM lcm(kUrl);

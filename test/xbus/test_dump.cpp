@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "child_process.hpp"
 #include "einride_golden.hpp"
 #include "mini_json.hpp"
 #include "xbus/frame.hpp"
@@ -27,30 +28,16 @@ struct DumpResult {
     std::string summary;
 };
 
-std::string slurp(const std::string& path) {
-    std::ifstream in(path);
-    std::ostringstream s;
-    s << in.rdbuf();
-    return s.str();
-}
-
 // Runs build/bin/maghead-dump with `argument` (and optionally a file on stdin).
 DumpResult runDump(const std::string& argument, const std::string& stdin_path = "") {
-    static int run_number = 0;
-    // The pid keeps test processes that CTest runs in parallel off each other's files.
-    const std::string base = std::string(MAGHEAD_BIN_DIR) + "/test_dump_" + std::to_string(::getpid()) + "_" +
-                             std::to_string(++run_number);
-    std::string command = std::string(MAGHEAD_BIN_DIR) + "/maghead-dump '" + argument + "'";
-    if (!stdin_path.empty()) command += " < '" + stdin_path + "'";
-    command += " > '" + base + ".out' 2> '" + base + ".err'";
+    maghead::test::ChildProcess::Options options;
+    options.stdin_path = stdin_path;
+    const auto run = maghead::test::runToEnd({maghead::test::binPath("maghead-dump"), argument}, options);
     DumpResult result;
-    const int status = std::system(command.c_str());
-    result.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-    std::istringstream out(slurp(base + ".out"));
+    result.exit_code = run.exit_code.value_or(-1);
+    std::istringstream out(run.out);
     for (std::string line; std::getline(out, line);) result.lines.push_back(line);
-    result.summary = slurp(base + ".err");
-    std::remove((base + ".out").c_str());
-    std::remove((base + ".err").c_str());
+    result.summary = run.err;
     return result;
 }
 
@@ -223,6 +210,5 @@ TEST_CASE("maghead-dump says what is wrong with its arguments", "[xbus][dump]") 
     CHECK(missing.summary ==
           "maghead-dump: cannot open /nonexistent/capture.bin: No such file or directory\n");
     CHECK(missing.lines.empty());
-    const int status = std::system((std::string(MAGHEAD_BIN_DIR) + "/maghead-dump > /dev/null 2>&1").c_str());
-    CHECK(WEXITSTATUS(status) == 2);
+    CHECK(maghead::test::runToEnd(maghead::test::binPath("maghead-dump"), {}).exit_code == 2);
 }
