@@ -27,6 +27,7 @@ include(Install)
 maghead_generate_lcmtypes(maghead_lcmtypes ${CMAKE_SOURCE_DIR}/lcmtypes)
 
 add_subdirectory(core)
+add_subdirectory(settings)
 add_subdirectory(daemon)
 if(NOT MAGHEAD_SANITIZE)
   add_subdirectory(tools)

@@ -41,15 +41,74 @@ geomagnetic:
   # The reference intensity in magnetometer units. The Xsens unit is normalised to the field where
   # the device was last calibrated, so 0 (the default) learns it from the data at the first rest.
   intensity_units: 0.0
+  learn_rest_s: 1.0         # s of rest averaged to learn the field when it is not known
 
 estimator:
   mode: vehicle             # vehicle: flat road, magnetometer only in motion; free: handheld, 3-D
   heading_decimation: 1     # publish every Nth estimate on <prefix>HEADING
 
+# Tuning. The values shown (commented out) are the estimator's defaults, set for the MTi-G710;
+# uncomment a key to change it. docs in core/estimation/*.hpp give each one's meaning.
+
+detector:
+  # Static/moving: a sensor at rest has a quiet gyro and accelerometer over a short window.
+  # window_s: 0.15          # window length, s (window_samples when 0)
+  # window_samples: 15      # window length in samples, 2..256, when window_s is 0
+  # acc_noise_std: 0.05     # accel noise plus vibration at rest, m/s^2
+  # gyr_noise_std: 0.01     # gyro noise plus residual bias, rad/s
+  # threshold: 1.0          # on the test statistic (dimensionless); higher calls more samples static
+  # gravity: 9.80665        # m/s^2, also used by both filters
+  # gravity_tolerance: 0.2  # | |mean f| - g | allowed at rest, m/s^2
+  # enter_static_s: 0.25    # quiet time before static is declared, s
+  # leave_static_s: 0.0     # loud time before moving is declared, s
+  # max_mean_rate: 0.004    # |mean rate| at rest once the gyro bias is known, rad/s
+  # max_acc_drift: 0.008    # drift of the mean specific force while static, m/s^2 (0 = off);
+                            # raise it for an IMU much noisier than the MTi
+
 calibration:
   file: /var/lib/magheadd/calibration.yaml  # results of the hard-iron procedure, per device id
   load_at_start: true       # apply this device's calibration from the file at start
   save_on_success: true     # write a successful calibration to the file (atomically)
+  # The procedure: hold each axis up, still, in turn (maghead-calibrate guides it).
+  # hold_s: 30.0            # still time per pose, s (the paper: 120)
+  # max_interruption_s: 1.0 # a motion this short pauses a hold; longer fails it, s
+  # min_poses: 3            # poses needed (3..12)
+  # timeout_s: 900.0        # the whole procedure at most, s
+  # good_enough_rel: 0.001  # done when the hard-iron std per axis is below this fraction of the field
+  # max_hard_iron_rel: 10.0 # a hard iron larger than this many fields is refused
+  # max_acc_bias: 0.5       # an accelerometer bias above this is refused, m/s^2
+  # max_gyr_bias: 0.1       # a gyro bias above this is refused, rad/s
+  # Its filter (stage 1):
+  # gyr_noise_density: 1.75e-4  # rad/s/sqrt(Hz)
+  # acc_rest_std: 0.03      # accel observation at rest, m/s^2
+  # gyr_rest_std: 0.003     # zero-rate observation at rest, rad/s
+  # mag_noise_rel: 0.004    # magnetometer noise per sample, fraction of the field
+
+heading:
+  # The heading filter (stage 2) and its magnetometer gate.
+  # gyr_noise_density: 1.75e-4  # rad/s/sqrt(Hz)
+  # gyr_bias_walk: 2.0e-5   # rad/s/sqrt(s)
+  # gyr_rest_std: 0.003     # zero-rate observation at rest, rad/s
+  # acc_rest_std: 0.3       # accel observation at rest, m/s^2
+  # mag_noise_rel: 0.02     # magnetometer noise per sample, fraction of the field
+  # level_std_deg: 5.73     # vehicle mode: flat-road pseudo-observation, deg
+  # free_acc_std: 0.5       # free mode: accel observation in motion, m/s^2 ...
+  # free_acc_norm_tolerance: 0.5  # ... when | |f| - g | is below this, m/s^2 ...
+  # free_max_rate: 2.0      # ... and the rate below this, rad/s
+  # gate_norm: true         # reject a magnetometer sample whose |m| is off the reference ...
+  # gate_norm_rel: 0.06     # ... by more than this fraction of the field
+  # gate_dip: true          # reject one whose dip angle is off the reference ...
+  # gate_dip_deg: 4.0       # ... by more than this, deg
+  # gate_nis: true          # reject one whose innovation fails the chi-square test ...
+  # gate_nis_threshold: 16.27  # ... chi2(3) at 0.999
+  # nis_lockout_s: 5.0      # after this long of innovation-only rejections, trust the field again, s
+
+online_hard_iron:
+  # The hard iron estimated while the sensor turns (a magnet fixed to the board, found without a
+  # procedure); it replaces the stored calibration when it differs from it by more than apply_rel.
+  # use: free_mode_only     # off | free_mode_only | always
+  # apply_rel: 0.1          # fraction of the field
+  # refine_rel: 0.01        # an applied estimate is refreshed when it moves by this fraction
 
 lcm:
   url: udpm://239.255.76.67:7667?ttl=0      # ttl=0 keeps traffic on this computer; `--lcm-url` overrides

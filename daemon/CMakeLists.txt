@@ -3,13 +3,11 @@ add_library(magheadd_lib STATIC
   byte_source.cpp
   options.cpp
   system.cpp
-  calibration_store.cpp
-  config.cpp
   daemon.cpp
   device_link.cpp
   estimator_pipeline.cpp)
 target_include_directories(magheadd_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(magheadd_lib PUBLIC maghead_core maghead_lcmtypes spdlog::spdlog yaml-cpp::yaml-cpp
+target_link_libraries(magheadd_lib PUBLIC maghead_core maghead_settings maghead_lcmtypes spdlog::spdlog yaml-cpp::yaml-cpp
   PkgConfig::SERIALPORT Threads::Threads)
 maghead_set_warnings(magheadd_lib)
 

@@ -165,10 +165,10 @@ void Daemon::estimatorThread() {
     auto loadCalibration = [&](std::uint64_t device_id) {
         calibrated_device = device_id;
         if (!config_.calibration.load_at_start) return;
-        const auto lookup = findCalibration(config_.calibration.file, device_id);
+        const auto lookup = settings::findCalibration(config_.calibration.file, device_id);
         if (lookup.record) {
             pipeline_->applyCalibration(*lookup.record);
-            spdlog::info("calibration for device {} loaded from {}", formatDeviceId(device_id),
+            spdlog::info("calibration for device {} loaded from {}", settings::formatDeviceId(device_id),
                          config_.calibration.file);
         } else {
             spdlog::warn("{}: running uncalibrated", lookup.reason);
@@ -208,11 +208,12 @@ void Daemon::estimatorThread() {
                             command.argument.empty() ? config_.calibration.file : command.argument;
                         if (!result) {
                             spdlog::warn("save calibration: no successful calibration to save");
-                        } else if (const std::string error = saveCalibration(path, *result); !error.empty()) {
+                        } else if (const std::string error = settings::saveCalibration(path, *result);
+                                   !error.empty()) {
                             spdlog::error("save calibration: {}", error);
                         } else {
                             spdlog::info("calibration for device {} saved to {}",
-                                         formatDeviceId(result->device_id), path);
+                                         settings::formatDeviceId(result->device_id), path);
                         }
                         break;
                     }
@@ -246,11 +247,11 @@ void Daemon::estimatorThread() {
         if (step.calibration_succeeded && config_.calibration.save_on_success) {
             // Rare (once per procedure), so the file write may happen here.
             if (const auto result = pipeline_->calibrationResult()) {
-                if (const std::string error = saveCalibration(config_.calibration.file, *result);
+                if (const std::string error = settings::saveCalibration(config_.calibration.file, *result);
                     !error.empty())
                     spdlog::error("calibration succeeded but could not be saved: {}", error);
                 else
-                    spdlog::info("calibration for device {} saved to {}", formatDeviceId(device_id),
+                    spdlog::info("calibration for device {} saved to {}", settings::formatDeviceId(device_id),
                                  config_.calibration.file);
             }
         }
@@ -340,8 +341,8 @@ void Daemon::onCommand(const lcm::ReceiveBuffer*, const std::string&, const magh
     const std::uint64_t device_id = counters_.device_id.load();
     if (command->device_id != 0 && static_cast<std::uint64_t>(command->device_id) != device_id) {
         spdlog::debug("command for device {} ignored (this is {})",
-                      formatDeviceId(static_cast<std::uint64_t>(command->device_id)),
-                      formatDeviceId(device_id));
+                      settings::formatDeviceId(static_cast<std::uint64_t>(command->device_id)),
+                      settings::formatDeviceId(device_id));
         return;
     }
     postCommand({command->command, command->argument});

@@ -32,6 +32,8 @@ class command_t;
 
 namespace maghead::daemon {
 
+using settings::Config;
+
 class EstimatorPipeline;
 class DeviceLink;
 

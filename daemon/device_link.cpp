@@ -52,7 +52,7 @@ xbus::Precision precisionFromConfig(const std::string& name) {
 // What the estimator needs from the device, at the configured rates and precision. The device's
 // own orientation (the paper's reference) and its GNSS position (for the World Magnetic Model)
 // come along when the product has them; a device without a GNSS ignores those ids.
-xbus::OutputConfiguration outputConfiguration(const DeviceConfig& device) {
+xbus::OutputConfiguration outputConfiguration(const settings::DeviceConfig& device) {
     const auto precision = static_cast<std::uint16_t>(precisionFromConfig(device.precision));
     const auto rate = static_cast<std::uint16_t>(device.sample_rate_hz);
     const auto mag_rate = static_cast<std::uint16_t>(device.mag_rate_hz);

@@ -16,6 +16,8 @@
 
 namespace maghead::daemon {
 
+using settings::Config;
+
 class DeviceLink {
 public:
     /// Called once the device has said who it is.

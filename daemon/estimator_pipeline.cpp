@@ -33,15 +33,6 @@ double todayDecimalYear() {
     return geomag::decimalYear(date).value_or(2025.0);
 }
 
-std::string isoUtc(std::int64_t utime_us) {
-    const std::time_t seconds = static_cast<std::time_t>(utime_us / 1'000'000);
-    std::tm utc{};
-    ::gmtime_r(&seconds, &utc);
-    char text[32];
-    std::strftime(text, sizeof text, "%Y-%m-%dT%H:%M:%SZ", &utc);
-    return text;
-}
-
 std::int8_t lcmMagStatus(estimation::MagStatus status) {
     using estimation::MagStatus;
     switch (status) {
@@ -96,10 +87,7 @@ void copyVector(const Eigen::Vector3d& from, double (&to)[3]) {
 }  // namespace
 
 estimation::EstimatorParams estimatorParams(const Config& config) {
-    estimation::EstimatorParams params;
-    params.stage2.mounting = config.mounting_rotation;
-    params.stage2.mode =
-        config.estimator.mode == "free" ? estimation::MotionMode::kFree : estimation::MotionMode::kVehicle;
+    estimation::EstimatorParams params = config.estimation;
     // The filter runs against magnetic north; the declination is added when publishing, so that a
     // new GNSS position changes the true heading without touching the filter.
     params.reference.declination = 0.0;
@@ -142,19 +130,11 @@ void EstimatorPipeline::updateDeclination(const QueuedSample& sample) {
     declination_rad_ = degToRad(field->declination_deg);
     // Debug level: this runs on the estimator thread (once per km of travel at most).
     spdlog::debug("declination {:.2f} deg from WMM2025 at {:.4f}, {:.4f}", field->declination_deg,
-                 sample.latitude_deg, sample.longitude_deg);
+                  sample.latitude_deg, sample.longitude_deg);
 }
 
 void EstimatorPipeline::applyCalibration(const CalibrationRecord& record) {
-    estimation::Calibration calibration;
-    calibration.valid = true;
-    calibration.hard_iron = record.hard_iron;
-    calibration.hard_iron_std = record.hard_iron_std;
-    calibration.gyr_bias = record.gyro_bias;
-    calibration.acc_bias = record.accel_bias;
-    calibration.field_intensity = record.field_intensity;
-    calibration.field_inclination = degToRad(record.field_inclination_deg);
-    estimator_.setCalibration(calibration);
+    estimator_.setCalibration(settings::toEstimatorCalibration(record));
 }
 
 void EstimatorPipeline::startCalibration() {
@@ -242,16 +222,7 @@ EstimatorPipeline::Step EstimatorPipeline::process(const QueuedSample& sample, m
         calibrating_ = false;
         step.calibration_succeeded = true;
         const estimation::Calibration result = estimator_.procedure().result();
-        CalibrationRecord record;
-        record.device_id = device_id_;
-        record.created_utc = isoUtc(sample.host_utime);
-        record.hard_iron = result.hard_iron;
-        record.hard_iron_std = result.hard_iron_std;
-        record.accel_bias = result.acc_bias;
-        record.gyro_bias = result.gyr_bias;
-        record.field_intensity = result.field_intensity;
-        record.field_inclination_deg = radToDeg(result.field_inclination);
-        result_ = record;
+        result_ = settings::toRecord(result, device_id_, settings::isoUtc(sample.host_utime));
     } else if (calibrating_ && estimator_.procedure().step() == estimation::CalibrationStep::kFailed) {
         calibrating_ = false;
     }
@@ -276,7 +247,7 @@ EstimatorPipeline::Step EstimatorPipeline::process(const QueuedSample& sample, m
     heading.q_nb[3] = q_nb_true.z();
     const estimation::Calibration& applied = estimator_.calibration();
     const Eigen::Vector3d residual_sensor =
-        config_.mounting_rotation.transpose() * estimator_.headingFilter().residualGyrBias();
+        config_.estimation.stage2.mounting.transpose() * estimator_.headingFilter().residualGyrBias();
     copyVector(applied.gyr_bias + residual_sensor, heading.gyro_bias);
     copyVector(applied.hard_iron, heading.hard_iron);
     heading.is_static = out.is_static;

@@ -21,6 +21,9 @@ class calibration_t;
 
 namespace maghead::daemon {
 
+using settings::CalibrationRecord;
+using settings::Config;
+
 /// The estimator parameters a configuration asks for.
 estimation::EstimatorParams estimatorParams(const Config& config);
 

@@ -13,14 +13,15 @@
 #include "system.hpp"
 
 using namespace maghead::daemon;
+namespace settings = maghead::settings;
 
 namespace {
 
 constexpr int kExitUsage = 2;
 
 // The command line overrides the file; the result is validated as a whole.
-std::vector<ConfigProblem> applyOverrides(const Options& options, Config& config) {
-    std::vector<ConfigProblem> problems;
+std::vector<settings::ConfigProblem> applyOverrides(const Options& options, Config& config) {
+    std::vector<settings::ConfigProblem> problems;
     if (options.device) config.device.device = *options.device;
     if (options.lcm_url) config.lcm.url = *options.lcm_url;
     if (options.calibration_file) config.calibration.file = *options.calibration_file;
@@ -56,7 +57,8 @@ int main(int argc, char** argv) {
         return 0;
     }
 
-    ConfigResult loaded = options.config_path.empty() ? ConfigResult{} : loadConfig(options.config_path);
+    settings::ConfigResult loaded =
+        options.config_path.empty() ? settings::ConfigResult{} : settings::loadConfig(options.config_path);
     if (loaded.ok()) {
         auto problems = applyOverrides(options, loaded.config);
         loaded.problems.insert(loaded.problems.end(), problems.begin(), problems.end());

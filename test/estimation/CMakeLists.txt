@@ -3,4 +3,4 @@ maghead_add_test(test_estimation LABEL unit
   LIBS maghead_core)
 maghead_add_test(test_maghead_offline LABEL replay
   SOURCES test_offline_tool.cpp
-  LIBS maghead_core maghead_test_support)
+  LIBS maghead_core maghead_settings maghead_test_support)

@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "calibration_store.hpp"
 #include "child_process.hpp"
 #include "common/angles.hpp"
 #include "sim/simulator.hpp"
@@ -145,7 +146,7 @@ TEST_CASE("maghead-offline rejects bad options and files with status 2", "[offli
         bad << "heading:\n  gate_norm_rell: 0.1\n";
     }
     CHECK(run("--config " + kTmp + "bad.yaml --csv " + broad + " --out " + kTmp + "x.csv") == 2);
-    CHECK(lastLog().find("unknown key heading.gate_norm_rell") != std::string::npos);
+    CHECK(lastLog().find("bad.yaml:2: heading.gate_norm_rell: unknown key") != std::string::npos);
 }
 
 TEST_CASE("maghead-offline uses the declination: true heading = magnetic + D", "[offline][reference]") {
@@ -164,6 +165,35 @@ TEST_CASE("maghead-offline uses the declination: true heading = magnetic + D", "
         ++compared;
     }
     CHECK(compared > 100);
+}
+
+std::string slurp(const std::string& path) {
+    std::ifstream in(path);
+    std::stringstream text;
+    text << in.rdbuf();
+    return text.str();
+}
+
+TEST_CASE("maghead-offline takes magheadd's configuration: the same run as the same options",
+          "[offline][config]") {
+    const std::string input = kBroad + "05_undisturbed_slow_rotation_with_breaks_B.csv";
+    REQUIRE(run("--csv " + input + " --mode free --declination-deg 10 --out " + kTmp + "options.csv") == 0);
+    std::ofstream(kTmp + "magheadd.yaml") << "estimator:\n  mode: free\n"
+                                          << "geomagnetic:\n  source: fixed\n  declination_deg: 10\n";
+    REQUIRE(run("--csv " + input + " --config " + kTmp + "magheadd.yaml --out " + kTmp + "config.csv") == 0);
+    const std::string by_options = slurp(kTmp + "options.csv");
+    CHECK(by_options.size() > 100000);
+    CHECK(slurp(kTmp + "config.csv") == by_options);
+    // A tuning key changes the run: the file's keys really are applied.
+    std::ofstream(kTmp + "tuned.yaml") << "estimator:\n  mode: free\n"
+                                       << "geomagnetic:\n  source: fixed\n  declination_deg: 10\n"
+                                       << "heading:\n  mag_noise_rel: 0.2\n";
+    REQUIRE(run("--csv " + input + " --config " + kTmp + "tuned.yaml --out " + kTmp + "tuned.csv") == 0);
+    CHECK(slurp(kTmp + "tuned.csv") != by_options);
+    // Its problems are reported as magheadd reports them.
+    std::ofstream(kTmp + "wrong.yaml") << "heading:\n  mag_noise_rel: -1\n";
+    CHECK(run("--csv " + input + " --config " + kTmp + "wrong.yaml --out " + kTmp + "x.csv") == 2);
+    CHECK(lastLog().find("wrong.yaml:2: heading.mag_noise_rel: must be between") != std::string::npos);
 }
 
 TEST_CASE("maghead-offline --calibrate on a simulated session and drive, then --calibration",
@@ -228,4 +258,20 @@ TEST_CASE("maghead-offline --calibrate on a simulated session and drive, then --
     const double stored = rmse(kTmp + "sim_stored.csv");
     INFO("heading RMSE with --calibration: " << stored << " deg");
     CHECK(stored <= 1.0);
+
+    // The file is magheadd's calibration file: the CSV names no device, so the record is device 0.
+    const auto file = maghead::settings::readCalibrationFile(calibration);
+    REQUIRE(file.error.empty());
+    REQUIRE(file.records.size() == 1);
+    REQUIRE(file.records.count(0) == 1);
+    // With a second device in the file the choice must be made.
+    maghead::settings::CalibrationRecord other = file.records.at(0);
+    other.device_id = 0x03801234;
+    REQUIRE(maghead::settings::saveCalibration(calibration, other).empty());
+    CHECK(run("--csv " + csv + " --mag-unit au --calibration " + calibration + " --out " + kTmp + "x.csv") ==
+          2);
+    CHECK(lastLog().find("give --device-id") != std::string::npos);
+    REQUIRE(run("--csv " + csv + " --mag-unit au --calibration " + calibration + " --device-id 0" +
+                declination + " --out " + kTmp + "sim_chosen.csv") == 0);
+    CHECK(slurp(kTmp + "sim_chosen.csv") == slurp(kTmp + "sim_stored.csv"));
 }

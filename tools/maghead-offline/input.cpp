@@ -7,9 +7,10 @@
 #include <map>
 #include <sstream>
 
-#include "config.hpp"
+#include "tool_options.hpp"
 #include "xbus/framer.hpp"
 #include "xbus/imu_sample.hpp"
+#include "xbus/messages.hpp"
 #include "xbus/mtdata2.hpp"
 #include "xbus/sample_tracker.hpp"
 
@@ -116,6 +117,8 @@ InputRecording readXbus(const std::string& path) {
     xbus::MtData2 message;
     long without_time = 0;
     auto on_frame = [&](const xbus::Frame& frame) {
+        if (frame.mid == xbus::mid::kDeviceId && !rec.device_id)
+            rec.device_id = xbus::decodeDeviceId(frame.payload);
         if (frame.mid != xbus::mid::kMtData2) return;
         xbus::decodeMtData2(frame.payload, message);
         if (message.lat_lon && !rec.latitude_deg) {

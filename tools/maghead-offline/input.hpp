@@ -1,6 +1,7 @@
 #pragma once
 // maghead-offline's inputs: the interchange CSV (by column names) and Xbus captures.
 
+#include <cstdint>
 #include <optional>
 #include <string>
 #include <vector>
@@ -13,6 +14,7 @@ struct InputRecording {
     std::vector<ImuSample> samples;                     ///< one per output row
     std::vector<double> t_s;                            ///< the time written out for each sample
     std::optional<double> latitude_deg, longitude_deg;  ///< the first GNSS position seen (Xbus)
+    std::optional<std::uint64_t> device_id;             ///< from a DeviceId reply in the capture
     std::string description;                            ///< for messages ("12000 samples from X")
 };
 

@@ -12,10 +12,10 @@
 #include <vector>
 
 #include "common/angles.hpp"
-#include "config.hpp"
 #include "estimation/estimator.hpp"
 #include "geomag/wmm.hpp"
 #include "input.hpp"
+#include "tool_options.hpp"
 
 using namespace maghead;
 using namespace maghead::offline;
@@ -37,9 +37,12 @@ estimation
   --mode vehicle|free       vehicle (default): magnetometer only in motion, flat-road
                             pseudo-observation; free: accelerometer also in motion
   --calibrate               run the calibration procedure on the start of the file
-  --calibration FILE        use a stored calibration
-  --save-calibration FILE   write the calibration found by --calibrate
-  --config FILE             YAML configuration
+  --calibration FILE        use a stored calibration (magheadd's calibration file)
+  --save-calibration FILE   add the calibration found by --calibrate to such a file
+  --device-id ID            its record for this device (hex; default: the capture's
+                            DeviceId, else the file's only record)
+  --config FILE             magheadd's YAML configuration (its estimation and
+                            geomagnetic keys)
 reference field (default: learnt from the data: calibration, else the first rest)
   --declination-deg D  --inclination-deg I  --field-intensity F (magnetometer units)
   --lat DEG --lon DEG [--date YYYY-MM-DD|decimal-year]   World Magnetic Model 2025
@@ -90,6 +93,7 @@ double decimalYearOf(const std::optional<std::string>& date) {
 
 struct Options {
     std::string csv, xbus, out, calibration_in, calibration_out;
+    std::optional<std::uint64_t> device_id;  ///< the record to use in a calibration file
     bool calibrate = false;
     bool enu = false;
 };
@@ -134,7 +138,14 @@ int main(int argc, char** argv) {
                 opt.calibration_in = needValue(i, argc, argv);
             else if (arg == "--save-calibration")
                 opt.calibration_out = needValue(i, argc, argv);
-            else if (arg == "--config")
+            else if (arg == "--device-id") {
+                const std::string text = needValue(i, argc, argv);
+                char* end = nullptr;
+                const unsigned long long id = std::strtoull(text.c_str(), &end, 16);
+                if (text.empty() || *end != '\0')
+                    throw UsageError("--device-id needs a hex device id (got '" + text + "')");
+                opt.device_id = id;
+            } else if (arg == "--config")
                 ++i;  // read above
             else if (arg == "--declination-deg")
                 config.reference.declination_deg = needNumber(i, argc, argv);
@@ -205,7 +216,9 @@ int main(int argc, char** argv) {
         if (ref.inclination_deg) params.reference.inclination = degToRad(*ref.inclination_deg);
 
         estimation::Estimator estimator(params);
-        if (!opt.calibration_in.empty()) estimator.setCalibration(loadCalibrationFile(opt.calibration_in));
+        if (!opt.calibration_in.empty())
+            estimator.setCalibration(
+                loadCalibrationFile(opt.calibration_in, opt.device_id ? opt.device_id : rec.device_id));
 
         std::vector<estimation::EstimatorOutput> outputs(rec.samples.size());
         const auto start = std::chrono::steady_clock::now();
@@ -258,7 +271,8 @@ int main(int argc, char** argv) {
                           << "\n";
                 return 1;
             }
-            if (!opt.calibration_out.empty()) saveCalibrationFile(opt.calibration_out, c);
+            if (!opt.calibration_out.empty())
+                saveCalibrationFile(opt.calibration_out, c, opt.device_id ? opt.device_id : rec.device_id);
         }
     } catch (const UsageError& error) {
         std::cerr << "maghead-offline: " << error.what() << "\n";

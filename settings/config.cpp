@@ -12,8 +12,13 @@
 #include <limits>
 #include <sstream>
 
-namespace maghead::daemon {
+#include "common/angles.hpp"
+
+namespace maghead::settings {
 namespace {
+
+using estimation::MotionMode;
+using estimation::OnlineHardIronUse;
 
 // A key's parser: reads the node into the config, or returns what is wrong with it.
 using Apply = std::function<std::string(const YAML::Node&, Config&)>;
@@ -30,18 +35,37 @@ std::string describe(const YAML::Node& node) {
     return "nothing";
 }
 
+// Reads a finite number within [min, max] into `value`, or says what is wrong.
+std::string readReal(const YAML::Node& node, double min, double max, double& value) {
+    if (!node.IsScalar() || !YAML::convert<double>::decode(node, value) || !std::isfinite(value))
+        return "expected a number, got " + describe(node);
+    if (value < min || value > max) {
+        std::ostringstream out;
+        out << "must be between " << min << " and " << max << ", got " << node.Scalar();
+        return out.str();
+    }
+    return {};
+}
+
 template <typename Field>
 KeySpec realKey(std::string path, Field field, double min, double max) {
     return {std::move(path), [field, min, max](const YAML::Node& node, Config& config) -> std::string {
                 double value = 0.0;
-                if (!node.IsScalar() || !YAML::convert<double>::decode(node, value) || !std::isfinite(value))
-                    return "expected a number, got " + describe(node);
-                if (value < min || value > max) {
-                    std::ostringstream out;
-                    out << "must be between " << min << " and " << max << ", got " << node.Scalar();
-                    return out.str();
-                }
+                if (std::string problem = readReal(node, min, max, value); !problem.empty()) return problem;
                 field(config) = value;
+                return {};
+            }};
+}
+
+// An angle written in degrees (its key ends in _deg), kept in radians.
+template <typename Field>
+KeySpec degreesKey(std::string path, Field field, double min_deg, double max_deg) {
+    return {std::move(path),
+            [field, min_deg, max_deg](const YAML::Node& node, Config& config) -> std::string {
+                double degrees = 0.0;
+                if (std::string problem = readReal(node, min_deg, max_deg, degrees); !problem.empty())
+                    return problem;
+                field(config) = degToRad(degrees);
                 return {};
             }};
 }
@@ -111,6 +135,23 @@ KeySpec choiceKey(std::string path, Field field, std::vector<std::string> choice
             }};
 }
 
+// A string from a fixed list, stored as the enum value it names.
+template <typename Field, typename Enum>
+KeySpec enumKey(std::string path, Field field, std::vector<std::pair<std::string, Enum>> choices) {
+    return {std::move(path), [field, choices](const YAML::Node& node, Config& config) -> std::string {
+                if (!node.IsScalar()) return "expected a string, got " + describe(node);
+                std::string list;
+                for (const auto& [name, value] : choices) {
+                    if (node.Scalar() == name) {
+                        field(config) = value;
+                        return {};
+                    }
+                    list += (list.empty() ? "" : ", ") + name;
+                }
+                return "must be one of " + list + ", got '" + node.Scalar() + "'";
+            }};
+}
+
 // A rotation matrix, given as 3 rows of 3 numbers; it must be orthonormal with determinant +1.
 KeySpec rotationKey(std::string path) {
     return {std::move(path), [](const YAML::Node& node, Config& config) -> std::string {
@@ -131,7 +172,7 @@ KeySpec rotationKey(std::string path) {
                     (rotation * rotation.transpose() - Eigen::Matrix3d::Identity()).norm();
                 if (orthogonality_error > 1e-6 || rotation.determinant() < 0.0)
                     return "must be a rotation (orthonormal, determinant +1)";
-                config.mounting_rotation = rotation;
+                config.estimation.stage2.mounting = rotation;
                 return {};
             }};
 }
@@ -171,12 +212,76 @@ const std::vector<KeySpec>& schema() {
         boolKey("geomagnetic.use_device_position", CONFIG_FIELD(geomagnetic.use_device_position)),
         realKey("geomagnetic.intensity_units", CONFIG_FIELD(geomagnetic.intensity_units), 0.0, 1e6),
 
-        choiceKey("estimator.mode", CONFIG_FIELD(estimator.mode), {"vehicle", "free"}),
+        realKey("geomagnetic.learn_rest_s", CONFIG_FIELD(estimation.reference.learn_rest_s), 0.05, 60.0),
+
+        enumKey("estimator.mode", CONFIG_FIELD(estimation.stage2.mode),
+                std::vector<std::pair<std::string, MotionMode>>{{"vehicle", MotionMode::kVehicle},
+                                                                {"free", MotionMode::kFree}}),
         intKey("estimator.heading_decimation", CONFIG_FIELD(estimator.heading_decimation), 1, 1000),
+
+        // The static detector (core/estimation/static_detector.hpp).
+        realKey("detector.window_s", CONFIG_FIELD(estimation.detector.window_s), 0.0, 2.56),
+        intKey("detector.window_samples", CONFIG_FIELD(estimation.detector.window_samples), 2,
+               estimation::StaticDetector::kMaxWindow),
+        realKey("detector.acc_noise_std", CONFIG_FIELD(estimation.detector.acc_noise_std), 1e-4, 10.0),
+        realKey("detector.gyr_noise_std", CONFIG_FIELD(estimation.detector.gyr_noise_std), 1e-5, 1.0),
+        realKey("detector.threshold", CONFIG_FIELD(estimation.detector.threshold), 0.01, 100.0),
+        realKey("detector.gravity", CONFIG_FIELD(estimation.detector.gravity), 9.7, 9.9),
+        realKey("detector.gravity_tolerance", CONFIG_FIELD(estimation.detector.gravity_tolerance), 0.01, 2.0),
+        realKey("detector.enter_static_s", CONFIG_FIELD(estimation.detector.enter_static_s), 0.0, 10.0),
+        realKey("detector.leave_static_s", CONFIG_FIELD(estimation.detector.leave_static_s), 0.0, 10.0),
+        realKey("detector.max_mean_rate", CONFIG_FIELD(estimation.detector.max_mean_rate), 1e-4, 1.0),
+        realKey("detector.max_acc_drift", CONFIG_FIELD(estimation.detector.max_acc_drift), 0.0, 1.0),
 
         stringKey("calibration.file", CONFIG_FIELD(calibration.file), false),
         boolKey("calibration.load_at_start", CONFIG_FIELD(calibration.load_at_start)),
         boolKey("calibration.save_on_success", CONFIG_FIELD(calibration.save_on_success)),
+        // The procedure (calibration_procedure.hpp) and its stage-1 filter (hard_iron_filter.hpp).
+        realKey("calibration.hold_s", CONFIG_FIELD(estimation.procedure.hold_s), 1.0, 600.0),
+        realKey("calibration.max_interruption_s", CONFIG_FIELD(estimation.procedure.max_interruption_s), 0.0,
+                60.0),
+        intKey("calibration.min_poses", CONFIG_FIELD(estimation.procedure.min_poses), 3, 12),
+        realKey("calibration.timeout_s", CONFIG_FIELD(estimation.procedure.timeout_s), 10.0, 86400.0),
+        realKey("calibration.good_enough_rel", CONFIG_FIELD(estimation.procedure.good_enough_rel), 1e-5, 0.1),
+        realKey("calibration.max_hard_iron_rel", CONFIG_FIELD(estimation.procedure.max_hard_iron_rel), 0.1,
+                100.0),
+        realKey("calibration.max_acc_bias", CONFIG_FIELD(estimation.procedure.max_acc_bias), 0.01, 5.0),
+        realKey("calibration.max_gyr_bias", CONFIG_FIELD(estimation.procedure.max_gyr_bias), 1e-4, 1.0),
+        realKey("calibration.gyr_noise_density", CONFIG_FIELD(estimation.stage1.gyr_noise_density), 1e-6,
+                0.1),
+        realKey("calibration.acc_rest_std", CONFIG_FIELD(estimation.stage1.acc_rest_std), 1e-4, 5.0),
+        realKey("calibration.gyr_rest_std", CONFIG_FIELD(estimation.stage1.gyr_rest_std), 1e-5, 1.0),
+        realKey("calibration.mag_noise_rel", CONFIG_FIELD(estimation.stage1.mag_noise_rel), 1e-5, 1.0),
+
+        // The heading filter, stage 2 (heading_filter.hpp).
+        realKey("heading.gyr_noise_density", CONFIG_FIELD(estimation.stage2.gyr_noise_density), 1e-6, 0.1),
+        realKey("heading.gyr_bias_walk", CONFIG_FIELD(estimation.stage2.gyr_bias_walk), 0.0, 0.01),
+        realKey("heading.gyr_rest_std", CONFIG_FIELD(estimation.stage2.gyr_rest_std), 1e-5, 1.0),
+        realKey("heading.acc_rest_std", CONFIG_FIELD(estimation.stage2.acc_rest_std), 1e-3, 10.0),
+        realKey("heading.mag_noise_rel", CONFIG_FIELD(estimation.stage2.mag_noise_rel), 1e-4, 1.0),
+        degreesKey("heading.level_std_deg", CONFIG_FIELD(estimation.stage2.level_std), 0.01, 90.0),
+        realKey("heading.free_acc_std", CONFIG_FIELD(estimation.stage2.free_acc_std), 1e-3, 10.0),
+        realKey("heading.free_acc_norm_tolerance", CONFIG_FIELD(estimation.stage2.free_acc_norm_tolerance),
+                0.0, 5.0),
+        realKey("heading.free_max_rate", CONFIG_FIELD(estimation.stage2.free_max_rate), 0.0, 50.0),
+        boolKey("heading.gate_norm", CONFIG_FIELD(estimation.stage2.gate_norm)),
+        realKey("heading.gate_norm_rel", CONFIG_FIELD(estimation.stage2.gate_norm_rel), 1e-3, 1.0),
+        boolKey("heading.gate_dip", CONFIG_FIELD(estimation.stage2.gate_dip)),
+        degreesKey("heading.gate_dip_deg", CONFIG_FIELD(estimation.stage2.gate_dip_rad), 0.1, 90.0),
+        boolKey("heading.gate_nis", CONFIG_FIELD(estimation.stage2.gate_nis)),
+        realKey("heading.gate_nis_threshold", CONFIG_FIELD(estimation.stage2.gate_nis_threshold), 1.0,
+                1000.0),
+        realKey("heading.nis_lockout_s", CONFIG_FIELD(estimation.stage2.nis_lockout_s), 0.0, 600.0),
+
+        // The online hard-iron estimate (online_hard_iron.hpp) and when it replaces the calibration.
+        enumKey("online_hard_iron.use", CONFIG_FIELD(estimation.online_hard_iron.use),
+                std::vector<std::pair<std::string, OnlineHardIronUse>>{
+                    {"off", OnlineHardIronUse::kOff},
+                    {"free_mode_only", OnlineHardIronUse::kFreeModeOnly},
+                    {"always", OnlineHardIronUse::kAlways}}),
+        realKey("online_hard_iron.apply_rel", CONFIG_FIELD(estimation.online_hard_iron.apply_rel), 0.0, 10.0),
+        realKey("online_hard_iron.refine_rel", CONFIG_FIELD(estimation.online_hard_iron.refine_rel), 0.0,
+                1.0),
 
         stringKey("lcm.url", CONFIG_FIELD(lcm.url), true),
         stringKey("lcm.channel_prefix", CONFIG_FIELD(lcm.channel_prefix), true),
@@ -208,8 +313,9 @@ int lineOf(const YAML::Node& node) {
     return node.Mark().line + 1;
 }
 
-void visit(const YAML::Node& map, const std::string& prefix, const std::string& file, Config& config,
-           std::vector<ConfigProblem>& problems) {
+void visit(const YAML::Node& map, const std::string& prefix, const std::string& file, ConfigResult& result) {
+    Config& config = result.config;
+    std::vector<ConfigProblem>& problems = result.problems;
     for (const auto& entry : map) {
         const std::string name = entry.first.Scalar();
         const std::string path = prefix.empty() ? name : prefix + "." + name;
@@ -217,9 +323,11 @@ void visit(const YAML::Node& map, const std::string& prefix, const std::string& 
         if (const KeySpec* key = findKey(path)) {
             if (std::string problem = key->apply(entry.second, config); !problem.empty())
                 problems.push_back({file, line, path, problem});
+            else
+                result.given.insert(path);
         } else if (isSection(path)) {
             if (entry.second.IsMap())
-                visit(entry.second, path, file, config, problems);
+                visit(entry.second, path, file, result);
             else if (!entry.second.IsNull())
                 problems.push_back(
                     {file, line, path, "expected a mapping of keys, got " + describe(entry.second)});
@@ -252,6 +360,12 @@ std::string ConfigProblem::toString() const {
     return out + problem;
 }
 
+std::vector<std::string> configKeys() {
+    std::vector<std::string> keys;
+    for (const auto& key : schema()) keys.push_back(key.path);
+    return keys;
+}
+
 ConfigResult parseConfig(const std::string& yaml_text, const std::string& name) {
     ConfigResult result;
     YAML::Node root;
@@ -267,7 +381,10 @@ ConfigResult parseConfig(const std::string& yaml_text, const std::string& name) 
             {name, lineOf(root), "", "expected a mapping of sections at the top level"});
         return result;
     }
-    visit(root, "", name, result.config, result.problems);
+    visit(root, "", name, result);
+    // One gravity for the detector and both filters.
+    result.config.estimation.stage1.gravity = result.config.estimation.detector.gravity;
+    result.config.estimation.stage2.gravity = result.config.estimation.detector.gravity;
     if (result.problems.empty()) crossCheck(result.config, name, result.problems);
     return result;
 }
@@ -284,4 +401,4 @@ ConfigResult loadConfig(const std::string& path) {
     return parseConfig(text.str(), path);
 }
 
-}  // namespace maghead::daemon
+}  // namespace maghead::settings

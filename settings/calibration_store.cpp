@@ -8,12 +8,14 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <ctime>
 #include <filesystem>
 #include <sstream>
 
+#include "common/angles.hpp"
 #include "xbus/messages.hpp"
 
-namespace maghead::daemon {
+namespace maghead::settings {
 namespace {
 
 constexpr const char* kFormat = "magheadd-calibration-1";
@@ -125,6 +127,41 @@ std::string writeAtomically(const std::string& path, const std::string& text) {
 
 }  // namespace
 
+estimation::Calibration toEstimatorCalibration(const CalibrationRecord& record) {
+    estimation::Calibration calibration;
+    calibration.valid = true;
+    calibration.hard_iron = record.hard_iron;
+    calibration.hard_iron_std = record.hard_iron_std;
+    calibration.gyr_bias = record.gyro_bias;
+    calibration.acc_bias = record.accel_bias;
+    calibration.field_intensity = record.field_intensity;
+    calibration.field_inclination = degToRad(record.field_inclination_deg);
+    return calibration;
+}
+
+CalibrationRecord toRecord(const estimation::Calibration& calibration, std::uint64_t device_id,
+                           std::string created_utc) {
+    CalibrationRecord record;
+    record.device_id = device_id;
+    record.created_utc = std::move(created_utc);
+    record.hard_iron = calibration.hard_iron;
+    record.hard_iron_std = calibration.hard_iron_std;
+    record.accel_bias = calibration.acc_bias;
+    record.gyro_bias = calibration.gyr_bias;
+    record.field_intensity = calibration.field_intensity;
+    record.field_inclination_deg = radToDeg(calibration.field_inclination);
+    return record;
+}
+
+std::string isoUtc(std::int64_t utime_us) {
+    const std::time_t seconds = static_cast<std::time_t>(utime_us / 1'000'000);
+    std::tm utc{};
+    ::gmtime_r(&seconds, &utc);
+    char text[32];
+    std::strftime(text, sizeof text, "%Y-%m-%dT%H:%M:%SZ", &utc);
+    return text;
+}
+
 std::string formatDeviceId(std::uint64_t device_id) {
     return xbus::formatDeviceId(device_id, device_id > 0xFFFFFFFFull ? 8 : 4);
 }
@@ -194,4 +231,4 @@ std::string saveCalibration(const std::string& path, const CalibrationRecord& re
     return writeAtomically(path, emit(file.records));
 }
 
-}  // namespace maghead::daemon
+}  // namespace maghead::settings

@@ -11,7 +11,9 @@
 #include <optional>
 #include <string>
 
-namespace maghead::daemon {
+#include "estimation/calibration.hpp"
+
+namespace maghead::settings {
 
 struct CalibrationRecord {
     std::uint64_t device_id = 0;
@@ -47,7 +49,15 @@ CalibrationLookup findCalibration(const std::string& path, std::uint64_t device_
 /// message, empty on success.
 std::string saveCalibration(const std::string& path, const CalibrationRecord& record);
 
+/// The record as the estimator takes it (a valid calibration), and a result as the file keeps it.
+estimation::Calibration toEstimatorCalibration(const CalibrationRecord& record);
+CalibrationRecord toRecord(const estimation::Calibration& calibration, std::uint64_t device_id,
+                           std::string created_utc);
+
+/// "2026-12-13T17:10:29Z": a calibration's created_utc from a host time in us since the epoch.
+std::string isoUtc(std::int64_t utime_us);
+
 /// "03701234" (16 digits for an 8-byte id): how Xsens writes device ids, in the file and in messages.
 std::string formatDeviceId(std::uint64_t device_id);
 
-}  // namespace maghead::daemon
+}  // namespace maghead::settings

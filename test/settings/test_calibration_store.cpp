@@ -6,7 +6,7 @@
 
 #include "calibration_store.hpp"
 
-using namespace maghead::daemon;
+using namespace maghead::settings;
 
 namespace {
 std::filesystem::path freshFolder(const std::string& name) {

@@ -1,11 +1,13 @@
 // The configuration is validated key by key: each problem names its key and its line.
 #include <catch2/catch.hpp>
 
+#include <cmath>
 #include <fstream>
+#include <iterator>
 
 #include "config.hpp"
 
-using maghead::daemon::parseConfig;
+using maghead::settings::parseConfig;
 
 namespace {
 std::string firstProblem(const std::string& yaml) {
@@ -20,7 +22,8 @@ TEST_CASE("an empty configuration gives the defaults", "[config]") {
     REQUIRE(result.ok());
     CHECK(result.config.device.baud == 115200);
     CHECK(result.config.lcm.channel_prefix == "MAGHEAD_");
-    CHECK(result.config.mounting_rotation.isApprox(Eigen::Vector3d(1, -1, -1).asDiagonal().toDenseMatrix()));
+    CHECK(result.config.estimation.stage2.mounting.isApprox(
+        Eigen::Vector3d(1, -1, -1).asDiagonal().toDenseMatrix()));
 }
 
 TEST_CASE("values given in the file replace the defaults", "[config]") {
@@ -36,8 +39,8 @@ TEST_CASE("values given in the file replace the defaults", "[config]") {
     CHECK(result.config.device.sample_rate_hz == 400);
     CHECK(result.config.geomagnetic.source == "fixed");
     CHECK(result.config.geomagnetic.declination_deg == -10.5);
-    CHECK(result.config.mounting_rotation(0, 1) == 1.0);
-    CHECK(result.config.mounting_rotation(2, 2) == -1.0);
+    CHECK(result.config.estimation.stage2.mounting(0, 1) == 1.0);
+    CHECK(result.config.estimation.stage2.mounting(2, 2) == -1.0);
     CHECK(result.config.lcm.channel_prefix == "IMU2_");
 }
 
@@ -89,13 +92,75 @@ TEST_CASE("every problem is reported, not only the first", "[config]") {
 
 TEST_CASE("the shipped configuration is valid", "[config]") {
     const auto result =
-        maghead::daemon::loadConfig(std::string(MAGHEAD_SOURCE_DIR) + "/config/magheadd.yaml");
+        maghead::settings::loadConfig(std::string(MAGHEAD_SOURCE_DIR) + "/config/magheadd.yaml");
     for (const auto& problem : result.problems) UNSCOPED_INFO(problem.toString());
     CHECK(result.ok());
 }
 
 TEST_CASE("a missing file is a problem", "[config]") {
-    const auto result = maghead::daemon::loadConfig("/nonexistent/magheadd.yaml");
+    const auto result = maghead::settings::loadConfig("/nonexistent/magheadd.yaml");
     REQUIRE_FALSE(result.ok());
     CHECK(result.problems.front().toString() == "/nonexistent/magheadd.yaml: cannot read the file");
+}
+
+TEST_CASE("the estimation keys reach the estimator's parameters", "[config]") {
+    const auto result = parseConfig(
+        "estimator:\n  mode: free\n"
+        "detector:\n  window_s: 0.3\n  max_acc_drift: 0.05\n  gravity: 9.81\n"
+        "calibration:\n  hold_s: 45\n  mag_noise_rel: 0.01\n"
+        "heading:\n  gate_dip_deg: 6\n  level_std_deg: 2\n  gate_nis: false\n"
+        "online_hard_iron:\n  use: always\n",
+        "tuning.yaml");
+    for (const auto& problem : result.problems) UNSCOPED_INFO(problem.toString());
+    REQUIRE(result.ok());
+    const maghead::estimation::EstimatorParams& params = result.config.estimation;
+    CHECK(params.stage2.mode == maghead::estimation::MotionMode::kFree);
+    CHECK(params.detector.window_s == 0.3);
+    CHECK(params.detector.max_acc_drift == 0.05);
+    CHECK(params.procedure.hold_s == 45.0);
+    CHECK(params.stage1.mag_noise_rel == 0.01);
+    CHECK(params.stage2.gate_dip_rad == Approx(6.0 * M_PI / 180.0));
+    CHECK(params.stage2.level_std == Approx(2.0 * M_PI / 180.0));
+    CHECK_FALSE(params.stage2.gate_nis);
+    CHECK(params.online_hard_iron.use == maghead::estimation::OnlineHardIronUse::kAlways);
+    // One gravity for the detector and both filters.
+    CHECK(params.stage1.gravity == 9.81);
+    CHECK(params.stage2.gravity == 9.81);
+    // Keys left out keep the core's defaults, and the file's keys are listed as given.
+    CHECK(params.stage2.gate_norm_rel == maghead::estimation::HeadingFilterParams{}.gate_norm_rel);
+    CHECK(result.given.count("heading.gate_dip_deg") == 1);
+    CHECK(result.given.count("heading.gate_norm_rel") == 0);
+}
+
+TEST_CASE("estimation keys are checked like the others", "[config]") {
+    CHECK(firstProblem("online_hard_iron:\n  use: sometimes\n") ==
+          "test.yaml:2: online_hard_iron.use: must be one of off, free_mode_only, always, got 'sometimes'");
+    CHECK(firstProblem("heading:\n  gate_dip_deg: 0\n") ==
+          "test.yaml:2: heading.gate_dip_deg: must be between 0.1 and 90, got 0");
+    CHECK(firstProblem("detector:\n  window_samples: 1000\n") ==
+          "test.yaml:2: detector.window_samples: must be between 2 and 256, got 1000");
+}
+
+TEST_CASE("the shipped configuration documents every key", "[config]") {
+    std::ifstream file(std::string(MAGHEAD_SOURCE_DIR) + "/config/magheadd.yaml");
+    REQUIRE(file);
+    std::string text((std::istreambuf_iterator<char>(file)), std::istreambuf_iterator<char>());
+    const auto keys = maghead::settings::configKeys();
+    REQUIRE(keys.size() > 60);
+    for (const std::string& key : keys) {
+        // "name:" (set, or commented out at its default) inside its section's block.
+        const std::string section = key.substr(0, key.find('.'));
+        const std::string name = key.substr(key.rfind('.') + 1) + ":";
+        const auto start = text.find("\n" + section + ":\n");
+        INFO(key);
+        REQUIRE(start != std::string::npos);
+        auto end = start + 1;
+        do {
+            end = text.find('\n', end + 1);
+        } while (end != std::string::npos && end + 1 < text.size() &&
+                 (text[end + 1] == ' ' || text[end + 1] == '\n'));
+        const std::string block =
+            text.substr(start, end == std::string::npos ? std::string::npos : end - start);
+        CHECK((block.find(" " + name) != std::string::npos || block.find("# " + name) != std::string::npos));
+    }
 }

@@ -1,14 +1,18 @@
 #pragma once
 
-// magheadd's configuration: what config/magheadd.yaml can say, with its defaults.
-// Every key is validated before anything is opened (see loadConfig).
+// The configuration: what config/magheadd.yaml can say, with its defaults. magheadd reads it,
+// and so does maghead-offline (its estimation keys), so that a recording replays offline with
+// the daemon's own parameters. Every key is validated before anything is opened (see loadConfig).
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <set>
 #include <string>
 #include <vector>
 
-namespace maghead::daemon {
+#include "estimation/estimator.hpp"
+
+namespace maghead::settings {
 
 struct DeviceConfig {
     /// Serial path, tty:PATH (termios), tcp://HOST:PORT, file:CAPTURE, or lcm:CHANNEL.
@@ -44,8 +48,7 @@ struct GeomagneticConfig {
 };
 
 struct EstimatorConfig {
-    std::string mode = "vehicle";  ///< vehicle (flat road, mag only in motion) | free (handheld, 3-D)
-    int heading_decimation = 1;    ///< publish every Nth heading estimate
+    int heading_decimation = 1;  ///< publish every Nth heading estimate
 };
 
 struct CalibrationConfig {
@@ -68,9 +71,12 @@ struct RealtimeConfig {
 
 struct Config {
     DeviceConfig device;
-    Eigen::Matrix3d mounting_rotation = Eigen::Vector3d(1.0, -1.0, -1.0).asDiagonal();  ///< R_bs
     GeomagneticConfig geomagnetic;
     EstimatorConfig estimator;
+    /// The estimation chain's parameters (core/estimation): mounting (stage2.mounting), mode,
+    /// detector, calibration procedure and stage 1, heading filter, online hard iron. The
+    /// reference field is filled from `geomagnetic` when the estimator starts.
+    estimation::EstimatorParams estimation;
     CalibrationConfig calibration;
     LcmConfig lcm;
     RealtimeConfig realtime;
@@ -89,6 +95,7 @@ struct ConfigProblem {
 struct ConfigResult {
     Config config;
     std::vector<ConfigProblem> problems;  ///< empty: the configuration is valid
+    std::set<std::string> given;          ///< the keys the file set ("device.baud"), the rest are defaults
     bool ok() const { return problems.empty(); }
 };
 
@@ -96,7 +103,10 @@ struct ConfigResult {
 /// and values out of range are problems, each naming its key and line.
 ConfigResult loadConfig(const std::string& path);
 
+/// Every key the configuration knows ("device.baud", ...), in the schema's order.
+std::vector<std::string> configKeys();
+
 /// The same from YAML text (`name` stands for the file in messages).
 ConfigResult parseConfig(const std::string& yaml_text, const std::string& name);
 
-}  // namespace maghead::daemon
+}  // namespace maghead::settings
