@@ -170,6 +170,8 @@ void Daemon::estimatorThread() {
             pipeline_->applyCalibration(*lookup.record);
             spdlog::info("calibration for device {} loaded from {}", settings::formatDeviceId(device_id),
                          config_.calibration.file);
+        } else if (pipeline_->calibrated()) {
+            spdlog::warn("{}: keeping the calibration in use", lookup.reason);
         } else {
             spdlog::warn("{}: running uncalibrated", lookup.reason);
         }
@@ -178,6 +180,30 @@ void Daemon::estimatorThread() {
     maghead::imu_sample_t imu_msg{};
     maghead::heading_t heading_msg{};
     maghead::calibration_t calibration_msg{};
+
+    // Saving the result (on success, or by CMD_SAVE_CALIBRATION) is answered on CALIBRATION:
+    // the last report again, its message saying where it was saved or why it was not.
+    auto saveResult = [&](const std::string& path) -> std::pair<bool, std::string> {
+        const auto result = pipeline_->calibrationResult();
+        if (!result) return {false, "nothing to save: no calibration has succeeded since magheadd started"};
+        if (const std::string error = settings::saveCalibration(path, *result); !error.empty())
+            return {false, "not saved: " + error};
+        return {true,
+                "calibration of device " + settings::formatDeviceId(result->device_id) + " saved to " + path};
+    };
+    auto reportSave = [&](const std::pair<bool, std::string>& outcome, std::uint64_t device_id) {
+        const auto& [saved, message] = outcome;
+        if (saved)
+            spdlog::info("{}", message);
+        else
+            spdlog::error("{}", message);
+        maghead::calibration_t reply = calibration_msg;
+        if (!pipeline_->calibrationResult()) reply.state = maghead::calibration_t::STATE_IDLE;
+        reply.utime = wallTimeUs();
+        reply.device_id = static_cast<std::int64_t>(device_id);
+        reply.message = message;
+        publisher.publish(calibration_channel, reply);
+    };
     LatencyStats latency;
     long long period_start_ns = steadyTimeNs();
     std::int64_t sample_index = 0;
@@ -203,18 +229,9 @@ void Daemon::estimatorThread() {
                         pipeline_->abortCalibration();
                         break;
                     case maghead::command_t::CMD_SAVE_CALIBRATION: {
-                        const auto result = pipeline_->calibrationResult();
                         const std::string path =
                             command.argument.empty() ? config_.calibration.file : command.argument;
-                        if (!result) {
-                            spdlog::warn("save calibration: no successful calibration to save");
-                        } else if (const std::string error = settings::saveCalibration(path, *result);
-                                   !error.empty()) {
-                            spdlog::error("save calibration: {}", error);
-                        } else {
-                            spdlog::info("calibration for device {} saved to {}",
-                                         settings::formatDeviceId(result->device_id), path);
-                        }
+                        reportSave(saveResult(path), device_id);
                         break;
                     }
                     case maghead::command_t::CMD_RESET_FILTER:
@@ -246,14 +263,7 @@ void Daemon::estimatorThread() {
         }
         if (step.calibration_succeeded && config_.calibration.save_on_success) {
             // Rare (once per procedure), so the file write may happen here.
-            if (const auto result = pipeline_->calibrationResult()) {
-                if (const std::string error = settings::saveCalibration(config_.calibration.file, *result);
-                    !error.empty())
-                    spdlog::error("calibration succeeded but could not be saved: {}", error);
-                else
-                    spdlog::info("calibration for device {} saved to {}", settings::formatDeviceId(device_id),
-                                 config_.calibration.file);
-            }
+            reportSave(saveResult(config_.calibration.file), device_id);
         }
 
         const long long now_ns = steadyTimeNs();

@@ -43,6 +43,8 @@ public:
 
     void setDeviceId(std::uint64_t device_id) { device_id_ = device_id; }
     void applyCalibration(const CalibrationRecord& record);
+    /// A calibration (stored or from a procedure of this run) is in use.
+    bool calibrated() const { return estimator_.calibration().valid; }
     void startCalibration();
     void abortCalibration();
     void resetFilter();

@@ -12,12 +12,14 @@
 #include <vector>
 
 #include "child_process.hpp"
+#include "lcm_collector.hpp"
 #include "maghead/imu_sample_t.hpp"
 #include "maghead/status_t.hpp"
 
 using namespace std::chrono_literals;
 using maghead::test::binPath;
 using maghead::test::ChildProcess;
+using maghead::test::Collector;
 using maghead::test::runToEnd;
 using maghead::test::TestDirectory;
 
@@ -50,14 +52,6 @@ struct Pty {
     }
     int master = -1;
     std::string slave;
-};
-
-template <typename Message>
-struct Collector {
-    void onMessage(const lcm::ReceiveBuffer*, const std::string&, const Message* msg) {
-        messages.push_back(*msg);
-    }
-    std::vector<Message> messages;
 };
 
 }  // namespace

@@ -1,0 +1,270 @@
+// magheadd driven as a vehicle computer drives it: commands over LCM (the calibration by
+// maghead-calibrate, a person's tool), SIGHUP, a serial-to-Ethernet bridge on tcp://, and
+// --list-ports. Real processes, real LCM over UDP multicast inside test/netns-run's namespace.
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+#include <catch2/catch.hpp>
+#include <lcm/lcm-cpp.hpp>
+
+#include <algorithm>
+#include <atomic>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <sstream>
+#include <thread>
+#include <vector>
+
+#include "calibration_store.hpp"
+#include "child_process.hpp"
+#include "lcm_collector.hpp"
+#include "maghead/calibration_t.hpp"
+#include "maghead/command_t.hpp"
+#include "maghead/heading_t.hpp"
+#include "maghead/imu_sample_t.hpp"
+#include "maghead/status_t.hpp"
+
+using namespace std::chrono_literals;
+using maghead::test::binPath;
+using maghead::test::ChildProcess;
+using maghead::test::Collector;
+using maghead::test::TestDirectory;
+
+namespace {
+
+constexpr const char* kLcmUrl = "udpm://239.255.76.67:7667?ttl=0";
+constexpr std::uint64_t kSimDeviceId = 0x037003F8;  // maghead-sim's device id
+
+// maghead-sim on a pty (behind a symlink) and magheadd reading it with `yaml` as its config.
+struct LiveDaemon {
+    LiveDaemon(const TestDirectory& directory, std::vector<std::string> sim_args, const std::string& yaml)
+        : link(directory.path + "/mti"), config(directory.path + "/magheadd.yaml") {
+        sim_args.insert(sim_args.end(), {"--pty", "--pty-link", link});
+        sim = std::make_unique<ChildProcess>(binPath("maghead-sim"), sim_args);
+        for (int i = 0; i < 200 && !std::filesystem::exists(link); ++i) std::this_thread::sleep_for(10ms);
+        REQUIRE(std::filesystem::exists(link));
+        std::ofstream(config) << yaml;
+        daemon = std::make_unique<ChildProcess>(
+            binPath("magheadd"),
+            std::vector<std::string>{"-c", config, "--device", link, "--lcm-url", kLcmUrl});
+    }
+    ~LiveDaemon() {
+        daemon->sendSignal(SIGTERM);
+        daemon->waitExit(5s);
+    }
+    std::string link, config;
+    std::unique_ptr<ChildProcess> sim, daemon;
+};
+
+// Handles LCM until `done()` holds or `timeout` passes; true if it held.
+template <typename Predicate>
+bool handleUntil(lcm::LCM& lcm, Predicate done, std::chrono::milliseconds timeout) {
+    const auto until = std::chrono::steady_clock::now() + timeout;
+    while (!done()) {
+        if (std::chrono::steady_clock::now() >= until) return false;
+        lcm.handleTimeout(20);
+    }
+    return true;
+}
+
+void sendCommand(lcm::LCM& lcm, std::int8_t command, const std::string& argument = {},
+                 std::int64_t device_id = 0) {
+    maghead::command_t message{};
+    message.device_id = device_id;
+    message.command = command;
+    message.argument = argument;
+    REQUIRE(lcm.publish("MAGHEAD_COMMAND", &message) == 0);
+}
+
+std::size_t occurrences(const std::string& text, const std::string& needle) {
+    std::size_t count = 0;
+    for (auto at = text.find(needle); at != std::string::npos; at = text.find(needle, at + 1)) ++count;
+    return count;
+}
+
+}  // namespace
+
+TEST_CASE("maghead-calibrate runs the procedure on a live magheadd over LCM and the daemon saves where asked",
+          "[magheadd][commands][calibration]") {
+    const TestDirectory directory("lcm-calibration");
+    const std::string configured = directory.path + "/configured.yaml";
+    const std::string asked = directory.path + "/asked.yaml";
+    // The emulated MTi held with x, y and z up in turn, four times real time; the daemon needs 8 s per pose.
+    LiveDaemon live(directory, {"--scenario", "calibration", "--hold", "12", "--speed", "4", "--seed", "3"},
+                    "calibration:\n  file: " + configured + "\n  save_on_success: false\n  hold_s: 8\n");
+    ChildProcess calibrate(binPath("maghead-calibrate"),
+                           {"--lcm-url", kLcmUrl, "--save", asked, "--timeout", "90"});
+    const auto exit_code = calibrate.waitExit(120s);
+    INFO(calibrate.transcript());
+    INFO(live.daemon->err());
+    REQUIRE(exit_code == 0);
+    // It told the person which axis to point up, and the daemon answered the save with where it wrote.
+    CHECK(calibrate.out().find("axis points up") != std::string::npos);
+    CHECK(calibrate.out().find("calibration done") != std::string::npos);
+    CHECK(calibrate.out().find("magheadd: calibration of device 037003F8 saved to " + asked) !=
+          std::string::npos);
+    const auto file = maghead::settings::readCalibrationFile(asked);
+    REQUIRE(file.error.empty());
+    REQUIRE(file.records.count(kSimDeviceId) == 1);
+    const auto& record = file.records.at(kSimDeviceId);
+    CHECK(record.hard_iron.norm() > 0.1);  // the emulated MTi has a hard iron of about 0.7 of the field
+    CHECK(record.hard_iron_std.maxCoeff() < 0.01);
+    // save_on_success: false, so the configured file was left alone.
+    CHECK_FALSE(std::filesystem::exists(configured));
+}
+
+TEST_CASE("SIGHUP and CMD_RELOAD_CONFIG reload the calibration file; a broken one is reported and not used",
+          "[magheadd][commands][reload]") {
+    const TestDirectory directory("reload");
+    const std::string calibration_file = directory.path + "/calibration.yaml";
+    LiveDaemon live(directory, {"--scenario", "parked", "--hold", "60", "--seed", "4"},
+                    "calibration:\n  file: " + calibration_file + "\n");
+    lcm::LCM lcm(kLcmUrl);
+    REQUIRE(lcm.good());
+    Collector<maghead::heading_t> headings;
+    Collector<maghead::calibration_t> reports;
+    lcm.subscribe("MAGHEAD_HEADING", &Collector<maghead::heading_t>::onMessage, &headings);
+    lcm.subscribe("MAGHEAD_CALIBRATION", &Collector<maghead::calibration_t>::onMessage, &reports);
+    auto latest_heading_is = [&](bool calibrated) {
+        return !headings.messages.empty() && headings.messages.back().calibrated == calibrated;
+    };
+
+    REQUIRE(handleUntil(
+        lcm, [&] { return latest_heading_is(false); }, 20s));
+    INFO(live.daemon->err());
+    CHECK(live.daemon->err().find("no calibration for device 037003F8") != std::string::npos);
+
+    // A calibration for this device appears in the file: SIGHUP applies it.
+    maghead::settings::CalibrationRecord record;
+    record.device_id = kSimDeviceId;
+    record.hard_iron = {0.36, -0.28, 0.52};
+    record.field_intensity = 1.11;
+    record.field_inclination_deg = 63.6;
+    REQUIRE(maghead::settings::saveCalibration(calibration_file, record).empty());
+    live.daemon->sendSignal(SIGHUP);
+    REQUIRE(live.daemon->waitForOutput("calibration for device 037003F8 loaded", 10s));
+    REQUIRE(handleUntil(
+        lcm, [&] { return latest_heading_is(true); }, 10s));
+
+    // The file is broken: CMD_RELOAD_CONFIG reports it and the calibration in use stays.
+    std::ofstream(calibration_file) << "format: magheadd-calibration-1\ndevices: [not, a, mapping\n";
+    sendCommand(lcm, maghead::command_t::CMD_RELOAD_CONFIG);
+    REQUIRE(live.daemon->waitForOutput("keeping the calibration in use", 10s));
+    const std::size_t before = headings.messages.size();
+    REQUIRE(handleUntil(
+        lcm, [&] { return headings.messages.size() > before + 50; }, 10s));
+    CHECK(std::all_of(headings.messages.begin() + static_cast<std::ptrdiff_t>(before),
+                      headings.messages.end(),
+                      [](const maghead::heading_t& heading) { return heading.calibrated; }));
+    // A broken file is never overwritten by a reload.
+    std::ifstream broken(calibration_file);
+    CHECK(std::string(std::istreambuf_iterator<char>(broken), {}).find("not, a, mapping") !=
+          std::string::npos);
+
+    // Nothing was calibrated in this run: CMD_SAVE_CALIBRATION says so on CALIBRATION and writes nothing.
+    const std::string save_path = directory.path + "/saved.yaml";
+    sendCommand(lcm, maghead::command_t::CMD_SAVE_CALIBRATION, save_path);
+    REQUIRE(handleUntil(
+        lcm, [&] { return !reports.messages.empty(); }, 10s));
+    CHECK(reports.messages.back().message.find("nothing to save") != std::string::npos);
+    CHECK(reports.messages.back().state == maghead::calibration_t::STATE_IDLE);
+    CHECK(reports.messages.back().device_id == static_cast<std::int64_t>(kSimDeviceId));
+    CHECK_FALSE(std::filesystem::exists(save_path));
+
+    // A command for another device is ignored; one for this device (or any) is obeyed.
+    sendCommand(lcm, maghead::command_t::CMD_RESET_FILTER, {}, 0x01234567);
+    sendCommand(lcm, maghead::command_t::CMD_RESET_FILTER, {}, static_cast<std::int64_t>(kSimDeviceId));
+    REQUIRE(live.daemon->waitForOutput("heading filter reset", 10s));
+    lcm.handleTimeout(500);
+    CHECK(occurrences(live.daemon->err(), "heading filter reset") == 1);
+}
+
+TEST_CASE("a serial-to-Ethernet bridge on tcp:// is read like the port, and reconnected when it drops",
+          "[magheadd][tcp]") {
+    const std::string capture = std::string(MAGHEAD_SHARED_DIR) + "/data/xsens/einride-1/output.bin";
+    std::ifstream in(capture, std::ios::binary);
+    const std::vector<char> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    REQUIRE(bytes.size() > 10000);
+
+    // The bridge: a loopback listener that sends the capture on each of two connections, paced
+    // (about 1 s each, as the device would), then hangs up.
+    const int listener = ::socket(AF_INET, SOCK_STREAM, 0);
+    REQUIRE(listener >= 0);
+    sockaddr_in address{};
+    address.sin_family = AF_INET;
+    address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    REQUIRE(::bind(listener, reinterpret_cast<sockaddr*>(&address), sizeof address) == 0);
+    socklen_t length = sizeof address;
+    REQUIRE(::getsockname(listener, reinterpret_cast<sockaddr*>(&address), &length) == 0);
+    REQUIRE(::listen(listener, 2) == 0);
+    const int port = ntohs(address.sin_port);
+    std::atomic<int> connections{0};
+    std::thread bridge([&] {
+        for (int round = 0; round < 2; ++round) {
+            timeval wait{10, 0};  // bounded: a daemon that never connects ends the test, not hangs it
+            ::setsockopt(listener, SOL_SOCKET, SO_RCVTIMEO, &wait, sizeof wait);
+            const int connection = ::accept(listener, nullptr, nullptr);
+            if (connection < 0) return;
+            ++connections;
+            for (std::size_t at = 0; at < bytes.size(); at += 256) {
+                const std::size_t n = std::min<std::size_t>(256, bytes.size() - at);
+                if (::send(connection, bytes.data() + at, n, MSG_NOSIGNAL) != static_cast<ssize_t>(n)) break;
+                std::this_thread::sleep_for(15ms);
+            }
+            ::close(connection);
+        }
+    });
+
+    const TestDirectory directory("tcp");
+    const std::string config = directory.path + "/magheadd.yaml";
+    // A capture cannot answer the setup: the bridge is receive-only here.
+    std::ofstream(config) << "device:\n  read_only: true\n  reconnect_min_s: 0.1\n"
+                          << "calibration:\n  file: " << directory.path << "/calibration.yaml\n";
+    lcm::LCM lcm(kLcmUrl);
+    REQUIRE(lcm.good());
+    Collector<maghead::imu_sample_t> imu;
+    Collector<maghead::status_t> statuses;
+    lcm.subscribe("MAGHEAD_IMU", &Collector<maghead::imu_sample_t>::onMessage, &imu);
+    lcm.subscribe("MAGHEAD_STATUS", &Collector<maghead::status_t>::onMessage, &statuses);
+    ChildProcess daemon(
+        binPath("magheadd"),
+        {"-c", config, "--device", "tcp://127.0.0.1:" + std::to_string(port), "--lcm-url", kLcmUrl});
+    // 96 of the capture's 100 frames carry inertial data (4 only GNSS), on each connection.
+    handleUntil(
+        lcm, [&] { return imu.messages.size() >= 192; }, 20s);
+    bridge.join();
+    ::close(listener);
+    handleUntil(
+        lcm, [&] { return !statuses.messages.empty() && statuses.messages.back().reconnects >= 1; }, 5s);
+    daemon.sendSignal(SIGTERM);
+    INFO(daemon.err());
+    CHECK(daemon.waitExit(5s) == 0);
+    CHECK(connections == 2);
+    CHECK(imu.messages.size() == 192);
+    REQUIRE_FALSE(imu.messages.empty());
+    // The same first sample on both connections: the stream is read from its first frame each time.
+    CHECK(imu.messages.front().packet_counter == imu.messages[96].packet_counter);
+    CHECK(imu.messages.front().acc[2] == imu.messages[96].acc[2]);
+    REQUIRE_FALSE(statuses.messages.empty());
+    CHECK(statuses.messages.back().reconnects >= 1);
+    CHECK(statuses.messages.back().checksum_errors == 0);
+}
+
+TEST_CASE("--list-ports lists the serial ports that exist and exits 0", "[magheadd]") {
+    const auto result = maghead::test::runToEnd(binPath("magheadd"), {"--list-ports"});
+    INFO(result.out << result.err);
+    REQUIRE(result.exit_code == 0);
+    std::istringstream lines(result.out);
+    std::size_t listed = 0;
+    for (std::string line; std::getline(lines, line);) {
+        if (line == "no serial ports found") continue;
+        const std::string path = line.substr(0, line.find_first_of(" \t"));
+        INFO(line);
+        CHECK(path.rfind("/dev/", 0) == 0);
+        CHECK(std::filesystem::exists(path));
+        ++listed;
+    }
+    CHECK((listed > 0 || result.out == "no serial ports found\n"));
+}
