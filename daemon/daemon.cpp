@@ -141,6 +141,7 @@ void Daemon::startWorkers() {
 }
 
 void Daemon::ioThread() {
+    nameThisThread("maghead-io");
     if (config_.realtime.priority > 0) {
         if (const std::string refused = setRealtimePriority(config_.realtime.priority); !refused.empty())
             spdlog::warn("realtime.priority: the system refused SCHED_FIFO for the I/O thread: {}", refused);
@@ -151,6 +152,7 @@ void Daemon::ioThread() {
 }
 
 void Daemon::estimatorThread() {
+    nameThisThread("maghead-est");
     if (config_.realtime.priority > 0) {
         if (const std::string refused = setRealtimePriority(config_.realtime.priority); !refused.empty())
             spdlog::warn("realtime.priority: the system refused SCHED_FIFO for the estimator: {}", refused);
@@ -281,9 +283,21 @@ void Daemon::estimatorThread() {
 }
 
 void Daemon::lcmThread() {
+    nameThisThread("maghead-lcm");
     last_status_ns_ = steadyTimeNs();
+    const bool samples_come_by_lcm = device_.kind == DeviceSpec::Kind::lcm;
     while (!stop_.load() && !estimator_done_.load()) {
-        lcm_.handleTimeout(100);
+        if (samples_come_by_lcm) {
+            lcm_.handleTimeout(100);  // every message is a sample: take each at once
+        } else {
+            // Only commands are for us, and they may wait a few ms. But the multicast socket also
+            // receives every message this daemon publishes (LCM loops them back to local
+            // subscribers): waking for each would cost more than estimating it, so wake at a
+            // fixed pace and take what has arrived.
+            std::this_thread::sleep_for(kCommandPollInterval);
+            while (lcm_.handleTimeout(0) > 0) {
+            }
+        }
         const long long now_ns = steadyTimeNs();
         if (now_ns - last_status_ns_ >= kNsPerSecond) {
             publishStatus();

@@ -13,6 +13,7 @@
 #include <lcm/lcm-cpp.hpp>
 
 #include <atomic>
+#include <chrono>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -61,6 +62,9 @@ public:
 
 private:
     static constexpr std::size_t kQueueCapacity = 4096;  // about 2 s at 2 kHz
+    // How often the LCM thread takes the commands that arrived: at 2 kHz about 40 of our own
+    // messages queue up meanwhile, well inside the socket's receive buffer.
+    static constexpr std::chrono::milliseconds kCommandPollInterval{10};
 
     void ioThread();
     void estimatorThread();

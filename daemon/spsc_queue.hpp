@@ -1,5 +1,9 @@
 #pragma once
 
+#include <linux/futex.h>
+#include <sys/syscall.h>
+#include <unistd.h>
+
 #include <array>
 #include <atomic>
 #include <cstddef>
@@ -9,8 +13,11 @@ namespace maghead::daemon {
 
 /// A bounded, lock-free, single-producer single-consumer ring. The producer (the I/O thread)
 /// never waits: when the ring is full, tryPush fails and the caller counts an overrun. The
-/// consumer may block in waitPop until an element arrives or the timeout passes.
+/// consumer may block in waitPop until an element arrives or it is stopped.
 /// Capacity must be a power of two; no allocation after construction.
+/// The consumer sleeps on a futex, and the producer makes the wake-up system call only when the
+/// consumer says it sleeps: a busy estimator costs the I/O thread nothing, and no spinning
+/// (std::atomic::wait spins with sched_yield first) burns CPU at 400 Hz.
 template <typename T, std::size_t Capacity>
 class SpscQueue {
     static_assert(Capacity >= 2 && (Capacity & (Capacity - 1)) == 0, "capacity must be a power of two");
@@ -22,8 +29,7 @@ public:
         if (head - tail_.load(std::memory_order_acquire) == Capacity) return false;
         slots_[head & (Capacity - 1)] = value;
         head_.store(head + 1, std::memory_order_release);
-        signal_.fetch_add(1, std::memory_order_release);
-        signal_.notify_one();
+        wake();
         return true;
     }
 
@@ -40,19 +46,21 @@ public:
     /// wakeConsumer() called. Returns false only when stopped with the ring empty.
     bool waitPop(T& out, const std::atomic<bool>& stop) {
         for (;;) {
-            // Read the signal before looking, so that a push after the look changes it.
-            const std::uint32_t seen = signal_.load(std::memory_order_acquire);
             if (tryPop(out)) return true;
             if (stop.load(std::memory_order_acquire)) return false;
-            signal_.wait(seen, std::memory_order_acquire);
+            // Read the signal, then say we sleep, then look again: a push after that look
+            // changes the signal (so the futex does not sleep) and sees sleeping_ (so it wakes us).
+            const std::uint32_t seen = signal_.load(std::memory_order_seq_cst);
+            sleeping_.store(true, std::memory_order_seq_cst);
+            if (head_.load(std::memory_order_seq_cst) == tail_.load(std::memory_order_relaxed) &&
+                !stop.load(std::memory_order_seq_cst))
+                futex(FUTEX_WAIT_PRIVATE, seen);
+            sleeping_.store(false, std::memory_order_relaxed);
         }
     }
 
     /// Wakes a consumer blocked in waitPop (after setting its stop flag).
-    void wakeConsumer() {
-        signal_.fetch_add(1, std::memory_order_release);
-        signal_.notify_all();
-    }
+    void wakeConsumer() { wake(); }
 
     std::size_t size() const {
         return head_.load(std::memory_order_acquire) - tail_.load(std::memory_order_acquire);
@@ -60,10 +68,21 @@ public:
     static constexpr std::size_t capacity() { return Capacity; }
 
 private:
+    void wake() {
+        signal_.fetch_add(1, std::memory_order_seq_cst);
+        if (sleeping_.load(std::memory_order_seq_cst)) futex(FUTEX_WAKE_PRIVATE, 1);
+    }
+    void futex(int operation, std::uint32_t value) {
+        static_assert(sizeof(std::atomic<std::uint32_t>) == sizeof(std::uint32_t));
+        ::syscall(SYS_futex, reinterpret_cast<std::uint32_t*>(&signal_), operation, value, nullptr, nullptr,
+                  0);
+    }
+
     static constexpr std::size_t kCacheLine = 64;
     alignas(kCacheLine) std::atomic<std::size_t> head_{0};      // next slot to write (producer)
     alignas(kCacheLine) std::atomic<std::size_t> tail_{0};      // next slot to read (consumer)
     alignas(kCacheLine) std::atomic<std::uint32_t> signal_{0};  // changes on every push and wake
+    std::atomic<bool> sleeping_{false};                         // the consumer is in (or near) FUTEX_WAIT
     alignas(kCacheLine) std::array<T, Capacity> slots_{};
 };
 

@@ -61,4 +61,8 @@ long long steadyTimeNs() {
         .count();
 }
 
+void nameThisThread(const char* name) {
+    ::pthread_setname_np(::pthread_self(), name);
+}
+
 }  // namespace maghead::daemon

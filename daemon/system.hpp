@@ -8,6 +8,9 @@ namespace maghead::daemon {
 /// empty on success.
 std::string setRealtimePriority(int priority);
 
+/// Names the calling thread (at most 15 characters), as top -H and ps -L show it.
+void nameThisThread(const char* name);
+
 /// Locks all present and future pages in memory. Returns why the system refused, empty on success.
 std::string lockMemory();
 

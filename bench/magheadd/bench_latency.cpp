@@ -13,6 +13,7 @@
 #include <atomic>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <random>
 #include <sstream>
@@ -90,7 +91,7 @@ double percentile(std::vector<double> values, double fraction) {
     return values[rank];
 }
 
-void runRate(int rate_hz) {
+void runRate(int rate_hz, bool publish_imu) {
     const int master = ::posix_openpt(O_RDWR | O_NOCTTY);
     ::grantpt(master);
     ::unlockpt(master);
@@ -99,6 +100,7 @@ void runRate(int rate_hz) {
     const std::string& folder = directory.path;
     const std::string config = folder + "/magheadd.yaml";
     std::ofstream(config) << "device:\n  read_only: true\n  silence_timeout_s: 5\n"
+                          << "lcm:\n  publish_imu: " << (publish_imu ? "true" : "false") << "\n"
                           << "calibration:\n  file: " << folder << "/calibration.yaml\n";
     maghead::test::ChildProcess daemon(maghead::test::binPath("magheadd"),
                                        {"-c", config, "--device", slave, "--lcm-url", kLcmUrl});
@@ -191,9 +193,28 @@ int main(int argc, char** argv) {
         std::perror("netns-run");
         return 1;
     }
+    // `bench_magheadd_latency [--no-imu] [RATE_HZ ...]`: the rates to run (default 100, 400 and
+    // 2000); --no-imu: the daemon publishes HEADING only (lcm.publish_imu: false).
+    std::vector<int> rates;
+    bool publish_imu = true;
+    for (int i = 1; i < argc; ++i) {
+        if (std::string(argv[i]) == "--no-imu")
+            publish_imu = false;
+        else
+            rates.push_back(std::atoi(argv[i]));
+    }
     std::printf(
-        "magheadd latency: last byte written to the pty -> MAGHEAD_HEADING received (%g s per rate)\n",
-        kSecondsPerRate);
-    for (const int rate : {100, 400, 2000}) runRate(rate);
+        "magheadd latency: last byte written to the pty -> MAGHEAD_HEADING received (%g s per rate%s)\n",
+        kSecondsPerRate, publish_imu ? "" : ", IMU messages off");
+
+    if (rates.empty()) rates = {100, 400, 2000};
+    for (const int rate : rates) {
+        if (rate < 1 || rate > 2000 || 10000 % rate != 0) {
+            std::fprintf(stderr, "bench_magheadd_latency: %d Hz: a rate must divide 10000, up to 2000\n",
+                         rate);
+            return 2;
+        }
+        runRate(rate, publish_imu);
+    }
     return 0;
 }

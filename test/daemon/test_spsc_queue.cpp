@@ -2,6 +2,8 @@
 // and a full queue refuses instead of blocking the producer.
 #include <catch2/catch.hpp>
 
+#include <atomic>
+#include <chrono>
 #include <thread>
 
 #include "spsc_queue.hpp"
@@ -60,4 +62,38 @@ TEST_CASE("a blocked consumer wakes when stopped", "[spsc]") {
     queue.wakeConsumer();
     consumer.join();
     CHECK_FALSE(popped);
+}
+
+TEST_CASE("a consumer that sleeps between elements misses no wake-up", "[spsc]") {
+    // The producer pushes one element at a time with pauses, so the consumer goes to sleep before
+    // nearly every one; a lost wake-up would leave it asleep. A watchdog stops it after 30 s so
+    // that such a bug fails the test instead of hanging it.
+    SpscQueue<int, 8> queue;
+    std::atomic<bool> stop{false};
+    constexpr int kCount = 3000;
+    std::thread producer([&] {
+        for (int i = 0; i < kCount; ++i) {
+            while (!queue.tryPush(i)) std::this_thread::yield();
+            if (i % 3 == 0) std::this_thread::sleep_for(std::chrono::microseconds(50 + i % 200));
+        }
+    });
+    std::atomic<bool> finished{false};
+    std::thread watchdog([&] {
+        for (int waited_ms = 0; waited_ms < 30'000 && !finished.load(); waited_ms += 10)
+            std::this_thread::sleep_for(std::chrono::milliseconds(10));
+        stop.store(true);
+        queue.wakeConsumer();
+    });
+    int received = 0;
+    int value = -1;
+    bool in_order = true;
+    while (received < kCount && queue.waitPop(value, stop)) {
+        in_order = in_order && value == received;
+        ++received;
+    }
+    finished.store(true);
+    producer.join();
+    watchdog.join();
+    CHECK(received == kCount);
+    CHECK(in_order);
 }
