@@ -4,10 +4,13 @@
 #include <catch2/catch.hpp>
 #include <lcm/lcm-cpp.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <map>
+#include <memory>
 #include <sstream>
 #include <thread>
 #include <vector>
@@ -263,4 +266,124 @@ TEST_CASE("an LCM log of MAGHEAD_IMU replayed into magheadd gives the live run's
     }
     CHECK(identical == replayed.headings.size());
     std::filesystem::remove_all(folder);
+}
+
+TEST_CASE("a device gone silent is closed, reopened with backoff, set up again and counted",
+          "[magheadd][sim]") {
+    // The emulated MTi stops sending for 3 s (6 s of device time at twice real time; the port
+    // stays open), then answers again.
+    const Run run = runChain(
+        {"--scenario", "parked", "--hold", "2", "--speed", "2", "--stall-at", "6", "--stall-for", "6"},
+        "device:\n  silence_timeout_s: 0.5\n  reconnect_min_s: 0.1\n  reconnect_max_s: 0.4\n", {}, 40s);
+    INFO(run.daemon_log << run.sim_log);
+    CHECK(run.daemon_exit == 0);
+    REQUIRE_FALSE(run.received.statuses.empty());
+    CHECK(run.received.statuses.back().reconnects >= 1);
+    CHECK(run.daemon_log.find("silent") != std::string::npos);
+    // Headings on both sides of a gap of about the stall.
+    std::int64_t longest_gap_us = 0;
+    std::size_t after_gap = 0;
+    for (std::size_t i = 1; i < run.received.headings.size(); ++i) {
+        const std::int64_t gap = run.received.headings[i].utime - run.received.headings[i - 1].utime;
+        if (gap > longest_gap_us) {
+            longest_gap_us = gap;
+            after_gap = i;
+        }
+    }
+    CHECK(longest_gap_us > 2'500'000);
+    CHECK(after_gap > 100);
+    CHECK(run.received.headings.size() - after_gap > 100);
+}
+
+TEST_CASE("real-time priority and memory locking are applied, or refused with a warning", "[magheadd][sim]") {
+    const TestDirectory directory("realtime");
+    const std::string link = directory.path + "/mti";
+    ChildProcess sim(binPath("maghead-sim"),
+                     {"--scenario", "parked", "--hold", "3", "--pty", "--pty-link", link});
+    for (int i = 0; i < 200 && !std::filesystem::exists(link); ++i) std::this_thread::sleep_for(10ms);
+    REQUIRE(std::filesystem::exists(link));
+    const std::string config = directory.path + "/magheadd.yaml";
+    std::ofstream(config) << "realtime:\n  priority: 20\n  lock_memory: true\n"
+                          << "calibration:\n  file: " << directory.path << "/calibration.yaml\n";
+    ChildProcess daemon(binPath("magheadd"), {"-c", config, "--device", link, "--lcm-url", kLcmUrl});
+    REQUIRE(daemon.waitForOutput("measuring", 10s));
+    // The I/O and estimator threads' scheduling policy, as the kernel reports it (1 = SCHED_FIFO).
+    auto policyOf = [&](const std::string& thread_name) -> int {
+        for (const auto& task :
+             std::filesystem::directory_iterator("/proc/" + std::to_string(daemon.pid()) + "/task")) {
+            std::ifstream comm(task.path() / "comm");
+            std::string name;
+            std::getline(comm, name);
+            if (name != thread_name) continue;
+            std::ifstream stat(task.path() / "stat");
+            std::string text((std::istreambuf_iterator<char>(stat)), std::istreambuf_iterator<char>());
+            std::istringstream fields(text.substr(text.rfind(')') + 2));
+            std::vector<std::string> values{std::istream_iterator<std::string>(fields), {}};
+            return std::stoi(values.at(38));  // field 41 of stat: policy
+        }
+        return -1;
+    };
+    const int io_policy = policyOf("maghead-io");
+    const int estimator_policy = policyOf("maghead-est");
+    const std::string log = daemon.err();
+    INFO(log);
+    REQUIRE(io_policy >= 0);
+    if (log.find("realtime.priority: the system refused") == std::string::npos) {
+        CHECK(io_policy == 1);
+        CHECK(estimator_policy == 1);
+    } else {
+        CHECK(io_policy == 0);  // refused, said so, and runs on as a normal thread
+    }
+    // Memory locking: either the kernel shows the pages locked, or the daemon said it was refused.
+    std::ifstream status("/proc/" + std::to_string(daemon.pid()) + "/status");
+    long locked_kb = 0;
+    for (std::string line; std::getline(status, line);)
+        if (line.rfind("VmLck:", 0) == 0) locked_kb = std::stol(line.substr(6));
+    if (log.find("realtime.lock_memory: the system refused") == std::string::npos)
+        CHECK(locked_kb > 1000);
+    else
+        CHECK(locked_kb == 0);
+    daemon.sendSignal(SIGTERM);
+    CHECK(daemon.waitExit(5s) == 0);
+}
+
+TEST_CASE("two IMUs, two daemons side by side: each on its own channels with its own device",
+          "[magheadd][sim]") {
+    const TestDirectory directory("two-imu");
+    const std::string link = directory.path + "/mti";
+    ChildProcess sim(binPath("maghead-sim"),
+                     {"--scenario", "two-imu", "--hold", "20", "--speed", "4", "--pty", "--pty-link", link});
+    for (int i = 0; i < 200 && !std::filesystem::exists(link + "2"); ++i) std::this_thread::sleep_for(10ms);
+    REQUIRE(std::filesystem::exists(link + "2"));
+    lcm::LCM lcm(kLcmUrl);
+    REQUIRE(lcm.good());
+    Received front, back, unprefixed;
+    lcm.subscribe("FRONT_HEADING", &Received::onHeading, &front);
+    lcm.subscribe("BACK_HEADING", &Received::onHeading, &back);
+    lcm.subscribe("MAGHEAD_HEADING", &Received::onHeading, &unprefixed);
+    std::vector<std::unique_ptr<ChildProcess>> daemons;
+    for (const auto& [prefix, device] : {std::pair{"FRONT_", link}, std::pair{"BACK_", link + "2"}}) {
+        const std::string config = directory.path + "/" + prefix + "magheadd.yaml";
+        std::ofstream(config) << "calibration:\n  file: " << directory.path << "/calibration.yaml\n";
+        daemons.push_back(std::make_unique<ChildProcess>(
+            binPath("magheadd"), std::vector<std::string>{"-c", config, "--device", device,
+                                                          "--channel-prefix", prefix, "--lcm-url", kLcmUrl}));
+    }
+    const auto until = std::chrono::steady_clock::now() + 30s;
+    while (std::chrono::steady_clock::now() < until &&
+           (front.headings.size() < 1000 || back.headings.size() < 1000))
+        lcm.handleTimeout(50);
+    for (auto& daemon : daemons) {
+        daemon->sendSignal(SIGTERM);
+        INFO(daemon->err());
+        CHECK(daemon->waitExit(5s) == 0);
+    }
+    REQUIRE(front.headings.size() >= 1000);
+    REQUIRE(back.headings.size() >= 1000);
+    CHECK(unprefixed.headings.empty());
+    // Each daemon speaks for its own device (maghead-sim numbers the second one id + 1).
+    CHECK(std::all_of(front.headings.begin(), front.headings.end(),
+                      [](const maghead::heading_t& h) { return h.device_id == 0x037003F8; }));
+    CHECK(std::all_of(back.headings.begin(), back.headings.end(),
+                      [](const maghead::heading_t& h) { return h.device_id == 0x037003F9; }));
 }
