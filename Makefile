@@ -2,6 +2,7 @@
 BUILD      ?= build
 BUILD_ASAN ?= build-asan
 JOBS       ?= $(shell nproc)
+TEST_VENV  := $(BUILD)/test-venv
 CMAKE_GEN  := -G Ninja
 
 .PHONY: all deps configure build test test-unit test-asan bench demo eval install format clean
@@ -12,7 +13,8 @@ deps:
 	@scripts/install-deps
 
 $(BUILD)/build.ninja: deps CMakeLists.txt
-	cmake -S . -B $(BUILD) $(CMAKE_GEN) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DMAGHEAD_WERROR=ON
+	cmake -S . -B $(BUILD) $(CMAKE_GEN) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DMAGHEAD_WERROR=ON \
+	    -DMAGHEAD_PYTHON=$(abspath $(TEST_VENV))/bin/python
 
 configure: $(BUILD)/build.ninja
 
@@ -33,7 +35,17 @@ test-asan: deps $(BUILD_ASAN)/build.ninja
 test-unit: build
 	ctest --test-dir $(BUILD) -L unit --output-on-failure -j $(JOBS)
 
-test: build
+# LCM's Python binding for the Python example's test (PyPI; Debian has none). Offline, the
+# test is left out with a warning and the rest runs.
+$(TEST_VENV)/.made: test/python-requirements.txt | deps
+	@mkdir -p $(BUILD)
+	@(python3 -m venv $(TEST_VENV) && $(TEST_VENV)/bin/pip install -q -r test/python-requirements.txt) || \
+	    echo "make: WARNING: could not install test/python-requirements.txt; the Python example's test is off"
+	@touch $@
+
+test: $(TEST_VENV)/.made build
+	cmake -S . -B $(BUILD) > /dev/null  # sees the test venv made after the first configure
+	cmake --build $(BUILD) -j $(JOBS)
 	ctest --test-dir $(BUILD) --output-on-failure -j $(JOBS)
 	$(MAKE) --no-print-directory test-asan
 

@@ -7,8 +7,8 @@ maghead_add_test(test_tools LABEL integration
   LIBS maghead_test_support maghead_lcmtypes PROGRAMS maghead-monitor maghead-calibrate maghead-sim)
 maghead_add_test(test_tools_parts LABEL unit SOURCES test_truth_table.cpp LIBS maghead_tools_common maghead_test_support)
 
-# The Python example runs only where LCM's Python binding is importable (pip install lcm); make test
-# installs nothing. MAGHEAD_PYTHON chooses the interpreter (e.g. a venv's python).
+# The Python example runs only where LCM's Python binding is importable. MAGHEAD_PYTHON chooses the
+# interpreter: `make` passes build/test-venv's, where `make test` installs test/python-requirements.txt.
 set(MAGHEAD_PYTHON python3 CACHE STRING "Python interpreter for the Python example's test")
 execute_process(COMMAND ${MAGHEAD_PYTHON} -c "import lcm" RESULT_VARIABLE python_lcm_missing
   OUTPUT_QUIET ERROR_QUIET)
