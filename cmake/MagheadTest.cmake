@@ -17,6 +17,15 @@ function(maghead_add_test name)
   if(MAGHEAD_SANITIZE AND NOT T_LABEL STREQUAL "unit")
     return()
   endif()
+  # CTest takes a ';' in a test name as a list separator (the case is split and never runs) and
+  # Catch takes a leading '-' as an option: refuse both here rather than lose a test silently.
+  foreach(source ${T_SOURCES})
+    file(READ ${CMAKE_CURRENT_SOURCE_DIR}/${source} text)
+    string(REGEX MATCH "TEST_CASE\\(\"(-|[^\"]*;)[^\"]*\"" bad_name "${text}")
+    if(bad_name)
+      message(FATAL_ERROR "${source}: ${bad_name}: a test name must not contain ';' nor start with '-'")
+    endif()
+  endforeach()
   add_executable(${name} ${T_SOURCES})
   target_link_libraries(${name} PRIVATE maghead_catch_main ${T_LIBS})
   target_compile_definitions(${name} PRIVATE

@@ -115,8 +115,9 @@ TEST_CASE("maghead-calibrate runs the procedure on a live magheadd over LCM and 
     CHECK_FALSE(std::filesystem::exists(configured));
 }
 
-TEST_CASE("SIGHUP and CMD_RELOAD_CONFIG reload the calibration file; a broken one is reported and not used",
-          "[magheadd][commands][reload]") {
+TEST_CASE(
+    "SIGHUP and CMD_RELOAD_CONFIG reload the calibration file, and a broken one is reported and not used",
+    "[magheadd][commands][reload]") {
     const TestDirectory directory("reload");
     const std::string calibration_file = directory.path + "/calibration.yaml";
     LiveDaemon live(directory, {"--scenario", "parked", "--hold", "60", "--seed", "4"},
@@ -252,7 +253,7 @@ TEST_CASE("a serial-to-Ethernet bridge on tcp:// is read like the port, and reco
     CHECK(statuses.messages.back().checksum_errors == 0);
 }
 
-TEST_CASE("--list-ports lists the serial ports that exist and exits 0", "[magheadd]") {
+TEST_CASE("magheadd --list-ports lists the serial ports that exist and exits 0", "[magheadd]") {
     const auto result = maghead::test::runToEnd(binPath("magheadd"), {"--list-ports"});
     INFO(result.out << result.err);
     REQUIRE(result.exit_code == 0);

@@ -126,7 +126,7 @@ TEST_CASE("magheadd calibrates on the emulated MTi and its heading matches the t
                  {"--calibrate"}, 120s);
     INFO(run.daemon_log);
     CHECK(run.daemon_exit == 0);
-    CHECK(run.daemon_log.find("calibration for device 037003F8 saved") != std::string::npos);
+    CHECK(run.daemon_log.find("calibration of device 037003F8 saved") != std::string::npos);
 
     // The configured rate: every 5th of 100 Hz.
     std::size_t in_heading_stage = 0;

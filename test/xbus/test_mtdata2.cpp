@@ -274,7 +274,7 @@ TEST_CASE("missing items are absent, not zero", "[xbus][mtdata2]") {
     CHECK(decodeMtData2(std::span<const std::uint8_t>{}) == MtData2{});
 }
 
-TEST_CASE("unknown ids are skipped and counted; the rest is decoded", "[xbus][mtdata2]") {
+TEST_CASE("unknown ids are skipped and counted, the rest is decoded", "[xbus][mtdata2]") {
     MtData2Builder builder;
     builder.addPacketCounter(1)
         .addRaw(0x9990, {1, 2, 3})
