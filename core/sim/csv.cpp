@@ -3,7 +3,7 @@
 #include <cstdarg>
 #include <cstdio>
 
-#include "sim/rotation.hpp"
+#include "common/rotation.hpp"
 
 namespace maghead::sim {
 

@@ -3,7 +3,7 @@
 #include <cmath>
 #include <stdexcept>
 
-#include "sim/rotation.hpp"
+#include "common/rotation.hpp"
 #include "xbus/bytes.hpp"
 #include "xbus/mtdata2.hpp"
 

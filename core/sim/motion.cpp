@@ -5,8 +5,8 @@
 #include <numbers>
 #include <stdexcept>
 
+#include "common/rotation.hpp"
 #include "sim/random.hpp"
-#include "sim/rotation.hpp"
 
 namespace maghead::sim {
 
@@ -332,8 +332,8 @@ Kinematics Motion::evaluateLeg(const Leg& leg, double t_s) const {
             break;
         case PhaseKind::hand_move: {
             const double tau = u / leg.duration_s;
-            const Eigen::Vector3d rotation = quatLog(leg.q_from.conjugate() * leg.q_to);
-            k.q_nb = (leg.q_from * quatExp(minimumJerk(tau) * rotation)).normalized();
+            const Eigen::Vector3d rotation = rotationVectorOf(leg.q_from.conjugate() * leg.q_to);
+            k.q_nb = (leg.q_from * quatFromRotationVector(minimumJerk(tau) * rotation)).normalized();
             // Lift and lower: down = -h sin^4(pi tau), which starts and ends with zero acceleration.
             const double w = std::numbers::pi / leg.duration_s;
             const double sn = std::sin(std::numbers::pi * tau);
@@ -390,13 +390,13 @@ Kinematics Motion::evaluate(double t_s) const {
     Kinematics k = evaluateLeg(leg, t_s);
     k.phase = static_cast<int>(index);
     if (leg.hand_held && (tremor_angle_.count > 0)) {
-        k.q_nb = (k.q_nb * quatExp(tremor_angle_.value(t_s))).normalized();
+        k.q_nb = (k.q_nb * quatFromRotationVector(tremor_angle_.value(t_s))).normalized();
         k.extra_acc_b += tremor_accel_.value(t_s);
     }
     if (leg.kind == PhaseKind::drive) {
         const double factor = vibrationFactor(k.vel_n.norm());
         if (factor > 0.0) {
-            k.q_nb = (k.q_nb * quatExp(factor * road_angle_.value(t_s))).normalized();
+            k.q_nb = (k.q_nb * quatFromRotationVector(factor * road_angle_.value(t_s))).normalized();
             k.extra_acc_b += factor * (road_accel_.value(t_s) + engine_accel_.value(t_s));
         }
     }

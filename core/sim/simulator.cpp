@@ -4,8 +4,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "common/rotation.hpp"
 #include "geomag/wmm.hpp"
-#include "sim/rotation.hpp"
 
 namespace maghead::sim {
 
@@ -147,7 +147,7 @@ bool Simulator::next(Frame& frame) {
     truth.is_static = k.is_static;
     truth.disturbed = k.disturbance_envelope > 0.0;
     truth.phase = k.phase;
-    truth.omega_b = quatLog(previous_q_nb_.conjugate() * k.q_nb) / dt;
+    truth.omega_b = rotationVectorOf(previous_q_nb_.conjugate() * k.q_nb) / dt;
     if (index_ == 0) truth.omega_b.setZero();
     previous_q_nb_ = k.q_nb;
     const Eigen::Vector3d gravity_n(0.0, 0.0, params_.gravity_mps2);
@@ -200,7 +200,7 @@ bool Simulator::next(Frame& frame) {
 
         const Eigen::Vector3d true_rate_s =
             index_ == 0 ? Eigen::Vector3d::Zero()
-                        : Eigen::Vector3d(quatLog(imu.previous_q_ns.conjugate() * q_ns) / dt);
+                        : Eigen::Vector3d(rotationVectorOf(imu.previous_q_ns.conjugate() * q_ns) / dt);
         imu.previous_q_ns = q_ns;
         // White noise of density N (per sqrt(Hz)) sampled at f has std N sqrt(f).
         ImuSample& sample = out.sample;

@@ -58,7 +58,7 @@ public:
 private:
     void emit(const Vec3& rate_b) {
         // Mid-point attitude keeps the sample consistent with an exact integration.
-        q_ = (q_ * estimation::quatFromRotationVector(rate_b * dt_)).normalized();
+        q_ = (q_ * quatFromRotationVector(rate_b * dt_)).normalized();
         time_us_ += static_cast<std::int64_t>(dt_ * 1e6 + 0.5);
         const Mat3 C = q_.toRotationMatrix();
         TruthSample t;

@@ -5,14 +5,15 @@
 #include <cmath>
 #include <vector>
 
+#include "common/rotation.hpp"
 #include "sim/device.hpp"
-#include "sim/rotation.hpp"
 #include "xbus/framer.hpp"
 #include "xbus/messages.hpp"
 #include "xbus/mtdata2.hpp"
 #include "xbus/session.hpp"
 
 using namespace maghead::sim;
+using maghead::angleBetween;
 namespace xbus = maghead::xbus;
 
 namespace {

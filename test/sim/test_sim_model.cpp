@@ -4,12 +4,14 @@
 #include <cmath>
 #include <vector>
 
-#include "sim/rotation.hpp"
+#include "common/rotation.hpp"
 #include "sim/simulator.hpp"
 
 using maghead::degToRad;
 using maghead::radToDeg;
 using namespace maghead::sim;
+using maghead::angleBetween;
+using maghead::quatFromRotationVector;
 
 namespace {
 
@@ -77,7 +79,7 @@ TEST_CASE("integrating the ideal gyro reproduces the true attitude", "[sim]") {
         double worst = 0.0;
         double total_rotation = 0.0;
         while (sim.next(frame)) {
-            integrated = (integrated * quatExp(frame.imu[0].sample.gyr * dt)).normalized();
+            integrated = (integrated * quatFromRotationVector(frame.imu[0].sample.gyr * dt)).normalized();
             worst = std::max(worst, angleBetween(integrated, frame.imu[0].q_ns));
             total_rotation += frame.imu[0].sample.gyr.norm() * dt;
         }

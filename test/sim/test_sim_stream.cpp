@@ -8,15 +8,16 @@
 #include <string>
 #include <vector>
 
+#include "common/rotation.hpp"
 #include "sim/csv.hpp"
 #include "sim/device.hpp"
-#include "sim/rotation.hpp"
 #include "xbus/framer.hpp"
 #include "xbus/imu_sample.hpp"
 #include "xbus/mtdata2.hpp"
 #include "xbus/sample_tracker.hpp"
 
 using namespace maghead::sim;
+using maghead::angleBetween;
 namespace xbus = maghead::xbus;
 using maghead::degToRad;
 using maghead::radToDeg;
