@@ -7,13 +7,12 @@
 #include <new>
 #include <vector>
 
-#include "support/allocation_counter.hpp"
 #include "estimation/estimator.hpp"
 #include "estimation/hard_iron_filter.hpp"
 #include "estimation/heading_filter.hpp"
 #include "estimation/static_detector.hpp"
 #include "sim/simulator.hpp"
-
+#include "support/allocation_counter.hpp"
 
 using namespace maghead;
 using namespace maghead::estimation;
@@ -103,6 +102,15 @@ int main() {
         p.reference.declination = simulator.earthField_nT().declination_rad;
         Estimator estimator(p);
         measure("whole chain (Estimator: detector+stage1+stage2)", n,
+                [&](std::size_t i) { sink = sink + estimator.update(rec.samples[i]).heading_true; });
+    }
+    {
+        // maghead-offline --mode free's path: detector, online hard iron, stage 2, the output.
+        EstimatorParams p;
+        p.stage2.mode = MotionMode::kFree;
+        p.reference.declination = simulator.earthField_nT().declination_rad;
+        Estimator estimator(p);
+        measure("whole chain, free mode (detector+online HI+stage2)", n,
                 [&](std::size_t i) { sink = sink + estimator.update(rec.samples[i]).heading_true; });
     }
     return sink == 12345.0 ? 1 : 0;

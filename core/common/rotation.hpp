@@ -21,12 +21,16 @@ inline Eigen::Matrix3d skew(const Eigen::Vector3d& v) {
 
 /// exp of a rotation vector (axis * angle, rad): the unit quaternion, exact for any angle.
 inline Eigen::Quaterniond quatFromRotationVector(const Eigen::Vector3d& rotation) {
-    const double angle = rotation.norm();
-    if (angle < 1e-8) {
-        // Taylor series: exact to double precision at these angles, and no division by ~0.
-        const Eigen::Vector3d half = 0.5 * rotation * (1.0 - angle * angle / 24.0);
-        return Eigen::Quaterniond(1.0 - angle * angle / 8.0, half.x(), half.y(), half.z());
+    const double angle2 = rotation.squaredNorm();
+    if (angle2 < 0.01) {
+        // Below 0.1 rad (every gyro step and filter correction) the series in h^2 = angle^2/4,
+        // to h^8, is exact to double precision (next term < 1e-19) and needs no sqrt, sin or cos.
+        const double h2 = 0.25 * angle2;
+        const double w = 1.0 - h2 / 2.0 * (1.0 - h2 / 12.0 * (1.0 - h2 / 30.0 * (1.0 - h2 / 56.0)));
+        const double s = 0.5 * (1.0 - h2 / 6.0 * (1.0 - h2 / 20.0 * (1.0 - h2 / 42.0 * (1.0 - h2 / 72.0))));
+        return Eigen::Quaterniond(w, s * rotation.x(), s * rotation.y(), s * rotation.z());
     }
+    const double angle = std::sqrt(angle2);
     const Eigen::Vector3d axis_sin = rotation * (std::sin(0.5 * angle) / angle);
     return Eigen::Quaterniond(std::cos(0.5 * angle), axis_sin.x(), axis_sin.y(), axis_sin.z());
 }

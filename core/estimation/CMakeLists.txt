@@ -5,3 +5,9 @@ target_sources(maghead_core PRIVATE
   calibration_procedure.cpp
   estimator.cpp
   online_hard_iron.cpp)
+if(NOT MAGHEAD_SANITIZE)
+  # The per-sample path (bench_estimation, maghead-offline): at -O3 GCC unrolls the small
+  # fixed-size Eigen products fully, about 20 % fewer instructions per sample than -O2.
+  set_source_files_properties(heading_filter.cpp online_hard_iron.cpp estimator.cpp static_detector.cpp
+                              TARGET_DIRECTORY maghead_core PROPERTIES COMPILE_OPTIONS "-O3")
+endif()

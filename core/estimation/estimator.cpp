@@ -4,6 +4,8 @@
 #include <cmath>
 #include <numbers>
 
+#include "common/angles.hpp"
+
 namespace maghead::estimation {
 
 const char* toString(EstimatorPhase phase) {
@@ -255,8 +257,9 @@ EstimatorOutput Estimator::computeOutput(const ImuSample& sample) {
             out.valid = true;
             out.q_nb_true = heading_.attitudeTrue();
             out.q_ns_true = heading_.sensorAttitudeTrue();
-            out.heading_true = heading_.headingTrue();
             out.heading_magnetic = heading_.headingMagnetic();
+            // headingTrue() without a second atan2
+            out.heading_true = wrapRadPi(out.heading_magnetic + heading_.reference().declination);
             out.heading_std = heading_.headingStd();
             out.roll = heading_.roll();
             out.pitch = heading_.pitch();

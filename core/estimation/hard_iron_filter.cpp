@@ -163,15 +163,16 @@ HardIronFilter::State HardIronFilter::injected(const StateVector& dx) const {
 template <int M>
 void HardIronFilter::applyUpdate(const Eigen::Matrix<double, M, kStates>& H,
                                  const Eigen::Matrix<double, M, M>& R, const Eigen::Matrix<double, M, 1>& z) {
-    const auto result = kalmanUpdate<kStates, M>(state_.P, H, R, z);
-    if (!result.ok) return;
+    const auto innov = innovation<kStates, M, kStates>(state_.P, 0, H, R, z);
+    if (!innov.ok) return;
+    const StateVector dx = kalmanApply<kStates, M>(state_.P, innov);
     State& s = state_;
-    const Vec3 dphi = result.dx.template segment<3>(kPhi);
+    const Vec3 dphi = dx.template segment<3>(kPhi);
     s.q_corr = (smallAngleQuat(dphi) * s.q_corr).normalized();
-    s.gyr_bias += result.dx.template segment<3>(kGyrBias);
-    s.acc_bias += result.dx.template segment<3>(kAccBias);
-    s.hard_iron += result.dx.template segment<3>(kHardIron);
-    s.field_g += result.dx.template segment<3>(kField);
+    s.gyr_bias += dx.template segment<3>(kGyrBias);
+    s.acc_bias += dx.template segment<3>(kAccBias);
+    s.hard_iron += dx.template segment<3>(kHardIron);
+    s.field_g += dx.template segment<3>(kField);
     resetAttitudeCovariance<kStates>(s.P, kPhi, dphi);
 }
 

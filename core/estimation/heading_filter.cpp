@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numbers>
 
 #include "common/angles.hpp"
 #include "estimation/kalman.hpp"
@@ -41,6 +42,7 @@ HeadingFilter::HeadingFilter(const HeadingFilterParams& params) : params_(params
 
 void HeadingFilter::reset() {
     state_ = State{};
+    c_nb_ = state_.q_nb.toRotationMatrix();
     last_mag_status_ = MagStatus::kNoSample;
     last_mag_nis_ = 0.0;
 }
@@ -49,12 +51,28 @@ void HeadingFilter::setReference(const HeadingReference& reference) {
     reference_ = reference;
     field_n_ = Vec3(reference.intensity * std::cos(reference.inclination), 0.0,
                     reference.intensity * std::sin(reference.inclination));
+    q_declination_ = Quat(Eigen::AngleAxisd(reference.declination, Vec3::UnitZ()));
+    const double half_pi = 0.5 * std::numbers::pi;
+    const double high = reference.inclination + params_.gate_dip_rad;
+    const double low = reference.inclination - params_.gate_dip_rad;
+    dip_sin_high_ = high >= half_pi ? 2.0 : std::sin(high);  // 2: no |m| can exceed it
+    dip_sin_low_ = low <= -half_pi ? -2.0 : std::sin(low);
+}
+
+void HeadingFilter::setState(const State& state) {
+    state_ = state;
+    c_nb_ = state_.q_nb.toRotationMatrix();
+}
+
+void HeadingFilter::setAttitude(const Quat& q_nb) {
+    state_.q_nb = q_nb.normalized();
+    c_nb_ = state_.q_nb.toRotationMatrix();
 }
 
 void HeadingFilter::initialize(const Quat& q_nb, std::int64_t time_us) {
     state_ = State{};
     state_.initialized = true;
-    state_.q_nb = q_nb.normalized();
+    setAttitude(q_nb);
     state_.last_time_us = time_us;
     Covariance& P = state_.P;
     P.setZero();
@@ -66,7 +84,7 @@ void HeadingFilter::initialize(const Quat& q_nb, std::int64_t time_us) {
 }
 
 Quat HeadingFilter::attitudeTrue() const {
-    return (Quat(rotationAboutDown(reference_.declination)) * state_.q_nb).normalized();
+    return (q_declination_ * state_.q_nb).normalized();
 }
 
 Quat HeadingFilter::sensorAttitudeTrue() const {
@@ -74,7 +92,7 @@ Quat HeadingFilter::sensorAttitudeTrue() const {
 }
 
 double HeadingFilter::headingMagnetic() const {
-    return headingOf(state_.q_nb.toRotationMatrix());
+    return headingOf(c_nb_);
 }
 
 double HeadingFilter::headingTrue() const {
@@ -84,7 +102,7 @@ double HeadingFilter::headingTrue() const {
 Eigen::Matrix<double, 1, 3> HeadingFilter::headingJacobian() const {
     // psi = atan2(c_y, c_x) with c = C e1 and dc = phi x c:
     // d psi = (phi_z h^2 - c_z (c_x phi_x + c_y phi_y)) / h^2, h^2 = c_x^2 + c_y^2.
-    const Vec3 c = state_.q_nb.toRotationMatrix().col(0);
+    const Vec3 c = c_nb_.col(0);
     const double h2 = std::max(c.x() * c.x() + c.y() * c.y(), 1e-9);
     Eigen::Matrix<double, 1, 3> J;
     J << -c.z() * c.x() / h2, -c.z() * c.y() / h2, 1.0;
@@ -97,36 +115,41 @@ double HeadingFilter::headingStd() const {
 }
 
 double HeadingFilter::roll() const {
-    return rollOf(state_.q_nb.toRotationMatrix());
+    return rollOf(c_nb_);
 }
 double HeadingFilter::pitch() const {
-    return pitchOf(state_.q_nb.toRotationMatrix());
+    return pitchOf(c_nb_);
 }
 
 double HeadingFilter::rollStd() const {
-    const Vec3 axis = state_.q_nb.toRotationMatrix().col(0);  // roll turns about body x
+    const Vec3 axis = c_nb_.col(0);  // roll turns about body x
     return std::sqrt(std::max(0.0, axis.dot(state_.P.block<3, 3>(kPhi, kPhi) * axis)));
 }
 
 double HeadingFilter::pitchStd() const {
-    const Vec3 axis = state_.q_nb.toRotationMatrix().col(1);  // pitch turns about body y
+    const Vec3 axis = c_nb_.col(1);  // pitch turns about body y
     return std::sqrt(std::max(0.0, axis.dot(state_.P.block<3, 3>(kPhi, kPhi) * axis)));
 }
 
 void HeadingFilter::propagate(const Vec3& gyr_b, double dt) {
     State& s = state_;
-    const Mat3 C = s.q_nb.toRotationMatrix();
-    s.q_nb = (s.q_nb * quatFromRotationVector((gyr_b - s.residual_gyr_bias) * dt)).normalized();
+    // P <- F P F^T + Q with F = [[I, A], [0, I]], A = -C dt, blockwise on the 3x3 blocks:
+    // P_ab <- P_ab + A P_bb, P_aa <- P_aa + A P_ba + P_ab(new) A^T, P_bb unchanged.
     Covariance& P = s.P;
-    const Mat3 A = -C * dt;
-    const Eigen::Matrix<double, 3, kStates> bias_rows = P.middleRows<3>(kBias);
-    P.middleRows<3>(kPhi) += A * bias_rows;
-    const Eigen::Matrix<double, kStates, 3> bias_cols = P.middleCols<3>(kBias);
-    P.middleCols<3>(kPhi) += bias_cols * A.transpose();
+    const Mat3 A = -c_nb_ * dt;
+    Mat3 P_ab = P.block<3, 3>(kPhi, kBias);
+    P_ab.noalias() += A.lazyProduct(P.block<3, 3>(kBias, kBias));
+    Mat3 P_aa = P.block<3, 3>(kPhi, kPhi);
+    P_aa.noalias() += A.lazyProduct(P.block<3, 3>(kBias, kPhi));
+    P_aa.noalias() += P_ab.lazyProduct(A.transpose());
+    P.block<3, 3>(kPhi, kPhi) = 0.5 * (P_aa + P_aa.transpose());
+    P.block<3, 3>(kPhi, kBias) = P_ab;
+    P.block<3, 3>(kBias, kPhi) = P_ab.transpose();
     const double qa = params_.gyr_noise_density * params_.gyr_noise_density * dt;
     const double qb = params_.gyr_bias_walk * params_.gyr_bias_walk * dt;
-    P.block<3, 3>(kPhi, kPhi).diagonal().array() += qa;
-    P.block<3, 3>(kBias, kBias).diagonal().array() += qb;
+    P.diagonal().head<3>().array() += qa;
+    P.diagonal().tail<3>().array() += qb;
+    setAttitude(s.q_nb * quatFromRotationVector((gyr_b - s.residual_gyr_bias) * dt));
 }
 
 HeadingFilter::State HeadingFilter::injected(const StateVector& dx) const {
@@ -137,44 +160,55 @@ HeadingFilter::State HeadingFilter::injected(const StateVector& dx) const {
 }
 
 template <int M>
-void HeadingFilter::applyUpdate(const Eigen::Matrix<double, M, kStates>& H,
-                                const Eigen::Matrix<double, M, M>& R, const Eigen::Matrix<double, M, 1>& z) {
-    const auto result = kalmanUpdate<kStates, M>(state_.P, H, R, z);
-    if (!result.ok) return;
-    const Vec3 dphi = result.dx.template segment<3>(kPhi);
-    state_.q_nb = (smallAngleQuat(dphi) * state_.q_nb).normalized();
-    state_.residual_gyr_bias += result.dx.template segment<3>(kBias);
+void HeadingFilter::applyUpdate(const KalmanInnovation<kStates, M>& innovation) {
+    if (!innovation.ok) return;
+    const StateVector dx = kalmanApply<kStates, M>(state_.P, innovation);
+    const Vec3 dphi = dx.template segment<3>(kPhi);
+    // [1, dphi/2] * q, normalised once by setAttitude.
+    setAttitude(Quat(1.0, 0.5 * dphi.x(), 0.5 * dphi.y(), 0.5 * dphi.z()) * state_.q_nb);
+    state_.residual_gyr_bias += dx.template segment<3>(kBias);
     resetAttitudeCovariance<kStates>(state_.P, kPhi, dphi);
 }
 
+void HeadingFilter::accUpdate(const Vec3& acc_b, double std) {
+    // In the n frame (z rotated by C, R isotropic so unchanged): z = C f_b - (-g_n) = [(-g_n) x] phi.
+    // Its down row is zero in H (tilt cannot change the vertical), so two rows carry it all:
+    // z_xy = (C f_b)_xy = [[0, g], [-g, 0]] phi_xy.
+    const double g = params_.gravity;
+    Eigen::Matrix2d H;
+    H << 0.0, g, -g, 0.0;
+    const Eigen::Matrix2d R = Eigen::Matrix2d::Identity() * (std * std);
+    const Eigen::Vector2d z = (c_nb_ * acc_b).head<2>();
+    applyUpdate<2>(innovation<kStates, 2, 2>(state_.P, kPhi, H, R, z));
+}
+
 Vec3 HeadingFilter::predictAcc() const {
-    return state_.q_nb.toRotationMatrix().transpose() * Vec3(0.0, 0.0, -params_.gravity);
+    return c_nb_.transpose() * Vec3(0.0, 0.0, -params_.gravity);
 }
 
 Vec3 HeadingFilter::predictMag() const {
-    return state_.q_nb.toRotationMatrix().transpose() * field_n_;
+    return c_nb_.transpose() * field_n_;
 }
 
 Eigen::Vector2d HeadingFilter::predictLevel() const {
-    const Vec3 down_axis = state_.q_nb.toRotationMatrix().col(2);  // body z in n
+    const Vec3 down_axis = c_nb_.col(2);  // body z in n
     return down_axis.head<2>();
 }
 
 Eigen::Matrix<double, 3, HeadingFilter::kStates> HeadingFilter::accJacobian() const {
     Eigen::Matrix<double, 3, kStates> H = Eigen::Matrix<double, 3, kStates>::Zero();
-    H.block<3, 3>(0, kPhi) =
-        state_.q_nb.toRotationMatrix().transpose() * skew(Vec3(0.0, 0.0, -params_.gravity));
+    H.block<3, 3>(0, kPhi) = c_nb_.transpose() * skew(Vec3(0.0, 0.0, -params_.gravity));
     return H;
 }
 
 Eigen::Matrix<double, 3, HeadingFilter::kStates> HeadingFilter::magJacobian() const {
     Eigen::Matrix<double, 3, kStates> H = Eigen::Matrix<double, 3, kStates>::Zero();
-    H.block<3, 3>(0, kPhi) = state_.q_nb.toRotationMatrix().transpose() * skew(field_n_);
+    H.block<3, 3>(0, kPhi) = c_nb_.transpose() * skew(field_n_);
     return H;
 }
 
 Eigen::Matrix<double, 2, HeadingFilter::kStates> HeadingFilter::levelJacobian() const {
-    const Vec3 down_axis = state_.q_nb.toRotationMatrix().col(2);
+    const Vec3 down_axis = c_nb_.col(2);
     Eigen::Matrix<double, 2, kStates> H = Eigen::Matrix<double, 2, kStates>::Zero();
     H.block<2, 3>(0, kPhi) = (-skew(down_axis)).topRows<2>();  // d(phi x u) = -[u x] phi
     return H;
@@ -187,25 +221,26 @@ MagStatus HeadingFilter::magUpdate(const Vec3& mag_b, double dt) {
         state_.nis_reject_time = 0.0;
         return MagStatus::kRejectedNorm;
     }
+    const Vec3 m_n = c_nb_ * mag_b;
     if (params_.gate_dip && norm > 0.0) {
-        const Vec3 m_n = state_.q_nb * mag_b;
-        const double dip = std::asin(std::clamp(m_n.z() / norm, -1.0, 1.0));
-        if (std::abs(dip - reference_.inclination) > params_.gate_dip_rad) {
+        // |asin(m_z / |m|) - I| > gate, as bounds on m_z (asin is monotonic): no asin per sample.
+        if (m_n.z() > dip_sin_high_ * norm || m_n.z() < dip_sin_low_ * norm) {
             state_.nis_reject_time = 0.0;
             return MagStatus::kRejectedDip;
         }
     }
+    // In the n frame (z rotated by C, R isotropic so unchanged): z = C m_b - m_n = [m_n x] phi.
     const double sigma = params_.mag_noise_rel * (F > 0.0 ? F : norm);
     const Mat33 R = Mat33::Identity() * (sigma * sigma);
-    const Vec3z z = mag_b - predictMag();
-    const Eigen::Matrix<double, 3, kStates> H = magJacobian();
-    last_mag_nis_ = normalisedInnovation<kStates, 3>(state_.P, H, R, z);
+    const Vec3z z = m_n - field_n_;
+    const auto innov = innovation<kStates, 3, 3>(state_.P, kPhi, skew(field_n_), R, z);
+    last_mag_nis_ = innov.nis;
     if (params_.gate_nis && last_mag_nis_ > params_.gate_nis_threshold) {
         state_.nis_reject_time += dt;
         if (state_.nis_reject_time < params_.nis_lockout_s) return MagStatus::kRejectedInnovation;
     }
     state_.nis_reject_time = 0.0;
-    applyUpdate<3>(H, R, z);
+    applyUpdate<3>(innov);
     return MagStatus::kUsed;
 }
 
@@ -232,30 +267,22 @@ MagStatus HeadingFilter::update(const ImuSample& sample, bool at_rest) {
     if (sample.has_gyr && dt > 0.0) propagate(gyr_b, dt);
 
     if (at_rest) {
-        if (sample.has_gyr) {
-            Eigen::Matrix<double, 3, kStates> H = Eigen::Matrix<double, 3, kStates>::Zero();
-            H.block<3, 3>(0, kBias).setIdentity();
+        if (sample.has_gyr) {  // zero rate: H = [0 I], so P H^T is the bias column block
             const Mat33 R = Mat33::Identity() * (params_.gyr_rest_std * params_.gyr_rest_std);
             const Vec3z z = gyr_b - state_.residual_gyr_bias;
-            applyUpdate<3>(H, R, z);
+            const Eigen::Matrix<double, kStates, 3> PHt = state_.P.middleCols<3>(kBias);
+            applyUpdate<3>(innovationOf<kStates, 3>(PHt, PHt.middleRows<3>(kBias), R, z));
         }
-        if (sample.has_acc) {
-            const Mat33 R = Mat33::Identity() * (params_.acc_rest_std * params_.acc_rest_std);
-            const Vec3z z = acc_b - predictAcc();
-            applyUpdate<3>(accJacobian(), R, z);
-        }
+        if (sample.has_acc) accUpdate(acc_b, params_.acc_rest_std);
     } else if (params_.mode == MotionMode::kVehicle) {
         const Eigen::Matrix2d R = Eigen::Matrix2d::Identity() * (params_.level_std * params_.level_std);
         const Eigen::Vector2d z = -predictLevel();
-        applyUpdate<2>(levelJacobian(), R, z);
+        const Eigen::Matrix<double, 2, 3> H = (-skew(c_nb_.col(2))).topRows<2>();
+        applyUpdate<2>(innovation<kStates, 2, 3>(state_.P, kPhi, H, R, z));
     } else if (sample.has_acc) {
         const bool near_gravity = std::abs(acc_b.norm() - params_.gravity) < params_.free_acc_norm_tolerance;
         const bool slow = (gyr_b - state_.residual_gyr_bias).norm() < params_.free_max_rate;
-        if (near_gravity && slow) {
-            const Mat33 R = Mat33::Identity() * (params_.free_acc_std * params_.free_acc_std);
-            const Vec3z z = acc_b - predictAcc();
-            applyUpdate<3>(accJacobian(), R, z);
-        }
+        if (near_gravity && slow) accUpdate(acc_b, params_.free_acc_std);
     }
 
     last_mag_status_ = sample.has_mag ? magUpdate(mag_b, dt) : MagStatus::kNoSample;

@@ -5,6 +5,7 @@
 
 #include "common/imu_sample.hpp"
 #include "estimation/calibration.hpp"
+#include "estimation/kalman.hpp"
 #include "estimation/rotation.hpp"
 
 namespace maghead::estimation {
@@ -39,6 +40,10 @@ enum class MotionMode : std::uint8_t {
 ///   always       mag        z = m_b - C^T m_n       = C^T [m_n x] phi + n   (when the gate passes)
 ///   moving       vehicle: level  z = -(C e3)_xy     = -[(C e3) x]_xy phi + n (flat road, std level_std)
 ///                free:    accel as static, std free_acc_std, when ||f| - g| and |w| are small.
+/// The accel and mag residuals are used rotated into n (z_n = C z, H_n = C H = [v x] on phi;
+/// R is isotropic, so unchanged): the same update, with H on three states only; the accel's
+/// down row is zero in H_n and is dropped. test_heading_filter_updates.cpp holds each update
+/// against the textbook one in the body frame.
 /// After each update phi is folded into q (q <- [1, phi/2] * q, normalised), phi reset to zero
 /// and P transformed by G = I + 1/2 [phi x] on the attitude block (consistent reset).
 /// Magnetometer gate (each check can be switched off): norm | |m_b| - F | / F, dip against I,
@@ -128,7 +133,7 @@ public:
     double lastMagNis() const { return last_mag_nis_; }
 
     const State& state() const { return state_; }
-    void setState(const State& state) { state_ = state; }
+    void setState(const State& state);
     void reset();
     const HeadingFilterParams& params() const { return params_; }
 
@@ -144,9 +149,10 @@ public:
 
 private:
     void propagate(const Vec3& gyr_b, double dt);
+    void setAttitude(const Quat& q_nb);  ///< q_nb and its rotation matrix, together
     template <int M>
-    void applyUpdate(const Eigen::Matrix<double, M, kStates>& H, const Eigen::Matrix<double, M, M>& R,
-                     const Eigen::Matrix<double, M, 1>& z);
+    void applyUpdate(const KalmanInnovation<kStates, M>& innovation);
+    void accUpdate(const Vec3& acc_b, double std);
     MagStatus magUpdate(const Vec3& mag_b, double dt);
 
     HeadingFilterParams params_;
@@ -154,7 +160,11 @@ private:
     HeadingReference reference_;
     Vec3 field_n_ = Vec3::UnitX();
     Quat q_bs_ = Quat::Identity();
+    Quat q_declination_ = Quat::Identity();  ///< about down by the declination: magnetic to true
+    double dip_sin_high_ = 2.0;              ///< sin(I + gate_dip_rad), the dip gate's bounds on m_z / |m|
+    double dip_sin_low_ = -2.0;              ///< sin(I - gate_dip_rad)
     State state_;
+    Mat3 c_nb_ = Mat3::Identity();  ///< state_.q_nb as a matrix, kept with it (setAttitude)
     MagStatus last_mag_status_ = MagStatus::kNoSample;
     double last_mag_nis_ = 0.0;
 };

@@ -1,52 +1,118 @@
 #pragma once
 
-// The Kalman update shared by both stages: fixed sizes, no heap. P <- P - K S K^T, written as
-// P - K (P H^T)^T and symmetrised: O(N^2 M) instead of the Joseph form's O(N^3), which cost
-// most of the time per sample; in double precision and with P re-symmetrised it stays PSD for
-// these small, well-conditioned filters (the tests watch the filters' consistency).
+// The Kalman update shared by the filters: fixed sizes, no heap.
+//
+// Cost per sample is what matters here (a 3-row update runs on every sample), so:
+// - an observation names the columns its H touches (H = [0 .. H_block .. 0]; most of ours see
+//   3 or 6 of 6 to 15 states) and the products skip the zeros;
+// - S (M <= 3 rows) is inverted in closed form after a positive-definiteness test (Sylvester's
+//   criterion), where Eigen's LLT solve goes through its general triangular solver;
+// - products are coefficient-based (lazyProduct): at these sizes Eigen's blocked GEMM path
+//   costs more in packing than it saves;
+// - P <- P - K S K^T is computed as P - K (P H^T)^T on the upper triangle and mirrored, so P
+//   stays exactly symmetric at O(N^2 M / 2) instead of the Joseph form's O(N^3). In double
+//   precision it stays PSD for these small, well-conditioned filters (the tests watch the
+//   filters' consistency).
+// - the innovation (S^-1, NIS) is computed once and shared by the gate and the update.
 
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
 
 namespace maghead::estimation {
 
-template <int N, int M>
-struct KalmanInnovation {
-    Eigen::Matrix<double, N, 1> dx;  ///< state correction
-    double nis = 0.0;                ///< normalised innovation squared z^T S^-1 z (chi2, M dof)
-    bool ok = false;                 ///< false when S is not positive definite (no update done)
-};
-
-/// Innovation test without an update: the NIS of z under H, R and P (a gate looks at it first).
-template <int N, int M>
-double normalisedInnovation(const Eigen::Matrix<double, N, N>& P, const Eigen::Matrix<double, M, N>& H,
-                            const Eigen::Matrix<double, M, M>& R, const Eigen::Matrix<double, M, 1>& z) {
-    const Eigen::Matrix<double, M, M> S = H * P * H.transpose() + R;
-    const Eigen::LLT<Eigen::Matrix<double, M, M>> llt(S);
-    if (llt.info() != Eigen::Success) return -1.0;
-    return z.dot(llt.solve(z));
+/// S^-1 of a symmetric M x M matrix, false unless S is positive definite. Closed form for
+/// M <= 3 (only the upper triangle of S is read), LLT beyond.
+template <int M>
+bool invertSymmetricPositive(const Eigen::Matrix<double, M, M>& S, Eigen::Matrix<double, M, M>& S_inv) {
+    if constexpr (M == 1) {
+        if (!(S(0, 0) > 0.0)) return false;
+        S_inv(0, 0) = 1.0 / S(0, 0);
+        return true;
+    } else if constexpr (M == 2) {
+        const double det = S(0, 0) * S(1, 1) - S(0, 1) * S(0, 1);
+        if (!(S(0, 0) > 0.0) || !(det > 0.0)) return false;
+        const double inv_det = 1.0 / det;
+        S_inv(0, 0) = S(1, 1) * inv_det;
+        S_inv(1, 1) = S(0, 0) * inv_det;
+        S_inv(0, 1) = -S(0, 1) * inv_det;
+        S_inv(1, 0) = S_inv(0, 1);
+        return true;
+    } else if constexpr (M == 3) {
+        const double a = S(0, 0), b = S(0, 1), c = S(0, 2), d = S(1, 1), e = S(1, 2), f = S(2, 2);
+        const double c00 = d * f - e * e;  // cofactors of the symmetric matrix
+        const double c01 = c * e - b * f;
+        const double c02 = b * e - c * d;
+        const double det = a * c00 + b * c01 + c * c02;
+        if (!(a > 0.0) || !(a * d - b * b > 0.0) || !(det > 0.0)) return false;
+        const double inv_det = 1.0 / det;
+        S_inv(0, 0) = c00 * inv_det;
+        S_inv(0, 1) = S_inv(1, 0) = c01 * inv_det;
+        S_inv(0, 2) = S_inv(2, 0) = c02 * inv_det;
+        S_inv(1, 1) = (a * f - c * c) * inv_det;
+        S_inv(1, 2) = S_inv(2, 1) = (b * c - a * e) * inv_det;
+        S_inv(2, 2) = (a * d - b * b) * inv_det;
+        return true;
+    } else {
+        const Eigen::LLT<Eigen::Matrix<double, M, M>> llt(S);
+        if (llt.info() != Eigen::Success) return false;
+        S_inv = llt.solve(Eigen::Matrix<double, M, M>::Identity());
+        return true;
+    }
 }
 
-/// P <- P - K S K^T, returns dx = K z.
+/// What an observation z = H x + v (v ~ N(0, R)) says against the prior P, before any update:
+/// the gate reads nis, the update reuses PHt and S^-1.
 template <int N, int M>
-KalmanInnovation<N, M> kalmanUpdate(Eigen::Matrix<double, N, N>& P, const Eigen::Matrix<double, M, N>& H,
+struct KalmanInnovation {
+    Eigen::Matrix<double, N, M> PHt;    ///< P H^T
+    Eigen::Matrix<double, M, M> S;      ///< H P H^T + R
+    Eigen::Matrix<double, M, M> S_inv;  ///< S^-1
+    Eigen::Matrix<double, M, 1> z;      ///< the innovation
+    double nis = -1.0;                  ///< z^T S^-1 z (chi2, M dof); -1 when S is not positive definite
+    bool ok = false;                    ///< false when S is not positive definite (do not update)
+};
+
+/// The innovation from P H^T and H P H^T, for callers whose H makes these a sum of blocks.
+template <int N, int M>
+KalmanInnovation<N, M> innovationOf(const Eigen::Matrix<double, N, M>& PHt,
+                                    const Eigen::Matrix<double, M, M>& HPHt,
                                     const Eigen::Matrix<double, M, M>& R,
                                     const Eigen::Matrix<double, M, 1>& z) {
     KalmanInnovation<N, M> out;
-    const Eigen::Matrix<double, N, M> PHt = P * H.transpose();
-    const Eigen::Matrix<double, M, M> S = H * PHt + R;
-    const Eigen::LLT<Eigen::Matrix<double, M, M>> llt(S);
-    if (llt.info() != Eigen::Success) {
-        out.dx.setZero();
-        return out;
-    }
-    const Eigen::Matrix<double, N, M> K = llt.solve(PHt.transpose()).transpose();
-    out.dx = K * z;
-    out.nis = z.dot(llt.solve(z));
-    P.noalias() -= K * PHt.transpose();
-    P = 0.5 * (P + P.transpose()).eval();
-    out.ok = true;
+    out.PHt = PHt;
+    out.S = HPHt + R;
+    out.z = z;
+    out.ok = invertSymmetricPositive<M>(out.S, out.S_inv);
+    if (out.ok) out.nis = z.dot(out.S_inv * z);
     return out;
+}
+
+/// The innovation of z under H = [0 .. H_block .. 0], H_block on the states [first, first + K).
+template <int N, int M, int K>
+KalmanInnovation<N, M> innovation(const Eigen::Matrix<double, N, N>& P, int first,
+                                  const Eigen::Matrix<double, M, K>& H_block,
+                                  const Eigen::Matrix<double, M, M>& R,
+                                  const Eigen::Matrix<double, M, 1>& z) {
+    Eigen::Matrix<double, N, M> PHt;
+    PHt.noalias() = P.template middleCols<K>(first).lazyProduct(H_block.transpose());
+    Eigen::Matrix<double, M, M> HPHt;
+    HPHt.noalias() = H_block.lazyProduct(PHt.template middleRows<K>(first));
+    return innovationOf<N, M>(PHt, HPHt, R, z);
+}
+
+/// The update of an innovation that passed its gate: P <- P - K (P H^T)^T with K = P H^T S^-1,
+/// returns dx = K z. Does nothing (returns zero) when the innovation is not ok.
+template <int N, int M>
+Eigen::Matrix<double, N, 1> kalmanApply(Eigen::Matrix<double, N, N>& P, const KalmanInnovation<N, M>& in) {
+    if (!in.ok) return Eigen::Matrix<double, N, 1>::Zero();
+    Eigen::Matrix<double, N, M> K;
+    K.noalias() = in.PHt.lazyProduct(in.S_inv);
+    P.noalias() -= K.lazyProduct(in.PHt.transpose());
+    // K (P H^T)^T is symmetric in exact arithmetic: keep P exactly so (lower from upper).
+    for (int j = 0; j < N; ++j) {
+        for (int i = j + 1; i < N; ++i) P(i, j) = P(j, i);
+    }
+    return K * in.z;
 }
 
 /// The covariance reset after folding the attitude error phi (rows/cols [i0, i0+3)) into q:
@@ -54,18 +120,26 @@ KalmanInnovation<N, M> kalmanUpdate(Eigen::Matrix<double, N, N>& P, const Eigen:
 /// phi+ = phi - dphi + 1/2 dphi x phi to first order, so G = I + 1/2 [dphi x] (Sola 2017, 7.2).
 template <int N>
 void resetAttitudeCovariance(Eigen::Matrix<double, N, N>& P, int i0, const Eigen::Vector3d& dphi) {
-    // G differs from I only in the attitude block: transform those rows, then those columns.
+    // P <- G P G^T with G = I except on the attitude block, where G x = x + 1/2 dphi x x:
+    // the attitude rows against each other state are turned by G (and mirrored), the
+    // attitude block becomes G P_aa G^T.
+    const Eigen::Vector3d half = 0.5 * dphi;
+    for (int j = 0; j < N; ++j) {
+        if (j >= i0 && j < i0 + 3) continue;
+        Eigen::Vector3d column = P.col(j).template segment<3>(i0);
+        column += half.cross(column);
+        P.col(j).template segment<3>(i0) = column;
+        P.row(j).template segment<3>(i0) = column.transpose();
+    }
     Eigen::Matrix3d g = Eigen::Matrix3d::Identity();
-    g(0, 1) = -0.5 * dphi.z();
-    g(0, 2) = 0.5 * dphi.y();
-    g(1, 0) = 0.5 * dphi.z();
-    g(1, 2) = -0.5 * dphi.x();
-    g(2, 0) = -0.5 * dphi.y();
-    g(2, 1) = 0.5 * dphi.x();
-    const Eigen::Matrix<double, 3, N> rows = g * P.template middleRows<3>(i0);
-    P.template middleRows<3>(i0) = rows;
-    const Eigen::Matrix<double, N, 3> cols = P.template middleCols<3>(i0) * g.transpose();
-    P.template middleCols<3>(i0) = cols;
+    g(0, 1) = -half.z();
+    g(0, 2) = half.y();
+    g(1, 0) = half.z();
+    g(1, 2) = -half.x();
+    g(2, 0) = -half.y();
+    g(2, 1) = half.x();
+    const Eigen::Matrix3d attitude = P.template block<3, 3>(i0, i0);
+    P.template block<3, 3>(i0, i0) = g * attitude * g.transpose();
 }
 
 }  // namespace maghead::estimation

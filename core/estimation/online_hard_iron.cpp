@@ -95,50 +95,55 @@ void OnlineHardIron::reacquire(const Vec3& mag) {
 
 void OnlineHardIron::propagate(const Vec3& gyr, bool at_rest, double dt) {
     const double scale = state_.field_scale;
-    Covariance Q = Covariance::Zero();
-    Mat3 F_hbg = Mat3::Zero();
-    Mat3 R_step = Mat3::Identity();
-    const Vec3 h = state_.field_s;
-    const double h2 = h.squaredNorm();
+    Covariance& P = state_.P;
+    // Q is block diagonal: add it block by block (no 9x9 temporary).
+    const double field_walk = std::pow(params_.field_walk_rel * scale, 2) * dt;
+    const double hard_iron_walk = std::pow(params_.hard_iron_walk_rel * scale, 2) * dt;
+    const double bias_walk = params_.gyr_bias_walk * params_.gyr_bias_walk * dt;
     if (!at_rest) {
+        const Vec3 h = state_.field_s;
+        const double h2 = h.squaredNorm();
         const Vec3 step = (gyr - state_.gyr_bias) * dt;
         // The field turns against the sensor: h_{k+1} = R(step)^T h_k.
-        R_step = quatFromRotationVector(step).toRotationMatrix();
-        state_.field_s = R_step.transpose() * h;
-        F_hbg = -skew(state_.field_s) * dt;  // d h_{k+1} / d b_g (first order)
+        const Mat3 Rt = quatFromRotationVector(step).toRotationMatrix().transpose();
+        state_.field_s = Rt * h;
+        const Mat3 F_hbg = -skew(state_.field_s) * dt;  // d h_{k+1} / d b_g (first order)
+
+        // P <- F P F^T with F = [[Rt 0 F_hbg]; [0 I 0]; [0 0 I]], blockwise: only the h rows
+        // and columns change. With r = the new h rows of F P (3 x 9):
+        // P_hh = r_h Rt^T + r_g F_hbg^T, P_hb = r_b, P_hg = r_g, and the mirror images.
+        Eigen::Matrix<double, 3, kStates> r;
+        r.noalias() = Rt.lazyProduct(P.topRows<3>());
+        r.noalias() += F_hbg.lazyProduct(P.bottomRows<3>());
+        Mat3 P_hh;
+        P_hh.noalias() = r.leftCols<3>().lazyProduct(Rt.transpose());
+        P_hh.noalias() += r.rightCols<3>().lazyProduct(F_hbg.transpose());
+        P.block<3, 3>(0, 0) = P_hh;
+        P.block<3, 6>(0, 3) = r.rightCols<6>();
+        P.block<6, 3>(3, 0) = r.rightCols<6>().transpose();
+
         const double angle_var = params_.gyr_noise_density * params_.gyr_noise_density * dt +
                                  std::pow(params_.gyr_scale_error * step.norm(), 2);
         const Vec3 u = h2 > 0.0 ? Vec3(state_.field_s / std::sqrt(h2)) : Vec3::Zero();
-        Q.block<3, 3>(0, 0) = angle_var * h2 * (Mat3::Identity() - u * u.transpose());
+        P.block<3, 3>(0, 0).noalias() += (angle_var * h2) * (Mat3::Identity() - u * u.transpose());
     }
-    Q.block<3, 3>(0, 0) += Mat3::Identity() * (std::pow(params_.field_walk_rel * scale, 2) * dt);
-    Q.block<3, 3>(3, 3) = Mat3::Identity() * (std::pow(params_.hard_iron_walk_rel * scale, 2) * dt);
-    Q.block<3, 3>(6, 6) = Mat3::Identity() * (params_.gyr_bias_walk * params_.gyr_bias_walk * dt);
-
-    // P <- F P F^T + Q with F = [[R^T 0 F_hbg]; [0 I 0]; [0 0 I]], written blockwise (no 9x9 product).
-    Covariance& P = state_.P;
-    if (!at_rest) {
-        const Mat3 Rt = R_step.transpose();
-        // Rows of h: new_h_row = Rt * P_h_row + F_hbg * P_bg_row.
-        const Eigen::Matrix<double, 3, kStates> rows = Rt * P.topRows<3>() + F_hbg * P.bottomRows<3>();
-        P.topRows<3>() = rows;
-        const Eigen::Matrix<double, kStates, 3> cols =
-            P.leftCols<3>() * Rt.transpose() + P.rightCols<3>() * F_hbg.transpose();
-        P.leftCols<3>() = cols;
-    }
-    P += Q;
+    P.diagonal().head<3>().array() += field_walk;
+    P.diagonal().segment<3>(3).array() += hard_iron_walk;
+    P.diagonal().tail<3>().array() += bias_walk;
 }
 
 void OnlineHardIron::magUpdate(const Vec3& mag, double dt) {
     const double scale = state_.field_scale;
-    Eigen::Matrix<double, 3, kStates> H = Eigen::Matrix<double, 3, kStates>::Zero();
-    H.block<3, 3>(0, 0).setIdentity();
-    H.block<3, 3>(0, 3).setIdentity();
     const double timing = params_.mag_lag_s * last_rate_.norm() * state_.field_s.norm();
     const Mat3 R = Mat3::Identity() * (std::pow(params_.mag_noise_rel * scale, 2) + timing * timing);
     const Vec3 z = mag - state_.field_s - state_.hard_iron;
+    // H = [I I 0]: P H^T is the sum of the first two column blocks, H P H^T that of its rows.
+    Covariance& P = state_.P;
+    const Eigen::Matrix<double, kStates, 3> PHt = P.leftCols<3>() + P.middleCols<3>(3);
+    const Mat3 HPHt = PHt.topRows<3>() + PHt.middleRows<3>(3);
+    const auto innov = innovationOf<kStates, 3>(PHt, HPHt, R, z);
 
-    last_nis_ = normalisedInnovation<kStates, 3>(state_.P, H, R, z);
+    last_nis_ = innov.nis;
     last_rejected_ = !(last_nis_ >= 0.0 && last_nis_ <= params_.gate_nis);
     const double alpha = std::clamp(dt / params_.reject_time_constant_s, 0.0, 1.0);
     state_.reject_fraction += alpha * ((last_rejected_ ? 1.0 : 0.0) - state_.reject_fraction);
@@ -151,24 +156,18 @@ void OnlineHardIron::magUpdate(const Vec3& mag, double dt) {
     state_.mean_nis += beta * (last_nis_ - state_.mean_nis);
 
     if (params_.gyr_bias_from_mag) {
-        const auto result = kalmanUpdate<kStates, 3>(state_.P, H, R, z);
-        if (!result.ok) return;
-        state_.field_s += result.dx.segment<3>(0);
-        state_.hard_iron += result.dx.segment<3>(3);
-        state_.gyr_bias += result.dx.segment<3>(6);
+        const StateVector dx = kalmanApply<kStates, 3>(P, innov);
+        state_.field_s += dx.segment<3>(0);
+        state_.hard_iron += dx.segment<3>(3);
+        state_.gyr_bias += dx.segment<3>(6);
         return;
     }
     // Schmidt (consider) update: the gyro bias' uncertainty counts, the bias is not moved.
-    Covariance& P = state_.P;
-    const Eigen::Matrix<double, kStates, 3> PHt = P.leftCols<3>() + P.middleCols<3>(3);
-    const Mat3 S = PHt.topRows<3>() + PHt.middleRows<3>(3) + R;
-    const Eigen::LLT<Mat3> llt(S);
-    if (llt.info() != Eigen::Success) return;
-    Eigen::Matrix<double, kStates, 3> K = llt.solve(PHt.transpose()).transpose();
+    Eigen::Matrix<double, kStates, 3> K = PHt * innov.S_inv;
     K.bottomRows<3>().setZero();
     const StateVector dx = K * z;
     const Covariance KPH = K * PHt.transpose();
-    P += -KPH - KPH.transpose() + K * S * K.transpose();
+    P += -KPH - KPH.transpose() + K * innov.S * K.transpose();
     P = 0.5 * (P + P.transpose()).eval();
     state_.field_s += dx.segment<3>(0);
     state_.hard_iron += dx.segment<3>(3);
@@ -189,16 +188,15 @@ void OnlineHardIron::update(const ImuSample& sample, bool at_rest) {
         last_rate_ = at_rest ? Vec3::Zero() : Vec3(sample.gyr - state_.gyr_bias);
         propagate(sample.gyr, at_rest, dt);
         if (at_rest) {
-            Eigen::Matrix<double, 3, kStates> H = Eigen::Matrix<double, 3, kStates>::Zero();
-            H.block<3, 3>(0, 6).setIdentity();
+            // Zero rate: H = [0 0 I], so P H^T is the bias column block.
             const Mat3 R = Mat3::Identity() * (params_.gyr_rest_std * params_.gyr_rest_std);
             const Vec3 z = sample.gyr - state_.gyr_bias;
-            const auto result = kalmanUpdate<kStates, 3>(state_.P, H, R, z);
-            if (result.ok) {
-                state_.field_s += result.dx.segment<3>(0);
-                state_.hard_iron += result.dx.segment<3>(3);
-                state_.gyr_bias += result.dx.segment<3>(6);
-            }
+            const Eigen::Matrix<double, kStates, 3> PHt = state_.P.rightCols<3>();
+            const auto innov = innovationOf<kStates, 3>(PHt, PHt.bottomRows<3>(), R, z);
+            const StateVector dx = kalmanApply<kStates, 3>(state_.P, innov);
+            state_.field_s += dx.segment<3>(0);
+            state_.hard_iron += dx.segment<3>(3);
+            state_.gyr_bias += dx.segment<3>(6);
         }
     }
     state_.time_since_mag += dt;

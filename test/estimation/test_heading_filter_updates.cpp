@@ -1,0 +1,186 @@
+// The heading filter's updates are written for speed (blockwise propagation, residuals rotated
+// into the n frame, H restricted to the states it touches, closed-form S^-1). These tests hold
+// each of them against the textbook EKF step computed densely from the filter's own b-frame
+// predictions and Jacobians (whose finite-difference test is in test_heading_filter.cpp).
+#include <catch2/catch.hpp>
+#include <cmath>
+
+#include "common/angles.hpp"
+#include "common/rotation.hpp"
+#include "estimation/heading_filter.hpp"
+
+using namespace maghead;
+using namespace maghead::estimation;
+
+namespace {
+
+using Covariance = HeadingFilter::Covariance;
+using StateVector = HeadingFilter::StateVector;
+
+const Mat3 kMounting = Eigen::Vector3d(1.0, -1.0, -1.0).asDiagonal();
+
+/// A prior with every state correlated with every other (a random SPD matrix, fixed seed).
+Covariance correlatedPrior() {
+    std::srand(3);
+    const Covariance A = Covariance::Random();
+    Covariance P = 1e-3 * (A * A.transpose()) + 1e-4 * Covariance::Identity();
+    P.bottomRightCorner<3, 3>() *= 1e-3;  // bias variances smaller, as after stage 1
+    P.topRightCorner<3, 3>() *= std::sqrt(1e-3);
+    P.bottomLeftCorner<3, 3>() *= std::sqrt(1e-3);
+    return P;
+}
+
+HeadingFilter filterWithPrior(MotionMode mode) {
+    HeadingFilterParams params;
+    params.mode = mode;
+    params.gate_nis = false;
+    HeadingFilter filter(params);
+    HeadingReference reference;
+    reference.intensity = 1.0;
+    reference.inclination = degToRad(62.0);
+    filter.setReference(reference);
+    filter.initialize(quatFromRotationVector(Vec3(0.2, -0.3, 2.1)), 1000000);
+    HeadingFilter::State s = filter.state();
+    s.residual_gyr_bias = Vec3(1e-3, -2e-3, 5e-4);
+    s.P = correlatedPrior();
+    filter.setState(s);
+    return filter;
+}
+
+/// The textbook update on a copy's state: Joseph form, then fold phi into q and reset P.
+template <int M>
+void textbookUpdate(HeadingFilter& ref, const Eigen::Matrix<double, M, 6>& H, double std,
+                    const Eigen::Matrix<double, M, 1>& z) {
+    HeadingFilter::State s = ref.state();
+    const Eigen::Matrix<double, M, M> R = Eigen::Matrix<double, M, M>::Identity() * (std * std);
+    const Eigen::Matrix<double, M, M> S = H * s.P * H.transpose() + R;
+    const Eigen::Matrix<double, 6, M> K = s.P * H.transpose() * S.inverse();
+    const StateVector dx = K * z;
+    const Covariance I_KH = Covariance::Identity() - K * H;
+    Covariance P = I_KH * s.P * I_KH.transpose() + K * R * K.transpose();
+    const Vec3 dphi = dx.head<3>();
+    Covariance G = Covariance::Identity();
+    G.topLeftCorner<3, 3>() += 0.5 * skew(dphi);
+    s.P = G * P * G.transpose();
+    s.q_nb = (Quat(1.0, 0.5 * dphi.x(), 0.5 * dphi.y(), 0.5 * dphi.z()) * s.q_nb).normalized();
+    s.residual_gyr_bias += dx.tail<3>();
+    ref.setState(s);
+}
+
+void requireSameState(const HeadingFilter& fast, const HeadingFilter& ref) {
+    const double angle = angleBetween(fast.attitude(), ref.attitude());
+    const double bias = (fast.residualGyrBias() - ref.residualGyrBias()).norm();
+    const double cov = (fast.state().P - ref.state().P).cwiseAbs().maxCoeff();
+    INFO("attitude differs by " << angle << " rad, bias by " << bias << ", P by " << cov);
+    CHECK(angle < 1e-12);
+    CHECK(bias < 1e-12);
+    CHECK(cov < 1e-12 * ref.state().P.cwiseAbs().maxCoeff());
+    CHECK((fast.state().P - fast.state().P.transpose()).cwiseAbs().maxCoeff() <=
+          1e-15 * ref.state().P.cwiseAbs().maxCoeff());
+}
+
+ImuSample sampleAt(std::int64_t time_us) {
+    ImuSample sample;
+    sample.device_time_us = time_us;
+    return sample;
+}
+
+}  // namespace
+
+TEST_CASE("stage 2 propagation equals F P F^T + Q with the dense F", "[estimation][stage2]") {
+    HeadingFilter fast = filterWithPrior(MotionMode::kFree);
+    HeadingFilter ref = fast;
+    ImuSample sample = sampleAt(1010000);
+    sample.gyr = Vec3(0.3, -0.2, 0.5);
+    sample.has_gyr = true;
+    fast.update(sample, false);
+
+    const double dt = 0.01;
+    HeadingFilter::State s = ref.state();
+    const Vec3 gyr_b = kMounting * sample.gyr;
+    Covariance F = Covariance::Identity();
+    F.topRightCorner<3, 3>() = -s.q_nb.toRotationMatrix() * dt;
+    Covariance Q = Covariance::Zero();
+    Q.diagonal().head<3>().setConstant(std::pow(ref.params().gyr_noise_density, 2) * dt);
+    Q.diagonal().tail<3>().setConstant(std::pow(ref.params().gyr_bias_walk, 2) * dt);
+    s.P = F * s.P * F.transpose() + Q;
+    s.q_nb = (s.q_nb * quatFromRotationVector((gyr_b - s.residual_gyr_bias) * dt)).normalized();
+    ref.setState(s);
+    requireSameState(fast, ref);
+}
+
+TEST_CASE("stage 2 magnetometer update equals the textbook update in the body frame",
+          "[estimation][stage2]") {
+    HeadingFilter fast = filterWithPrior(MotionMode::kFree);
+    HeadingFilter ref = fast;
+    ImuSample sample = sampleAt(1000000);  // same time: no propagation
+    // The predicted field turned by 2 deg: an innovation the gates let through.
+    const Vec3 predicted_b = fast.predictMag();
+    sample.mag = kMounting.transpose() *
+                 (Eigen::AngleAxisd(degToRad(2.0), Vec3(0.3, 0.5, 0.8).normalized()) * predicted_b);
+    sample.has_mag = true;
+    REQUIRE(fast.update(sample, false) == MagStatus::kUsed);
+
+    const Vec3 z = kMounting * sample.mag - ref.predictMag();
+    textbookUpdate<3>(ref, ref.magJacobian(), ref.params().mag_noise_rel * 1.0, z);
+    requireSameState(fast, ref);
+}
+
+TEST_CASE("stage 2 accelerometer update in motion (free mode) equals the textbook update",
+          "[estimation][stage2]") {
+    HeadingFilter fast = filterWithPrior(MotionMode::kFree);
+    HeadingFilter ref = fast;
+    ImuSample sample = sampleAt(1000000);
+    const Vec3 predicted_b = fast.predictAcc();
+    sample.acc = kMounting.transpose() *
+                 (Eigen::AngleAxisd(degToRad(1.5), Vec3(0.8, -0.5, 0.1).normalized()) * predicted_b);
+    sample.has_acc = true;
+    fast.update(sample, false);
+
+    const Vec3 z = kMounting * sample.acc - ref.predictAcc();
+    textbookUpdate<3>(ref, ref.accJacobian(), ref.params().free_acc_std, z);
+    requireSameState(fast, ref);
+}
+
+TEST_CASE("stage 2 rest updates (zero rate, then accelerometer) equal the textbook updates",
+          "[estimation][stage2]") {
+    HeadingFilter fast = filterWithPrior(MotionMode::kVehicle);
+    HeadingFilter ref = fast;
+    ImuSample sample = sampleAt(1000000);
+    sample.gyr = Vec3(2e-3, 1e-3, -3e-3);
+    sample.acc = kMounting.transpose() *
+                 (Eigen::AngleAxisd(degToRad(0.5), Vec3(0.1, 0.9, 0.2).normalized()) * fast.predictAcc());
+    sample.has_gyr = sample.has_acc = true;
+    fast.update(sample, true);
+
+    Eigen::Matrix<double, 3, 6> H_rate = Eigen::Matrix<double, 3, 6>::Zero();
+    H_rate.rightCols<3>().setIdentity();
+    const Vec3 z_rate = kMounting * sample.gyr - ref.residualGyrBias();
+    textbookUpdate<3>(ref, H_rate, ref.params().gyr_rest_std, z_rate);
+    const Vec3 z_acc = kMounting * sample.acc - ref.predictAcc();
+    textbookUpdate<3>(ref, ref.accJacobian(), ref.params().acc_rest_std, z_acc);
+    requireSameState(fast, ref);
+}
+
+TEST_CASE("stage 2 level pseudo-observation (vehicle mode) equals the textbook update",
+          "[estimation][stage2]") {
+    HeadingFilter fast = filterWithPrior(MotionMode::kVehicle);
+    HeadingFilter ref = fast;
+    fast.update(sampleAt(1000000), false);
+
+    const Eigen::Vector2d z = -ref.predictLevel();
+    textbookUpdate<2>(ref, ref.levelJacobian(), ref.params().level_std, z);
+    requireSameState(fast, ref);
+}
+
+TEST_CASE("quatFromRotationVector: the small-angle series agrees with Eigen's angle-axis",
+          "[estimation][rotation]") {
+    for (const double angle : {1e-12, 1e-6, 1e-3, 0.02, 0.0999, 0.1001, 0.5, 3.0}) {
+        const Vec3 axis = Vec3(0.3, -0.7, 0.4).normalized();
+        const Quat q = quatFromRotationVector(angle * axis);
+        const Quat expected(Eigen::AngleAxisd(angle, axis));
+        INFO("angle " << angle);
+        CHECK(std::abs(q.norm() - 1.0) < 4e-16);
+        CHECK((q.coeffs() - expected.coeffs()).cwiseAbs().maxCoeff() < 4e-16);
+    }
+}
