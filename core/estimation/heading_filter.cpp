@@ -217,8 +217,11 @@ Eigen::Matrix<double, 2, HeadingFilter::kStates> HeadingFilter::levelJacobian() 
 MagStatus HeadingFilter::magUpdate(const Vec3& mag_b, double dt) {
     const double F = reference_.intensity;
     const double norm = mag_b.norm();
+    state_.since_disturbed += dt;
     if (params_.gate_norm && F > 0.0 && std::abs(norm - F) > params_.gate_norm_rel * F) {
         state_.nis_reject_time = 0.0;
+        state_.since_disturbed = 0.0;
+        state_.disturbed_reason = MagStatus::kRejectedNorm;
         return MagStatus::kRejectedNorm;
     }
     const Vec3 m_n = c_nb_ * mag_b;
@@ -226,12 +229,19 @@ MagStatus HeadingFilter::magUpdate(const Vec3& mag_b, double dt) {
         // |asin(m_z / |m|) - I| > gate, as bounds on m_z (asin is monotonic): no asin per sample.
         if (m_n.z() > dip_sin_high_ * norm || m_n.z() < dip_sin_low_ * norm) {
             state_.nis_reject_time = 0.0;
+            state_.since_disturbed = 0.0;
+            state_.disturbed_reason = MagStatus::kRejectedDip;
             return MagStatus::kRejectedDip;
         }
     }
+    const bool vehicle = params_.mode == MotionMode::kVehicle;
+    if (vehicle && state_.since_disturbed < params_.mag_holdoff_s) return state_.disturbed_reason;
     // In the n frame (z rotated by C, R isotropic so unchanged): z = C m_b - m_n = [m_n x] phi.
     const double sigma = params_.mag_noise_rel * (F > 0.0 ? F : norm);
-    const Mat33 R = Mat33::Identity() * (sigma * sigma);
+    const double dnorm = F > 0.0 ? norm - F : 0.0;
+    const double dvert = m_n.z() - field_n_.z();
+    const double inflation = vehicle ? params_.mag_disturbance_inflation : 0.0;
+    const Mat33 R = Mat33::Identity() * (sigma * sigma + inflation * (dnorm * dnorm + dvert * dvert));
     const Vec3z z = m_n - field_n_;
     const auto innov = innovation<kStates, 3, 3>(state_.P, kPhi, skew(field_n_), R, z);
     last_mag_nis_ = innov.nis;

@@ -50,6 +50,9 @@ enum class MotionMode : std::uint8_t {
 /// and NIS against chi2(3). While rejected the gyro carries the heading and P grows, so the
 /// NIS test reopens by itself; a long run of NIS-only rejections with norm and dip fine means
 /// the filter, not the field, is wrong, and the update is forced after nis_lockout_s.
+/// A disturbance's fading tail passes the gates before it is gone: after a norm or dip
+/// rejection the magnetometer stays out for mag_holdoff_s, and R grows with the field's visible
+/// departure from the reference (mag_disturbance_inflation). test_disturbance_recovery.cpp.
 /// Heading psi = atan2(C[1,0], C[0,0]) (magnetic); true heading = psi + declination.
 /// Hooks: setCalibration() may be called at any time (an online hard-iron estimator feeds it);
 /// setReference() likewise (a WMM update from a new GNSS position).
@@ -79,6 +82,21 @@ struct HeadingFilterParams {
     double gate_nis_threshold = 16.27;     ///< chi2(3) at 0.999. Default 16.27
     double nis_lockout_s = 5.0;            ///< s of NIS-only rejections before forcing. Default 5
     double max_dt = 0.1;                   ///< s, longer steps are clamped (a gap). Default 0.1
+    /// The field's visible departure from the reference, dn = |m| - F and dv = (C m)_down - F sin I,
+    /// is a lower bound on a disturbance's size: each mag update gets R = (sigma^2 + k (dn^2 + dv^2)) I.
+    /// k > 1 because the horizontal part across the field moves the heading and is invisible to
+    /// both. Weakens the tails of a disturbance that pass the gates. Vehicle mode only (below).
+    /// Default 10
+    double mag_disturbance_inflation = 10.0;
+    /// s: after a norm or dip rejection the magnetometer stays out until the field has passed
+    /// both for this long (a fading disturbance passes the gates before it is gone); those samples
+    /// report the rejection's reason. Vehicle mode only (below). Default 3
+    double mag_holdoff_s = 3.0;
+    /// Both of the above assume a calibrated magnetometer against a known field, as in a vehicle.
+    /// In free mode the field is learnt at the first rest and the hard iron online, so |m| and
+    /// the dip depart from the reference as the sensor turns: measured on BROAD (make eval), the
+    /// two made 07 / 30 / 32 worse (1.20 -> 1.66, 1.79 -> 3.47, 1.74 -> 2.98 deg RMSE), so
+    /// free mode does without them.
 };
 
 /// The Earth field the heading filter works against, in the magnetometer's units.
@@ -101,6 +119,8 @@ public:
         Covariance P = Covariance::Zero();
         std::int64_t last_time_us = 0;
         double nis_reject_time = 0.0;  ///< s of consecutive NIS-only rejections
+        double since_disturbed = 1e9;  ///< s since the last norm or dip rejection (mag_holdoff_s)
+        MagStatus disturbed_reason = MagStatus::kRejectedNorm;  ///< that rejection's reason
     };
 
     explicit HeadingFilter(const HeadingFilterParams& params = {});

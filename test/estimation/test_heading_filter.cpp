@@ -104,7 +104,9 @@ TEST_CASE("stage 2 gate rejects a field of the wrong size or dip and says why", 
     const Mat3 R_bs = Eigen::Vector3d(1.0, -1.0, -1.0).asDiagonal();
     SyntheticRun run(sensor, Quat(R_bs), 5);
     run.hold(5.0);
-    HeadingFilter filter;
+    HeadingFilterParams params;
+    params.mag_holdoff_s = 0.0;  // each gate on its own here; the hold-off has its own test
+    HeadingFilter filter(params);
     HeadingReference reference;
     reference.intensity = 1.0;
     reference.inclination = dip;
@@ -130,6 +132,35 @@ TEST_CASE("stage 2 gate rejects a field of the wrong size or dip and says why", 
     turned.mag = Eigen::AngleAxisd(degToRad(20.0), Vec3::UnitZ()) * run.samples().back().sample.mag;
     CHECK(filter.update(turned, true) == MagStatus::kRejectedInnovation);
     CHECK(filter.lastMagNis() > 16.27);
+}
+
+TEST_CASE("stage 2 keeps the magnetometer out for the hold-off after a norm rejection",
+          "[estimation][stage2]") {
+    SyntheticSensor sensor;
+    const double dip = degToRad(62.0);
+    sensor.field_n = Vec3(std::cos(dip), 0.0, std::sin(dip));
+    const Mat3 R_bs = Eigen::Vector3d(1.0, -1.0, -1.0).asDiagonal();
+    SyntheticRun run(sensor, Quat(R_bs), 6);
+    run.hold(12.0);
+    HeadingFilter filter;  // default hold-off
+    HeadingReference reference;
+    reference.intensity = 1.0;
+    reference.inclination = dip;
+    filter.setReference(reference);
+    const auto& samples = run.samples();
+    const std::size_t disturbed_from = 500, disturbed_to = 600;  // 5 s to 6 s: 20 % too strong
+    std::size_t first_used_after = 0;
+    for (std::size_t i = 0; i < samples.size(); ++i) {
+        ImuSample s = samples[i].sample;
+        if (i >= disturbed_from && i < disturbed_to) s.mag *= 1.2;
+        const MagStatus status = filter.update(s, true);
+        if (i >= disturbed_from && i < disturbed_to) CHECK(status == MagStatus::kRejectedNorm);
+        if (i >= disturbed_to && status == MagStatus::kUsed && first_used_after == 0) first_used_after = i;
+        if (i >= disturbed_to && first_used_after == 0) CHECK(status == MagStatus::kRejectedNorm);
+    }
+    const double holdoff = static_cast<double>(first_used_after - disturbed_to) * 0.01;
+    INFO("magnetometer back " << holdoff << " s after the field looked right again");
+    CHECK(std::abs(holdoff - filter.params().mag_holdoff_s) < 0.015);
 }
 
 TEST_CASE("Estimator at 400 Hz with the magnetometer at 100 Hz: static, then a heading",

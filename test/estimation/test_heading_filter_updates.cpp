@@ -53,6 +53,7 @@ void textbookUpdate(HeadingFilter& ref, const Eigen::Matrix<double, M, 6>& H, do
                     const Eigen::Matrix<double, M, 1>& z) {
     HeadingFilter::State s = ref.state();
     const Eigen::Matrix<double, M, M> R = Eigen::Matrix<double, M, M>::Identity() * (std * std);
+
     const Eigen::Matrix<double, M, M> S = H * s.P * H.transpose() + R;
     const Eigen::Matrix<double, 6, M> K = s.P * H.transpose() * S.inverse();
     const StateVector dx = K * z;
@@ -111,19 +112,33 @@ TEST_CASE("stage 2 propagation equals F P F^T + Q with the dense F", "[estimatio
 
 TEST_CASE("stage 2 magnetometer update equals the textbook update in the body frame",
           "[estimation][stage2]") {
-    HeadingFilter fast = filterWithPrior(MotionMode::kFree);
-    HeadingFilter ref = fast;
-    ImuSample sample = sampleAt(1000000);  // same time: no propagation
-    // The predicted field turned by 2 deg: an innovation the gates let through.
-    const Vec3 predicted_b = fast.predictMag();
-    sample.mag = kMounting.transpose() *
-                 (Eigen::AngleAxisd(degToRad(2.0), Vec3(0.3, 0.5, 0.8).normalized()) * predicted_b);
-    sample.has_mag = true;
-    REQUIRE(fast.update(sample, false) == MagStatus::kUsed);
+    for (const MotionMode mode : {MotionMode::kFree, MotionMode::kVehicle}) {
+        HeadingFilter fast = filterWithPrior(mode);
+        HeadingFilter ref = fast;
+        ImuSample sample = sampleAt(1000000);  // same time: no propagation
+        // The predicted field turned by 2 deg and 3 % too strong: the gates let it through.
+        const Vec3 predicted_b = fast.predictMag();
+        sample.mag = 1.03 * kMounting.transpose() *
+                     (Eigen::AngleAxisd(degToRad(2.0), Vec3(0.3, 0.5, 0.8).normalized()) * predicted_b);
+        sample.has_mag = true;
+        REQUIRE(fast.update(sample, false) == MagStatus::kUsed);
 
-    const Vec3 z = kMounting * sample.mag - ref.predictMag();
-    textbookUpdate<3>(ref, ref.magJacobian(), ref.params().mag_noise_rel * 1.0, z);
-    requireSameState(fast, ref);
+        double variance = std::pow(ref.params().mag_noise_rel, 2);
+        if (mode == MotionMode::kVehicle) {  // the level pseudo-observation comes first
+            textbookUpdate<2>(ref, ref.levelJacobian(), ref.params().level_std,
+                              Eigen::Vector2d(-ref.predictLevel()));
+            // R as documented: sigma^2 + k (dn^2 + dv^2), the field's departure from the reference.
+            const Vec3 mag_b = kMounting * sample.mag;
+            const double dn = mag_b.norm() - 1.0;
+            const double dv = (ref.attitude() * mag_b).z() - std::sin(degToRad(62.0));
+            REQUIRE(dn * dn + dv * dv > 2.0 * variance);  // the case exercises the inflation
+            variance += ref.params().mag_disturbance_inflation * (dn * dn + dv * dv);
+        }
+        const Vec3 z = kMounting * sample.mag - ref.predictMag();
+        textbookUpdate<3>(ref, ref.magJacobian(), std::sqrt(variance), z);
+        INFO((mode == MotionMode::kVehicle ? "vehicle mode" : "free mode"));
+        requireSameState(fast, ref);
+    }
 }
 
 TEST_CASE("stage 2 accelerometer update in motion (free mode) equals the textbook update",
