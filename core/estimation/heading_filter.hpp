@@ -5,6 +5,7 @@
 
 #include "common/imu_sample.hpp"
 #include "estimation/calibration.hpp"
+#include "estimation/kalman.hpp"
 #include "estimation/rotation.hpp"
 
 namespace maghead::estimation {
@@ -39,12 +40,19 @@ enum class MotionMode : std::uint8_t {
 ///   always       mag        z = m_b - C^T m_n       = C^T [m_n x] phi + n   (when the gate passes)
 ///   moving       vehicle: level  z = -(C e3)_xy     = -[(C e3) x]_xy phi + n (flat road, std level_std)
 ///                free:    accel as static, std free_acc_std, when ||f| - g| and |w| are small.
+/// The accel and mag residuals are used rotated into n (z_n = C z, H_n = C H = [v x] on phi;
+/// R is isotropic, so unchanged): the same update, with H on three states only; the accel's
+/// down row is zero in H_n and is dropped. test_heading_filter_updates.cpp holds each update
+/// against the textbook one in the body frame.
 /// After each update phi is folded into q (q <- [1, phi/2] * q, normalised), phi reset to zero
 /// and P transformed by G = I + 1/2 [phi x] on the attitude block (consistent reset).
 /// Magnetometer gate (each check can be switched off): norm | |m_b| - F | / F, dip against I,
 /// and NIS against chi2(3). While rejected the gyro carries the heading and P grows, so the
 /// NIS test reopens by itself; a long run of NIS-only rejections with norm and dip fine means
 /// the filter, not the field, is wrong, and the update is forced after nis_lockout_s.
+/// A disturbance's fading tail passes the gates before it is gone: after a norm or dip
+/// rejection the magnetometer stays out for mag_holdoff_s, and R grows with the field's visible
+/// departure from the reference (mag_disturbance_inflation). test_disturbance_recovery.cpp.
 /// Heading psi = atan2(C[1,0], C[0,0]) (magnetic); true heading = psi + declination.
 /// Hooks: setCalibration() may be called at any time (an online hard-iron estimator feeds it);
 /// setReference() likewise (a WMM update from a new GNSS position).
@@ -74,6 +82,21 @@ struct HeadingFilterParams {
     double gate_nis_threshold = 16.27;     ///< chi2(3) at 0.999. Default 16.27
     double nis_lockout_s = 5.0;            ///< s of NIS-only rejections before forcing. Default 5
     double max_dt = 0.1;                   ///< s, longer steps are clamped (a gap). Default 0.1
+    /// The field's visible departure from the reference, dn = |m| - F and dv = (C m)_down - F sin I,
+    /// is a lower bound on a disturbance's size: each mag update gets R = (sigma^2 + k (dn^2 + dv^2)) I.
+    /// k > 1 because the horizontal part across the field moves the heading and is invisible to
+    /// both. Weakens the tails of a disturbance that pass the gates. Vehicle mode only (below).
+    /// Default 10
+    double mag_disturbance_inflation = 10.0;
+    /// s: after a norm or dip rejection the magnetometer stays out until the field has passed
+    /// both for this long (a fading disturbance passes the gates before it is gone); those samples
+    /// report the rejection's reason. Vehicle mode only (below). Default 3
+    double mag_holdoff_s = 3.0;
+    /// Both of the above assume a calibrated magnetometer against a known field, as in a vehicle.
+    /// In free mode the field is learnt at the first rest and the hard iron online, so |m| and
+    /// the dip depart from the reference as the sensor turns: measured on BROAD (make eval), the
+    /// two made 07 / 30 / 32 worse (1.20 -> 1.66, 1.79 -> 3.47, 1.74 -> 2.98 deg RMSE), so
+    /// free mode does without them.
 };
 
 /// The Earth field the heading filter works against, in the magnetometer's units.
@@ -96,6 +119,8 @@ public:
         Covariance P = Covariance::Zero();
         std::int64_t last_time_us = 0;
         double nis_reject_time = 0.0;  ///< s of consecutive NIS-only rejections
+        double since_disturbed = 1e9;  ///< s since the last norm or dip rejection (mag_holdoff_s)
+        MagStatus disturbed_reason = MagStatus::kRejectedNorm;  ///< that rejection's reason
     };
 
     explicit HeadingFilter(const HeadingFilterParams& params = {});
@@ -128,7 +153,7 @@ public:
     double lastMagNis() const { return last_mag_nis_; }
 
     const State& state() const { return state_; }
-    void setState(const State& state) { state_ = state; }
+    void setState(const State& state);
     void reset();
     const HeadingFilterParams& params() const { return params_; }
 
@@ -144,9 +169,10 @@ public:
 
 private:
     void propagate(const Vec3& gyr_b, double dt);
+    void setAttitude(const Quat& q_nb);  ///< q_nb and its rotation matrix, together
     template <int M>
-    void applyUpdate(const Eigen::Matrix<double, M, kStates>& H, const Eigen::Matrix<double, M, M>& R,
-                     const Eigen::Matrix<double, M, 1>& z);
+    void applyUpdate(const KalmanInnovation<kStates, M>& innovation);
+    void accUpdate(const Vec3& acc_b, double std);
     MagStatus magUpdate(const Vec3& mag_b, double dt);
 
     HeadingFilterParams params_;
@@ -154,7 +180,11 @@ private:
     HeadingReference reference_;
     Vec3 field_n_ = Vec3::UnitX();
     Quat q_bs_ = Quat::Identity();
+    Quat q_declination_ = Quat::Identity();  ///< about down by the declination: magnetic to true
+    double dip_sin_high_ = 2.0;              ///< sin(I + gate_dip_rad), the dip gate's bounds on m_z / |m|
+    double dip_sin_low_ = -2.0;              ///< sin(I - gate_dip_rad)
     State state_;
+    Mat3 c_nb_ = Mat3::Identity();  ///< state_.q_nb as a matrix, kept with it (setAttitude)
     MagStatus last_mag_status_ = MagStatus::kNoSample;
     double last_mag_nis_ = 0.0;
 };
