@@ -102,6 +102,10 @@ heading:
   # gate_nis: true          # reject one whose innovation fails the chi-square test ...
   # gate_nis_threshold: 16.27  # ... chi2(3) at 0.999
   # nis_lockout_s: 5.0      # after this long of innovation-only rejections, trust the field again, s
+  # mag_holdoff_s: 3.0      # vehicle mode: after a norm or dip rejection, keep the magnetometer out
+                            # until the field has passed both gates this long, s
+  # mag_disturbance_inflation: 10.0  # vehicle mode: magnetometer noise grows with the field's
+                            # departure from the reference (a fading disturbance weighs less)
 
 online_hard_iron:
   # The hard iron estimated while the sensor turns (a magnet fixed to the board, found without a

@@ -272,6 +272,9 @@ const std::vector<KeySpec>& schema() {
         realKey("heading.gate_nis_threshold", CONFIG_FIELD(estimation.stage2.gate_nis_threshold), 1.0,
                 1000.0),
         realKey("heading.nis_lockout_s", CONFIG_FIELD(estimation.stage2.nis_lockout_s), 0.0, 600.0),
+        realKey("heading.mag_holdoff_s", CONFIG_FIELD(estimation.stage2.mag_holdoff_s), 0.0, 60.0),
+        realKey("heading.mag_disturbance_inflation",
+                CONFIG_FIELD(estimation.stage2.mag_disturbance_inflation), 0.0, 1000.0),
 
         // The online hard-iron estimate (online_hard_iron.hpp) and when it replaces the calibration.
         enumKey("online_hard_iron.use", CONFIG_FIELD(estimation.online_hard_iron.use),
