@@ -4,6 +4,7 @@ add_library(magheadd_lib STATIC
   options.cpp
   system.cpp
   daemon.cpp
+  lcm_channel_filter.cpp
   device_link.cpp
   estimator_pipeline.cpp)
 target_include_directories(magheadd_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})

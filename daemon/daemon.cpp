@@ -2,6 +2,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <chrono>
 #include <csignal>
 
@@ -9,6 +10,7 @@
 #include "device_link.hpp"
 #include "estimator_pipeline.hpp"
 #include "latency_stats.hpp"
+#include "lcm_channel_filter.hpp"
 #include "lcm_publisher.hpp"
 #include "maghead/calibration_t.hpp"
 #include "maghead/command_t.hpp"
@@ -103,10 +105,13 @@ int Daemon::run() {
         if (const std::string refused = lockMemory(); !refused.empty())
             spdlog::warn("realtime.lock_memory: the system refused: {}; running without", refused);
     }
-    lcm_.subscribe(config_.lcm.channel_prefix + "COMMAND", &Daemon::onCommand, this);
+    const std::string command_channel = config_.lcm.channel_prefix + "COMMAND";
     if (device_.kind == DeviceSpec::Kind::lcm) {
+        lcm_.subscribe(command_channel, &Daemon::onCommand, this);
         lcm_.subscribe(device_.path, &Daemon::onLcmSample, this);
         spdlog::info("reading imu_sample_t from LCM channel {}", device_.path);
+    } else {
+        subscribeCommandsOnly(command_channel);
     }
     startWorkers();
 
@@ -132,6 +137,28 @@ int Daemon::run() {
         counters_.bytes_discarded.load(), counters_.lost_samples.load(), counters_.queue_overruns.load(),
         counters_.reconnects.load());
     return 0;
+}
+
+void Daemon::subscribeCommandsOnly(const std::string& channel) {
+    const auto port = lcmMulticastPort(config_.lcm.url);
+    const std::vector<int> before = port ? udpSocketsBoundTo(*port) : std::vector<int>{};
+    lcm_.subscribe(channel, &Daemon::onCommand, this);
+    if (!port) return;  // not UDP multicast: nothing loops back
+    std::vector<int> created;
+    for (int fd : udpSocketsBoundTo(*port))
+        if (std::find(before.begin(), before.end(), fd) == before.end()) created.push_back(fd);
+    if (created.size() != 1) {
+        spdlog::debug(
+            "LCM's receive socket on port {} not identified: every message on the bus reaches magheadd",
+            *port);
+        return;
+    }
+    if (const std::string error = attachLcmChannelFilter(created.front(), channel); !error.empty())
+        spdlog::warn("LCM socket filter for {}: {}; every message on the bus reaches magheadd", channel,
+                     error);
+    else
+        spdlog::debug("LCM receive socket (port {}) filtered in the kernel: only {} reaches magheadd", *port,
+                      channel);
 }
 
 void Daemon::startWorkers() {

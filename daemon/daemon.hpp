@@ -76,6 +76,9 @@ private:
     void onCommand(const lcm::ReceiveBuffer*, const std::string&, const command_t* command);
     void onLcmSample(const lcm::ReceiveBuffer* buffer, const std::string&);
     void startWorkers();
+    /// Subscribes to the command channel, and lets the kernel drop every other LCM message on
+    /// the receive socket this creates (lcm_channel_filter.hpp).
+    void subscribeCommandsOnly(const std::string& channel);
 
     Config config_;
     RunOptions run_options_;

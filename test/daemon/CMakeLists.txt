@@ -1,3 +1,3 @@
 maghead_add_test(test_daemon_parts LABEL unit
-  SOURCES test_spsc_queue.cpp test_byte_source.cpp test_options.cpp test_latency_stats.cpp
+  SOURCES test_spsc_queue.cpp test_lcm_channel_filter.cpp test_byte_source.cpp test_options.cpp test_latency_stats.cpp
   LIBS magheadd_lib)

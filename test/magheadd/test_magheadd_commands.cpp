@@ -39,16 +39,17 @@ constexpr std::uint64_t kSimDeviceId = 0x037003F8;  // maghead-sim's device id
 
 // maghead-sim on a pty (behind a symlink) and magheadd reading it with `yaml` as its config.
 struct LiveDaemon {
-    LiveDaemon(const TestDirectory& directory, std::vector<std::string> sim_args, const std::string& yaml)
+    LiveDaemon(const TestDirectory& directory, std::vector<std::string> sim_args, const std::string& yaml,
+               const std::vector<std::string>& daemon_args = {})
         : link(directory.path + "/mti"), config(directory.path + "/magheadd.yaml") {
         sim_args.insert(sim_args.end(), {"--pty", "--pty-link", link});
         sim = std::make_unique<ChildProcess>(binPath("maghead-sim"), sim_args);
         for (int i = 0; i < 200 && !std::filesystem::exists(link); ++i) std::this_thread::sleep_for(10ms);
         REQUIRE(std::filesystem::exists(link));
         std::ofstream(config) << yaml;
-        daemon = std::make_unique<ChildProcess>(
-            binPath("magheadd"),
-            std::vector<std::string>{"-c", config, "--device", link, "--lcm-url", kLcmUrl});
+        std::vector<std::string> args{"-c", config, "--device", link, "--lcm-url", kLcmUrl};
+        args.insert(args.end(), daemon_args.begin(), daemon_args.end());
+        daemon = std::make_unique<ChildProcess>(binPath("magheadd"), args);
     }
     ~LiveDaemon() {
         daemon->sendSignal(SIGTERM);
@@ -121,7 +122,7 @@ TEST_CASE(
     const TestDirectory directory("reload");
     const std::string calibration_file = directory.path + "/calibration.yaml";
     LiveDaemon live(directory, {"--scenario", "parked", "--hold", "60", "--seed", "4"},
-                    "calibration:\n  file: " + calibration_file + "\n");
+                    "calibration:\n  file: " + calibration_file + "\n", {"--verbose"});
     lcm::LCM lcm(kLcmUrl);
     REQUIRE(lcm.good());
     Collector<maghead::heading_t> headings;
@@ -136,6 +137,9 @@ TEST_CASE(
         lcm, [&] { return latest_heading_is(false); }, 20s));
     INFO(live.daemon->err());
     CHECK(live.daemon->err().find("no calibration for device 037003F8") != std::string::npos);
+    // Commands come through the kernel filter that keeps the daemon's own messages away from it.
+    CHECK(live.daemon->err().find("filtered in the kernel: only MAGHEAD_COMMAND reaches magheadd") !=
+          std::string::npos);
 
     // A calibration for this device appears in the file: SIGHUP applies it.
     maghead::settings::CalibrationRecord record;

@@ -59,6 +59,9 @@ ChildProcess::ChildProcess(std::vector<std::string> argv, Options options) {
         sigset_t none;
         sigemptyset(&none);
         ::sigprocmask(SIG_SETMASK, &none, nullptr);
+        // Nothing of the test's but stdio: an inherited socket (the test's own LCM receive
+        // socket, a listener) would be the child's too.
+        ::close_range(3, ~0U, 0);
         if (!options.cwd.empty() && ::chdir(options.cwd.c_str()) != 0) ::_exit(126);
         for (std::string& variable : options.environment) ::putenv(variable.data());
         ::execv(arg_pointers[0], arg_pointers.data());
