@@ -153,12 +153,14 @@ void Daemon::subscribeCommandsOnly(const std::string& channel) {
             *port);
         return;
     }
-    if (const std::string error = attachLcmChannelFilter(created.front(), channel); !error.empty())
+    if (const std::string error = attachLcmChannelFilter(created.front(), channel); !error.empty()) {
         spdlog::warn("LCM socket filter for {}: {}; every message on the bus reaches magheadd", channel,
                      error);
-    else
-        spdlog::debug("LCM receive socket (port {}) filtered in the kernel: only {} reaches magheadd", *port,
-                      channel);
+        return;
+    }
+    commands_filtered_ = true;
+    spdlog::debug("LCM receive socket (port {}) filtered in the kernel: only {} reaches magheadd", *port,
+                  channel);
 }
 
 void Daemon::startWorkers() {
@@ -312,15 +314,15 @@ void Daemon::estimatorThread() {
 void Daemon::lcmThread() {
     nameThisThread("maghead-lcm");
     last_status_ns_ = steadyTimeNs();
-    const bool samples_come_by_lcm = device_.kind == DeviceSpec::Kind::lcm;
+    // Each message that reaches us is for us (a sample from lcm:, or a command through the
+    // kernel filter): take each at once. Without the filter the socket also gets every message
+    // this daemon publishes (LCM loops them back to local subscribers), and waking for each would
+    // cost more than estimating it: then wake at a fixed pace and take what has arrived.
+    const bool take_each = device_.kind == DeviceSpec::Kind::lcm || commands_filtered_;
     while (!stop_.load() && !estimator_done_.load()) {
-        if (samples_come_by_lcm) {
-            lcm_.handleTimeout(100);  // every message is a sample: take each at once
+        if (take_each) {
+            lcm_.handleTimeout(100);
         } else {
-            // Only commands are for us, and they may wait a few ms. But the multicast socket also
-            // receives every message this daemon publishes (LCM loops them back to local
-            // subscribers): waking for each would cost more than estimating it, so wake at a
-            // fixed pace and take what has arrived.
             std::this_thread::sleep_for(kCommandPollInterval);
             while (lcm_.handleTimeout(0) > 0) {
             }

@@ -62,8 +62,8 @@ public:
 
 private:
     static constexpr std::size_t kQueueCapacity = 4096;  // about 2 s at 2 kHz
-    // How often the LCM thread takes the commands that arrived: at 2 kHz about 40 of our own
-    // messages queue up meanwhile, well inside the socket's receive buffer.
+    // Without the kernel filter, how often the LCM thread takes the commands that arrived: at
+    // 2 kHz about 40 of our own messages queue up meanwhile, well inside the receive buffer.
     static constexpr std::chrono::milliseconds kCommandPollInterval{10};
 
     void ioThread();
@@ -90,6 +90,7 @@ private:
     std::atomic<bool> stop_{false};           // SIGINT/SIGTERM: everyone stops
     std::atomic<bool> consumer_stop_{false};  // no more samples will come: drain the ring, then stop
     std::atomic<bool> estimator_done_{false};
+    bool commands_filtered_ = false;  // the kernel passes only commands to our LCM socket
 
     std::mutex commands_mutex_;
     std::vector<PendingCommand> commands_;  // rare: guarded by a mutex, flagged by an atomic
