@@ -241,41 +241,49 @@ void Daemon::estimatorThread() {
     QueuedSample sample;
     PendingCommand command;
 
-    // Returns false once stopped (or the replayed input ended) with nothing left in the ring.
-    while (queue_.waitPop(sample, consumer_stop_)) {
+    // Commands are taken as they come, also while no sample does (a device unplugged).
+    auto wake_for = [this] {
+        return consumer_stop_.load(std::memory_order_acquire) ||
+               has_commands_.load(std::memory_order_acquire);
+    };
+    for (;;) {
+        const bool got_sample = queue_.waitPop(sample, wake_for);
         const std::uint64_t device_id = counters_.device_id.load(std::memory_order_relaxed);
         if (calibrated_device != device_id) {
             pipeline_->setDeviceId(device_id);
             loadCalibration(device_id);
         }
-        if (has_commands_.load(std::memory_order_acquire)) {
-            while (takeCommand(command)) {
-                switch (command.command) {
-                    case maghead::command_t::CMD_START_CALIBRATION:
-                        spdlog::info("calibration started ({})",
-                                     command.argument.empty() ? "three-axis" : command.argument);
-                        pipeline_->startCalibration();
-                        break;
-                    case maghead::command_t::CMD_ABORT_CALIBRATION:
-                        pipeline_->abortCalibration();
-                        break;
-                    case maghead::command_t::CMD_SAVE_CALIBRATION: {
-                        const std::string path =
-                            command.argument.empty() ? config_.calibration.file : command.argument;
-                        reportSave(saveResult(path), device_id);
-                        break;
-                    }
-                    case maghead::command_t::CMD_RESET_FILTER:
-                        pipeline_->resetFilter();
-                        spdlog::info("heading filter reset");
-                        break;
-                    case maghead::command_t::CMD_RELOAD_CONFIG:
-                        loadCalibration(device_id);
-                        break;
-                    default:
-                        spdlog::warn("unknown command {}", command.command);
+        while (has_commands_.load(std::memory_order_acquire) && takeCommand(command)) {
+            switch (command.command) {
+                case maghead::command_t::CMD_START_CALIBRATION:
+                    spdlog::info("calibration started ({})",
+                                 command.argument.empty() ? "three-axis" : command.argument);
+                    pipeline_->startCalibration();
+                    break;
+                case maghead::command_t::CMD_ABORT_CALIBRATION:
+                    pipeline_->abortCalibration();
+                    break;
+                case maghead::command_t::CMD_SAVE_CALIBRATION: {
+                    const std::string path =
+                        command.argument.empty() ? config_.calibration.file : command.argument;
+                    reportSave(saveResult(path), device_id);
+                    break;
                 }
+                case maghead::command_t::CMD_RESET_FILTER:
+                    pipeline_->resetFilter();
+                    spdlog::info("heading filter reset");
+                    break;
+                case maghead::command_t::CMD_RELOAD_CONFIG:
+                    loadCalibration(device_id);
+                    break;
+                default:
+                    spdlog::warn("unknown command {}", command.command);
             }
+        }
+        if (!got_sample) {
+            // Stopped (or the replayed input ended) with nothing left in the ring, or woken for a command.
+            if (consumer_stop_.load(std::memory_order_acquire)) break;
+            continue;
         }
 
         if (config_.lcm.publish_imu) {
@@ -374,9 +382,12 @@ void Daemon::stopConsumer() {
 }
 
 void Daemon::postCommand(PendingCommand command) {
-    std::lock_guard lock(commands_mutex_);
-    commands_.push_back(std::move(command));
-    has_commands_.store(true, std::memory_order_release);
+    {
+        std::lock_guard lock(commands_mutex_);
+        commands_.push_back(std::move(command));
+        has_commands_.store(true, std::memory_order_release);
+    }
+    queue_.wakeConsumer();
 }
 
 bool Daemon::takeCommand(PendingCommand& command) {

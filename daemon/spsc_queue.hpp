@@ -42,24 +42,28 @@ public:
         return true;
     }
 
-    /// Consumer side: waits until an element is there, or until `stop` is set and
-    /// wakeConsumer() called. Returns false only when stopped with the ring empty.
-    bool waitPop(T& out, const std::atomic<bool>& stop) {
+    /// Consumer side: waits until an element is there (true), or until `wake_for()` holds and
+    /// wakeConsumer() is called (false, once the ring is empty: elements come first).
+    template <typename WakeFor>
+    bool waitPop(T& out, WakeFor wake_for) {
         for (;;) {
             if (tryPop(out)) return true;
-            if (stop.load(std::memory_order_acquire)) return false;
-            // Read the signal, then say we sleep, then look again: a push after that look
-            // changes the signal (so the futex does not sleep) and sees sleeping_ (so it wakes us).
+            if (wake_for()) return false;
+            // Read the signal, then say we sleep, then look again: a push (or wake) after that
+            // look changes the signal (so the futex does not sleep) and sees sleeping_ (so it wakes us).
             const std::uint32_t seen = signal_.load(std::memory_order_seq_cst);
             sleeping_.store(true, std::memory_order_seq_cst);
-            if (head_.load(std::memory_order_seq_cst) == tail_.load(std::memory_order_relaxed) &&
-                !stop.load(std::memory_order_seq_cst))
+            if (head_.load(std::memory_order_seq_cst) == tail_.load(std::memory_order_relaxed) && !wake_for())
                 futex(FUTEX_WAIT_PRIVATE, seen);
             sleeping_.store(false, std::memory_order_relaxed);
         }
     }
+    /// The same until `stop` is set (and wakeConsumer() called).
+    bool waitPop(T& out, const std::atomic<bool>& stop) {
+        return waitPop(out, [&stop] { return stop.load(std::memory_order_seq_cst); });
+    }
 
-    /// Wakes a consumer blocked in waitPop (after setting its stop flag).
+    /// Wakes a consumer blocked in waitPop (after setting what it waits for).
     void wakeConsumer() { wake(); }
 
     std::size_t size() const {

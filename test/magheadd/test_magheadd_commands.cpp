@@ -186,6 +186,23 @@ TEST_CASE(
     CHECK(occurrences(live.daemon->err(), "heading filter reset") == 1);
 }
 
+TEST_CASE("a command is answered while the device is unplugged", "[magheadd][commands]") {
+    const TestDirectory directory("unplugged-command");
+    LiveDaemon live(directory,
+                    {"--scenario", "parked", "--hold", "8", "--unplug-at", "2", "--unplug-for", "30"},
+                    "calibration:\n  file: " + directory.path + "/calibration.yaml\n");
+    lcm::LCM lcm(kLcmUrl);
+    REQUIRE(lcm.good());
+    Collector<maghead::calibration_t> reports;
+    lcm.subscribe("MAGHEAD_CALIBRATION", &Collector<maghead::calibration_t>::onMessage, &reports);
+    INFO(live.daemon->err());
+    REQUIRE(live.daemon->waitForOutput("cannot open", 15s));  // the device is gone: no sample comes
+    sendCommand(lcm, maghead::command_t::CMD_SAVE_CALIBRATION, directory.path + "/saved.yaml");
+    REQUIRE(handleUntil(
+        lcm, [&] { return !reports.messages.empty(); }, 5s));
+    CHECK(reports.messages.back().message.find("nothing to save") != std::string::npos);
+}
+
 TEST_CASE("a serial-to-Ethernet bridge on tcp:// is read like the port, and reconnected when it drops",
           "[magheadd][tcp]") {
     const std::string capture = std::string(MAGHEAD_SHARED_DIR) + "/data/xsens/einride-1/output.bin";
