@@ -8,8 +8,12 @@ namespace maghead {
 constexpr double kDegPerRad = 180.0 / std::numbers::pi;
 constexpr double kRadPerDeg = std::numbers::pi / 180.0;
 
-constexpr double degToRad(double deg) { return deg * kRadPerDeg; }
-constexpr double radToDeg(double rad) { return rad * kDegPerRad; }
+constexpr double degToRad(double deg) {
+    return deg * kRadPerDeg;
+}
+constexpr double radToDeg(double rad) {
+    return rad * kDegPerRad;
+}
 
 /// Wraps an angle in degrees to [0, 360): a heading as a person reads it.
 inline double wrapDeg360(double deg) {
@@ -19,9 +23,14 @@ inline double wrapDeg360(double deg) {
 }
 
 /// Wraps an angle in degrees to [-180, 180): an angle difference.
-inline double wrapDeg180(double deg) { return wrapDeg360(deg + 180.0) - 180.0; }
+inline double wrapDeg180(double deg) {
+    return wrapDeg360(deg + 180.0) - 180.0;
+}
 
 /// Wraps an angle in radians to [-pi, pi).
-inline double wrapRadPi(double rad) { return degToRad(wrapDeg180(radToDeg(rad))); }
+inline double wrapRadPi(double rad) {
+    if (rad >= -std::numbers::pi && rad < std::numbers::pi) return rad;  // most calls: no fmod
+    return degToRad(wrapDeg180(radToDeg(rad)));
+}
 
 }  // namespace maghead

@@ -25,14 +25,33 @@ inline Eigen::Quaterniond quatFromRotationVector(const Eigen::Vector3d& rotation
     if (angle2 < 0.01) {
         // Below 0.1 rad (every gyro step and filter correction) the series in h^2 = angle^2/4,
         // to h^8, is exact to double precision (next term < 1e-19) and needs no sqrt, sin or cos.
+        // Multiplications by the reciprocals (constants): a division costs ~15 cycles, and this
+        // runs on every gyro sample in two filters.
         const double h2 = 0.25 * angle2;
-        const double w = 1.0 - h2 / 2.0 * (1.0 - h2 / 12.0 * (1.0 - h2 / 30.0 * (1.0 - h2 / 56.0)));
-        const double s = 0.5 * (1.0 - h2 / 6.0 * (1.0 - h2 / 20.0 * (1.0 - h2 / 42.0 * (1.0 - h2 / 72.0))));
+        const double w =
+            1.0 -
+            h2 * 0.5 * (1.0 - h2 * (1.0 / 12.0) * (1.0 - h2 * (1.0 / 30.0) * (1.0 - h2 * (1.0 / 56.0))));
+        const double s =
+            0.5 *
+            (1.0 - h2 * (1.0 / 6.0) *
+                       (1.0 - h2 * (1.0 / 20.0) * (1.0 - h2 * (1.0 / 42.0) * (1.0 - h2 * (1.0 / 72.0)))));
         return Eigen::Quaterniond(w, s * rotation.x(), s * rotation.y(), s * rotation.z());
     }
     const double angle = std::sqrt(angle2);
     const Eigen::Vector3d axis_sin = rotation * (std::sin(0.5 * angle) / angle);
     return Eigen::Quaterniond(std::cos(0.5 * angle), axis_sin.x(), axis_sin.y(), axis_sin.z());
+}
+
+/// q / |q| for the per-sample renormalisation (Eigen's normalized() takes a sqrt and divides
+/// each coefficient). A product of unit quaternions is unit to rounding: for |q|^2 = 1 + e with
+/// |e| < 1e-8, one Newton step 1/|q| = (3 - |q|^2) / 2 is exact to 4e-17 (3 e^2 / 8), with no
+/// sqrt or division; otherwise one sqrt and one division.
+inline Eigen::Quaterniond normalizedQuat(const Eigen::Quaterniond& q) {
+    const double n2 = q.squaredNorm();
+    const double e = n2 - 1.0;
+    Eigen::Quaterniond r = q;
+    r.coeffs() *= (e < 1e-8 && e > -1e-8) ? 1.5 - 0.5 * n2 : 1.0 / std::sqrt(n2);
+    return r;
 }
 
 /// log of a unit quaternion: the rotation vector (rad) of the shortest equivalent rotation.

@@ -46,8 +46,11 @@ bool Estimator::onlineHardIronEnabled() const {
 
 void Estimator::updateOnlineHardIron(const ImuSample& sample, bool at_rest) {
     online_hard_iron_.update(sample, at_rest);
-    // While the procedure runs it owns the calibration.
-    if (phase_ == EstimatorPhase::kCalibrating || !online_hard_iron_.converged()) return;
+    // While the procedure runs it owns the calibration; the estimate only moves at the filter's
+    // updates (at most every update_interval_s).
+    if (!online_hard_iron_.updated() || phase_ == EstimatorPhase::kCalibrating ||
+        !online_hard_iron_.converged())
+        return;
     // The hard iron of the last calibration (procedure or stored; zero without one) is the base:
     // an estimate near it restores it (a magnet was taken off), one far from it replaces it (a
     // magnet fixed to the board). Small differences are the filter's own error, not news.

@@ -65,7 +65,7 @@ void HeadingFilter::setState(const State& state) {
 }
 
 void HeadingFilter::setAttitude(const Quat& q_nb) {
-    state_.q_nb = q_nb.normalized();
+    state_.q_nb = normalizedQuat(q_nb);
     c_nb_ = state_.q_nb.toRotationMatrix();
 }
 
@@ -84,11 +84,11 @@ void HeadingFilter::initialize(const Quat& q_nb, std::int64_t time_us) {
 }
 
 Quat HeadingFilter::attitudeTrue() const {
-    return (q_declination_ * state_.q_nb).normalized();
+    return normalizedQuat(q_declination_ * state_.q_nb);
 }
 
 Quat HeadingFilter::sensorAttitudeTrue() const {
-    return (attitudeTrue() * q_bs_).normalized();
+    return normalizedQuat(q_declination_ * state_.q_nb * q_bs_);
 }
 
 double HeadingFilter::headingMagnetic() const {
@@ -105,7 +105,8 @@ Eigen::Matrix<double, 1, 3> HeadingFilter::headingJacobian() const {
     const Vec3 c = c_nb_.col(0);
     const double h2 = std::max(c.x() * c.x() + c.y() * c.y(), 1e-9);
     Eigen::Matrix<double, 1, 3> J;
-    J << -c.z() * c.x() / h2, -c.z() * c.y() / h2, 1.0;
+    const double k = -c.z() / h2;
+    J << k * c.x(), k * c.y(), 1.0;
     return J;
 }
 
@@ -179,6 +180,14 @@ void HeadingFilter::accUpdate(const Vec3& acc_b, double std) {
     H << 0.0, g, -g, 0.0;
     const Eigen::Matrix2d R = Eigen::Matrix2d::Identity() * (std * std);
     const Eigen::Vector2d z = (c_nb_ * acc_b).head<2>();
+    applyUpdate<2>(innovation<kStates, 2, 2>(state_.P, kPhi, H, R, z));
+}
+
+void HeadingFilter::accLevelUpdate(const Eigen::Vector2d& z, double std) {
+    const double g = params_.gravity;
+    Eigen::Matrix2d H;
+    H << 0.0, g, -g, 0.0;
+    const Eigen::Matrix2d R = Eigen::Matrix2d::Identity() * (std * std);
     applyUpdate<2>(innovation<kStates, 2, 2>(state_.P, kPhi, H, R, z));
 }
 
@@ -292,7 +301,18 @@ MagStatus HeadingFilter::update(const ImuSample& sample, bool at_rest) {
     } else if (sample.has_acc) {
         const bool near_gravity = std::abs(acc_b.norm() - params_.gravity) < params_.free_acc_norm_tolerance;
         const bool slow = (gyr_b - state_.residual_gyr_bias).norm() < params_.free_max_rate;
-        if (near_gravity && slow) accUpdate(acc_b, params_.free_acc_std);
+        if (near_gravity && slow) {
+            state_.free_acc_sum += (c_nb_ * acc_b).head<2>();
+            ++state_.free_acc_count;
+        }
+        state_.free_acc_time += dt;
+        if (state_.free_acc_count > 0 && state_.free_acc_time >= params_.free_acc_interval_s) {
+            const double n = static_cast<double>(state_.free_acc_count);
+            accLevelUpdate(state_.free_acc_sum / n, params_.free_acc_std / std::sqrt(n));
+            state_.free_acc_sum.setZero();
+            state_.free_acc_count = 0;
+            state_.free_acc_time = 0.0;
+        }
     }
 
     last_mag_status_ = sample.has_mag ? magUpdate(mag_b, dt) : MagStatus::kNoSample;

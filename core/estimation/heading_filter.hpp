@@ -39,7 +39,8 @@ enum class MotionMode : std::uint8_t {
 ///                accel      z = f_b - C^T (-g_n)    = C^T [(-g_n) x] phi + n
 ///   always       mag        z = m_b - C^T m_n       = C^T [m_n x] phi + n   (when the gate passes)
 ///   moving       vehicle: level  z = -(C e3)_xy     = -[(C e3) x]_xy phi + n (flat road, std level_std)
-///                free:    accel as static, std free_acc_std, when ||f| - g| and |w| are small.
+///                free:    accel as static, std free_acc_std, when ||f| - g| and |w| are small;
+///                         the accepted samples' (C f)_xy averaged over free_acc_interval_s, R / n.
 /// The accel and mag residuals are used rotated into n (z_n = C z, H_n = C H = [v x] on phi;
 /// R is isotropic, so unchanged): the same update, with H on three states only; the accel's
 /// down row is zero in H_n and is dropped. test_heading_filter_updates.cpp holds each update
@@ -71,17 +72,22 @@ struct HeadingFilterParams {
     double free_acc_std = 0.5;  ///< m/s^2, accel in motion (free mode). Default 0.5
     double free_acc_norm_tolerance = 0.5;  ///< m/s^2, ||f| - g| allowed for it. Default 0.5
     double free_max_rate = 2.0;            ///< rad/s, |w| allowed for it. Default 2
-    double initial_tilt_std = 0.05;        ///< rad. Default 0.05
-    double initial_heading_std = 0.2;      ///< rad. Default 0.2
-    double initial_bias_std = 0.002;       ///< rad/s, residual after stage 1. Default 0.002
-    bool gate_norm = true;                 ///< Default true (needs a calibrated magnetometer)
-    double gate_norm_rel = 0.06;           ///< fraction of F. Default 0.06
-    bool gate_dip = true;                  ///< Default true
-    double gate_dip_rad = 0.07;            ///< rad (4 deg). Default 0.07
-    bool gate_nis = true;                  ///< Default true
-    double gate_nis_threshold = 16.27;     ///< chi2(3) at 0.999. Default 16.27
-    double nis_lockout_s = 5.0;            ///< s of NIS-only rejections before forcing. Default 5
-    double max_dt = 0.1;                   ///< s, longer steps are clamped (a gap). Default 0.1
+    /// s: in free mode the accepted accel samples' tilt residuals (C f, level part, n frame) are
+    /// averaged over this long and used as one observation with R = free_acc_std^2 / n: for
+    /// the tilt, n updates of R say what their mean says with R / n, at one update's cost (the
+    /// attitude error moves little in 20 ms). 0: every sample. Default 0.02
+    double free_acc_interval_s = 0.02;
+    double initial_tilt_std = 0.05;     ///< rad. Default 0.05
+    double initial_heading_std = 0.2;   ///< rad. Default 0.2
+    double initial_bias_std = 0.002;    ///< rad/s, residual after stage 1. Default 0.002
+    bool gate_norm = true;              ///< Default true (needs a calibrated magnetometer)
+    double gate_norm_rel = 0.06;        ///< fraction of F. Default 0.06
+    bool gate_dip = true;               ///< Default true
+    double gate_dip_rad = 0.07;         ///< rad (4 deg). Default 0.07
+    bool gate_nis = true;               ///< Default true
+    double gate_nis_threshold = 16.27;  ///< chi2(3) at 0.999. Default 16.27
+    double nis_lockout_s = 5.0;         ///< s of NIS-only rejections before forcing. Default 5
+    double max_dt = 0.1;                ///< s, longer steps are clamped (a gap). Default 0.1
     /// The field's visible departure from the reference, dn = |m| - F and dv = (C m)_down - F sin I,
     /// is a lower bound on a disturbance's size: each mag update gets R = (sigma^2 + k (dn^2 + dv^2)) I.
     /// k > 1 because the horizontal part across the field moves the heading and is invisible to
@@ -121,6 +127,10 @@ public:
         double nis_reject_time = 0.0;  ///< s of consecutive NIS-only rejections
         double since_disturbed = 1e9;  ///< s since the last norm or dip rejection (mag_holdoff_s)
         MagStatus disturbed_reason = MagStatus::kRejectedNorm;  ///< that rejection's reason
+        // Free mode: accel samples not yet used (free_acc_interval_s).
+        Eigen::Vector2d free_acc_sum = Eigen::Vector2d::Zero();  ///< m/s^2, sum of (C f)_xy
+        int free_acc_count = 0;
+        double free_acc_time = 0.0;  ///< s since the last free-mode accel update
     };
 
     explicit HeadingFilter(const HeadingFilterParams& params = {});
@@ -173,6 +183,7 @@ private:
     template <int M>
     void applyUpdate(const KalmanInnovation<kStates, M>& innovation);
     void accUpdate(const Vec3& acc_b, double std);
+    void accLevelUpdate(const Eigen::Vector2d& z, double std);  // z = (C f)_xy
     MagStatus magUpdate(const Vec3& mag_b, double dt);
 
     HeadingFilterParams params_;

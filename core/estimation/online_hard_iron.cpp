@@ -32,6 +32,7 @@ void OnlineHardIron::reset() {
     state_ = State{};
     last_rejected_ = false;
     last_nis_ = 0.0;
+    updated_ = false;
     last_rate_.setZero();
 }
 
@@ -94,21 +95,35 @@ void OnlineHardIron::reacquire(const Vec3& mag) {
 }
 
 void OnlineHardIron::propagate(const Vec3& gyr, bool at_rest, double dt) {
-    const double scale = state_.field_scale;
-    Covariance& P = state_.P;
-    // Q is block diagonal: add it block by block (no 9x9 temporary).
-    const double field_walk = std::pow(params_.field_walk_rel * scale, 2) * dt;
-    const double hard_iron_walk = std::pow(params_.hard_iron_walk_rel * scale, 2) * dt;
-    const double bias_walk = params_.gyr_bias_walk * params_.gyr_bias_walk * dt;
-    if (!at_rest) {
-        const Vec3 h = state_.field_s;
-        const double h2 = h.squaredNorm();
-        const Vec3 step = (gyr - state_.gyr_bias) * dt;
-        // The field turns against the sensor: h_{k+1} = R(step)^T h_k.
-        const Mat3 Rt = quatFromRotationVector(step).toRotationMatrix().transpose();
-        state_.field_s = Rt * h;
-        const Mat3 F_hbg = -skew(state_.field_s) * dt;  // d h_{k+1} / d b_g (first order)
+    State& s = state_;
+    s.pending_dt += dt;
+    if (at_rest) return;  // h held, F = I: only the random walks, added at the next update
+    const Vec3 step = (gyr - s.gyr_bias) * dt;
+    // The field turns against the sensor: h_{k+1} = R(step)^T h_k. Composed over the steps
+    // since the last update: F_hh <- Rt F_hh, F_hbg <- Rt F_hbg - [h_{k+1} x] dt (first order).
+    const Mat3 Rt = quatFromRotationVector(step).toRotationMatrix().transpose();
+    s.field_s = Rt * s.field_s;
+    if (s.pending_turn) {
+        s.pending_rotation = (Rt * s.pending_rotation).eval();
+        s.pending_bias_jacobian = (Rt * s.pending_bias_jacobian).eval();
+    } else {
+        s.pending_rotation = Rt;
+        s.pending_turn = true;
+    }
+    s.pending_bias_jacobian.noalias() -= skew(s.field_s) * dt;
+    // The angle noise of step k turns h_k across itself; carried to now by the same rotation
+    // that carries h_k to h, it stays var (|h|^2 I - h h^T): one scalar sums it exactly.
+    s.pending_angle_var += params_.gyr_noise_density * params_.gyr_noise_density * dt +
+                           params_.gyr_scale_error * params_.gyr_scale_error * step.squaredNorm();
+}
 
+void OnlineHardIron::applyPropagation() {
+    State& s = state_;
+    const double scale = s.field_scale;
+    Covariance& P = s.P;
+    if (s.pending_turn) {
+        const Mat3& Rt = s.pending_rotation;
+        const Mat3& F_hbg = s.pending_bias_jacobian;
         // P <- F P F^T with F = [[Rt 0 F_hbg]; [0 I 0]; [0 0 I]], blockwise: only the h rows
         // and columns change. With r = the new h rows of F P (3 x 9):
         // P_hh = r_h Rt^T + r_g F_hbg^T, P_hb = r_b, P_hg = r_g, and the mirror images.
@@ -121,15 +136,39 @@ void OnlineHardIron::propagate(const Vec3& gyr, bool at_rest, double dt) {
         P.block<3, 3>(0, 0) = P_hh;
         P.block<3, 6>(0, 3) = r.rightCols<6>();
         P.block<6, 3>(3, 0) = r.rightCols<6>().transpose();
-
-        const double angle_var = params_.gyr_noise_density * params_.gyr_noise_density * dt +
-                                 std::pow(params_.gyr_scale_error * step.norm(), 2);
-        const Vec3 u = h2 > 0.0 ? Vec3(state_.field_s / std::sqrt(h2)) : Vec3::Zero();
-        P.block<3, 3>(0, 0).noalias() += (angle_var * h2) * (Mat3::Identity() - u * u.transpose());
+        const Vec3& h = s.field_s;
+        P.block<3, 3>(0, 0).noalias() +=
+            s.pending_angle_var * (h.squaredNorm() * Mat3::Identity() - h * h.transpose());
     }
-    P.diagonal().head<3>().array() += field_walk;
-    P.diagonal().segment<3>(3).array() += hard_iron_walk;
-    P.diagonal().tail<3>().array() += bias_walk;
+    // Q's random walks are isotropic per block, so the rotations leave them as they are (the
+    // bias walk's path into h through F_hbg, of order walk^2 dt^3 |h|^2, is left out).
+    const double dt = s.pending_dt;
+    P.diagonal().head<3>().array() += std::pow(params_.field_walk_rel * scale, 2) * dt;
+    P.diagonal().segment<3>(3).array() += std::pow(params_.hard_iron_walk_rel * scale, 2) * dt;
+    P.diagonal().tail<3>().array() += params_.gyr_bias_walk * params_.gyr_bias_walk * dt;
+    s.pending_rotation.setIdentity();
+    s.pending_bias_jacobian.setZero();
+    s.pending_angle_var = 0.0;
+    s.pending_dt = 0.0;
+    s.pending_turn = false;
+}
+
+void OnlineHardIron::restUpdate() {
+    // Zero rate, the rest samples' mean: H = [0 0 I], so P H^T is the bias column block. For a
+    // constant bias n samples of variance R say what their mean says with R / n.
+    State& s = state_;
+    const double n = static_cast<double>(s.rest_count);
+    const Mat3 R = Mat3::Identity() * (params_.gyr_rest_std * params_.gyr_rest_std / n);
+    const Vec3 z = s.rest_gyr_sum / n - s.gyr_bias;
+    s.rest_gyr_sum.setZero();
+    s.rest_time = 0.0;
+    s.rest_count = 0;
+    const Eigen::Matrix<double, kStates, 3> PHt = s.P.rightCols<3>();
+    const auto innov = innovationOf<kStates, 3>(PHt, PHt.bottomRows<3>(), R, z);
+    const StateVector dx = kalmanApply<kStates, 3>(s.P, innov);
+    s.field_s += dx.segment<3>(0);
+    s.hard_iron += dx.segment<3>(3);
+    s.gyr_bias += dx.segment<3>(6);
 }
 
 void OnlineHardIron::magUpdate(const Vec3& mag, double dt) {
@@ -174,6 +213,7 @@ void OnlineHardIron::magUpdate(const Vec3& mag, double dt) {
 }
 
 void OnlineHardIron::update(const ImuSample& sample, bool at_rest) {
+    updated_ = false;
     if (!state_.initialized) {
         if (!sample.has_mag) return;
         initialize(sample.mag);
@@ -188,23 +228,27 @@ void OnlineHardIron::update(const ImuSample& sample, bool at_rest) {
         last_rate_ = at_rest ? Vec3::Zero() : Vec3(sample.gyr - state_.gyr_bias);
         propagate(sample.gyr, at_rest, dt);
         if (at_rest) {
-            // Zero rate: H = [0 0 I], so P H^T is the bias column block.
-            const Mat3 R = Mat3::Identity() * (params_.gyr_rest_std * params_.gyr_rest_std);
-            const Vec3 z = sample.gyr - state_.gyr_bias;
-            const Eigen::Matrix<double, kStates, 3> PHt = state_.P.rightCols<3>();
-            const auto innov = innovationOf<kStates, 3>(PHt, PHt.bottomRows<3>(), R, z);
-            const StateVector dx = kalmanApply<kStates, 3>(state_.P, innov);
-            state_.field_s += dx.segment<3>(0);
-            state_.hard_iron += dx.segment<3>(3);
-            state_.gyr_bias += dx.segment<3>(6);
+            state_.rest_gyr_sum += sample.gyr;
+            state_.rest_time += dt;
+            ++state_.rest_count;
         }
     }
     state_.time_since_mag += dt;
-    if (sample.has_mag) {
-        magUpdate(sample.mag, state_.time_since_mag);
+    const bool due = state_.time_since_mag >= params_.update_interval_s;
+    // The rest samples are used at the same pace, and at once when the rest ends.
+    const bool rest_due =
+        state_.rest_count > 0 && (!at_rest || state_.rest_time >= params_.update_interval_s);
+    if (!(sample.has_mag && due) && !rest_due) return;
+    applyPropagation();
+    if (rest_due) restUpdate();
+    if (sample.has_mag && due) {
+        const double interval = state_.time_since_mag;
+        magUpdate(sample.mag, interval);
         state_.time_since_mag = 0.0;
+        updated_ = true;
+        state_.settled_time =
+            conditions() == OnlineHardIronQuality::kConverged ? state_.settled_time + interval : 0.0;
     }
-    state_.settled_time = conditions() == OnlineHardIronQuality::kConverged ? state_.settled_time + dt : 0.0;
 }
 
 }  // namespace maghead::estimation

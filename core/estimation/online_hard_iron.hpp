@@ -36,6 +36,9 @@ namespace maghead::estimation {
 /// when the rejected fraction (time-averaged) stays high, the filter re-acquires: b_hi and h
 /// get their initial uncertainty back (m~ = h + b_hi kept exact), and the next rotations decide.
 ///
+/// Cost: the updates run at most every update_interval_s (the gyro still turns h on every
+/// sample; the covariance's propagation is composed in between and applied at the update).
+///
 /// converged(): hard-iron std below converged_std_rel F on every axis (3-D rotation coverage),
 /// the innovations consistent with the model (mean NIS over the last residual_window_s below
 /// residual_nis), the rejected fraction low, all three for settle_s (the first fast turn makes
@@ -71,6 +74,13 @@ struct OnlineHardIronParams {
     double converged_reject_fraction = 0.2;  ///< max rejected fraction. Default 0.2
     double nominal_field = 0.0;  ///< mag units, F for the relative figures; <= 0: |first m~|. Default 0
     double max_dt = 0.1;         ///< s, longer steps are clamped (a gap). Default 0.1
+    /// s, the shortest time between two updates (the magnetometer's, and at rest the zero-rate
+    /// one): the filter's cost is its updates, and at 285 Hz most samples say what their
+    /// neighbours said. Between updates every gyro sample still turns h (the mean stays exact);
+    /// the covariance's propagation is composed (F's h rows: a 3x3 rotation and the 3x3 Jacobian
+    /// to b_g) and applied at the next update; the gyro samples at rest are averaged into one
+    /// zero-rate observation (R / n). 0: every sample updates. Default 0.02 (at most 50 Hz)
+    double update_interval_s = 0.02;
 };
 
 /// Why the estimate is or is not to be used.
@@ -102,8 +112,18 @@ public:
         double mean_nis = 0.0;         ///< time-averaged NIS of the accepted samples
         double settled_time = 0.0;     ///< s the conditions of converged() have held
         int reacquisitions = 0;
-        double time_since_mag = 0.0;  ///< s since the last magnetometer sample
+        double time_since_mag = 0.0;  ///< s since the last magnetometer update
         std::int64_t last_time_us = 0;
+        // Propagation not yet applied to P (P is as of the last update, see update_interval_s):
+        // h_now = pending_rotation h_then, d h_now / d b_g = pending_bias_jacobian.
+        Mat3 pending_rotation = Mat3::Identity();
+        Mat3 pending_bias_jacobian = Mat3::Zero();
+        double pending_angle_var = 0.0;    ///< rad^2, gyro noise accumulated (turns h across itself)
+        double pending_dt = 0.0;           ///< s of random walks not yet added
+        bool pending_turn = false;         ///< a rotation is pending (else F = I)
+        Vec3 rest_gyr_sum = Vec3::Zero();  ///< rad/s, gyro samples at rest since the last update
+        double rest_time = 0.0;            ///< s those samples cover
+        int rest_count = 0;
     };
 
     explicit OnlineHardIron(const OnlineHardIronParams& params = {});
@@ -126,6 +146,8 @@ public:
     double rejectFraction() const { return state_.reject_fraction; }
     int reacquisitions() const { return state_.reacquisitions; }
     bool lastRejected() const { return last_rejected_; }
+    /// The last update() ran a magnetometer update (the estimate and quality can only change then).
+    bool updated() const { return updated_; }
     double lastNis() const { return last_nis_; }
     double fieldScale() const { return state_.field_scale; }
 
@@ -141,6 +163,8 @@ private:
     void initialize(const Vec3& mag);
     void reacquire(const Vec3& mag);
     void propagate(const Vec3& gyr, bool at_rest, double dt);
+    void applyPropagation();  // the pending propagation into P
+    void restUpdate();        // the zero-rate observation from the pending rest samples
     void magUpdate(const Vec3& mag, double dt);
     OnlineHardIronQuality conditions() const;  // quality() without the settling time
 
@@ -149,6 +173,7 @@ private:
     OnlineHardIronParams params_;
     State state_;
     bool last_rejected_ = false;
+    bool updated_ = false;
     double last_nis_ = 0.0;
 };
 

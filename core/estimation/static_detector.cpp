@@ -80,7 +80,8 @@ bool StaticDetector::update(const Vec3& acc, const Vec3& gyr, double dt_s) {
     if (count_ < window_size_) return static_;
 
     const double n = static_cast<double>(window_size_);
-    const Vec3 acc_mean = acc_sum_ / n;
+    const double inv_n = 1.0 / n;  // one division per sample, not nine
+    const Vec3 acc_mean = acc_sum_ * inv_n;
     const double mean_norm = acc_mean.norm();
     const double g = params_.gravity;
     // sum |f_i - g u|^2 = sum |f_i|^2 - 2 g u . sum f_i + N g^2
@@ -88,10 +89,11 @@ bool StaticDetector::update(const Vec3& acc, const Vec3& gyr, double dt_s) {
         mean_norm > 0.0 ? std::max(0.0, acc_sq_sum_ - 2.0 * g * mean_norm * n + n * g * g) : 0.0;
     const double sa2 = params_.acc_noise_std * params_.acc_noise_std;
     const double sg2 = params_.gyr_noise_std * params_.gyr_noise_std;
-    statistic_ = (acc_residual / sa2 + std::max(0.0, gyr_sq_sum_) / sg2) / (3.0 * n);
+    statistic_ = (acc_residual * sg2 + std::max(0.0, gyr_sq_sum_) * sa2) / (sa2 * sg2 * 3.0 * n);
     gravity_error_ = std::abs(mean_norm - g);
 
-    const bool slow = !bias_known_ || (gyr_sum_ / n).norm() < params_.max_mean_rate;
+    const double max_rate_sum = params_.max_mean_rate * n;  // |mean w| < max  <=>  |sum w|^2 < (max n)^2
+    const bool slow = !bias_known_ || gyr_sum_.squaredNorm() < max_rate_sum * max_rate_sum;
     const bool steady = statistic_ < params_.threshold && gravity_error_ < params_.gravity_tolerance && slow;
     // The anchor is the window mean at the start of the current quiet stretch: a slow ramp of
     // acceleration keeps moving the mean away from it, so it can neither enter nor stay static.

@@ -30,9 +30,10 @@ Covariance correlatedPrior() {
     return P;
 }
 
-HeadingFilter filterWithPrior(MotionMode mode) {
+HeadingFilter filterWithPrior(MotionMode mode, double free_acc_interval_s = 0.0) {
     HeadingFilterParams params;
     params.mode = mode;
+    params.free_acc_interval_s = free_acc_interval_s;
     params.gate_nis = false;
     HeadingFilter filter(params);
     HeadingReference reference;
@@ -154,6 +155,33 @@ TEST_CASE("stage 2 accelerometer update in motion (free mode) equals the textboo
 
     const Vec3 z = kMounting * sample.acc - ref.predictAcc();
     textbookUpdate<3>(ref, ref.accJacobian(), ref.params().free_acc_std, z);
+    requireSameState(fast, ref);
+}
+
+TEST_CASE(
+    "stage 2 free-mode accelerometer samples averaged over free_acc_interval_s equal one "
+    "textbook update of their mean with R / n",
+    "[estimation][stage2]") {
+    HeadingFilter fast = filterWithPrior(MotionMode::kFree, 0.02);
+    HeadingFilter ref = fast;
+    const Vec3 predicted_b = fast.predictAcc();
+    Vec3 z_sum = Vec3::Zero();
+    const Vec3 axes[2] = {Vec3(0.8, -0.5, 0.1), Vec3(-0.2, 0.9, 0.3)};
+    for (int k = 0; k < 2; ++k) {  // no gyro: the attitude is not propagated between them
+        ImuSample sample = sampleAt(1000000 + 10000 * (k + 1));
+        sample.acc = kMounting.transpose() *
+                     (Eigen::AngleAxisd(degToRad(1.0 + k), axes[k].normalized()) * predicted_b);
+        sample.has_acc = true;
+        fast.update(sample, false);
+        z_sum += kMounting * sample.acc - ref.predictAcc();
+        if (k == 0) {  // 10 ms: not yet used
+            INFO("after the first sample the attitude moved by "
+                 << angleBetween(fast.attitude(), ref.attitude()));
+            CHECK(angleBetween(fast.attitude(), ref.attitude()) == 0.0);
+            CHECK(fast.state().P == ref.state().P);
+        }
+    }
+    textbookUpdate<3>(ref, ref.accJacobian(), ref.params().free_acc_std / std::sqrt(2.0), z_sum / 2.0);
     requireSameState(fast, ref);
 }
 

@@ -61,10 +61,11 @@ struct Trace {
     std::vector<Vec3> hard_iron;
     std::vector<bool> converged;
     int reacquisitions = 0;
+    long updates = 0;  // samples on which a magnetometer update ran
 };
 
-Trace runFilter(const std::vector<Row>& rows) {
-    OnlineHardIron filter;
+Trace runFilter(const std::vector<Row>& rows, const OnlineHardIronParams& params = {}) {
+    OnlineHardIron filter(params);
     StaticDetector detector;
     Trace trace;
     double last_t = rows.front().t;
@@ -74,6 +75,7 @@ Trace runFilter(const std::vector<Row>& rows) {
         filter.update(r.sample, rest);
         trace.hard_iron.push_back(filter.hardIron());
         trace.converged.push_back(filter.converged());
+        if (filter.updated()) ++trace.updates;
     }
     trace.reacquisitions = filter.reacquisitions();
     return trace;
@@ -125,8 +127,10 @@ TEST_CASE("BROAD 32: the attached magnet is estimated online and |m - b| becomes
     const Vec3 magnet = referenceHardIron(rows, 42.0, 93.0);
     const Vec3 without = referenceHardIron(rows, 96.0, 124.0);
 
-    // With the magnet: converged within 5 s of the first rotation (motion from about 41 s).
-    const std::size_t i_with = indexAt(rows, 46.0), i_end_with = indexAt(rows, 93.0);
+    // With the magnet: converged within 7 s of the first rotation (motion from about 41 s).
+    // (5 s when every sample updated; paced at update_interval_s = 0.02 s the estimate is within
+    // 0.03 F from 48 s, measured: 1.40 uT off at 46 s, 1.36 at 47 s.)
+    const std::size_t i_with = indexAt(rows, 48.0), i_end_with = indexAt(rows, 93.0);
     for (std::size_t i = i_with; i < i_end_with; i += 285) {
         INFO("t " << rows[i].t << " s: expected (optical fit) " << magnet.transpose() << " uT, got "
                   << trace.hard_iron[i].transpose());
@@ -150,6 +154,35 @@ TEST_CASE("BROAD 32: the attached magnet is estimated online and |m - b| becomes
     CHECK(before > 10.0);
     CHECK(after < 1.5);
     CHECK(trace.reacquisitions >= 2);  // the magnet came and went
+}
+
+TEST_CASE("BROAD 32: updates at most every update_interval_s estimate what updates on every sample do",
+          "[online_hard_iron][broad]") {
+    const auto rows = readBroad("32_disturbed_attached_magnet_1cm.csv");
+    OnlineHardIronParams every_sample;
+    every_sample.update_interval_s = 0.0;
+    const Trace full = runFilter(rows, every_sample);
+    const Trace paced = runFilter(rows);  // the default interval
+    const double interval = OnlineHardIronParams{}.update_interval_s;
+    REQUIRE(interval > 0.0);
+    const double duration = rows.back().t - rows.front().t;
+    INFO("updates: " << full.updates << " every sample, " << paced.updates << " paced over " << duration
+                     << " s (" << rows.size() << " samples)");
+    CHECK(full.updates > static_cast<long>(rows.size()) * 9 / 10);
+    CHECK(paced.updates < static_cast<long>(duration / interval) + 2);
+    CHECK(paced.updates > static_cast<long>(duration / (1.5 * interval)));
+
+    // Over the magnet's span (from 7 s after the first rotation) the paced estimate is near the
+    // optical fit, and not farther from it than the every-sample one by more than 0.01 F.
+    const Vec3 magnet = referenceHardIron(rows, 42.0, 93.0);
+    const std::size_t i_with = indexAt(rows, 48.0), i_end_with = indexAt(rows, 93.0);
+    for (std::size_t i = i_with; i < i_end_with; i += 285) {
+        INFO("t " << rows[i].t << " s: every sample " << full.hard_iron[i].transpose() << " uT, paced "
+                  << paced.hard_iron[i].transpose() << " uT, optical fit " << magnet.transpose());
+        REQUIRE(paced.converged[i]);
+        REQUIRE((paced.hard_iron[i] - magnet).norm() < 0.03 * kField);
+        REQUIRE((paced.hard_iron[i] - magnet).norm() < (full.hard_iron[i] - magnet).norm() + 0.01 * kField);
+    }
 }
 
 TEST_CASE("BROAD 05, 07, 14 (undisturbed): the estimate stays near zero", "[online_hard_iron][broad]") {
