@@ -95,6 +95,7 @@ heading:
   # free_acc_std: 0.5       # free mode: accel observation in motion, m/s^2 ...
   # free_acc_norm_tolerance: 0.5  # ... when | |f| - g | is below this, m/s^2 ...
   # free_max_rate: 2.0      # ... and the rate below this, rad/s
+  # free_acc_interval_s: 0.02  # ... averaged over this long into one update, s (0 = every sample)
   # gate_norm: true         # reject a magnetometer sample whose |m| is off the reference ...
   # gate_norm_rel: 0.06     # ... by more than this fraction of the field
   # gate_dip: true          # reject one whose dip angle is off the reference ...
@@ -113,6 +114,7 @@ online_hard_iron:
   # use: free_mode_only     # off | free_mode_only | always
   # apply_rel: 0.1          # fraction of the field
   # refine_rel: 0.01        # an applied estimate is refreshed when it moves by this fraction
+  # update_interval_s: 0.02 # its magnetometer update at most this often, s (0 = every sample)
 
 lcm:
   url: udpm://239.255.76.67:7667?ttl=0      # ttl=0 keeps traffic on this computer; `--lcm-url` overrides

@@ -264,6 +264,7 @@ const std::vector<KeySpec>& schema() {
         realKey("heading.free_acc_norm_tolerance", CONFIG_FIELD(estimation.stage2.free_acc_norm_tolerance),
                 0.0, 5.0),
         realKey("heading.free_max_rate", CONFIG_FIELD(estimation.stage2.free_max_rate), 0.0, 50.0),
+        realKey("heading.free_acc_interval_s", CONFIG_FIELD(estimation.stage2.free_acc_interval_s), 0.0, 1.0),
         boolKey("heading.gate_norm", CONFIG_FIELD(estimation.stage2.gate_norm)),
         realKey("heading.gate_norm_rel", CONFIG_FIELD(estimation.stage2.gate_norm_rel), 1e-3, 1.0),
         boolKey("heading.gate_dip", CONFIG_FIELD(estimation.stage2.gate_dip)),
@@ -285,6 +286,8 @@ const std::vector<KeySpec>& schema() {
         realKey("online_hard_iron.apply_rel", CONFIG_FIELD(estimation.online_hard_iron.apply_rel), 0.0, 10.0),
         realKey("online_hard_iron.refine_rel", CONFIG_FIELD(estimation.online_hard_iron.refine_rel), 0.0,
                 1.0),
+        realKey("online_hard_iron.update_interval_s",
+                CONFIG_FIELD(estimation.online_hard_iron.filter.update_interval_s), 0.0, 1.0),
 
         stringKey("lcm.url", CONFIG_FIELD(lcm.url), true),
         stringKey("lcm.channel_prefix", CONFIG_FIELD(lcm.channel_prefix), true),
