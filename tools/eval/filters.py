@@ -3,6 +3,8 @@
 CostPerSample or None."""
 
 import re
+import os
+import shlex
 import subprocess
 import time
 from dataclasses import dataclass
@@ -71,6 +73,9 @@ def run_ours(rec, offline_binary, out_dir, mode="free", mag_unit="uT"):
     out_csv = Path(out_dir) / f"{rec.name}.maghead.csv"
     command = [str(offline_binary), "--csv", str(rec.path), "--mag-unit", mag_unit, "--frame", "enu",
                "--mode", mode, "--out", str(out_csv)]
+    # MAGHEAD_EVAL_OURS_ARGS: more maghead-offline options for every recording (e.g. --config
+    # FILE with tuning keys), for experiments; the table then says so.
+    command += shlex.split(os.environ.get("MAGHEAD_EVAL_OURS_ARGS", ""))
     start = time.perf_counter()
     proc = subprocess.run(command, capture_output=True, text=True)
     wall = time.perf_counter() - start
