@@ -4,6 +4,8 @@
 #include <cmath>
 #include <vector>
 
+#include <Eigen/Eigenvalues>
+
 #include "sim/rotation.hpp"
 #include "sim/simulator.hpp"
 
@@ -294,4 +296,58 @@ TEST_CASE("the Earth's field comes from WMM2025 at the place and date, or from t
     Simulator fixed(params);
     CHECK(fixed.earthFieldNed().x() == Approx(0.5));
     CHECK(fixed.earthFieldNed().z() == Approx(std::sin(degToRad(60.0))));
+}
+
+TEST_CASE("arbitrary static poses: drawn from the seed, spanning 3-D", "[sim]") {
+    SimParams params = idealParams(Scenario::calibration);
+    params.calibration.random_pose_count = 5;
+    params.calibration.hold_s = 10.0;
+    Simulator sim(params);
+    REQUIRE(sim.phases().size() == 9);  // five holds, four moves
+    Eigen::Matrix3d scatter = Eigen::Matrix3d::Zero();
+    Frame frame;
+    while (sim.next(frame)) {
+        if (!frame.truth.is_static) continue;
+        const Eigen::Vector3d up = frame.imu[0].sample.acc.normalized();  // the sensor axis that points up
+        scatter += up * up.transpose();
+    }
+    // The gravity directions of the holds span 3-D: the hard iron is observable.
+    const Eigen::Vector3d eigenvalues = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(scatter).eigenvalues();
+    INFO("scatter eigenvalues " << eigenvalues.transpose());
+    CHECK(eigenvalues.minCoeff() > 0.05 * eigenvalues.sum());
+}
+
+TEST_CASE("with_calibration: the holds, the mount, then the drive from a stop", "[sim]") {
+    SimParams params = idealParams(Scenario::vehicle);
+    params.vehicle.with_calibration = true;
+    Simulator sim(params);
+    const auto& phases = sim.phases();
+    REQUIRE(phases.size() > 8);
+    CHECK(phases[0].name == "hold x up");
+    CHECK(phases[4].name == "hold z up");
+    CHECK(phases[5].name == "mount in vehicle");
+    CHECK(phases[6].name == "initial stop");
+    CHECK(phases[7].name == "segment 1 speed up");
+    CHECK(phases[6].start_s == Approx(3 * 120.0 + 2 * 8.0 + 20.0));
+}
+
+TEST_CASE("slopes: the road's grade shows in pitch and in the vertical speed", "[sim]") {
+    SimParams params = idealParams(Scenario::vehicle);
+    DriveSegment uphill;
+    uphill.length_m = 300.0;
+    uphill.slope_rad = degToRad(3.0);
+    params.vehicle.segments = {uphill};
+    Simulator sim(params);
+    Frame frame;
+    bool checked = false;
+    while (sim.next(frame)) {
+        const Phase& phase = sim.phases()[static_cast<std::size_t>(frame.truth.phase)];
+        if (phase.name != "segment 1 cruise") continue;
+        // Cruising uphill: pitch = grade (plus road vibration), climbing at v sin(grade).
+        REQUIRE(radToDeg(frame.truth.pitch_rad) == Approx(3.0).margin(0.2));
+        const double speed = frame.truth.vel_ned_mps.norm();
+        REQUIRE(-frame.truth.vel_ned_mps.z() == Approx(speed * std::sin(degToRad(3.0))).margin(1e-9));
+        checked = true;
+    }
+    CHECK(checked);
 }
