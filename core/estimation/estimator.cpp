@@ -31,7 +31,6 @@ Estimator::Estimator(const EstimatorParams& params)
     phase_ = params_.calibrate_first ? EstimatorPhase::kCalibrating : EstimatorPhase::kLearningReference;
 }
 
-// --- online hard iron (branch online-hi) ---
 bool Estimator::onlineHardIronEnabled() const {
     switch (params_.online_hard_iron.use) {
         case OnlineHardIronUse::kOff:
@@ -71,11 +70,11 @@ void Estimator::updateOnlineHardIron(const ImuSample& sample, bool at_rest) {
     heading_.setCalibration(calibration_);
     ++online_hard_iron_applied_;
 }
-// --- end online hard iron ---
 
 void Estimator::setCalibration(const Calibration& calibration) {
     calibration_ = calibration;
-    base_hard_iron_ = calibration.hard_iron;  // online-hi branch
+    // The online hard iron's base: an estimate near it restores it (updateOnlineHardIron).
+    base_hard_iron_ = calibration.hard_iron;
     base_hard_iron_std_ = calibration.hard_iron_std;
     heading_.setCalibration(calibration);
 }
@@ -181,7 +180,7 @@ EstimatorOutput Estimator::computeOutput(const ImuSample& sample) {
     EstimatorOutput out;
     out.device_time_us = sample.device_time_us;
     out.is_static = at_rest;
-    if (onlineHardIronEnabled()) {  // online-hi branch
+    if (onlineHardIronEnabled()) {
         updateOnlineHardIron(sample, at_rest);
         out.online_hard_iron = online_hard_iron_.quality();
     }
@@ -189,9 +188,7 @@ EstimatorOutput Estimator::computeOutput(const ImuSample& sample) {
     if (phase_ == EstimatorPhase::kCalibrating) {
         const CalibrationStep step = procedure_.update(sample, at_rest);
         if (step == CalibrationStep::kDone) {
-            calibration_ = procedure_.result();
-            base_hard_iron_ = calibration_.hard_iron;  // online-hi branch
-            base_hard_iron_std_ = calibration_.hard_iron_std;
+            setCalibration(procedure_.result());
             HeadingReference reference;
             reference.intensity = params_.reference.intensity > 0.0 ? params_.reference.intensity
                                                                     : calibration_.field_intensity;

@@ -23,7 +23,6 @@ struct ReferenceParams {
     double learn_give_up_s = 5.0;  ///< s without rest after which the first learn_rest_s are used. Default 5
 };
 
-// --- online hard iron (branch online-hi) ---
 /// When the online hard-iron filter runs and feeds the heading filter's calibration.
 enum class OnlineHardIronUse : std::uint8_t {
     kOff = 0,
@@ -42,7 +41,6 @@ struct OnlineHardIronWiring {
     double refine_rel = 0.01;
     OnlineHardIronParams filter;
 };
-// --- end online hard iron ---
 
 struct EstimatorParams {
     StaticDetectorParams detector;
@@ -50,8 +48,8 @@ struct EstimatorParams {
     CalibrationProcedureParams procedure;
     HeadingFilterParams stage2;
     ReferenceParams reference;
-    bool calibrate_first = false;           ///< run the calibration procedure until done, then stage 2
-    OnlineHardIronWiring online_hard_iron;  ///< online-hi branch
+    bool calibrate_first = false;  ///< run the calibration procedure until done, then stage 2
+    OnlineHardIronWiring online_hard_iron;
 };
 
 enum class EstimatorPhase : std::uint8_t {
@@ -82,7 +80,7 @@ struct EstimatorOutput {
     int calibration_axis = 2;         ///< the sensor axis to point up next (0 x, 1 y, 2 z)
     int calibration_poses = 0;        ///< poses counted so far
     double calibration_hold_s = 0.0;  ///< time in the current hold
-    /// The online hard-iron filter's state (kNotInitialized when it does not run); online-hi branch.
+    /// The online hard-iron filter's state (kNotInitialized when it does not run).
     OnlineHardIronQuality online_hard_iron = OnlineHardIronQuality::kNotInitialized;
 };
 
@@ -146,7 +144,7 @@ private:
     int learn_count_ = 0;
     double learn_rest_time_ = 0.0;
     double learn_elapsed_ = 0.0;
-    // Online hard iron (online-hi branch).
+    // Online hard iron.
     OnlineHardIron online_hard_iron_;
     int online_hard_iron_applied_ = 0;
     Vec3 base_hard_iron_ = Vec3::Zero();  // of the last calibration given or found

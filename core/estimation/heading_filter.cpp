@@ -171,19 +171,10 @@ void HeadingFilter::applyUpdate(const KalmanInnovation<kStates, M>& innovation) 
     resetAttitudeCovariance<kStates>(state_.P, kPhi, dphi);
 }
 
-void HeadingFilter::accUpdate(const Vec3& acc_b, double std) {
+void HeadingFilter::accLevelUpdate(const Eigen::Vector2d& z, double std) {
     // In the n frame (z rotated by C, R isotropic so unchanged): z = C f_b - (-g_n) = [(-g_n) x] phi.
     // Its down row is zero in H (tilt cannot change the vertical), so two rows carry it all:
     // z_xy = (C f_b)_xy = [[0, g], [-g, 0]] phi_xy.
-    const double g = params_.gravity;
-    Eigen::Matrix2d H;
-    H << 0.0, g, -g, 0.0;
-    const Eigen::Matrix2d R = Eigen::Matrix2d::Identity() * (std * std);
-    const Eigen::Vector2d z = (c_nb_ * acc_b).head<2>();
-    applyUpdate<2>(innovation<kStates, 2, 2>(state_.P, kPhi, H, R, z));
-}
-
-void HeadingFilter::accLevelUpdate(const Eigen::Vector2d& z, double std) {
     const double g = params_.gravity;
     Eigen::Matrix2d H;
     H << 0.0, g, -g, 0.0;
@@ -292,7 +283,7 @@ MagStatus HeadingFilter::update(const ImuSample& sample, bool at_rest) {
             const Eigen::Matrix<double, kStates, 3> PHt = state_.P.middleCols<3>(kBias);
             applyUpdate<3>(innovationOf<kStates, 3>(PHt, PHt.middleRows<3>(kBias), R, z));
         }
-        if (sample.has_acc) accUpdate(acc_b, params_.acc_rest_std);
+        if (sample.has_acc) accLevelUpdate((c_nb_ * acc_b).head<2>(), params_.acc_rest_std);
     } else if (params_.mode == MotionMode::kVehicle) {
         const Eigen::Matrix2d R = Eigen::Matrix2d::Identity() * (params_.level_std * params_.level_std);
         const Eigen::Vector2d z = -predictLevel();

@@ -182,7 +182,6 @@ private:
     void setAttitude(const Quat& q_nb);  ///< q_nb and its rotation matrix, together
     template <int M>
     void applyUpdate(const KalmanInnovation<kStates, M>& innovation);
-    void accUpdate(const Vec3& acc_b, double std);
     void accLevelUpdate(const Eigen::Vector2d& z, double std);  // z = (C f)_xy
     MagStatus magUpdate(const Vec3& mag_b, double dt);
 

@@ -9,14 +9,16 @@
 //   criterion), where Eigen's LLT solve goes through its general triangular solver;
 // - products are coefficient-based (lazyProduct): at these sizes Eigen's blocked GEMM path
 //   costs more in packing than it saves;
-// - P <- P - K S K^T is computed as P - K (P H^T)^T on the upper triangle and mirrored, so P
-//   stays exactly symmetric at O(N^2 M / 2) instead of the Joseph form's O(N^3). In double
-//   precision it stays PSD for these small, well-conditioned filters (the tests watch the
-//   filters' consistency).
+// - P <- P - K S K^T is computed as P - K (P H^T)^T, O(N^2 M) instead of the Joseph form's
+//   O(N^3), and the lower triangle then copied from the upper so that P stays exactly
+//   symmetric (computing only one triangle was measured slower). In double precision it stays
+//   PSD for these small, well-conditioned filters (the tests watch the filters' consistency).
 // - the innovation (S^-1, NIS) is computed once and shared by the gate and the update.
 
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
+
+#include "common/rotation.hpp"  // skew
 
 namespace maghead::estimation {
 
@@ -131,13 +133,7 @@ void resetAttitudeCovariance(Eigen::Matrix<double, N, N>& P, int i0, const Eigen
         P.col(j).template segment<3>(i0) = column;
         P.row(j).template segment<3>(i0) = column.transpose();
     }
-    Eigen::Matrix3d g = Eigen::Matrix3d::Identity();
-    g(0, 1) = -half.z();
-    g(0, 2) = half.y();
-    g(1, 0) = half.z();
-    g(1, 2) = -half.x();
-    g(2, 0) = -half.y();
-    g(2, 1) = half.x();
+    const Eigen::Matrix3d g = Eigen::Matrix3d::Identity() + skew(half);
     const Eigen::Matrix3d attitude = P.template block<3, 3>(i0, i0);
     P.template block<3, 3>(i0, i0) = g * attitude * g.transpose();
 }

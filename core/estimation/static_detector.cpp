@@ -10,8 +10,7 @@ StaticDetector::StaticDetector(const StaticDetectorParams& params) : params_(par
     reset();
 }
 
-void StaticDetector::reset() {
-    window_size_ = std::clamp(params_.window_samples, 2, kMaxWindow);
+void StaticDetector::clearWindow() {
     count_ = 0;
     next_ = 0;
     samples_since_resum_ = 0;
@@ -19,6 +18,11 @@ void StaticDetector::reset() {
     gyr_sum_.setZero();
     acc_sq_sum_ = 0.0;
     gyr_sq_sum_ = 0.0;
+}
+
+void StaticDetector::reset() {
+    window_size_ = std::clamp(params_.window_samples, 2, kMaxWindow);
+    clearWindow();
     statistic_ = std::numeric_limits<double>::quiet_NaN();
     gravity_error_ = std::numeric_limits<double>::quiet_NaN();
     quiet_time_ = 0.0;
@@ -34,13 +38,7 @@ bool StaticDetector::update(const Vec3& acc, const Vec3& gyr, double dt_s) {
         const int n = std::clamp(static_cast<int>(std::lround(params_.window_s / dt_s)), 2, kMaxWindow);
         if (n != window_size_) {
             window_size_ = n;
-            count_ = 0;
-            next_ = 0;
-            samples_since_resum_ = 0;
-            acc_sum_.setZero();
-            gyr_sum_.setZero();
-            acc_sq_sum_ = 0.0;
-            gyr_sq_sum_ = 0.0;
+            clearWindow();
         }
     }
     if (count_ == window_size_) {  // drop the oldest sample from the running sums

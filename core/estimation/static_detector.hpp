@@ -66,6 +66,8 @@ public:
     const StaticDetectorParams& params() const { return params_; }
 
 private:
+    void clearWindow();  // an empty window: no samples, zero sums
+
     StaticDetectorParams params_;
     std::array<Vec3, kMaxWindow> acc_window_{};
     std::array<Vec3, kMaxWindow> gyr_window_{};
