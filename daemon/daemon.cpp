@@ -214,25 +214,26 @@ void Daemon::estimatorThread() {
 
     // Saving the result (on success, or by CMD_SAVE_CALIBRATION) is answered on CALIBRATION:
     // the last report again, its message saying where it was saved or why it was not.
-    auto saveResult = [&](const std::string& path) -> std::pair<bool, std::string> {
+    auto saveAndReport = [&](const std::string& path, std::uint64_t device_id) {
         const auto result = pipeline_->calibrationResult();
-        if (!result) return {false, "nothing to save: no calibration has succeeded since magheadd started"};
-        if (const std::string error = settings::saveCalibration(path, *result); !error.empty())
-            return {false, "not saved: " + error};
-        return {true,
-                "calibration of device " + settings::formatDeviceId(result->device_id) + " saved to " + path};
-    };
-    auto reportSave = [&](const std::pair<bool, std::string>& outcome, std::uint64_t device_id) {
-        const auto& [saved, message] = outcome;
-        if (saved)
-            spdlog::info("{}", message);
-        else
-            spdlog::error("{}", message);
         maghead::calibration_t reply = calibration_msg;
-        if (!pipeline_->calibrationResult()) reply.state = maghead::calibration_t::STATE_IDLE;
+        bool saved = false;
+        if (!result) {
+            reply.state = maghead::calibration_t::STATE_IDLE;
+            reply.message = "nothing to save: no calibration has succeeded since magheadd started";
+        } else if (const std::string error = settings::saveCalibration(path, *result); !error.empty()) {
+            reply.message = "not saved: " + error;
+        } else {
+            reply.message =
+                "calibration of device " + settings::formatDeviceId(result->device_id) + " saved to " + path;
+            saved = true;
+        }
+        if (saved)
+            spdlog::info("{}", reply.message);
+        else
+            spdlog::error("{}", reply.message);
         reply.utime = wallTimeUs();
         reply.device_id = static_cast<std::int64_t>(device_id);
-        reply.message = message;
         publisher.publish(calibration_channel, reply);
     };
     LatencyStats latency;
@@ -266,7 +267,7 @@ void Daemon::estimatorThread() {
                 case maghead::command_t::CMD_SAVE_CALIBRATION: {
                     const std::string path =
                         command.argument.empty() ? config_.calibration.file : command.argument;
-                    reportSave(saveResult(path), device_id);
+                    saveAndReport(path, device_id);
                     break;
                 }
                 case maghead::command_t::CMD_RESET_FILTER:
@@ -302,7 +303,7 @@ void Daemon::estimatorThread() {
         }
         if (step.calibration_succeeded && config_.calibration.save_on_success) {
             // Rare (once per procedure), so the file write may happen here.
-            reportSave(saveResult(config_.calibration.file), device_id);
+            saveAndReport(config_.calibration.file, device_id);
         }
 
         const long long now_ns = steadyTimeNs();

@@ -23,13 +23,14 @@
 #include <vector>
 
 #include "child_process.hpp"
+#include "lcm_collector.hpp"
 #include "maghead/heading_t.hpp"
 #include "maghead/status_t.hpp"
 #include "xbus/mtdata2_builder.hpp"
 
 namespace {
 
-constexpr const char* kLcmUrl = "udpm://239.255.76.67:7667?ttl=0";
+using maghead::test::kLcmUrl;
 constexpr double kSecondsPerRate = 8.0;
 constexpr double kWarmupSeconds = 2.0;  // the estimator learns the field at the first rest
 

@@ -9,6 +9,7 @@
 #include <limits>
 #include <sstream>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "estimation/estimator.hpp"
@@ -94,6 +95,18 @@ Vec3 referenceHardIron(const std::vector<Row>& rows, double t0, double t1) {
         Atb += A.transpose() * r.sample.mag;
     }
     return AtA.ldlt().solve(Atb).tail<3>();
+}
+
+// The largest |b| over the samples where the filter says it has converged, and their count.
+std::pair<double, long> largestWhileConverged(const Trace& trace) {
+    double largest = 0.0;
+    long converged = 0;
+    for (std::size_t i = 0; i < trace.hard_iron.size(); ++i) {
+        if (!trace.converged[i]) continue;
+        largest = std::max(largest, trace.hard_iron[i].norm());
+        ++converged;
+    }
+    return {largest, converged};
 }
 
 double stdOfNorm(const std::vector<Row>& rows, const std::vector<Vec3>& offsets, double t0, double t1) {
@@ -191,13 +204,7 @@ TEST_CASE("BROAD 05, 07, 14 (undisturbed): the estimate stays near zero", "[onli
           "14_undisturbed_slow_translation_with_breaks_B.csv"}) {
         const auto rows = readBroad(name);
         const Trace trace = runFilter(rows);
-        double worst = 0.0;
-        long converged = 0;
-        for (std::size_t i = 0; i < rows.size(); ++i) {
-            if (!trace.converged[i]) continue;
-            worst = std::max(worst, trace.hard_iron[i].norm());
-            ++converged;
-        }
+        const auto [worst, converged] = largestWhileConverged(trace);
         INFO(name << ": largest |b| while converged " << worst << " uT over " << converged << " samples, "
                   << trace.reacquisitions << " re-acquisitions");
         CHECK(converged > static_cast<long>(rows.size()) / 2);
@@ -208,13 +215,7 @@ TEST_CASE("BROAD 05, 07, 14 (undisturbed): the estimate stays near zero", "[onli
 TEST_CASE("BROAD 30: a magnet in the room does not drag the estimate", "[online_hard_iron][broad]") {
     const auto rows = readBroad("30_disturbed_stationary_magnet_C.csv");
     const Trace trace = runFilter(rows);
-    double worst = 0.0;
-    long converged = 0;
-    for (std::size_t i = 0; i < rows.size(); ++i) {
-        if (!trace.converged[i]) continue;
-        worst = std::max(worst, trace.hard_iron[i].norm());
-        ++converged;
-    }
+    const auto [worst, converged] = largestWhileConverged(trace);
     // The passes near the magnet (up to 60 % of F, 0.1 s each, at 45.6, 84.4 and 126.4 s).
     const Vec3 before = trace.hard_iron[indexAt(rows, 125.0)], after = trace.hard_iron[indexAt(rows, 128.0)];
     INFO("largest |b| while converged " << worst << " uT; across the 126 s pass " << before.transpose()

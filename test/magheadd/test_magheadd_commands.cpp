@@ -34,7 +34,7 @@ using maghead::test::TestDirectory;
 
 namespace {
 
-constexpr const char* kLcmUrl = "udpm://239.255.76.67:7667?ttl=0";
+using maghead::test::kLcmUrl;
 constexpr std::uint64_t kSimDeviceId = 0x037003F8;  // maghead-sim's device id
 
 // maghead-sim on a pty (behind a symlink) and magheadd reading it with `yaml` as its config.
@@ -44,8 +44,7 @@ struct LiveDaemon {
         : link(directory.path + "/mti"), config(directory.path + "/magheadd.yaml") {
         sim_args.insert(sim_args.end(), {"--pty", "--pty-link", link});
         sim = std::make_unique<ChildProcess>(binPath("maghead-sim"), sim_args);
-        for (int i = 0; i < 200 && !std::filesystem::exists(link); ++i) std::this_thread::sleep_for(10ms);
-        REQUIRE(std::filesystem::exists(link));
+        REQUIRE(maghead::test::waitForPath(link));
         std::ofstream(config) << yaml;
         std::vector<std::string> args{"-c", config, "--device", link, "--lcm-url", kLcmUrl};
         args.insert(args.end(), daemon_args.begin(), daemon_args.end());

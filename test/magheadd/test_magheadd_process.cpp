@@ -25,7 +25,7 @@ using maghead::test::TestDirectory;
 
 namespace {
 
-constexpr const char* kLcmUrl = "udpm://239.255.76.67:7667?ttl=0";
+using maghead::test::kLcmUrl;
 
 std::string writeConfig(const std::string& folder, const std::string& text) {
     const std::string path = folder + "/magheadd.yaml";

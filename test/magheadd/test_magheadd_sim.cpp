@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "child_process.hpp"
+#include "lcm_collector.hpp"
 #include "maghead/heading_t.hpp"
 #include "maghead/status_t.hpp"
 
@@ -26,7 +27,7 @@ using maghead::test::TestDirectory;
 
 namespace {
 
-constexpr const char* kLcmUrl = "udpm://239.255.76.67:7667?ttl=0";
+using maghead::test::kLcmUrl;
 
 struct Received {
     std::vector<maghead::heading_t> headings;
@@ -78,8 +79,7 @@ Run runChain(const std::vector<std::string>& sim_args, const std::string& daemon
     std::vector<std::string> args = sim_args;
     args.insert(args.end(), {"--pty", "--pty-link", link});
     ChildProcess sim(binPath("maghead-sim"), args);
-    for (int i = 0; i < 200 && !std::filesystem::exists(link); ++i) std::this_thread::sleep_for(10ms);
-    REQUIRE(std::filesystem::exists(link));
+    REQUIRE(maghead::test::waitForPath(link));
 
     const std::string config = directory.path + "/magheadd.yaml";
     std::ofstream(config) << "calibration:\n  file: " << directory.path << "/calibration.yaml\n"
@@ -300,8 +300,7 @@ TEST_CASE("real-time priority and memory locking are applied, or refused with a 
     const std::string link = directory.path + "/mti";
     ChildProcess sim(binPath("maghead-sim"),
                      {"--scenario", "parked", "--hold", "3", "--pty", "--pty-link", link});
-    for (int i = 0; i < 200 && !std::filesystem::exists(link); ++i) std::this_thread::sleep_for(10ms);
-    REQUIRE(std::filesystem::exists(link));
+    REQUIRE(maghead::test::waitForPath(link));
     const std::string config = directory.path + "/magheadd.yaml";
     std::ofstream(config) << "realtime:\n  priority: 20\n  lock_memory: true\n"
                           << "calibration:\n  file: " << directory.path << "/calibration.yaml\n";
@@ -353,8 +352,7 @@ TEST_CASE("two IMUs, two daemons side by side: each on its own channels with its
     const std::string link = directory.path + "/mti";
     ChildProcess sim(binPath("maghead-sim"),
                      {"--scenario", "two-imu", "--hold", "20", "--speed", "4", "--pty", "--pty-link", link});
-    for (int i = 0; i < 200 && !std::filesystem::exists(link + "2"); ++i) std::this_thread::sleep_for(10ms);
-    REQUIRE(std::filesystem::exists(link + "2"));
+    REQUIRE(maghead::test::waitForPath(link + "2"));
     lcm::LCM lcm(kLcmUrl);
     REQUIRE(lcm.good());
     Received front, back, unprefixed;

@@ -120,6 +120,15 @@ std::string ChildProcess::err() const {
     return readFile(stderr_path_);
 }
 
+bool waitForPath(const std::string& path, std::chrono::milliseconds timeout) {
+    const auto until = std::chrono::steady_clock::now() + timeout;
+    while (!std::filesystem::exists(path)) {
+        if (std::chrono::steady_clock::now() >= until) return false;
+        std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    return true;
+}
+
 std::string binPath(const std::string& name) {
     return std::string(MAGHEAD_BIN_DIR) + "/" + name;
 }

@@ -50,6 +50,9 @@ private:
     std::string stderr_path_;
 };
 
+/// Waits (bounded) until `path` exists, e.g. the pty link a simulator creates; false if it does not.
+bool waitForPath(const std::string& path, std::chrono::milliseconds timeout = std::chrono::seconds(2));
+
 /// The path of a program in build/bin.
 std::string binPath(const std::string& name);
 

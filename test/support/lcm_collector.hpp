@@ -1,6 +1,7 @@
 #pragma once
 
-// Keeps every LCM message of one type that arrives on a subscription, for the tests to inspect.
+// What the LCM tests share: the URL they talk on, and a collector that keeps every message of one
+// type that arrives on a subscription, for the tests to inspect.
 
 #include <lcm/lcm-cpp.hpp>
 
@@ -8,6 +9,9 @@
 #include <vector>
 
 namespace maghead::test {
+
+/// LCM's default group with ttl=0; the integration tests run it inside test/netns-run's namespace.
+inline constexpr const char* kLcmUrl = "udpm://239.255.76.67:7667?ttl=0";
 
 template <typename Message>
 struct Collector {

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "child_process.hpp"
+#include "lcm_collector.hpp"
 #include "maghead/calibration_t.hpp"
 #include "maghead/command_t.hpp"
 
@@ -22,7 +23,7 @@ using maghead::command_t;
 using maghead::test::ChildProcess;
 using maghead::test::TestDirectory;
 
-constexpr const char* kUrl = "udpm://239.255.76.67:7667?ttl=0";
+constexpr const char* kUrl = maghead::test::kLcmUrl;
 const std::string kCalibrate = std::string(MAGHEAD_BIN_DIR) + "/maghead-calibrate";
 constexpr std::int64_t kDeviceId = 0x0380ABCD;
 

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "child_process.hpp"
+#include "lcm_collector.hpp"
 #include "maghead/calibration_t.hpp"
 #include "maghead/heading_t.hpp"
 #include "maghead/status_t.hpp"
@@ -22,7 +23,7 @@ using namespace std::chrono_literals;
 using maghead::test::ChildProcess;
 using maghead::test::TestDirectory;
 
-constexpr const char* kUrl = "udpm://239.255.76.67:7667?ttl=0";
+constexpr const char* kUrl = maghead::test::kLcmUrl;
 const std::string kMonitor = std::string(MAGHEAD_BIN_DIR) + "/maghead-monitor";
 
 /// The raw value of "key" in a one-line JSON object (numbers, null, or a quoted string).

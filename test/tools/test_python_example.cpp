@@ -7,11 +7,12 @@
 #include <string>
 
 #include "child_process.hpp"
+#include "lcm_collector.hpp"
 #include "maghead/heading_t.hpp"
 
 TEST_CASE("the Python example prints each heading message in words", "[tools][python]") {
     using namespace std::chrono_literals;
-    constexpr const char* kUrl = "udpm://239.255.76.67:7667?ttl=0";
+    const char* const kUrl = maghead::test::kLcmUrl;
     maghead::test::ChildProcess::Options with_types;
     with_types.environment = {std::string("PYTHONPATH=") + MAGHEAD_LCMTYPES_PYTHON_DIR};
     maghead::test::ChildProcess example(
