@@ -102,7 +102,8 @@ heading:
   # gate_dip_deg: 4.0       # ... by more than this, deg
   # gate_nis: true          # reject one whose innovation fails the chi-square test ...
   # gate_nis_threshold: 16.27  # ... chi2(3) at 0.999
-  # nis_lockout_s: 5.0      # after this long of innovation-only rejections, trust the field again, s
+  # nis_lockout_s: 5.0      # after this long of innovation-only rejections, trust the field again
+                            # (heading and gyro bias back to their initial uncertainty), s
   # mag_holdoff_s: 3.0      # vehicle mode: after a norm or dip rejection, keep the magnetometer out
                             # until the field has passed both gates this long, s
   # mag_disturbance_inflation: 10.0  # vehicle mode: magnetometer noise grows with the field's

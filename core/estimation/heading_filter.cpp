@@ -214,6 +214,18 @@ Eigen::Matrix<double, 2, HeadingFilter::kStates> HeadingFilter::levelJacobian() 
     return H;
 }
 
+void HeadingFilter::reopenHeading() {
+    // Zeroing a state's rows and columns and setting its variance keeps P positive definite.
+    Covariance& P = state_.P;
+    constexpr int kHeading = kPhi + 2;  // phi is in n (NED): its down component is the heading
+    P.row(kHeading).setZero();
+    P.col(kHeading).setZero();
+    P(kHeading, kHeading) = params_.initial_heading_std * params_.initial_heading_std;
+    P.middleRows<3>(kBias).setZero();
+    P.middleCols<3>(kBias).setZero();
+    P.block<3, 3>(kBias, kBias).diagonal().setConstant(params_.initial_bias_std * params_.initial_bias_std);
+}
+
 MagStatus HeadingFilter::magUpdate(const Vec3& mag_b, double dt) {
     const double F = reference_.intensity;
     const double norm = mag_b.norm();
@@ -243,11 +255,13 @@ MagStatus HeadingFilter::magUpdate(const Vec3& mag_b, double dt) {
     const double inflation = vehicle ? params_.mag_disturbance_inflation : 0.0;
     const Mat33 R = Mat33::Identity() * (sigma * sigma + inflation * (dnorm * dnorm + dvert * dvert));
     const Vec3z z = m_n - field_n_;
-    const auto innov = innovation<kStates, 3, 3>(state_.P, kPhi, skew(field_n_), R, z);
+    auto innov = innovation<kStates, 3, 3>(state_.P, kPhi, skew(field_n_), R, z);
     last_mag_nis_ = innov.nis;
     if (params_.gate_nis && last_mag_nis_ > params_.gate_nis_threshold) {
         state_.nis_reject_time += dt;
         if (state_.nis_reject_time < params_.nis_lockout_s) return MagStatus::kRejectedInnovation;
+        reopenHeading();
+        innov = innovation<kStates, 3, 3>(state_.P, kPhi, skew(field_n_), R, z);
     }
     state_.nis_reject_time = 0.0;
     applyUpdate<3>(innov);

@@ -50,7 +50,11 @@ enum class MotionMode : std::uint8_t {
 /// Magnetometer gate (each check can be switched off): norm | |m_b| - F | / F, dip against I,
 /// and NIS against chi2(3). While rejected the gyro carries the heading and P grows, so the
 /// NIS test reopens by itself; a long run of NIS-only rejections with norm and dip fine means
-/// the filter, not the field, is wrong, and the update is forced after nis_lockout_s.
+/// the filter, not the field, is wrong: after nis_lockout_s the heading and the gyro bias (which
+/// drove it off while the gyro carried it) get their initial uncertainty back, uncorrelated, and
+/// the update is made. Forced against the collapsed P, one update would hardly move a heading
+/// tens of degrees off, and the gate would then lock it out for another nis_lockout_s
+/// (test_heading_filter.cpp; BROAD 30 with its gyro scaled by 1.005: 40.8 -> 5.9 deg RMSE).
 /// A disturbance's fading tail passes the gates before it is gone: after a norm or dip
 /// rejection the magnetometer stays out for mag_holdoff_s, and R grows with the field's visible
 /// departure from the reference (mag_disturbance_inflation). test_disturbance_recovery.cpp.
@@ -184,6 +188,9 @@ private:
     void applyUpdate(const KalmanInnovation<kStates, M>& innovation);
     void accLevelUpdate(const Eigen::Vector2d& z, double std);  // z = (C f)_xy
     MagStatus magUpdate(const Vec3& mag_b, double dt);
+    /// After nis_lockout_s: the heading and the gyro bias back to their initial uncertainty,
+    /// uncorrelated with the rest, so that the forced update can move them.
+    void reopenHeading();
 
     HeadingFilterParams params_;
     Calibration calibration_;

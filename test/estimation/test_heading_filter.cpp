@@ -188,3 +188,47 @@ TEST_CASE("Estimator at 400 Hz with the magnetometer at 100 Hz: static, then a h
     CHECK(static_count > rate * 7);   // the window is 0.15 s whatever the rate
     CHECK(heading_count > rate * 6);  // the field is learnt after 1 s of rest, mag or not on every sample
 }
+
+TEST_CASE("stage 2 recovers a heading far off after the innovation lockout", "[estimation][stage2]") {
+    // The filter is sure of a heading 40 deg off (P collapsed, as after a long ride on a wrong
+    // gyro bias); the field itself is right, so only the innovation test rejects it.
+    SyntheticSensor sensor;
+    const double dip = degToRad(62.0);
+    sensor.field_n = Vec3(std::cos(dip), 0.0, std::sin(dip));
+    const Mat3 R_bs = Eigen::Vector3d(1.0, -1.0, -1.0).asDiagonal();
+    const double true_heading = degToRad(30.0);
+    const Quat q_nb_true(rotationAboutDown(true_heading));
+    SyntheticRun run(sensor, q_nb_true * Quat(R_bs), 8);
+    run.hold(10.0);
+
+    HeadingFilter filter(HeadingFilterParams{});
+    HeadingReference reference;
+    reference.intensity = 1.0;
+    reference.inclination = dip;
+    filter.setReference(reference);
+    filter.initialize(Quat(rotationAboutDown(true_heading + degToRad(40.0))), 0);
+    HeadingFilter::State s = filter.state();
+    s.P.setZero();
+    s.P.diagonal() << 1e-6, 1e-6, 1e-5, 1e-10, 1e-10, 1e-10;  // heading std 0.18 deg
+    filter.setState(s);
+
+    const double lockout = filter.params().nis_lockout_s;
+    double first_used_s = -1.0;
+    for (const auto& t : run.samples()) {
+        const double time_s = static_cast<double>(t.sample.device_time_us) * 1e-6;
+        const MagStatus status = filter.update(t.sample, false);
+        if (status == MagStatus::kUsed && first_used_s < 0.0) first_used_s = time_s;
+        if (first_used_s < 0.0) REQUIRE(status == MagStatus::kRejectedInnovation);
+        if (first_used_s >= 0.0 && time_s > first_used_s + 1.0) {
+            // A second after the forced update the field is in use again and the heading back.
+            const double error = radToDeg(wrapRadPi(filter.headingMagnetic() - true_heading));
+            INFO("t " << time_s << " s: " << toString(status) << ", heading error " << error << " deg, std "
+                      << radToDeg(filter.headingStd()) << " deg");
+            REQUIRE(status == MagStatus::kUsed);
+            REQUIRE(std::abs(error) < 1.0);
+            REQUIRE(std::abs(error) < 3.0 * radToDeg(filter.headingStd()) + 0.1);
+        }
+    }
+    INFO("first update " << first_used_s << " s");
+    CHECK(std::abs(first_used_s - lockout) < 0.02);
+}
