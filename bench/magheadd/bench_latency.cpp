@@ -1,6 +1,8 @@
 // End-to-end latency of magheadd: from the last byte of a frame written to a pty to the
 // MAGHEAD_HEADING message for that sample received by a subscriber, at 100, 400 and 2000 Hz;
 // with the daemon's CPU use and resident memory, and whether any sample was lost.
+// Each rate runs twice: magheadd, then latency_floor_relay (one thread that reads, decodes and
+// publishes a heading with nothing in between) on the same path: the floor of this machine.
 // The benchmark is the device (it writes MTData2 frames on a pty; the daemon listens read-only)
 // and the subscriber. It runs itself inside test/netns-run so that multicast stays on loopback.
 #include <fcntl.h>
@@ -88,7 +90,9 @@ double percentile(std::vector<double> values, double fraction) {
     return values[rank];
 }
 
-void runRate(int rate_hz, bool publish_imu) {
+enum class Target { kMagheadd, kFloorRelay };
+
+void runRate(int rate_hz, bool publish_imu, Target target) {
     const int master = ::posix_openpt(O_RDWR | O_NOCTTY);
     ::grantpt(master);
     ::unlockpt(master);
@@ -99,8 +103,11 @@ void runRate(int rate_hz, bool publish_imu) {
     std::ofstream(config) << "device:\n  read_only: true\n  silence_timeout_s: 5\n"
                           << "lcm:\n  publish_imu: " << (publish_imu ? "true" : "false") << "\n"
                           << "calibration:\n  file: " << folder << "/calibration.yaml\n";
-    maghead::test::ChildProcess daemon(maghead::test::binPath("magheadd"),
-                                       {"-c", config, "--device", slave, "--lcm-url", kLcmUrl});
+    const bool magheadd = target == Target::kMagheadd;
+    maghead::test::ChildProcess daemon(
+        maghead::test::binPath(magheadd ? "magheadd" : "latency_floor_relay"),
+        magheadd ? std::vector<std::string>{"-c", config, "--device", slave, "--lcm-url", kLcmUrl}
+                 : std::vector<std::string>{slave, kLcmUrl});
 
     const auto samples = static_cast<std::size_t>(kSecondsPerRate * rate_hz);
     std::vector<long long> written_ns(samples, 0);
@@ -167,10 +174,10 @@ void runRate(int rate_hz, bool publish_imu) {
     const std::size_t skip = std::min(latencies.size(), warm / 2);
     latencies.erase(latencies.begin(), latencies.begin() + static_cast<std::ptrdiff_t>(skip));
     std::printf(
-        "%5d Hz  samples %6zu  headings %6lld  p50 %7.1f us  p99 %7.1f us  max %8.1f us  "
+        "%-8s %5d Hz  samples %6zu  headings %6lld  p50 %7.1f us  p99 %7.1f us  max %8.1f us  "
         "cpu %5.2f %% of a core  rss %5.1f MB  lost %lld  overruns %lld\n",
-        rate_hz, samples, static_cast<long long>(subscriber.headings), percentile(latencies, 0.5),
-        percentile(latencies, 0.99),
+        magheadd ? "magheadd" : "floor", rate_hz, samples, static_cast<long long>(subscriber.headings),
+        percentile(latencies, 0.5), percentile(latencies, 0.99),
         latencies.empty() ? std::nan("") : *std::max_element(latencies.begin(), latencies.end()),
         100.0 * (usage_after.cpu_s - usage_before.cpu_s) / measured_s, usage_after.rss_mb,
         static_cast<long long>(subscriber.last_status.lost_samples),
@@ -190,13 +197,17 @@ int main(int argc, char** argv) {
         std::perror("netns-run");
         return 1;
     }
-    // `bench_magheadd_latency [--no-imu] [RATE_HZ ...]`: the rates to run (default 100, 400 and
-    // 2000); --no-imu: the daemon publishes HEADING only (lcm.publish_imu: false).
+    // `bench_magheadd_latency [--no-imu] [--no-floor] [RATE_HZ ...]`: the rates to run (default
+    // 100, 400 and 2000); --no-imu: the daemon publishes HEADING only (lcm.publish_imu: false);
+    // --no-floor: magheadd only.
     std::vector<int> rates;
     bool publish_imu = true;
+    bool floor = true;
     for (int i = 1; i < argc; ++i) {
         if (std::string(argv[i]) == "--no-imu")
             publish_imu = false;
+        else if (std::string(argv[i]) == "--no-floor")
+            floor = false;
         else
             rates.push_back(std::atoi(argv[i]));
     }
@@ -211,7 +222,8 @@ int main(int argc, char** argv) {
                          rate);
             return 2;
         }
-        runRate(rate, publish_imu);
+        runRate(rate, publish_imu, Target::kMagheadd);
+        if (floor) runRate(rate, publish_imu, Target::kFloorRelay);
     }
     return 0;
 }

@@ -1,0 +1,80 @@
+// The latency floor for bench_magheadd_latency: the least a daemon can do on this machine with
+// the same path. One thread reads the pty (poll, read), frames and decodes each MTData2 message
+// with the core's code, and publishes one MAGHEAD_HEADING carrying its device time over LCM: no
+// queue, no second thread, no estimator, no IMU message. What magheadd measures above this is
+// what its own work costs; what this measures is the kernel's and the machine's.
+//
+//   latency_floor_relay TTY LCM_URL      (runs until SIGTERM or SIGINT)
+#include <fcntl.h>
+#include <poll.h>
+#include <termios.h>
+#include <unistd.h>
+#include <lcm/lcm-cpp.hpp>
+
+#include <array>
+#include <csignal>
+#include <cstdio>
+#include <span>
+
+#include "maghead/heading_t.hpp"
+#include "xbus/framer.hpp"
+#include "xbus/mtdata2.hpp"
+#include "xbus/protocol.hpp"
+
+namespace {
+
+volatile std::sig_atomic_t g_stop = 0;
+
+void onStopSignal(int) {
+    g_stop = 1;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    if (argc != 3) {
+        std::fprintf(stderr, "usage: latency_floor_relay TTY LCM_URL\n");
+        return 2;
+    }
+    struct sigaction action {};
+    action.sa_handler = onStopSignal;  // no SA_RESTART: poll returns EINTR
+    ::sigaction(SIGTERM, &action, nullptr);
+    ::sigaction(SIGINT, &action, nullptr);
+
+    const int fd = ::open(argv[1], O_RDONLY | O_NOCTTY | O_CLOEXEC);
+    if (fd < 0) {
+        std::perror(argv[1]);
+        return 1;
+    }
+    termios settings{};
+    if (::tcgetattr(fd, &settings) == 0) {
+        ::cfmakeraw(&settings);
+        ::tcsetattr(fd, TCSANOW, &settings);
+    }
+    lcm::LCM lcm(argv[2]);
+    if (!lcm.good()) {
+        std::fprintf(stderr, "latency_floor_relay: LCM %s failed\n", argv[2]);
+        return 1;
+    }
+
+    maghead::xbus::Framer framer;
+    maghead::xbus::MtData2 data;
+    maghead::heading_t heading{};
+    std::array<std::uint8_t, 4096> chunk{};
+    pollfd readable{fd, POLLIN, 0};
+    while (!g_stop) {
+        if (::poll(&readable, 1, 1000) <= 0) continue;
+        const ssize_t got = ::read(fd, chunk.data(), chunk.size());
+        if (got <= 0) break;
+        framer.feed(std::span<const std::uint8_t>(chunk.data(), static_cast<std::size_t>(got)),
+                    [&](const maghead::xbus::Frame& frame) {
+                        if (frame.mid != maghead::xbus::mid::kMtData2) return;
+                        if (!maghead::xbus::decodeMtData2(frame.payload, data) || !data.sample_time_fine)
+                            return;
+                        heading.device_time_us = static_cast<std::int64_t>(*data.sample_time_fine) * 100;
+                        lcm.publish("MAGHEAD_HEADING", &heading);
+                    });
+    }
+    ::close(fd);
+    return 0;
+}
