@@ -64,6 +64,10 @@ detector:
   # max_mean_rate: 0.004    # |mean rate| at rest once the gyro bias is known, rad/s
   # max_acc_drift: 0.008    # drift of the mean specific force while static, m/s^2 (0 = off);
                             # raise it for an IMU much noisier than the MTi
+  # noise_adapt_max: 1.0    # > 1: learn the accelerometer's own noise at rest and widen
+                            # acc_noise_std (up to this factor) and max_acc_drift to it, for an
+                            # IMU noisier than the MTi; 1 = off (3 finds the rests of BROAD's IMU)
+  # noise_floor_rise_s: 10.0  # how fast that learnt noise may rise, s per factor e in variance
 
 calibration:
   file: /var/lib/magheadd/calibration.yaml  # results of the hard-iron procedure, per device id

@@ -232,6 +232,9 @@ const std::vector<KeySpec>& schema() {
         realKey("detector.leave_static_s", CONFIG_FIELD(estimation.detector.leave_static_s), 0.0, 10.0),
         realKey("detector.max_mean_rate", CONFIG_FIELD(estimation.detector.max_mean_rate), 1e-4, 1.0),
         realKey("detector.max_acc_drift", CONFIG_FIELD(estimation.detector.max_acc_drift), 0.0, 1.0),
+        realKey("detector.noise_adapt_max", CONFIG_FIELD(estimation.detector.noise_adapt_max), 1.0, 10.0),
+        realKey("detector.noise_floor_rise_s", CONFIG_FIELD(estimation.detector.noise_floor_rise_s), 0.1,
+                600.0),
 
         stringKey("calibration.file", CONFIG_FIELD(calibration.file), false),
         boolKey("calibration.load_at_start", CONFIG_FIELD(calibration.load_at_start)),

@@ -1,6 +1,7 @@
 #pragma once
 
 #include <array>
+#include <cmath>
 #include <cstdint>
 
 #include "estimation/rotation.hpp"
@@ -39,6 +40,16 @@ struct StaticDetectorParams {
     /// a stop changes f long before the variance grows.
     /// <= 0 disables. Default 0.008
     double max_acc_drift = 0.008;
+    /// For an IMU noisier than s_a assumes (BROAD's: 0.05 m/s^2 per axis and sample at 286 Hz,
+    /// which the defaults never call static): > 1 learns the accelerometer's own noise as the
+    /// floor of the windows' variance about their mean (it drops at once to a quieter window
+    /// and, while the gyro test passes, rises by a factor e in variance per noise_floor_rise_s),
+    /// and tests with s_a' = max(s_a, 2 floor), at most noise_adapt_max s_a, and
+    /// max_acc_drift' = max(max_acc_drift, 5 floor / sqrt(N)). 1: off, s_a and max_acc_drift as
+    /// set. Off by default: on BROAD it finds the rests and 05/07/14/32 improve, but the zero-rate
+    /// update then pins the gyro bias and 30 (a magnet in the room) gets worse (README). Default 1
+    double noise_adapt_max = 1.0;
+    double noise_floor_rise_s = 10.0;  ///< s. Default 10
 };
 
 class StaticDetector {
@@ -58,6 +69,8 @@ public:
     double gravityError() const { return gravity_error_; }
     /// Time spent in the current static/moving state, s.
     double timeInState() const { return time_in_state_; }
+    /// The learnt accelerometer noise floor, m/s^2 per axis and sample (noise_adapt_max > 1).
+    double accNoiseFloor() const { return std::sqrt(acc_floor_var_); }
 
     /// The gyro fed in is bias-corrected from now on: also test |mean w| < max_mean_rate.
     void setGyroBiasKnown(bool known) { bias_known_ = known; }
@@ -87,6 +100,7 @@ private:
     double quiet_time_ = 0.0;
     double loud_time_ = 0.0;
     double time_in_state_ = 0.0;
+    double acc_floor_var_ = 0.0;  // (m/s^2)^2, per axis; starts at (s_a / 2)^2
     bool static_ = false;
 };
 

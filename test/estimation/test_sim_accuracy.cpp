@@ -1,5 +1,6 @@
 // The estimators against the simulator's truth (core/sim: MTi-G710 noise, biases, hard iron,
 // vibration, power-line disturbances). Fixed seeds; figures from issue 5.
+#include <algorithm>
 #include <catch2/catch.hpp>
 #include <cmath>
 #include <vector>
@@ -17,14 +18,16 @@ namespace {
 
 struct DetectorScore {
     double precision = 0.0, recall = 0.0;
+    double fastest_false_static_mps = 0.0;  ///< the highest speed at which motion was called static
 };
 
-DetectorScore scoreDetector(sim::SimParams params) {
+DetectorScore scoreDetector(sim::SimParams params, const StaticDetectorParams& detector_params = {}) {
     sim::Simulator simulator(params);
-    StaticDetector detector;
+    StaticDetector detector(detector_params);
     detector.setGyroBiasKnown(true);  // fed the true bias: scores the detector alone
     sim::Frame frame;
     long tp = 0, fp = 0, fn = 0;
+    double fastest = 0.0;
     while (simulator.next(frame)) {
         const auto& imu = frame.imu[0];
         const bool detected =
@@ -32,9 +35,10 @@ DetectorScore scoreDetector(sim::SimParams params) {
         tp += detected && frame.truth.is_static;
         fp += detected && !frame.truth.is_static;
         fn += !detected && frame.truth.is_static;
+        if (detected && !frame.truth.is_static) fastest = std::max(fastest, frame.truth.vel_ned_mps.norm());
     }
     return {static_cast<double>(tp) / static_cast<double>(tp + fp),
-            static_cast<double>(tp) / static_cast<double>(tp + fn)};
+            static_cast<double>(tp) / static_cast<double>(tp + fn), fastest};
 }
 
 struct HeadingScore {
@@ -109,6 +113,36 @@ TEST_CASE("detector precision and recall on a simulated calibration session and 
     INFO("drive: precision " << veh.precision << " recall " << veh.recall);
     CHECK(veh.precision >= 0.99);
     CHECK(veh.recall >= 0.99);
+}
+
+TEST_CASE("detector with noise_adapt_max on an IMU with eight times the MTi's accelerometer noise",
+          "[estimation][detector][sim]") {
+    StaticDetectorParams adaptive;
+    adaptive.noise_adapt_max = 3.0;
+    for (const auto scenario : {sim::Scenario::calibration, sim::Scenario::vehicle}) {
+        sim::SimParams params;
+        params.scenario = scenario;
+        params.imu[0].accel_noise_density *= 8.0;
+        const DetectorScore fixed = scoreDetector(params);
+        const DetectorScore learnt = scoreDetector(params, adaptive);
+        INFO((scenario == sim::Scenario::calibration ? "calibration" : "drive")
+             << ": fixed s_a: recall " << fixed.recall << "; learnt: precision " << learnt.precision
+             << " recall " << learnt.recall << ", motion called static up to "
+             << learnt.fastest_false_static_mps << " m/s");
+        CHECK(fixed.recall < 0.5);
+        // The learnt noise has to rise first (the first hold is partly missed); the window mean
+        // is noisier, so a vehicle creeping off or into a stop hides for longer, never a faster one.
+        CHECK(learnt.recall >= 0.85);
+        CHECK(learnt.precision >= 0.95);
+        CHECK(learnt.fastest_false_static_mps < 1.0);
+
+        // On the MTi's own noise the learnt floor stays below s_a: nothing changes.
+        params.imu[0].accel_noise_density /= 8.0;
+        const DetectorScore mti = scoreDetector(params, adaptive);
+        INFO("MTi noise, learnt: precision " << mti.precision << " recall " << mti.recall);
+        CHECK(mti.precision >= 0.99);
+        CHECK(mti.recall >= 0.99);
+    }
 }
 
 TEST_CASE("stage 1 on a simulated calibration session finds the hard iron", "[estimation][stage1][sim]") {

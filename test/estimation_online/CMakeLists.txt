@@ -3,4 +3,4 @@ maghead_add_test(test_online_hard_iron LABEL unit
   LIBS maghead_core)
 maghead_add_test(test_online_hard_iron_broad LABEL replay
   SOURCES test_online_hard_iron_broad.cpp
-  LIBS maghead_core)
+  LIBS maghead_core maghead_test_support)

@@ -12,6 +12,7 @@
 #include <utility>
 #include <vector>
 
+#include "broad_recording.hpp"
 #include "estimation/estimator.hpp"
 #include "estimation/online_hard_iron.hpp"
 #include "estimation/static_detector.hpp"
@@ -21,42 +22,8 @@ using namespace maghead::estimation;
 
 namespace {
 
-const std::string kBroad = std::string(MAGHEAD_SHARED_DIR) + "/data/broad/";
-
-struct Row {
-    double t = 0.0;
-    ImuSample sample;
-    Quat q_ref = Quat::Identity();  // sensor to ENU
-    bool ref_valid = false;
-};
-
-std::vector<Row> readBroad(const std::string& name) {
-    std::ifstream in(kBroad + name);
-    REQUIRE(in.good());
-    std::vector<Row> rows;
-    std::string line, cell;
-    double v[15];
-    while (std::getline(in, line)) {
-        if (line.empty() || line[0] == '#' || line[0] == 't') continue;
-        std::stringstream ss(line);
-        int n = 0;
-        while (n < 15 && std::getline(ss, cell, ','))
-            v[n++] = cell == "nan" ? std::numeric_limits<double>::quiet_NaN() : std::stod(cell);
-        REQUIRE(n == 15);
-        Row r;
-        r.t = v[0];
-        r.sample.device_time_us = static_cast<std::int64_t>(std::llround(v[0] * 1e6));
-        r.sample.gyr = Vec3(v[1], v[2], v[3]);
-        r.sample.acc = Vec3(v[4], v[5], v[6]);
-        r.sample.mag = Vec3(v[7], v[8], v[9]);
-        r.sample.has_acc = r.sample.has_gyr = r.sample.has_mag = true;
-        r.ref_valid =
-            std::isfinite(v[10]) && std::isfinite(v[11]) && std::isfinite(v[12]) && std::isfinite(v[13]);
-        if (r.ref_valid) r.q_ref = Quat(v[10], v[11], v[12], v[13]).normalized();
-        rows.push_back(r);
-    }
-    return rows;
-}
+using Row = maghead::test::BroadRow;
+using maghead::test::readBroad;
 
 struct Trace {
     std::vector<Vec3> hard_iron;
