@@ -268,6 +268,7 @@ const std::vector<KeySpec>& schema() {
                 0.0, 5.0),
         realKey("heading.free_max_rate", CONFIG_FIELD(estimation.stage2.free_max_rate), 0.0, 50.0),
         realKey("heading.free_acc_interval_s", CONFIG_FIELD(estimation.stage2.free_acc_interval_s), 0.0, 1.0),
+        realKey("heading.mag_interval_s", CONFIG_FIELD(estimation.stage2.mag_interval_s), 0.0, 1.0),
         boolKey("heading.gate_norm", CONFIG_FIELD(estimation.stage2.gate_norm)),
         realKey("heading.gate_norm_rel", CONFIG_FIELD(estimation.stage2.gate_norm_rel), 1e-3, 1.0),
         boolKey("heading.gate_dip", CONFIG_FIELD(estimation.stage2.gate_dip)),

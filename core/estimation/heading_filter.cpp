@@ -255,17 +255,43 @@ MagStatus HeadingFilter::magUpdate(const Vec3& mag_b, double dt) {
     const double inflation = vehicle ? params_.mag_disturbance_inflation : 0.0;
     const Mat33 R = Mat33::Identity() * (sigma * sigma + inflation * (dnorm * dnorm + dvert * dvert));
     const Vec3z z = m_n - field_n_;
-    auto innov = innovation<kStates, 3, 3>(state_.P, kPhi, skew(field_n_), R, z);
-    last_mag_nis_ = innov.nis;
-    if (params_.gate_nis && last_mag_nis_ > params_.gate_nis_threshold) {
-        state_.nis_reject_time += dt;
-        if (state_.nis_reject_time < params_.nis_lockout_s) return MagStatus::kRejectedInnovation;
-        reopenHeading();
-        innov = innovation<kStates, 3, 3>(state_.P, kPhi, skew(field_n_), R, z);
+    const Mat33 H = skew(field_n_);
+    if (params_.gate_nis) {  // on this sample alone: S = H P_aa H^T + R, on the attitude block
+        const Mat33 HP = H * state_.P.block<3, 3>(kPhi, kPhi);
+        Mat33 S_inv;
+        last_mag_nis_ = invertSymmetricPositive<3>(HP * H.transpose() + R, S_inv) ? z.dot(S_inv * z) : -1.0;
+        if (last_mag_nis_ > params_.gate_nis_threshold) {
+            state_.nis_reject_time += dt;
+            if (state_.nis_reject_time < params_.nis_lockout_s) return MagStatus::kRejectedInnovation;
+            flushMagBatch();
+            reopenHeading();
+            state_.nis_reject_time = 0.0;
+            applyUpdate<3>(innovation<kStates, 3, 3>(state_.P, kPhi, H, R, z));
+            return MagStatus::kUsed;
+        }
     }
     state_.nis_reject_time = 0.0;
-    applyUpdate<3>(innov);
+    state_.mag_z_sum += z;
+    state_.mag_r_sum += R(0, 0);
+    ++state_.mag_count;
+    if (!(params_.mag_interval_s > 0.0)) flushMagBatch();
     return MagStatus::kUsed;
+}
+
+void HeadingFilter::flushMagBatch() {
+    State& s = state_;
+    if (s.mag_count > 0) {
+        // n residuals of one attitude error: their mean, with R = sum(r_i) / n^2.
+        const double n = static_cast<double>(s.mag_count);
+        const double inv_n = 1.0 / n;
+        const Mat33 R = Mat33::Identity() * (s.mag_r_sum * inv_n * inv_n);
+        const Vec3z z = s.mag_z_sum * inv_n;
+        applyUpdate<3>(innovation<kStates, 3, 3>(s.P, kPhi, skew(field_n_), R, z));
+    }
+    s.mag_z_sum.setZero();
+    s.mag_r_sum = 0.0;
+    s.mag_count = 0;
+    s.mag_time = 0.0;
 }
 
 MagStatus HeadingFilter::update(const ImuSample& sample, bool at_rest) {
@@ -321,6 +347,8 @@ MagStatus HeadingFilter::update(const ImuSample& sample, bool at_rest) {
     }
 
     last_mag_status_ = sample.has_mag ? magUpdate(mag_b, dt) : MagStatus::kNoSample;
+    state_.mag_time += dt;
+    if (state_.mag_time >= params_.mag_interval_s) flushMagBatch();
     return last_mag_status_;
 }
 

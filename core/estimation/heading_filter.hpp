@@ -81,6 +81,11 @@ struct HeadingFilterParams {
     /// the tilt, n updates of R say what their mean says with R / n, at one update's cost (the
     /// attitude error moves little in 20 ms). 0: every sample. Default 0.02
     double free_acc_interval_s = 0.02;
+    /// s: likewise for the magnetometer. Each sample passes its gates (norm, dip, NIS against
+    /// the current P) alone and reports kUsed; the accepted residuals (C m - m_n) are averaged
+    /// and used as one update with R = sum(sigma_i^2) / n^2 at most this long after the first.
+    /// 0: every sample. Default 0.02
+    double mag_interval_s = 0.02;
     double initial_tilt_std = 0.05;     ///< rad. Default 0.05
     double initial_heading_std = 0.2;   ///< rad. Default 0.2
     double initial_bias_std = 0.002;    ///< rad/s, residual after stage 1. Default 0.002
@@ -135,6 +140,11 @@ public:
         Eigen::Vector2d free_acc_sum = Eigen::Vector2d::Zero();  ///< m/s^2, sum of (C f)_xy
         int free_acc_count = 0;
         double free_acc_time = 0.0;  ///< s since the last free-mode accel update
+        // Magnetometer samples accepted but not yet used (mag_interval_s): n-frame residuals.
+        Eigen::Vector3d mag_z_sum = Eigen::Vector3d::Zero();
+        double mag_r_sum = 0.0;  ///< sum of their variances
+        int mag_count = 0;
+        double mag_time = 0.0;  ///< s since the last magnetometer update
     };
 
     explicit HeadingFilter(const HeadingFilterParams& params = {});
@@ -191,6 +201,8 @@ private:
     /// After nis_lockout_s: the heading and the gyro bias back to their initial uncertainty,
     /// uncorrelated with the rest, so that the forced update can move them.
     void reopenHeading();
+    /// The accepted magnetometer residuals as one update (mag_interval_s); empties them.
+    void flushMagBatch();
 
     HeadingFilterParams params_;
     Calibration calibration_;

@@ -30,10 +30,12 @@ Covariance correlatedPrior() {
     return P;
 }
 
-HeadingFilter filterWithPrior(MotionMode mode, double free_acc_interval_s = 0.0) {
+HeadingFilter filterWithPrior(MotionMode mode, double free_acc_interval_s = 0.0,
+                              double mag_interval_s = 0.0) {
     HeadingFilterParams params;
     params.mode = mode;
     params.free_acc_interval_s = free_acc_interval_s;
+    params.mag_interval_s = mag_interval_s;
     params.gate_nis = false;
     HeadingFilter filter(params);
     HeadingReference reference;
@@ -140,6 +142,33 @@ TEST_CASE("stage 2 magnetometer update equals the textbook update in the body fr
         INFO((mode == MotionMode::kVehicle ? "vehicle mode" : "free mode"));
         requireSameState(fast, ref);
     }
+}
+
+TEST_CASE(
+    "stage 2 magnetometer samples averaged over mag_interval_s equal one textbook update of "
+    "their mean with R = sum of their variances / n^2",
+    "[estimation][stage2]") {
+    HeadingFilter fast = filterWithPrior(MotionMode::kFree, 0.0, 0.02);
+    HeadingFilter ref = fast;
+    const Vec3 predicted_b = fast.predictMag();
+    Vec3 z_sum = Vec3::Zero();
+    const Vec3 axes[2] = {Vec3(0.3, 0.5, 0.8), Vec3(-0.6, 0.2, 0.4)};
+    for (int k = 0; k < 2; ++k) {  // no gyro: the attitude is not propagated between them
+        ImuSample sample = sampleAt(1000000 + 10000 * (k + 1));
+        sample.mag = kMounting.transpose() *
+                     (Eigen::AngleAxisd(degToRad(1.0 + k), axes[k].normalized()) * predicted_b);
+        sample.has_mag = true;
+        REQUIRE(fast.update(sample, false) == MagStatus::kUsed);
+        z_sum += kMounting * sample.mag - ref.predictMag();
+        if (k == 0) {  // 10 ms: accepted, not yet used
+            CHECK(angleBetween(fast.attitude(), ref.attitude()) == 0.0);
+            CHECK(fast.state().P == ref.state().P);
+        }
+    }
+    // Free mode: no inflation, each sample's variance is sigma^2.
+    const double sigma = ref.params().mag_noise_rel;
+    textbookUpdate<3>(ref, ref.magJacobian(), std::sqrt(2.0 * sigma * sigma) / 2.0, z_sum / 2.0);
+    requireSameState(fast, ref);
 }
 
 TEST_CASE("stage 2 accelerometer update in motion (free mode) equals the textbook update",
