@@ -169,6 +169,13 @@ void HeadingFilter::applyUpdate(const KalmanInnovation<kStates, M>& innovation) 
     setAttitude(Quat(1.0, 0.5 * dphi.x(), 0.5 * dphi.y(), 0.5 * dphi.z()) * state_.q_nb);
     state_.residual_gyr_bias += dx.template segment<3>(kBias);
     resetAttitudeCovariance<kStates>(state_.P, kPhi, dphi);
+    // Residuals waiting in a batch were taken against the attitude before this correction:
+    // z = H phi and phi is now phi - dphi, so each loses H dphi (first order).
+    if (state_.mag_count > 0) state_.mag_z_sum -= state_.mag_count * field_n_.cross(dphi);
+    if (state_.free_acc_count > 0) {
+        const double g = params_.gravity;  // H_xy = [[0, g], [-g, 0]] (accLevelUpdate)
+        state_.free_acc_sum -= state_.free_acc_count * Eigen::Vector2d(g * dphi.y(), -g * dphi.x());
+    }
 }
 
 void HeadingFilter::accLevelUpdate(const Eigen::Vector2d& z, double std) {
@@ -263,10 +270,11 @@ MagStatus HeadingFilter::magUpdate(const Vec3& mag_b, double dt) {
         if (last_mag_nis_ > params_.gate_nis_threshold) {
             state_.nis_reject_time += dt;
             if (state_.nis_reject_time < params_.nis_lockout_s) return MagStatus::kRejectedInnovation;
-            flushMagBatch();
+            flushMagBatch();  // moves the attitude: this sample's residual is taken again
             reopenHeading();
             state_.nis_reject_time = 0.0;
-            applyUpdate<3>(innovation<kStates, 3, 3>(state_.P, kPhi, H, R, z));
+            const Vec3z z_now = c_nb_ * mag_b - field_n_;
+            applyUpdate<3>(innovation<kStates, 3, 3>(state_.P, kPhi, H, R, z_now));
             return MagStatus::kUsed;
         }
     }

@@ -54,7 +54,7 @@ enum class MotionMode : std::uint8_t {
 /// drove it off while the gyro carried it) get their initial uncertainty back, uncorrelated, and
 /// the update is made. Forced against the collapsed P, one update would hardly move a heading
 /// tens of degrees off, and the gate would then lock it out for another nis_lockout_s
-/// (test_heading_filter.cpp; BROAD 30 with its gyro scaled by 1.005: 40.8 -> 5.9 deg RMSE).
+/// (test_heading_filter.cpp; BROAD 30 with its gyro scaled by 1.005: 40.8 -> 6.0 deg RMSE).
 /// A disturbance's fading tail passes the gates before it is gone: after a norm or dip
 /// rejection the magnetometer stays out for mag_holdoff_s, and R grows with the field's visible
 /// departure from the reference (mag_disturbance_inflation). test_disturbance_recovery.cpp.
@@ -84,7 +84,8 @@ struct HeadingFilterParams {
     /// s: likewise for the magnetometer. Each sample passes its gates (norm, dip, NIS against
     /// the current P) alone and reports kUsed; the accepted residuals (C m - m_n) are averaged
     /// and used as one update with R = sum(sigma_i^2) / n^2 at most this long after the first.
-    /// 0: every sample. Default 0.02
+    /// Both batches lose what any update in between corrected (z -= H dphi), so nothing is
+    /// counted twice. 0: every sample. Default 0.02
     double mag_interval_s = 0.02;
     double initial_tilt_std = 0.05;     ///< rad. Default 0.05
     double initial_heading_std = 0.2;   ///< rad. Default 0.2

@@ -43,7 +43,8 @@ struct StaticDetectorParams {
     /// For an IMU noisier than s_a assumes (BROAD's: 0.05 m/s^2 per axis and sample at 286 Hz,
     /// which the defaults never call static): > 1 learns the accelerometer's own noise as the
     /// floor of the windows' variance about their mean (it drops at once to a quieter window
-    /// and, while the gyro test passes, rises by a factor e in variance per noise_floor_rise_s),
+    /// and, while the gyro test passes and the window is within 4x of it, rises by a factor e
+    /// in variance per noise_floor_rise_s; it starts at s_a^2 / 2),
     /// and tests with s_a' = max(s_a, 2 floor), at most noise_adapt_max s_a, and
     /// max_acc_drift' = max(max_acc_drift, 5 floor / sqrt(N)). 1: off, s_a and max_acc_drift as
     /// set. Off by default: on BROAD it finds the rests and 05/07/14/32 improve, but the zero-rate
@@ -100,7 +101,7 @@ private:
     double quiet_time_ = 0.0;
     double loud_time_ = 0.0;
     double time_in_state_ = 0.0;
-    double acc_floor_var_ = 0.0;  // (m/s^2)^2, per axis; starts at (s_a / 2)^2
+    double acc_floor_var_ = 0.0;  // (m/s^2)^2, per axis; starts at s_a^2 / 2
     bool static_ = false;
 };
 

@@ -171,6 +171,46 @@ TEST_CASE(
     requireSameState(fast, ref);
 }
 
+TEST_CASE("stage 2 magnetometer batch across an accelerometer update counts that correction once",
+          "[estimation][stage2]") {
+    // 10 ms: a magnetometer sample waits in the batch; 15 ms: an accelerometer update turns the
+    // attitude; 20 ms: a second magnetometer sample, and the batch is used. The reference takes
+    // both residuals against the attitude after the accelerometer update.
+    HeadingFilter fast = filterWithPrior(MotionMode::kFree, 0.0, 0.02);
+    HeadingFilter ref = fast;
+    const Vec3 field_b = fast.predictMag();
+    const Vec3 gravity_b = fast.predictAcc();
+    ImuSample first = sampleAt(1010000);
+    first.mag = kMounting.transpose() *
+                (Eigen::AngleAxisd(degToRad(1.0), Vec3(0.3, 0.5, 0.8).normalized()) * field_b);
+    first.has_mag = true;
+    ImuSample tilt = sampleAt(1015000);
+    tilt.acc = kMounting.transpose() *
+               (Eigen::AngleAxisd(degToRad(1.0), Vec3(0.8, -0.5, 0.1).normalized()) * gravity_b);
+    tilt.has_acc = true;
+    ImuSample second = sampleAt(1020000);
+    second.mag = kMounting.transpose() *
+                 (Eigen::AngleAxisd(degToRad(1.5), Vec3(-0.6, 0.2, 0.4).normalized()) * field_b);
+    second.has_mag = true;
+    REQUIRE(fast.update(first, false) == MagStatus::kUsed);
+    fast.update(tilt, false);
+    REQUIRE(fast.update(second, false) == MagStatus::kUsed);
+
+    const Quat before = ref.attitude();
+    textbookUpdate<3>(ref, ref.accJacobian(), ref.params().free_acc_std,
+                      Vec3(kMounting * tilt.acc - ref.predictAcc()));
+    const double accel_turn = angleBetween(before, ref.attitude());
+    const Vec3 z_mean =
+        0.5 * ((kMounting * first.mag - ref.predictMag()) + (kMounting * second.mag - ref.predictMag()));
+    const double sigma = ref.params().mag_noise_rel;
+    textbookUpdate<3>(ref, ref.magJacobian(), sigma / std::sqrt(2.0), z_mean);
+    const double difference = angleBetween(fast.attitude(), ref.attitude());
+    INFO("the accelerometer turned the attitude by " << accel_turn << " rad; batched and reference differ by "
+                                                     << difference << " rad");
+    REQUIRE(accel_turn > 1e-3);
+    CHECK(difference < 1e-2 * accel_turn);  // first order: the correction counted once
+}
+
 TEST_CASE("stage 2 accelerometer update in motion (free mode) equals the textbook update",
           "[estimation][stage2]") {
     HeadingFilter fast = filterWithPrior(MotionMode::kFree);
