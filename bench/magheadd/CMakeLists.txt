@@ -1,7 +1,7 @@
 if(TARGET magheadd)
   # The floor the latency benchmark compares magheadd with (not a benchmark itself).
   add_executable(latency_floor_relay latency_floor_relay.cpp)
-  target_link_libraries(latency_floor_relay PRIVATE maghead_core maghead_lcmtypes)
+  target_link_libraries(latency_floor_relay PRIVATE magheadd_lib maghead_core maghead_lcmtypes)
   maghead_set_warnings(latency_floor_relay)
   maghead_add_benchmark(magheadd_latency SOURCES bench_latency.cpp
     LIBS maghead_core maghead_lcmtypes maghead_test_support Threads::Threads)

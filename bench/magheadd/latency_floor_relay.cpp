@@ -1,14 +1,10 @@
 // The latency floor for bench_magheadd_latency: the least a daemon can do on this machine with
-// the same path. One thread reads the pty (poll, read), frames and decodes each MTData2 message
-// with the core's code, and publishes one MAGHEAD_HEADING carrying its device time over LCM: no
-// queue, no second thread, no estimator, no IMU message. What magheadd measures above this is
+// the same path. One thread reads the pty through the daemon's own byte source, frames and
+// decodes each MTData2 message with the core's code, and publishes one MAGHEAD_HEADING carrying
+// its device time over LCM: no queue, no second thread, no estimator, no IMU message. What magheadd measures above this is
 // what its own work costs; what this measures is the kernel's and the machine's.
 //
 //   latency_floor_relay TTY LCM_URL      (runs until SIGTERM or SIGINT)
-#include <fcntl.h>
-#include <poll.h>
-#include <termios.h>
-#include <unistd.h>
 #include <lcm/lcm-cpp.hpp>
 
 #include <array>
@@ -16,6 +12,7 @@
 #include <cstdio>
 #include <span>
 
+#include "byte_source.hpp"
 #include "maghead/heading_t.hpp"
 #include "xbus/framer.hpp"
 #include "xbus/mtdata2.hpp"
@@ -37,19 +34,20 @@ int main(int argc, char** argv) {
         return 2;
     }
     struct sigaction action {};
-    action.sa_handler = onStopSignal;  // no SA_RESTART: poll returns EINTR
+    action.sa_handler = onStopSignal;  // no SA_RESTART: the read's wait returns EINTR
     ::sigaction(SIGTERM, &action, nullptr);
     ::sigaction(SIGINT, &action, nullptr);
 
-    const int fd = ::open(argv[1], O_RDONLY | O_NOCTTY | O_CLOEXEC);
-    if (fd < 0) {
-        std::perror(argv[1]);
-        return 1;
+    // The daemon's own byte source for this device string: the same open and read.
+    maghead::daemon::DeviceSpec spec;
+    if (const std::string error = maghead::daemon::parseDeviceSpec(argv[1], spec); !error.empty()) {
+        std::fprintf(stderr, "latency_floor_relay: %s\n", error.c_str());
+        return 2;
     }
-    termios settings{};
-    if (::tcgetattr(fd, &settings) == 0) {
-        ::cfmakeraw(&settings);
-        ::tcsetattr(fd, TCSANOW, &settings);
+    const auto source = maghead::daemon::makeByteSource(spec, 115200);
+    if (const std::string error = source->open(); !error.empty()) {
+        std::fprintf(stderr, "latency_floor_relay: %s\n", error.c_str());
+        return 1;
     }
     lcm::LCM lcm(argv[2]);
     if (!lcm.good()) {
@@ -61,12 +59,11 @@ int main(int argc, char** argv) {
     maghead::xbus::MtData2 data;
     maghead::heading_t heading{};
     std::array<std::uint8_t, 4096> chunk{};
-    pollfd readable{fd, POLLIN, 0};
     while (!g_stop) {
-        if (::poll(&readable, 1, 1000) <= 0) continue;
-        const ssize_t got = ::read(fd, chunk.data(), chunk.size());
-        if (got <= 0) break;
-        framer.feed(std::span<const std::uint8_t>(chunk.data(), static_cast<std::size_t>(got)),
+        const maghead::daemon::ReadOutcome got = source->read(chunk, 1000);
+        if (got.kind == maghead::daemon::ReadOutcome::Kind::timeout) continue;
+        if (got.kind != maghead::daemon::ReadOutcome::Kind::data) break;
+        framer.feed(std::span<const std::uint8_t>(chunk.data(), got.bytes),
                     [&](const maghead::xbus::Frame& frame) {
                         if (frame.mid != maghead::xbus::mid::kMtData2) return;
                         if (!maghead::xbus::decodeMtData2(frame.payload, data) || !data.sample_time_fine)
@@ -75,6 +72,6 @@ int main(int argc, char** argv) {
                         lcm.publish("MAGHEAD_HEADING", &heading);
                     });
     }
-    ::close(fd);
+    source->close();
     return 0;
 }

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numbers>
 
 #include "common/angles.hpp"
@@ -171,21 +172,19 @@ void HeadingFilter::applyUpdate(const KalmanInnovation<kStates, M>& innovation) 
     resetAttitudeCovariance<kStates>(state_.P, kPhi, dphi);
     // Residuals waiting in a batch were taken against the attitude before this correction:
     // z = H phi and phi is now phi - dphi, so each loses H dphi (first order).
-    if (state_.mag_count > 0) state_.mag_z_sum -= state_.mag_count * field_n_.cross(dphi);
-    if (state_.free_acc_count > 0) {
-        const double g = params_.gravity;  // H_xy = [[0, g], [-g, 0]] (accLevelUpdate)
-        state_.free_acc_sum -= state_.free_acc_count * Eigen::Vector2d(g * dphi.y(), -g * dphi.x());
-    }
+    state_.mag.correct(field_n_.cross(dphi));
+    const double g = params_.gravity;  // H_xy = [[0, g], [-g, 0]] (accLevelUpdate)
+    state_.free_acc.correct(Eigen::Vector2d(g * dphi.y(), -g * dphi.x()));
 }
 
-void HeadingFilter::accLevelUpdate(const Eigen::Vector2d& z, double std) {
+void HeadingFilter::accLevelUpdate(const Eigen::Vector2d& z, double variance) {
     // In the n frame (z rotated by C, R isotropic so unchanged): z = C f_b - (-g_n) = [(-g_n) x] phi.
     // Its down row is zero in H (tilt cannot change the vertical), so two rows carry it all:
     // z_xy = (C f_b)_xy = [[0, g], [-g, 0]] phi_xy.
     const double g = params_.gravity;
     Eigen::Matrix2d H;
     H << 0.0, g, -g, 0.0;
-    const Eigen::Matrix2d R = Eigen::Matrix2d::Identity() * (std * std);
+    const Eigen::Matrix2d R = Eigen::Matrix2d::Identity() * variance;
     applyUpdate<2>(innovation<kStates, 2, 2>(state_.P, kPhi, H, R, z));
 }
 
@@ -234,6 +233,7 @@ void HeadingFilter::reopenHeading() {
 }
 
 MagStatus HeadingFilter::magUpdate(const Vec3& mag_b, double dt) {
+    last_mag_nis_ = std::numeric_limits<double>::quiet_NaN();  // until computed (heading_t.mag_nis)
     const double F = reference_.intensity;
     const double norm = mag_b.norm();
     state_.since_disturbed += dt;
@@ -262,44 +262,34 @@ MagStatus HeadingFilter::magUpdate(const Vec3& mag_b, double dt) {
     const double inflation = vehicle ? params_.mag_disturbance_inflation : 0.0;
     const Mat33 R = Mat33::Identity() * (sigma * sigma + inflation * (dnorm * dnorm + dvert * dvert));
     const Vec3z z = m_n - field_n_;
+    // NIS of this sample alone: S = H P_aa H^T + R, on the attitude block (H touches only phi).
     const Mat33 H = skew(field_n_);
-    if (params_.gate_nis) {  // on this sample alone: S = H P_aa H^T + R, on the attitude block
-        const Mat33 HP = H * state_.P.block<3, 3>(kPhi, kPhi);
-        Mat33 S_inv;
-        last_mag_nis_ = invertSymmetricPositive<3>(HP * H.transpose() + R, S_inv) ? z.dot(S_inv * z) : -1.0;
-        if (last_mag_nis_ > params_.gate_nis_threshold) {
-            state_.nis_reject_time += dt;
-            if (state_.nis_reject_time < params_.nis_lockout_s) return MagStatus::kRejectedInnovation;
-            flushMagBatch();  // moves the attitude: this sample's residual is taken again
-            reopenHeading();
-            state_.nis_reject_time = 0.0;
-            const Vec3z z_now = c_nb_ * mag_b - field_n_;
-            applyUpdate<3>(innovation<kStates, 3, 3>(state_.P, kPhi, H, R, z_now));
-            return MagStatus::kUsed;
-        }
+    const Mat33 HP = H * state_.P.block<3, 3>(kPhi, kPhi);
+    Mat33 S_inv;
+    last_mag_nis_ = invertSymmetricPositive<3>(HP * H.transpose() + R, S_inv) ? z.dot(S_inv * z) : -1.0;
+    if (params_.gate_nis && last_mag_nis_ > params_.gate_nis_threshold) {
+        state_.nis_reject_time += dt;
+        if (state_.nis_reject_time < params_.nis_lockout_s) return MagStatus::kRejectedInnovation;
+        flushMagBatch();  // moves the attitude: this sample's residual is taken again
+        reopenHeading();
+        state_.nis_reject_time = 0.0;
+        const Vec3z z_now = c_nb_ * mag_b - field_n_;
+        applyUpdate<3>(innovation<kStates, 3, 3>(state_.P, kPhi, H, R, z_now));
+        return MagStatus::kUsed;
     }
     state_.nis_reject_time = 0.0;
-    state_.mag_z_sum += z;
-    state_.mag_r_sum += R(0, 0);
-    ++state_.mag_count;
+    state_.mag.add(z, R(0, 0));
     if (!(params_.mag_interval_s > 0.0)) flushMagBatch();
     return MagStatus::kUsed;
 }
 
 void HeadingFilter::flushMagBatch() {
-    State& s = state_;
-    if (s.mag_count > 0) {
-        // n residuals of one attitude error: their mean, with R = sum(r_i) / n^2.
-        const double n = static_cast<double>(s.mag_count);
-        const double inv_n = 1.0 / n;
-        const Mat33 R = Mat33::Identity() * (s.mag_r_sum * inv_n * inv_n);
-        const Vec3z z = s.mag_z_sum * inv_n;
-        applyUpdate<3>(innovation<kStates, 3, 3>(s.P, kPhi, skew(field_n_), R, z));
+    ObservationBatch<3>& batch = state_.mag;
+    if (!batch.empty()) {
+        const Mat33 R = Mat33::Identity() * batch.meanVariance();
+        applyUpdate<3>(innovation<kStates, 3, 3>(state_.P, kPhi, skew(field_n_), R, batch.mean()));
     }
-    s.mag_z_sum.setZero();
-    s.mag_r_sum = 0.0;
-    s.mag_count = 0;
-    s.mag_time = 0.0;
+    batch.clear();
 }
 
 MagStatus HeadingFilter::update(const ImuSample& sample, bool at_rest) {
@@ -331,7 +321,8 @@ MagStatus HeadingFilter::update(const ImuSample& sample, bool at_rest) {
             const Eigen::Matrix<double, kStates, 3> PHt = state_.P.middleCols<3>(kBias);
             applyUpdate<3>(innovationOf<kStates, 3>(PHt, PHt.middleRows<3>(kBias), R, z));
         }
-        if (sample.has_acc) accLevelUpdate((c_nb_ * acc_b).head<2>(), params_.acc_rest_std);
+        if (sample.has_acc)
+            accLevelUpdate((c_nb_ * acc_b).head<2>(), params_.acc_rest_std * params_.acc_rest_std);
     } else if (params_.mode == MotionMode::kVehicle) {
         const Eigen::Matrix2d R = Eigen::Matrix2d::Identity() * (params_.level_std * params_.level_std);
         const Eigen::Vector2d z = -predictLevel();
@@ -340,23 +331,19 @@ MagStatus HeadingFilter::update(const ImuSample& sample, bool at_rest) {
     } else if (sample.has_acc) {
         const bool near_gravity = std::abs(acc_b.norm() - params_.gravity) < params_.free_acc_norm_tolerance;
         const bool slow = (gyr_b - state_.residual_gyr_bias).norm() < params_.free_max_rate;
-        if (near_gravity && slow) {
-            state_.free_acc_sum += (c_nb_ * acc_b).head<2>();
-            ++state_.free_acc_count;
-        }
-        state_.free_acc_time += dt;
-        if (state_.free_acc_count > 0 && state_.free_acc_time >= params_.free_acc_interval_s) {
-            const double n = static_cast<double>(state_.free_acc_count);
-            accLevelUpdate(state_.free_acc_sum / n, params_.free_acc_std / std::sqrt(n));
-            state_.free_acc_sum.setZero();
-            state_.free_acc_count = 0;
-            state_.free_acc_time = 0.0;
+        ObservationBatch<2>& batch = state_.free_acc;
+        if (near_gravity && slow)
+            batch.add((c_nb_ * acc_b).head<2>(), params_.free_acc_std * params_.free_acc_std);
+        batch.time += dt;
+        if (!batch.empty() && batch.time >= params_.free_acc_interval_s) {
+            accLevelUpdate(batch.mean(), batch.meanVariance());
+            batch.clear();
         }
     }
 
     last_mag_status_ = sample.has_mag ? magUpdate(mag_b, dt) : MagStatus::kNoSample;
-    state_.mag_time += dt;
-    if (state_.mag_time >= params_.mag_interval_s) flushMagBatch();
+    state_.mag.time += dt;
+    if (state_.mag.time >= params_.mag_interval_s) flushMagBatch();
     return last_mag_status_;
 }
 

@@ -137,15 +137,10 @@ public:
         double nis_reject_time = 0.0;  ///< s of consecutive NIS-only rejections
         double since_disturbed = 1e9;  ///< s since the last norm or dip rejection (mag_holdoff_s)
         MagStatus disturbed_reason = MagStatus::kRejectedNorm;  ///< that rejection's reason
-        // Free mode: accel samples not yet used (free_acc_interval_s).
-        Eigen::Vector2d free_acc_sum = Eigen::Vector2d::Zero();  ///< m/s^2, sum of (C f)_xy
-        int free_acc_count = 0;
-        double free_acc_time = 0.0;  ///< s since the last free-mode accel update
-        // Magnetometer samples accepted but not yet used (mag_interval_s): n-frame residuals.
-        Eigen::Vector3d mag_z_sum = Eigen::Vector3d::Zero();
-        double mag_r_sum = 0.0;  ///< sum of their variances
-        int mag_count = 0;
-        double mag_time = 0.0;  ///< s since the last magnetometer update
+        /// Free mode: accel samples not yet used (free_acc_interval_s), (C f)_xy in m/s^2.
+        ObservationBatch<2> free_acc;
+        /// Magnetometer samples accepted, not yet used (mag_interval_s): C m - m_n.
+        ObservationBatch<3> mag;
     };
 
     explicit HeadingFilter(const HeadingFilterParams& params = {});
@@ -197,7 +192,7 @@ private:
     void setAttitude(const Quat& q_nb);  ///< q_nb and its rotation matrix, together
     template <int M>
     void applyUpdate(const KalmanInnovation<kStates, M>& innovation);
-    void accLevelUpdate(const Eigen::Vector2d& z, double std);  // z = (C f)_xy
+    void accLevelUpdate(const Eigen::Vector2d& z, double variance);  // z = (C f)_xy
     MagStatus magUpdate(const Vec3& mag_b, double dt);
     /// After nis_lockout_s: the heading and the gyro bias back to their initial uncertainty,
     /// uncorrelated with the rest, so that the forced update can move them.

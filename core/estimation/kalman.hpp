@@ -138,4 +138,35 @@ void resetAttitudeCovariance(Eigen::Matrix<double, N, N>& P, int i0, const Eigen
     P.template block<3, 3>(i0, i0) = g * attitude * g.transpose();
 }
 
+/// Observations of one quantity gathered over a short interval and used as one update (the
+/// filters' cost is their updates; the state error moves little meanwhile): n observations z_i
+/// with variances r_i (isotropic) say what their mean says with R = sum(r_i) / n^2, which is
+/// r / n for equal r. `time` is the caller's clock since the batch was last used.
+template <int M>
+struct ObservationBatch {
+    using Vector = Eigen::Matrix<double, M, 1>;
+    Vector sum = Vector::Zero();
+    double variance_sum = 0.0;
+    int count = 0;
+    double time = 0.0;  ///< s
+
+    void add(const Vector& z, double variance) {
+        sum += z;
+        variance_sum += variance;
+        ++count;
+    }
+    bool empty() const { return count == 0; }
+    Vector mean() const { return sum * (1.0 / static_cast<double>(count)); }
+    double meanVariance() const {
+        const double inv_n = 1.0 / static_cast<double>(count);
+        return variance_sum * inv_n * inv_n;
+    }
+    /// The state error the residuals saw was corrected by an update in between: each residual
+    /// z = H x loses H dx (first order), so that correction is not counted twice.
+    void correct(const Vector& h_dx) {
+        if (count > 0) sum -= static_cast<double>(count) * h_dx;
+    }
+    void clear() { *this = ObservationBatch{}; }
+};
+
 }  // namespace maghead::estimation

@@ -157,12 +157,9 @@ void OnlineHardIron::restUpdate() {
     // Zero rate, the rest samples' mean: H = [0 0 I], so P H^T is the bias column block. For a
     // constant bias n samples of variance R say what their mean says with R / n.
     State& s = state_;
-    const double n = static_cast<double>(s.rest_count);
-    const Mat3 R = Mat3::Identity() * (params_.gyr_rest_std * params_.gyr_rest_std / n);
-    const Vec3 z = s.rest_gyr_sum / n - s.gyr_bias;
-    s.rest_gyr_sum.setZero();
-    s.rest_time = 0.0;
-    s.rest_count = 0;
+    const Mat3 R = Mat3::Identity() * s.rest_gyr.meanVariance();
+    const Vec3 z = s.rest_gyr.mean() - s.gyr_bias;
+    s.rest_gyr.clear();
     const Eigen::Matrix<double, kStates, 3> PHt = s.P.rightCols<3>();
     const auto innov = innovationOf<kStates, 3>(PHt, PHt.bottomRows<3>(), R, z);
     const StateVector dx = kalmanApply<kStates, 3>(s.P, innov);
@@ -228,16 +225,15 @@ void OnlineHardIron::update(const ImuSample& sample, bool at_rest) {
         last_rate_ = at_rest ? Vec3::Zero() : Vec3(sample.gyr - state_.gyr_bias);
         propagate(sample.gyr, at_rest, dt);
         if (at_rest) {
-            state_.rest_gyr_sum += sample.gyr;
-            state_.rest_time += dt;
-            ++state_.rest_count;
+            state_.rest_gyr.add(sample.gyr, params_.gyr_rest_std * params_.gyr_rest_std);
+            state_.rest_gyr.time += dt;
         }
     }
     state_.time_since_mag += dt;
     const bool due = state_.time_since_mag >= params_.update_interval_s;
     // The rest samples are used at the same pace, and at once when the rest ends.
     const bool rest_due =
-        state_.rest_count > 0 && (!at_rest || state_.rest_time >= params_.update_interval_s);
+        !state_.rest_gyr.empty() && (!at_rest || state_.rest_gyr.time >= params_.update_interval_s);
     if (!(sample.has_mag && due) && !rest_due) return;
     applyPropagation();
     if (rest_due) restUpdate();

@@ -4,6 +4,7 @@
 #include <cstdint>
 
 #include "common/imu_sample.hpp"
+#include "estimation/kalman.hpp"
 #include "estimation/rotation.hpp"
 
 namespace maghead::estimation {
@@ -118,12 +119,10 @@ public:
         // h_now = pending_rotation h_then, d h_now / d b_g = pending_bias_jacobian.
         Mat3 pending_rotation = Mat3::Identity();
         Mat3 pending_bias_jacobian = Mat3::Zero();
-        double pending_angle_var = 0.0;    ///< rad^2, gyro noise accumulated (turns h across itself)
-        double pending_dt = 0.0;           ///< s of random walks not yet added
-        bool pending_turn = false;         ///< a rotation is pending (else F = I)
-        Vec3 rest_gyr_sum = Vec3::Zero();  ///< rad/s, gyro samples at rest since the last update
-        double rest_time = 0.0;            ///< s those samples cover
-        int rest_count = 0;
+        double pending_angle_var = 0.0;  ///< rad^2, gyro noise accumulated (turns h across itself)
+        double pending_dt = 0.0;         ///< s of random walks not yet added
+        bool pending_turn = false;       ///< a rotation is pending (else F = I)
+        ObservationBatch<3> rest_gyr;    ///< rad/s, gyro samples at rest since the last update
     };
 
     explicit OnlineHardIron(const OnlineHardIronParams& params = {});

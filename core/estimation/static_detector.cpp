@@ -90,7 +90,6 @@ bool StaticDetector::update(const Vec3& acc, const Vec3& gyr, double dt_s) {
     const double gyr_sq = std::max(0.0, gyr_sq_sum_);
     const double max_rate_sum = params_.max_mean_rate * n;  // |mean w| < max  <=>  |sum w|^2 < (max n)^2
     const bool slow = !bias_known_ || gyr_sum_.squaredNorm() < max_rate_sum * max_rate_sum;
-    const bool gyr_quiet = gyr_sq < params_.threshold * sg2 * 3.0 * n && slow;
 
     // The accelerometer's own noise (noise_adapt_max): the floor of the windows' variance about
     // their own mean, per axis. It widens s_a, and max_acc_drift to 5 floor-sigmas of the
@@ -101,7 +100,8 @@ bool StaticDetector::update(const Vec3& acc, const Vec3& gyr, double dt_s) {
         const double acc_var = std::max(0.0, acc_sq_sum_ - acc_sum_.squaredNorm() * inv_n) * inv_n / 3.0;
         if (acc_var < acc_floor_var_) {
             acc_floor_var_ = acc_var;
-        } else if (gyr_quiet && acc_var < 4.0 * acc_floor_var_ && params_.noise_floor_rise_s > 0.0) {
+        } else if (gyr_sq < params_.threshold * sg2 * 3.0 * n && slow && acc_var < 4.0 * acc_floor_var_ &&
+                   params_.noise_floor_rise_s > 0.0) {  // the gyro says rest: the noise may be higher
             acc_floor_var_ = std::min(acc_var, acc_floor_var_ * (1.0 + dt / params_.noise_floor_rise_s));
         }
         const double sa2_max = params_.noise_adapt_max * params_.noise_adapt_max * sa2;
