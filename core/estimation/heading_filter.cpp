@@ -292,6 +292,17 @@ void HeadingFilter::flushMagBatch() {
     batch.clear();
 }
 
+void HeadingFilter::flushFreeAccWindow() {
+    ObservationBatch<2>& window = state_.free_acc;
+    if (!window.empty()) {
+        const double n = static_cast<double>(window.count);
+        const double independent = std::min(n, std::max(1.0, window.time / params_.free_acc_correlation_s));
+        accLevelUpdate(window.mean(),
+                       params_.free_acc_std * params_.free_acc_std + window.spread() / independent);
+    }
+    window.clear();
+}
+
 MagStatus HeadingFilter::update(const ImuSample& sample, bool at_rest) {
     const Mat3& R_bs = params_.mounting;
     const Vec3 gyr_b = R_bs * (sample.gyr - calibration_.gyr_bias);
@@ -331,14 +342,10 @@ MagStatus HeadingFilter::update(const ImuSample& sample, bool at_rest) {
     } else if (sample.has_acc) {
         const bool near_gravity = std::abs(acc_b.norm() - params_.gravity) < params_.free_acc_norm_tolerance;
         const bool slow = (gyr_b - state_.residual_gyr_bias).norm() < params_.free_max_rate;
-        ObservationBatch<2>& batch = state_.free_acc;
-        if (near_gravity && slow)
-            batch.add((c_nb_ * acc_b).head<2>(), params_.free_acc_std * params_.free_acc_std);
-        batch.time += dt;
-        if (!batch.empty() && batch.time >= params_.free_acc_interval_s) {
-            accLevelUpdate(batch.mean(), batch.meanVariance());
-            batch.clear();
-        }
+        ObservationBatch<2>& window = state_.free_acc;
+        if (near_gravity && slow) window.add((c_nb_ * acc_b).head<2>(), 0.0);  // R: flushFreeAccWindow
+        window.time += dt;
+        if (window.time >= params_.free_acc_interval_s) flushFreeAccWindow();
     }
 
     last_mag_status_ = sample.has_mag ? magUpdate(mag_b, dt) : MagStatus::kNoSample;

@@ -39,8 +39,8 @@ enum class MotionMode : std::uint8_t {
 ///                accel      z = f_b - C^T (-g_n)    = C^T [(-g_n) x] phi + n
 ///   always       mag        z = m_b - C^T m_n       = C^T [m_n x] phi + n   (when the gate passes)
 ///   moving       vehicle: level  z = -(C e3)_xy     = -[(C e3) x]_xy phi + n (flat road, std level_std)
-///                free:    accel as static, std free_acc_std, when ||f| - g| and |w| are small;
-///                         the accepted samples' (C f)_xy averaged over free_acc_interval_s, R / n.
+///                free:    accel: the mean of (C f)_xy over a window of free_acc_interval_s,
+///                         R from the window's own scatter (see free_acc_interval_s).
 /// The accel and mag residuals are used rotated into n (z_n = C z, H_n = C H = [v x] on phi;
 /// R is isotropic, so unchanged): the same update, with H on three states only; the accel's
 /// down row is zero in H_n and is dropped. test_heading_filter_updates.cpp holds each update
@@ -72,16 +72,27 @@ struct HeadingFilterParams {
     double acc_rest_std = 0.3;    ///< m/s^2, accel observation at rest (weak: a stop that is not quite one
                                   ///< reads as tilt). Default 0.3
     double mag_noise_rel = 0.02;  ///< magnetometer std per sample, fraction of F. Default 0.02
-    double level_std = 0.1;     ///< rad, flat-road pseudo-observation per sample (vehicle mode). Default 0.1
-    double free_acc_std = 0.5;  ///< m/s^2, accel in motion (free mode). Default 0.5
-    double free_acc_norm_tolerance = 0.5;  ///< m/s^2, ||f| - g| allowed for it. Default 0.5
-    double free_max_rate = 2.0;            ///< rad/s, |w| allowed for it. Default 2
-    /// s: in free mode the accepted accel samples' tilt residuals (C f, level part, n frame) are
-    /// averaged over this long and used as one observation with R = free_acc_std^2 / n: for
-    /// the tilt, n updates of R say what their mean says with R / n, at one update's cost (the
-    /// attitude error moves little in 20 ms). 0: every sample. Default 0.02
-    double free_acc_interval_s = 0.02;
-    /// s: likewise for the magnetometer. Each sample passes its gates (norm, dip, NIS against
+    double level_std = 0.1;  ///< rad, flat-road pseudo-observation per sample (vehicle mode). Default 0.1
+    /// Free mode, the accelerometer in motion. Over a window of free_acc_interval_s the level
+    /// part of the specific force in n, (C f)_xy, is averaged: what the motion adds to gravity
+    /// there (a hand's back and forth, a turn's centripetal pull, which turns in n as the
+    /// sensor turns) mostly cancels in n, where it would not in the body frame. The mean is one
+    /// tilt observation with R = free_acc_std^2 + s^2 / n_eff: s^2 the samples' own scatter
+    /// about their mean (per axis), n_eff = min(n, window / free_acc_correlation_s) the
+    /// window's independent pieces. A still sensor gets R = free_acc_std^2 and a firm tilt;
+    /// shaking or fast turns widen R by what they show, so no threshold decides (the hard
+    /// limits below only drop gross samples: a free fall, an impact). This is what VQF's
+    /// low-pass of the accelerometer in its gyro-integrated frame does, with R from the data.
+    /// make eval, BROAD heading RMSE with the former per-sample gate (0.5 m/s^2, 2 rad/s,
+    /// R = 0.5^2 / n per 20 ms): 0.93/1.19/0.77/1.80/1.07 deg; with this: 0.82/1.29/0.39/2.04/0.98.
+    double free_acc_std = 0.03;  ///< m/s^2, the window mean's floor (accel bias, misalignment). Default 0.03
+    double free_acc_correlation_s = 0.015;  ///< s, the motion's correlation time for n_eff. Default 0.015
+    double free_acc_norm_tolerance = 5.0;   ///< m/s^2, ||f| - g| beyond which a sample is dropped. Default 5
+    double free_max_rate = 20.0;            ///< rad/s, |w| beyond which a sample is dropped. Default 20
+    /// s, the window (one tilt update per window; the residuals lose what an update in between
+    /// corrected, as the magnetometer's). 0: every sample alone, R = free_acc_std^2. Default 0.5
+    double free_acc_interval_s = 0.5;
+    /// s, the magnetometer's batch. Each sample passes its gates (norm, dip, NIS against
     /// the current P) alone and reports kUsed; the accepted residuals (C m - m_n) are averaged
     /// and used as one update with R = sum(sigma_i^2) / n^2 at most this long after the first.
     /// Both batches lose what any update in between corrected (z -= H dphi), so nothing is
@@ -199,6 +210,7 @@ private:
     void reopenHeading();
     /// The accepted magnetometer residuals as one update (mag_interval_s); empties them.
     void flushMagBatch();
+    void flushFreeAccWindow();
 
     HeadingFilterParams params_;
     Calibration calibration_;

@@ -141,17 +141,20 @@ void resetAttitudeCovariance(Eigen::Matrix<double, N, N>& P, int i0, const Eigen
 /// Observations of one quantity gathered over a short interval and used as one update (the
 /// filters' cost is their updates; the state error moves little meanwhile): n observations z_i
 /// with variances r_i (isotropic) say what their mean says with R = sum(r_i) / n^2, which is
-/// r / n for equal r. `time` is the caller's clock since the batch was last used.
+/// r / n for equal r. `time` is the caller's clock since the batch was last used. spread()
+/// is the observations' own scatter about their mean, for a caller whose R comes from the data.
 template <int M>
 struct ObservationBatch {
     using Vector = Eigen::Matrix<double, M, 1>;
     Vector sum = Vector::Zero();
+    double squared_sum = 0.0;  ///< sum of |z_i|^2
     double variance_sum = 0.0;
     int count = 0;
     double time = 0.0;  ///< s
 
     void add(const Vector& z, double variance) {
         sum += z;
+        squared_sum += z.squaredNorm();
         variance_sum += variance;
         ++count;
     }
@@ -161,10 +164,21 @@ struct ObservationBatch {
         const double inv_n = 1.0 / static_cast<double>(count);
         return variance_sum * inv_n * inv_n;
     }
+    /// The sample variance of the z_i about their mean, per component (averaged over the M).
+    double spread() const {
+        if (count == 0) return 0.0;
+        const double inv_n = 1.0 / static_cast<double>(count);
+        const double scatter = squared_sum * inv_n - (sum * inv_n).squaredNorm();
+        return scatter > 0.0 ? scatter / M : 0.0;
+    }
     /// The state error the residuals saw was corrected by an update in between: each residual
-    /// z = H x loses H dx (first order), so that correction is not counted twice.
+    /// z = H x loses H dx (first order), so that correction is not counted twice. A common
+    /// shift leaves the spread as it was.
     void correct(const Vector& h_dx) {
-        if (count > 0) sum -= static_cast<double>(count) * h_dx;
+        if (count == 0) return;
+        const double n = static_cast<double>(count);
+        squared_sum += n * h_dx.squaredNorm() - 2.0 * h_dx.dot(sum);
+        sum -= n * h_dx;
     }
     void clear() { *this = ObservationBatch{}; }
 };

@@ -228,13 +228,15 @@ TEST_CASE("stage 2 accelerometer update in motion (free mode) equals the textboo
 }
 
 TEST_CASE(
-    "stage 2 free-mode accelerometer samples averaged over free_acc_interval_s equal one "
-    "textbook update of their mean with R / n",
+    "stage 2 free-mode accelerometer window: its mean is one textbook update with R = "
+    "free_acc_std^2 + scatter / n_eff",
     "[estimation][stage2]") {
     HeadingFilter fast = filterWithPrior(MotionMode::kFree, 0.02);
     HeadingFilter ref = fast;
     const Vec3 predicted_b = fast.predictAcc();
+    const Mat3 C = ref.attitude().toRotationMatrix();
     Vec3 z_sum = Vec3::Zero();
+    Eigen::Vector2d level[2];
     const Vec3 axes[2] = {Vec3(0.8, -0.5, 0.1), Vec3(-0.2, 0.9, 0.3)};
     for (int k = 0; k < 2; ++k) {  // no gyro: the attitude is not propagated between them
         ImuSample sample = sampleAt(1000000 + 10000 * (k + 1));
@@ -242,7 +244,9 @@ TEST_CASE(
                      (Eigen::AngleAxisd(degToRad(1.0 + k), axes[k].normalized()) * predicted_b);
         sample.has_acc = true;
         fast.update(sample, false);
-        z_sum += kMounting * sample.acc - ref.predictAcc();
+        const Vec3 z = kMounting * sample.acc - ref.predictAcc();
+        z_sum += z;
+        level[k] = (C * z).head<2>();
         if (k == 0) {  // 10 ms: not yet used
             INFO("after the first sample the attitude moved by "
                  << angleBetween(fast.attitude(), ref.attitude()));
@@ -250,8 +254,32 @@ TEST_CASE(
             CHECK(fast.state().P == ref.state().P);
         }
     }
-    textbookUpdate<3>(ref, ref.accJacobian(), ref.params().free_acc_std / std::sqrt(2.0), z_sum / 2.0);
+    // Per axis, the two samples' variance about their mean; 20 ms hold 20 / 15 independent pieces.
+    const Eigen::Vector2d mean = 0.5 * (level[0] + level[1]);
+    const double scatter = 0.25 * ((level[0] - mean).squaredNorm() + (level[1] - mean).squaredNorm());
+    const double n_eff = 0.02 / ref.params().free_acc_correlation_s;
+    REQUIRE(n_eff > 1.0);
+    REQUIRE(n_eff < 2.0);
+    const double floor = ref.params().free_acc_std;
+    REQUIRE(scatter / n_eff > 0.1 * floor * floor);  // the scatter matters in this test
+    textbookUpdate<3>(ref, ref.accJacobian(), std::sqrt(floor * floor + scatter / n_eff), z_sum / 2.0);
     requireSameState(fast, ref);
+}
+
+TEST_CASE("ObservationBatch: a correction shifts the mean and leaves the scatter", "[estimation][kalman]") {
+    ObservationBatch<2> batch;
+    batch.add(Eigen::Vector2d(1.0, 2.0), 0.0);
+    batch.add(Eigen::Vector2d(3.0, -2.0), 0.0);
+    batch.add(Eigen::Vector2d(2.0, 3.0), 0.0);
+    // Per axis about the mean (2, 1): x 1, 1, 0; y 1, 9, 4. Mean over both axes of sum / n.
+    const double scatter = ((1.0 + 1.0 + 0.0) / 3.0 + (1.0 + 9.0 + 4.0) / 3.0) / 2.0;
+    CHECK(batch.spread() == Approx(scatter).epsilon(1e-12));
+    batch.correct(Eigen::Vector2d(0.5, -4.0));
+    CHECK((batch.mean() - Eigen::Vector2d(1.5, 5.0)).norm() < 1e-12);
+    CHECK(batch.spread() == Approx(scatter).epsilon(1e-12));
+    ObservationBatch<2> one;
+    one.add(Eigen::Vector2d(4.0, -1.0), 0.0);
+    CHECK(one.spread() == 0.0);
 }
 
 TEST_CASE("stage 2 rest updates (zero rate, then accelerometer) equal the textbook updates",
