@@ -83,6 +83,10 @@ struct HeadingFilterParams {
     /// shaking or fast turns widen R by what they show, so no threshold decides (the hard
     /// limits below only drop gross samples: a free fall, an impact). This is what VQF's
     /// low-pass of the accelerometer in its gyro-integrated frame does, with R from the data.
+    /// Limit (as before, and as for any filter that learns the gyro bias from the accelerometer
+    /// in motion): a pull fixed in the body, as on a turntable turning steadily with the sensor
+    /// off its axis, looks like a gyro bias; over tens of seconds it is read as tilt, toward
+    /// atan(w^2 r / g) (the former 2 rad/s gate kept the accelerometer out above that rate).
     /// make eval, BROAD heading RMSE with the former per-sample gate (0.5 m/s^2, 2 rad/s,
     /// R = 0.5^2 / n per 20 ms): 0.93/1.19/0.77/1.80/1.07 deg; with this: 0.82/1.29/0.39/2.04/0.98.
     double free_acc_std = 0.03;  ///< m/s^2, the window mean's floor (accel bias, misalignment). Default 0.03
