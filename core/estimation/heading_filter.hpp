@@ -76,7 +76,7 @@ struct HeadingFilterParams {
     /// Free mode, the accelerometer in motion. Over a window of free_acc_interval_s the level
     /// part of the specific force in n, (C f)_xy, is averaged: what the motion adds to gravity
     /// there (a hand's back and forth, a turn's centripetal pull, which turns in n as the
-    /// sensor turns) mostly cancels in n, where it would not in the body frame. The mean is one
+    /// sensor turns) partly cancels in n, where it would not in the body frame. The mean is one
     /// tilt observation with R = free_acc_std^2 + s^2 / n_eff: s^2 the samples' own scatter
     /// about their mean (per axis), n_eff = min(n, window / free_acc_correlation_s) the
     /// window's independent pieces. A still sensor gets R = free_acc_std^2 and a firm tilt;
