@@ -173,19 +173,22 @@ void HeadingFilter::applyUpdate(const KalmanInnovation<kStates, M>& innovation) 
     // Residuals waiting in a batch were taken against the attitude before this correction:
     // z = H phi and phi is now phi - dphi, so each loses H dphi (first order).
     state_.mag.correct(field_n_.cross(dphi));
-    const double g = params_.gravity;  // H_xy = [[0, g], [-g, 0]] (accLevelUpdate)
-    state_.free_acc.correct(Eigen::Vector2d(g * dphi.y(), -g * dphi.x()));
+    state_.free_acc.correct(accLevelJacobian() * dphi.head<2>());
 }
 
-void HeadingFilter::accLevelUpdate(const Eigen::Vector2d& z, double variance) {
+Eigen::Matrix2d HeadingFilter::accLevelJacobian() const {
     // In the n frame (z rotated by C, R isotropic so unchanged): z = C f_b - (-g_n) = [(-g_n) x] phi.
     // Its down row is zero in H (tilt cannot change the vertical), so two rows carry it all:
     // z_xy = (C f_b)_xy = [[0, g], [-g, 0]] phi_xy.
     const double g = params_.gravity;
     Eigen::Matrix2d H;
     H << 0.0, g, -g, 0.0;
+    return H;
+}
+
+void HeadingFilter::accLevelUpdate(const Eigen::Vector2d& z, double variance) {
     const Eigen::Matrix2d R = Eigen::Matrix2d::Identity() * variance;
-    applyUpdate<2>(innovation<kStates, 2, 2>(state_.P, kPhi, H, R, z));
+    applyUpdate<2>(innovation<kStates, 2, 2>(state_.P, kPhi, accLevelJacobian(), R, z));
 }
 
 Vec3 HeadingFilter::predictAcc() const {

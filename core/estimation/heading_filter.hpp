@@ -98,8 +98,8 @@ struct HeadingFilterParams {
     double free_acc_interval_s = 0.5;
     /// s, the magnetometer's batch. Each sample passes its gates (norm, dip, NIS against
     /// the current P) alone and reports kUsed; the accepted residuals (C m - m_n) are averaged
-    /// and used as one update with R = sum(sigma_i^2) / n^2 at most this long after the first.
-    /// Both batches lose what any update in between corrected (z -= H dphi), so nothing is
+    /// and used as one update with R = sum(sigma_i^2) / n^2 at most this long after the last
+    /// update. Both batches lose what any update in between corrected (z -= H dphi), so nothing is
     /// counted twice. 0: every sample. Default 0.02
     double mag_interval_s = 0.02;
     double initial_tilt_std = 0.05;     ///< rad. Default 0.05
@@ -207,6 +207,9 @@ private:
     void setAttitude(const Quat& q_nb);  ///< q_nb and its rotation matrix, together
     template <int M>
     void applyUpdate(const KalmanInnovation<kStates, M>& innovation);
+    /// H of the accelerometer's level residual z = (C f)_xy on phi_xy (accLevelUpdate, and the
+    /// correction of the free-mode window's residuals after an update).
+    Eigen::Matrix2d accLevelJacobian() const;
     void accLevelUpdate(const Eigen::Vector2d& z, double variance);  // z = (C f)_xy
     MagStatus magUpdate(const Vec3& mag_b, double dt);
     /// After nis_lockout_s: the heading and the gyro bias back to their initial uncertainty,
@@ -214,6 +217,8 @@ private:
     void reopenHeading();
     /// The accepted magnetometer residuals as one update (mag_interval_s); empties them.
     void flushMagBatch();
+    /// The free-mode accelerometer window as one tilt update, R from its scatter
+    /// (free_acc_interval_s); empties it.
     void flushFreeAccWindow();
 
     HeadingFilterParams params_;
