@@ -24,8 +24,7 @@ include(LcmTypes)
 include(MagheadTest)
 include(Install)
 
-maghead_generate_lcmtypes(maghead_lcmtypes ${CMAKE_SOURCE_DIR}/lcmtypes)
-
+add_subdirectory(lcmtypes)
 add_subdirectory(core)
 add_subdirectory(settings)
 add_subdirectory(daemon)

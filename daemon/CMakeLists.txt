@@ -8,7 +8,7 @@ add_library(magheadd_lib STATIC
   device_link.cpp
   estimator_pipeline.cpp)
 target_include_directories(magheadd_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(magheadd_lib PUBLIC maghead_core maghead_settings maghead_lcmtypes spdlog::spdlog yaml-cpp::yaml-cpp
+target_link_libraries(magheadd_lib PUBLIC maghead_core maghead_settings maghead_wire spdlog::spdlog yaml-cpp::yaml-cpp
   PkgConfig::SERIALPORT Threads::Threads)
 maghead_set_warnings(magheadd_lib)
 

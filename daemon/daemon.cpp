@@ -4,7 +4,9 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <csignal>
+#include <filesystem>
 
 #include "calibration_store.hpp"
 #include "device_link.hpp"
@@ -18,11 +20,32 @@
 #include "maghead/imu_sample_t.hpp"
 #include "maghead/status_t.hpp"
 #include "system.hpp"
+#include "wire.hpp"
 
 namespace maghead::daemon {
 namespace {
 
 constexpr long long kNsPerSecond = 1'000'000'000LL;
+constexpr const char* kThreeAxisProcedure = "three-axis";
+
+// A command's argument as it may appear in a log line or a reply: printable ASCII, at most 80
+// characters, the rest elided.
+std::string printable(const std::string& text) {
+    constexpr std::size_t kMaxShown = 80;
+    std::string shown;
+    for (const char c : text.substr(0, kMaxShown)) shown += (c >= 0x20 && c < 0x7f) ? c : '?';
+    if (text.size() > kMaxShown) shown += "...";
+    return shown;
+}
+
+// Whether two paths name the same file: the same absolute, normalised path (the file need not exist).
+bool sameFile(const std::string& a, const std::string& b) {
+    std::error_code error;
+    const auto absolute_a = std::filesystem::absolute(a, error).lexically_normal();
+    if (error) return false;
+    const auto absolute_b = std::filesystem::absolute(b, error).lexically_normal();
+    return !error && absolute_a == absolute_b;
+}
 
 void fillImuMessage(const QueuedSample& sample, std::uint64_t device_id, maghead::imu_sample_t& msg) {
     msg.utime = sample.host_utime;
@@ -68,6 +91,27 @@ QueuedSample sampleFromMessage(const maghead::imu_sample_t& msg) {
     for (int i = 0; i < 4; ++i) sample.device_q[static_cast<std::size_t>(i)] = msg.device_q[i];
     sample.device_frame = msg.device_frame;
     return sample;
+}
+
+// What an imu_sample_t from the bus must satisfy before it reaches the estimator: finite
+// values within far more than any IMU measures, and counts that cannot overflow the totals.
+bool plausibleSample(const maghead::imu_sample_t& msg) {
+    const auto within = [](const double(&v)[3], double limit) {
+        for (const double x : v)
+            if (!std::isfinite(x) || std::abs(x) > limit) return false;
+        return true;
+    };
+    constexpr double kMaxAcc = 2000.0;  // m/s^2, about 200 g
+    constexpr double kMaxGyr = 200.0;   // rad/s
+    constexpr double kMaxMag = 1e4;     // a.u. (the Earth's field is about 1)
+    if (msg.has_acc && !within(msg.acc, kMaxAcc)) return false;
+    if (msg.has_gyr && !within(msg.gyr, kMaxGyr)) return false;
+    if (msg.has_mag && !within(msg.mag, kMaxMag)) return false;
+    if (msg.has_orientation)
+        for (const double x : msg.device_q)
+            if (!std::isfinite(x) || std::abs(x) > 1.5) return false;
+    constexpr std::int64_t kMaxLost = 1'000'000'000;
+    return msg.lost_samples >= 0 && msg.lost_samples <= kMaxLost && msg.device_time_us >= 0;
 }
 
 }  // namespace
@@ -236,6 +280,19 @@ void Daemon::estimatorThread() {
         reply.device_id = static_cast<std::int64_t>(device_id);
         publisher.publish(calibration_channel, reply);
     };
+    // A refused command is answered on CALIBRATION (the last report, its message the reason),
+    // counted, and logged at most once per interval.
+    auto refuse = [&](std::uint64_t device_id, const std::string& reason) {
+        counters_.commands_refused.fetch_add(1, std::memory_order_relaxed);
+        std::int64_t held_back = 0;
+        if (refused_log_.admit(steadyTimeNs(), held_back))
+            spdlog::warn("{} ({} more refused since the last report)", reason, held_back);
+        maghead::calibration_t reply = calibration_msg;
+        reply.message = reason;
+        reply.utime = wallTimeUs();
+        reply.device_id = static_cast<std::int64_t>(device_id);
+        publisher.publish(calibration_channel, reply);
+    };
     LatencyStats latency;
     long long period_start_ns = steadyTimeNs();
     std::int64_t sample_index = 0;
@@ -257,19 +314,30 @@ void Daemon::estimatorThread() {
         while (has_commands_.load(std::memory_order_acquire) && takeCommand(command)) {
             switch (command.command) {
                 case maghead::command_t::CMD_START_CALIBRATION:
-                    spdlog::info("calibration started ({})",
-                                 command.argument.empty() ? "three-axis" : command.argument);
+                    if (!command.argument.empty() && command.argument != kThreeAxisProcedure) {
+                        refuse(device_id, "CMD_START_CALIBRATION refused: unknown procedure '" +
+                                              printable(command.argument) + "' (magheadd has \"" +
+                                              kThreeAxisProcedure + "\")");
+                        break;
+                    }
+                    spdlog::info("calibration started ({})", kThreeAxisProcedure);
                     pipeline_->startCalibration();
                     break;
                 case maghead::command_t::CMD_ABORT_CALIBRATION:
                     pipeline_->abortCalibration();
                     break;
-                case maghead::command_t::CMD_SAVE_CALIBRATION: {
-                    const std::string path =
-                        command.argument.empty() ? config_.calibration.file : command.argument;
-                    saveAndReport(path, device_id);
+                case maghead::command_t::CMD_SAVE_CALIBRATION:
+                    // Whoever is on the bus must not choose where magheadd writes: only its own file.
+                    if (!command.argument.empty() && !sameFile(command.argument, config_.calibration.file)) {
+                        refuse(device_id,
+                               "CMD_SAVE_CALIBRATION refused: magheadd saves only to its configured "
+                               "calibration file " +
+                                   config_.calibration.file + ", not to '" + printable(command.argument) +
+                                   "'");
+                        break;
+                    }
+                    saveAndReport(config_.calibration.file, device_id);
                     break;
-                }
                 case maghead::command_t::CMD_RESET_FILTER:
                     pipeline_->resetFilter();
                     spdlog::info("heading filter reset");
@@ -278,7 +346,8 @@ void Daemon::estimatorThread() {
                     loadCalibration(device_id);
                     break;
                 default:
-                    spdlog::warn("unknown command {}", command.command);
+                    refuse(device_id,
+                           "command " + std::to_string(command.command) + " refused: unknown command");
             }
         }
         if (!got_sample) {
@@ -370,6 +439,8 @@ void Daemon::publishStatus() {
     status.lost_samples = counters_.lost_samples.load();
     status.queue_overruns = counters_.queue_overruns.load();
     status.reconnects = counters_.reconnects.load();
+    status.messages_malformed = counters_.messages_malformed.load();
+    status.commands_refused = counters_.commands_refused.load();
     status.latency_p50_us = counters_.latency_p50_us.load();
     status.latency_p99_us = counters_.latency_p99_us.load();
     status.latency_max_us = counters_.latency_max_us.load();
@@ -402,27 +473,40 @@ bool Daemon::takeCommand(PendingCommand& command) {
     return true;
 }
 
-void Daemon::onCommand(const lcm::ReceiveBuffer*, const std::string&, const maghead::command_t* command) {
+void Daemon::onCommand(const lcm::ReceiveBuffer* buffer, const std::string& channel) {
+    maghead::command_t command;
+    if (!wire::decode(buffer->data, buffer->data_size, command)) {
+        noteMalformed(channel, buffer->data_size);
+        return;
+    }
     const std::uint64_t device_id = counters_.device_id.load();
-    if (command->device_id != 0 && static_cast<std::uint64_t>(command->device_id) != device_id) {
+    if (command.device_id != 0 && static_cast<std::uint64_t>(command.device_id) != device_id) {
         spdlog::debug("command for device {} ignored (this is {})",
-                      settings::formatDeviceId(static_cast<std::uint64_t>(command->device_id)),
+                      settings::formatDeviceId(static_cast<std::uint64_t>(command.device_id)),
                       settings::formatDeviceId(device_id));
         return;
     }
-    postCommand({command->command, command->argument});
+    postCommand({command.command, std::move(command.argument)});
 }
 
-void Daemon::onLcmSample(const lcm::ReceiveBuffer* buffer, const std::string&) {
+void Daemon::onLcmSample(const lcm::ReceiveBuffer* buffer, const std::string& channel) {
     maghead::imu_sample_t msg;
-    if (msg.decode(buffer->data, 0, static_cast<int>(buffer->data_size)) < 0) {
-        counters_.decode_errors.fetch_add(1, std::memory_order_relaxed);
+    if (!wire::decode(buffer->data, buffer->data_size, msg) || !plausibleSample(msg)) {
+        noteMalformed(channel, buffer->data_size);
         return;
     }
     if (msg.device_id != 0) counters_.device_id.store(static_cast<std::uint64_t>(msg.device_id));
     counters_.lost_samples.fetch_add(msg.lost_samples, std::memory_order_relaxed);
     if (!queue_.tryPush(sampleFromMessage(msg)))
         counters_.queue_overruns.fetch_add(1, std::memory_order_relaxed);
+}
+
+void Daemon::noteMalformed(const std::string& channel, std::size_t size) {
+    counters_.messages_malformed.fetch_add(1, std::memory_order_relaxed);
+    std::int64_t held_back = 0;
+    if (malformed_log_.admit(steadyTimeNs(), held_back))
+        spdlog::warn("{}: dropped a malformed message of {} bytes ({} more since the last report)", channel,
+                     size, held_back);
 }
 
 }  // namespace maghead::daemon

@@ -23,13 +23,10 @@
 
 #include "byte_source.hpp"
 #include "config.hpp"
+#include "log_limiter.hpp"
 #include "queued_sample.hpp"
 #include "spsc_queue.hpp"
 #include "status_counters.hpp"
-
-namespace maghead {
-class command_t;
-}
 
 namespace maghead::daemon {
 
@@ -73,8 +70,10 @@ private:
     void stopConsumer();
     void postCommand(PendingCommand command);
     bool takeCommand(PendingCommand& command);
-    void onCommand(const lcm::ReceiveBuffer*, const std::string&, const command_t* command);
-    void onLcmSample(const lcm::ReceiveBuffer* buffer, const std::string&);
+    void onCommand(const lcm::ReceiveBuffer* buffer, const std::string& channel);
+    void onLcmSample(const lcm::ReceiveBuffer* buffer, const std::string& channel);
+    /// Counts a message that was not well-formed, and logs it (rate-limited).
+    void noteMalformed(const std::string& channel, std::size_t size);
     void startWorkers();
     /// Subscribes to the command channel, and lets the kernel drop every other LCM message on
     /// the receive socket this creates (lcm_channel_filter.hpp).
@@ -95,6 +94,9 @@ private:
     std::mutex commands_mutex_;
     std::vector<PendingCommand> commands_;  // rare: guarded by a mutex, flagged by an atomic
     std::atomic<bool> has_commands_{false};
+
+    LogLimiter malformed_log_;  // LCM thread only
+    LogLimiter refused_log_;    // estimator thread only
 
     std::mutex identity_mutex_;  // product code and firmware, written by the I/O thread
     std::string product_code_;

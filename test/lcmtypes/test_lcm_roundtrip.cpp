@@ -186,6 +186,8 @@ TEST_CASE("status_t survives an LCM round trip", "[lcmtypes]") {
     sent.lost_samples = 5;
     sent.queue_overruns = 1;
     sent.reconnects = 4;
+    sent.messages_malformed = 6;
+    sent.commands_refused = 8;
     sent.latency_p50_us = 35.5;
     sent.latency_p99_us = 120.25;
     sent.latency_max_us = 480.0;
@@ -205,6 +207,8 @@ TEST_CASE("status_t survives an LCM round trip", "[lcmtypes]") {
     CHECK(got.lost_samples == sent.lost_samples);
     CHECK(got.queue_overruns == sent.queue_overruns);
     CHECK(got.reconnects == sent.reconnects);
+    CHECK(got.messages_malformed == sent.messages_malformed);
+    CHECK(got.commands_refused == sent.commands_refused);
     CHECK(got.latency_p50_us == sent.latency_p50_us);
     CHECK(got.latency_p99_us == sent.latency_p99_us);
     CHECK(got.latency_max_us == sent.latency_max_us);

@@ -13,6 +13,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <random>
 #include <sstream>
 #include <thread>
 #include <vector>
@@ -86,16 +87,15 @@ std::size_t occurrences(const std::string& text, const std::string& needle) {
 
 }  // namespace
 
-TEST_CASE("maghead-calibrate runs the procedure on a live magheadd over LCM and the daemon saves where asked",
+TEST_CASE("maghead-calibrate runs the procedure on a live magheadd over LCM and the daemon saves when asked",
           "[magheadd][commands][calibration]") {
     const TestDirectory directory("lcm-calibration");
     const std::string configured = directory.path + "/configured.yaml";
-    const std::string asked = directory.path + "/asked.yaml";
     // The emulated MTi held with x, y and z up in turn, four times real time; the daemon needs 8 s per pose.
     LiveDaemon live(directory, {"--scenario", "calibration", "--hold", "12", "--speed", "4", "--seed", "3"},
                     "calibration:\n  file: " + configured + "\n  save_on_success: false\n  hold_s: 8\n");
     ChildProcess calibrate(binPath("maghead-calibrate"),
-                           {"--lcm-url", kLcmUrl, "--save", asked, "--timeout", "90"});
+                           {"--lcm-url", kLcmUrl, "--save", configured, "--timeout", "90"});
     const auto exit_code = calibrate.waitExit(120s);
     INFO(calibrate.transcript());
     INFO(live.daemon->err());
@@ -103,16 +103,99 @@ TEST_CASE("maghead-calibrate runs the procedure on a live magheadd over LCM and 
     // It told the person which axis to point up, and the daemon answered the save with where it wrote.
     CHECK(calibrate.out().find("axis points up") != std::string::npos);
     CHECK(calibrate.out().find("calibration done") != std::string::npos);
-    CHECK(calibrate.out().find("magheadd: calibration of device 037003F8 saved to " + asked) !=
+    CHECK(calibrate.out().find("magheadd: calibration of device 037003F8 saved to " + configured) !=
           std::string::npos);
-    const auto file = maghead::settings::readCalibrationFile(asked);
+    const auto file = maghead::settings::readCalibrationFile(configured);
     REQUIRE(file.error.empty());
     REQUIRE(file.records.count(kSimDeviceId) == 1);
     const auto& record = file.records.at(kSimDeviceId);
     CHECK(record.hard_iron.norm() > 0.1);  // the emulated MTi has a hard iron of about 0.7 of the field
     CHECK(record.hard_iron_std.maxCoeff() < 0.01);
-    // save_on_success: false, so the configured file was left alone.
+}
+
+TEST_CASE("malformed and hostile messages on COMMAND are dropped or refused, and the heading goes on",
+          "[magheadd][commands][hostile]") {
+    const TestDirectory directory("hostile");
+    const std::string configured = directory.path + "/calibration.yaml";
+    const std::string elsewhere = directory.path + "/elsewhere.yaml";
+    std::ofstream(elsewhere) << "someone's configuration\n";
+    LiveDaemon live(directory, {"--scenario", "parked", "--hold", "60", "--seed", "5"},
+                    "calibration:\n  file: " + configured + "\n");
+    lcm::LCM lcm(kLcmUrl);
+    REQUIRE(lcm.good());
+    Collector<maghead::heading_t> headings;
+    Collector<maghead::calibration_t> reports;
+    Collector<maghead::status_t> statuses;
+    lcm.subscribe("MAGHEAD_HEADING", &Collector<maghead::heading_t>::onMessage, &headings);
+    lcm.subscribe("MAGHEAD_CALIBRATION", &Collector<maghead::calibration_t>::onMessage, &reports);
+    lcm.subscribe("MAGHEAD_STATUS", &Collector<maghead::status_t>::onMessage, &statuses);
+    INFO(live.daemon->err());
+    REQUIRE(handleUntil(
+        lcm, [&] { return headings.messages.size() > 10; }, 20s));
+
+    // The 29 bytes that killed it: a valid command_t up to its string, whose length is 0, -2 or INT_MIN.
+    maghead::command_t valid{};
+    valid.command = maghead::command_t::CMD_RESET_FILTER;
+    std::vector<std::uint8_t> bytes(static_cast<std::size_t>(valid.getEncodedSize()));
+    REQUIRE(valid.encode(bytes.data(), 0, static_cast<int>(bytes.size())) > 0);
+    bytes.resize(29);
+    int malformed_sent = 0;
+    for (const std::uint32_t length : {0u, 0xFFFFFFFEu, 0x80000000u}) {
+        for (int i = 0; i < 4; ++i)
+            bytes[25 + static_cast<std::size_t>(i)] = static_cast<std::uint8_t>(length >> (24 - 8 * i));
+        REQUIRE(lcm.publish("MAGHEAD_COMMAND", bytes.data(), static_cast<unsigned>(bytes.size())) == 0);
+        ++malformed_sent;
+    }
+    // Random bytes after a valid fingerprint (fixed seed), paced so that the socket keeps up.
+    std::mt19937 random(19);
+    for (int i = 0; i < 2000; ++i) {
+        std::vector<std::uint8_t> noise(bytes.begin(), bytes.begin() + 8);
+        const std::size_t extra = random() % 64;
+        for (std::size_t k = 0; k < extra; ++k) noise.push_back(static_cast<std::uint8_t>(random()));
+        if (noise.size() > 29 && noise.back() == 0) noise.back() = 1;  // never well-formed by chance
+        REQUIRE(lcm.publish("MAGHEAD_COMMAND", noise.data(), static_cast<unsigned>(noise.size())) == 0);
+        ++malformed_sent;
+        if (i % 10 == 9) std::this_thread::sleep_for(5ms);
+    }
+    // Well-formed but refused: an unknown command, a save elsewhere, a procedure magheadd does not have.
+    sendCommand(lcm, 99);
+    sendCommand(lcm, maghead::command_t::CMD_SAVE_CALIBRATION, elsewhere);
+    sendCommand(lcm, maghead::command_t::CMD_START_CALIBRATION, "poses");
+
+    auto replied = [&](const std::string& words) {
+        return std::any_of(
+            reports.messages.begin(), reports.messages.end(),
+            [&](const maghead::calibration_t& r) { return r.message.find(words) != std::string::npos; });
+    };
+    REQUIRE(handleUntil(
+        lcm,
+        [&] {
+            return replied("unknown command") && replied("saves only to its configured") &&
+                   replied("unknown procedure 'poses'");
+        },
+        10s));
+    // The status counts what came, and the daemon is still estimating.
+    handleUntil(
+        lcm,
+        [&] {
+            return !statuses.messages.empty() && statuses.messages.back().commands_refused == 3 &&
+                   statuses.messages.back().messages_malformed >= malformed_sent * 9 / 10;
+        },
+        10s);
+    INFO(live.daemon->err());
+    REQUIRE_FALSE(statuses.messages.empty());
+    CHECK(statuses.messages.back().commands_refused == 3);
+    CHECK(statuses.messages.back().messages_malformed >= malformed_sent * 9 / 10);
+    CHECK(statuses.messages.back().messages_malformed <= malformed_sent);
+    const std::size_t before = headings.messages.size();
+    REQUIRE(handleUntil(
+        lcm, [&] { return headings.messages.size() > before + 100; }, 10s));
+    CHECK(headings.messages.back().stage != maghead::heading_t::STAGE_CALIBRATING);
+    // Nothing was written anywhere, and the log said so a bounded number of times.
+    std::ifstream kept(elsewhere);
+    CHECK(std::string(std::istreambuf_iterator<char>(kept), {}) == "someone's configuration\n");
     CHECK_FALSE(std::filesystem::exists(configured));
+    CHECK(occurrences(live.daemon->err(), "malformed message") <= 2);
 }
 
 TEST_CASE(
@@ -168,14 +251,15 @@ TEST_CASE(
           std::string::npos);
 
     // Nothing was calibrated in this run: CMD_SAVE_CALIBRATION says so on CALIBRATION and writes nothing.
-    const std::string save_path = directory.path + "/saved.yaml";
-    sendCommand(lcm, maghead::command_t::CMD_SAVE_CALIBRATION, save_path);
+    sendCommand(lcm, maghead::command_t::CMD_SAVE_CALIBRATION);
     REQUIRE(handleUntil(
         lcm, [&] { return !reports.messages.empty(); }, 10s));
     CHECK(reports.messages.back().message.find("nothing to save") != std::string::npos);
     CHECK(reports.messages.back().state == maghead::calibration_t::STATE_IDLE);
     CHECK(reports.messages.back().device_id == static_cast<std::int64_t>(kSimDeviceId));
-    CHECK_FALSE(std::filesystem::exists(save_path));
+    std::ifstream still_broken(calibration_file);
+    CHECK(std::string(std::istreambuf_iterator<char>(still_broken), {}).find("not, a, mapping") !=
+          std::string::npos);
 
     // A command for another device is ignored; one for this device (or any) is obeyed.
     sendCommand(lcm, maghead::command_t::CMD_RESET_FILTER, {}, 0x01234567);
@@ -196,7 +280,7 @@ TEST_CASE("a command is answered while the device is unplugged", "[magheadd][com
     lcm.subscribe("MAGHEAD_CALIBRATION", &Collector<maghead::calibration_t>::onMessage, &reports);
     INFO(live.daemon->err());
     REQUIRE(live.daemon->waitForOutput("cannot open", 15s));  // the device is gone: no sample comes
-    sendCommand(lcm, maghead::command_t::CMD_SAVE_CALIBRATION, directory.path + "/saved.yaml");
+    sendCommand(lcm, maghead::command_t::CMD_SAVE_CALIBRATION);
     REQUIRE(handleUntil(
         lcm, [&] { return !reports.messages.empty(); }, 5s));
     CHECK(reports.messages.back().message.find("nothing to save") != std::string::npos);

@@ -11,6 +11,8 @@ Options: --lcm-url URL (default: magheadd's, multicast that stays on this host),
 """
 import argparse
 import select
+import struct
+import sys
 
 import lcm
 from maghead import heading_t
@@ -34,7 +36,12 @@ def main():
 
     def on_heading(channel, data):
         nonlocal received
-        h = heading_t.decode(data)
+        try:
+            h = heading_t.decode(data)
+        except (ValueError, struct.error):
+            # Anyone on the bus can send bytes on this channel: skip what is not a heading_t.
+            print(f"skipped a malformed message of {len(data)} bytes on {channel}", file=sys.stderr)
+            return
         received += 1
         print(f"t {h.device_time_us * 1e-6:10.3f} s  heading {h.heading_true_deg:6.2f} deg true "
               f"({h.heading_magnetic_deg:6.2f} magnetic) +- {h.heading_std_deg:4.2f}  "

@@ -18,6 +18,7 @@
 #include "lcm_wait.hpp"
 #include "maghead/calibration_t.hpp"
 #include "maghead/command_t.hpp"
+#include "wire.hpp"
 #include "words.hpp"
 
 namespace maghead::tools {
@@ -194,7 +195,16 @@ public:
     Calibrator(const CalibrateOptions& options, lcm::LCM& lcm)
         : options_(options), lcm_(lcm), display_(isatty(STDOUT_FILENO) == 1) {}
 
-    void onCalibration(const lcm::ReceiveBuffer*, const std::string&, const calibration_t* c) {
+    void onCalibration(const lcm::ReceiveBuffer* buffer, const std::string&) {
+        calibration_t message;
+        if (!maghead::wire::decode(buffer->data, buffer->data_size, message)) {
+            if (!warned_malformed_) {
+                std::fprintf(stderr, "maghead-calibrate: ignoring malformed calibration messages\n");
+                warned_malformed_ = true;
+            }
+            return;
+        }
+        const calibration_t* c = &message;
         if (options_.device_id != 0 && c->device_id != 0 && c->device_id != options_.device_id) {
             if (!warned_foreign_) {
                 std::fprintf(stderr,
@@ -227,6 +237,7 @@ private:
     lcm::LCM& lcm_;
     Display display_;
     bool heard_ = false;
+    bool warned_malformed_ = false;
     bool warned_foreign_ = false;
     std::optional<calibration_t> latest_;
 };

@@ -17,6 +17,7 @@
 #include "maghead/heading_t.hpp"
 #include "maghead/status_t.hpp"
 #include "truth_table.hpp"
+#include "wire.hpp"
 #include "words.hpp"
 
 namespace maghead::tools {
@@ -103,14 +104,20 @@ public:
     // The per-message path: decode on the stack (heading_t has no strings), score, keep the latest.
     static void onHeadingRaw(const lcm_recv_buf_t* buffer, const char*, void* self) {
         heading_t heading{};
-        if (heading.decode(buffer->data, 0, static_cast<int>(buffer->data_size)) < 0) {
-            ++static_cast<Monitor*>(self)->decode_errors_;
+        if (!maghead::wire::decode(buffer->data, buffer->data_size, heading)) {
+            ++static_cast<Monitor*>(self)->malformed_;
             return;
         }
         static_cast<Monitor*>(self)->onHeading(heading);
     }
 
-    void onStatus(const lcm::ReceiveBuffer*, const std::string&, const status_t* status) {
+    void onStatus(const lcm::ReceiveBuffer* buffer, const std::string&) {
+        status_t message;
+        if (!maghead::wire::decode(buffer->data, buffer->data_size, message)) {
+            ++malformed_;
+            return;
+        }
+        const status_t* status = &message;
         if (!options_.summary_only && (!status_ || status_->link_state != status->link_state)) {
             std::printf("# link %s: device '%s' %s firmware %s, id %08" PRIX64 "\n",
                         std::string(linkStateWords(status->link_state)).c_str(), status->device.c_str(),
@@ -123,7 +130,13 @@ public:
         ++status_messages_;
     }
 
-    void onCalibration(const lcm::ReceiveBuffer*, const std::string&, const calibration_t* calibration) {
+    void onCalibration(const lcm::ReceiveBuffer* buffer, const std::string&) {
+        calibration_t message;
+        if (!maghead::wire::decode(buffer->data, buffer->data_size, message)) {
+            ++malformed_;
+            return;
+        }
+        const calibration_t* calibration = &message;
         ++calibration_messages_;
         const bool changed = !last_calibration_state_ || *last_calibration_state_ != calibration->state ||
                              last_calibration_axis_ != calibration->axis_up ||
@@ -255,8 +268,7 @@ private:
                         std::string(linkStateWords(s.link_state)).c_str(), s.sample_rate_hz, s.frames,
                         s.checksum_errors, s.lost_samples, s.queue_overruns, s.reconnects, s.latency_p99_us);
         }
-        if (decode_errors_ > 0)
-            std::printf("  undecodable        %" PRId64 " heading messages\n", decode_errors_);
+        if (malformed_ > 0) std::printf("  malformed          %" PRId64 " messages (dropped)\n", malformed_);
     }
 
     void printJsonSummary(const char* end_reason) const {
@@ -271,7 +283,7 @@ private:
         add("heading_messages", count(heading_messages_));
         add("status_messages", count(status_messages_));
         add("calibration_messages", count(calibration_messages_));
-        add("decode_errors", count(decode_errors_));
+        add("malformed_messages", count(malformed_));
         add("first_device_time_s", heading_messages_ ? jsonNumber(first_device_time_s_) : "null");
         add("last_device_time_s", heading_messages_ ? jsonNumber(last_device_time_s_) : "null");
         if (truth_) {
@@ -318,7 +330,7 @@ private:
     std::optional<double> latest_error_;
     std::int64_t heading_messages_ = 0;
     std::int64_t printed_heading_messages_ = 0;
-    std::int64_t decode_errors_ = 0;
+    std::int64_t malformed_ = 0;  // messages on our channels that were not well-formed
     std::int64_t rows_printed_ = 0;
     Clock::time_point last_heading_time_ = Clock::now();
     double first_device_time_s_ = 0.0, last_device_time_s_ = 0.0;
