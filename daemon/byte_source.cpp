@@ -15,6 +15,8 @@
 #include <cstring>
 #include <filesystem>
 
+#include "user_file.hpp"
+
 namespace maghead::daemon {
 namespace {
 
@@ -236,6 +238,8 @@ public:
     explicit FileSource(std::string path) : path_(std::move(path)) {}
     std::string open() override {
         closeFd();
+        if (const std::string problem = settings::checkUserFile(path_); !problem.empty())
+            return "cannot open the capture " + problem;
         fd_ = ::open(path_.c_str(), O_RDONLY | O_CLOEXEC);
         if (fd_ < 0) return systemError("cannot open capture " + path_);
         return {};

@@ -165,6 +165,10 @@ int Daemon::run() {
             spdlog::info("{}: stopping", signal == SIGINT ? "SIGINT" : "SIGTERM");
             break;
         }
+        if (signal == SIGUSR1 || signal == SIGUSR2) {
+            spdlog::info("{}: ignored (magheadd takes SIGHUP to reload, SIGINT or SIGTERM to stop)",
+                         signal == SIGUSR1 ? "SIGUSR1" : "SIGUSR2");
+        }
         if (signal == SIGHUP) {
             spdlog::info("SIGHUP: reloading the calibration");
             postCommand({maghead::command_t::CMD_RELOAD_CONFIG, {}});
@@ -180,7 +184,8 @@ int Daemon::run() {
         counters_.frames.load(), counters_.samples.load(), counters_.checksum_errors.load(),
         counters_.bytes_discarded.load(), counters_.lost_samples.load(), counters_.queue_overruns.load(),
         counters_.reconnects.load());
-    return 0;
+    std::lock_guard lock(identity_mutex_);
+    return input_failure_.empty() ? 0 : 1;
 }
 
 void Daemon::subscribeCommandsOnly(const std::string& channel) {
@@ -219,8 +224,15 @@ void Daemon::ioThread() {
         if (const std::string refused = setRealtimePriority(config_.realtime.priority); !refused.empty())
             spdlog::warn("realtime.priority: the system refused SCHED_FIFO for the I/O thread: {}", refused);
     }
-    link_->run(stop_, [this](const QueuedSample& sample) { return queue_.tryPush(sample); });
-    if (!stop_.load()) spdlog::info("end of {}: finishing", config_.device.device);
+    std::string failure =
+        link_->run(stop_, [this](const QueuedSample& sample) { return queue_.tryPush(sample); });
+    if (!failure.empty()) {
+        spdlog::error("{}", failure);
+        std::lock_guard lock(identity_mutex_);
+        input_failure_ = std::move(failure);
+    } else if (!stop_.load()) {
+        spdlog::info("end of {}: finishing", config_.device.device);
+    }
     stopConsumer();
 }
 

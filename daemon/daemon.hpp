@@ -101,6 +101,7 @@ private:
     std::mutex identity_mutex_;  // product code and firmware, written by the I/O thread
     std::string product_code_;
     std::string firmware_;
+    std::string input_failure_;  // why a capture could not be replayed (then magheadd exits 1)
 
     std::unique_ptr<EstimatorPipeline> pipeline_;
     std::unique_ptr<DeviceLink> link_;

@@ -88,7 +88,7 @@ struct DeviceLink::Impl {
           on_identified(std::move(on_identified_in)),
           source(makeByteSource(spec, config.device.baud)) {}
 
-    void run(const std::atomic<bool>& stop, const Deliver& deliver);
+    std::string run(const std::atomic<bool>& stop, const Deliver& deliver);
     std::string setUp(const std::atomic<bool>& stop, const Deliver& deliver);
     void sendSessionOutput(xbus::DeviceSession& session);
     MeasureEnd measure(const std::atomic<bool>& stop, const Deliver& deliver, std::string& reason);
@@ -127,11 +127,11 @@ DeviceLink::DeviceLink(const Config& config, DeviceSpec spec, bool fast_replay, 
 
 DeviceLink::~DeviceLink() = default;
 
-void DeviceLink::run(const std::atomic<bool>& stop, const Deliver& deliver) {
-    impl_->run(stop, deliver);
+std::string DeviceLink::run(const std::atomic<bool>& stop, const Deliver& deliver) {
+    return impl_->run(stop, deliver);
 }
 
-void DeviceLink::Impl::run(const std::atomic<bool>& stop, const Deliver& deliver) {
+std::string DeviceLink::Impl::run(const std::atomic<bool>& stop, const Deliver& deliver) {
     const bool replay = spec.kind == DeviceSpec::Kind::file;
     double backoff_s = config.device.reconnect_min_s;
     int failed_opens = 0;
@@ -144,7 +144,7 @@ void DeviceLink::Impl::run(const std::atomic<bool>& stop, const Deliver& deliver
                 spdlog::warn("{}; retrying with backoff up to {} s", error, config.device.reconnect_max_s);
             else
                 spdlog::debug("{} (attempt {})", error, failed_opens);
-            if (replay) return;  // a capture that cannot be opened will not appear by waiting
+            if (replay) return error;  // a capture that cannot be opened will not appear by waiting
             sleepUnlessStopped(backoff_s, stop);
             backoff_s = std::min(2.0 * backoff_s, config.device.reconnect_max_s);
             continue;
@@ -154,7 +154,7 @@ void DeviceLink::Impl::run(const std::atomic<bool>& stop, const Deliver& deliver
         if (!replay && !config.device.read_only) {
             counters.link_state.store(maghead::status_t::LINK_CONFIGURING);
             if (std::string failure = setUp(stop, deliver); !failure.empty()) {
-                if (stop.load()) return;
+                if (stop.load()) return {};
                 if (failed_opens++ == 0)
                     spdlog::warn("{}: setup failed: {}; retrying with backoff", config.device.device,
                                  failure);
@@ -178,7 +178,9 @@ void DeviceLink::Impl::run(const std::atomic<bool>& stop, const Deliver& deliver
         const MeasureEnd end = measure(stop, deliver, reason);
         source->close();
         publishFramerStats();
-        if (end == MeasureEnd::stopped || end == MeasureEnd::end_of_file) return;
+        if (end == MeasureEnd::end_of_file && counters.frames.load() == 0)
+            return "no Xbus frame in the capture " + spec.path + " (is it a raw Xbus byte stream?)";
+        if (end == MeasureEnd::stopped || end == MeasureEnd::end_of_file) return {};
         counters.reconnects.fetch_add(1);
         counters.link_state.store(end == MeasureEnd::silent ? maghead::status_t::LINK_SILENT
                                                             : maghead::status_t::LINK_DISCONNECTED);
@@ -186,6 +188,7 @@ void DeviceLink::Impl::run(const std::atomic<bool>& stop, const Deliver& deliver
         down_since_ns = steadyTimeNs();
         sleepUnlessStopped(backoff_s, stop);
     }
+    return {};
 }
 
 void DeviceLink::Impl::sendSessionOutput(xbus::DeviceSession& session) {

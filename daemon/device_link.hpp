@@ -31,7 +31,8 @@ public:
     ~DeviceLink();
 
     /// Runs until `stop`, or until a replayed file ends.
-    void run(const std::atomic<bool>& stop, const Deliver& deliver);
+    /// Returns why a capture (file:) could not be replayed, empty otherwise.
+    std::string run(const std::atomic<bool>& stop, const Deliver& deliver);
 
 private:
     struct Impl;

@@ -33,6 +33,9 @@ sigset_t stopSignals() {
     sigaddset(&signals, SIGINT);
     sigaddset(&signals, SIGTERM);
     sigaddset(&signals, SIGHUP);
+    // Taken and ignored (run() says so) rather than left to their default, which ends the process.
+    sigaddset(&signals, SIGUSR1);
+    sigaddset(&signals, SIGUSR2);
     return signals;
 }
 }  // namespace
@@ -40,6 +43,8 @@ sigset_t stopSignals() {
 void blockStopSignals() {
     const sigset_t signals = stopSignals();
     ::pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+    // A write to a closed socket or pipe is an error to handle where it happens, not an end.
+    ::signal(SIGPIPE, SIG_IGN);
 }
 
 int waitForSignal(int timeout_ms) {

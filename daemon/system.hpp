@@ -14,8 +14,8 @@ void nameThisThread(const char* name);
 /// Locks all present and future pages in memory. Returns why the system refused, empty on success.
 std::string lockMemory();
 
-/// Blocks SIGINT, SIGTERM and SIGHUP in the calling thread and every thread it starts after, so
-/// that one thread receives them with waitForSignal().
+/// Blocks SIGINT, SIGTERM, SIGHUP, SIGUSR1 and SIGUSR2 in the calling thread and every thread it
+/// starts after, so that one thread receives them with waitForSignal(); ignores SIGPIPE.
 void blockStopSignals();
 
 /// Waits up to timeout_ms for SIGINT, SIGTERM or SIGHUP; returns the signal, or 0 on timeout.

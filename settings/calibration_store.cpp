@@ -1,6 +1,7 @@
 #include "calibration_store.hpp"
 
 #include <fcntl.h>
+#include <signal.h>
 #include <unistd.h>
 #include <yaml-cpp/yaml.h>
 
@@ -13,6 +14,7 @@
 #include <sstream>
 
 #include "common/angles.hpp"
+#include "user_file.hpp"
 #include "xbus/messages.hpp"
 
 namespace maghead::settings {
@@ -32,25 +34,45 @@ std::optional<Eigen::Vector3d> readVector(const YAML::Node& node) {
     return vector;
 }
 
+// What a calibration can be at all. The magnetometer's range bounds the hard iron (the MTi's is
+// +-8 G, about 16 a.u.); the biases are those of a working MEMS sensor, with a wide margin. A value
+// outside is a broken or forged file, not a calibration to apply.
+constexpr double kMaxFieldAu = 16.0;
+constexpr double kMaxAccelBias = 5.0;  // m/s^2
+constexpr double kMaxGyroBias = 0.5;   // rad/s
+
 std::string readRecord(const YAML::Node& node, CalibrationRecord& record) {
     if (!node.IsMap()) return "expected a mapping";
     struct VectorField {
         const char* key;
         Eigen::Vector3d* target;
+        double limit;
+        const char* unit;
     };
-    for (const VectorField& field :
-         {VectorField{"hard_iron", &record.hard_iron}, VectorField{"hard_iron_std", &record.hard_iron_std},
-          VectorField{"accel_bias", &record.accel_bias}, VectorField{"gyro_bias", &record.gyro_bias}}) {
+    for (const VectorField& field : {VectorField{"hard_iron", &record.hard_iron, kMaxFieldAu, "a.u."},
+                                     VectorField{"hard_iron_std", &record.hard_iron_std, kMaxFieldAu, "a.u."},
+                                     VectorField{"accel_bias", &record.accel_bias, kMaxAccelBias, "m/s^2"},
+                                     VectorField{"gyro_bias", &record.gyro_bias, kMaxGyroBias, "rad/s"}}) {
         const auto vector = readVector(node[field.key]);
         if (!vector) return std::string(field.key) + ": expected 3 finite numbers";
+        if (vector->cwiseAbs().maxCoeff() > field.limit) {
+            char text[96];
+            std::snprintf(text, sizeof text, ": %g is not plausible (at most %g %s)",
+                          vector->cwiseAbs().maxCoeff(), field.limit, field.unit);
+            return field.key + std::string(text);
+        }
         *field.target = *vector;
     }
+    if (record.hard_iron_std.minCoeff() < 0.0) return "hard_iron_std: a standard deviation is not negative";
     if (node["created_utc"]) record.created_utc = node["created_utc"].as<std::string>("");
     for (const auto& [key, target] : {std::pair{"field_intensity", &record.field_intensity},
                                       std::pair{"field_inclination_deg", &record.field_inclination_deg}}) {
-        if (node[key] && !YAML::convert<double>::decode(node[key], *target))
-            return std::string(key) + ": expected a number";
+        if (node[key] && (!YAML::convert<double>::decode(node[key], *target) || !std::isfinite(*target)))
+            return std::string(key) + ": expected a finite number";
     }
+    if (record.field_intensity < 0.0 || record.field_intensity > kMaxFieldAu)
+        return "field_intensity: not plausible (0 to 16 a.u.)";
+    if (std::abs(record.field_inclination_deg) > 90.0) return "field_inclination_deg: not within -90 to 90";
     return {};
 }
 
@@ -83,14 +105,36 @@ std::string emit(const std::map<std::uint64_t, CalibrationRecord>& records) {
     return std::string(out.c_str()) + "\n";
 }
 
+std::string temporaryPrefix(const std::string& path) {
+    return path + ".tmp.";
+}
+
+// A save that was killed between creating its temporary and renaming it leaves PATH.tmp.PID
+// behind: remove those whose process is gone.
+void removeStaleTemporaries(const std::string& path) {
+    const std::filesystem::path target(path);
+    const std::filesystem::path folder = target.has_parent_path() ? target.parent_path() : ".";
+    const std::string prefix = target.filename().string() + ".tmp.";
+    std::error_code error;
+    for (const auto& entry : std::filesystem::directory_iterator(folder, error)) {
+        const std::string name = entry.path().filename().string();
+        if (name.rfind(prefix, 0) != 0) continue;
+        char* end = nullptr;
+        const long pid = std::strtol(name.c_str() + prefix.size(), &end, 10);
+        if (pid <= 0 || *end != '\0' || pid == ::getpid()) continue;
+        if (::kill(static_cast<pid_t>(pid), 0) != 0 && errno == ESRCH)
+            std::filesystem::remove(entry.path(), error);
+    }
+}
+
 // Writes `text` to `path` so that readers see the old file or the new one, never a mix.
 std::string writeAtomically(const std::string& path, const std::string& text) {
     const std::filesystem::path target(path);
     const std::filesystem::path folder = target.has_parent_path() ? target.parent_path() : ".";
     std::error_code ignored;
     std::filesystem::create_directories(folder, ignored);
-    const std::string temporary = path + ".tmp." + std::to_string(::getpid());
-    const int fd = ::open(temporary.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+    const std::string temporary = temporaryPrefix(path) + std::to_string(::getpid());
+    const int fd = ::open(temporary.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_NOFOLLOW | O_CLOEXEC, 0644);
     if (fd < 0) return errnoText("cannot create", temporary);
     std::size_t written = 0;
     while (written < text.size()) {
@@ -166,14 +210,12 @@ std::string formatDeviceId(std::uint64_t device_id) {
     return xbus::formatDeviceId(device_id, device_id > 0xFFFFFFFFull ? 8 : 4);
 }
 
-CalibrationFile readCalibrationFile(const std::string& path) {
+CalibrationFile parseCalibrationFile(const std::string& text, const std::string& path) {
     CalibrationFile file;
-    std::error_code error;
-    if (!std::filesystem::exists(path, error)) return file;
     file.exists = true;
     YAML::Node root;
     try {
-        root = YAML::LoadFile(path);
+        root = YAML::Load(text);
     } catch (const YAML::Exception& exception) {
         file.error = path + ": not a valid calibration file (line " +
                      std::to_string(exception.mark.line + 1) + ": " + exception.msg + ")";
@@ -184,12 +226,13 @@ CalibrationFile readCalibrationFile(const std::string& path) {
         return file;
     }
     const YAML::Node devices = root["devices"];
-    if (devices && !devices.IsMap()) {
+    if (devices && !devices.IsNull() && !devices.IsMap()) {
         file.error = path + ": 'devices' must be a mapping of device ids";
         return file;
     }
+    if (!devices || devices.IsNull()) return file;
     for (const auto& entry : devices) {
-        const std::string key = entry.first.Scalar();
+        const std::string key = entry.first.IsScalar() ? entry.first.Scalar() : std::string();
         char* end = nullptr;
         const unsigned long long device_id = std::strtoull(key.c_str(), &end, 16);
         if (key.empty() || key.size() > 16 || *end != '\0') {
@@ -209,6 +252,18 @@ CalibrationFile readCalibrationFile(const std::string& path) {
     return file;
 }
 
+CalibrationFile readCalibrationFile(const std::string& path) {
+    const UserFile read = readUserFile(path, kMaxCalibrationFileBytes);
+    if (read.missing) return {};
+    if (!read.error.empty()) {
+        CalibrationFile file;
+        file.exists = true;
+        file.error = read.error;
+        return file;
+    }
+    return parseCalibrationFile(read.text, path);
+}
+
 CalibrationLookup findCalibration(const std::string& path, std::uint64_t device_id) {
     CalibrationFile file = readCalibrationFile(path);
     if (!file.error.empty()) return {std::nullopt, file.error};
@@ -219,6 +274,11 @@ CalibrationLookup findCalibration(const std::string& path, std::uint64_t device_
 }
 
 std::string saveCalibration(const std::string& path, const CalibrationRecord& record) {
+    // Whatever is at the path that is not a regular file (a directory, a FIFO, a device) is not
+    // ours to move or replace.
+    if (const std::string problem = checkUserFile(path); !problem.empty() && std::filesystem::exists(path))
+        return problem;
+    removeStaleTemporaries(path);
     CalibrationFile file = readCalibrationFile(path);
     if (!file.error.empty()) {
         // Keep what was there for a person to look at; never overwrite it silently.

@@ -6,6 +6,7 @@
 // or a power cut leaves either the old file or the new one, never half of one.
 
 #include <Eigen/Core>
+#include <cstddef>
 #include <cstdint>
 #include <map>
 #include <optional>
@@ -32,9 +33,15 @@ struct CalibrationFile {
     bool exists = false;
 };
 
-/// Reads the file. A missing file is no error (no calibration yet); a file that is not ours or
-/// is broken gives an error that names the problem, and no records.
+/// The largest calibration file read (one record takes about 400 bytes).
+inline constexpr std::size_t kMaxCalibrationFileBytes = 1 << 20;
+
+/// Reads the file. A missing file is no error (no calibration yet); a file that is not ours, is
+/// broken, holds an implausible record, is no regular file or is too large gives an error that
+/// names the problem, and no records.
 CalibrationFile readCalibrationFile(const std::string& path);
+/// The same from the file's text; `path` names it in errors.
+CalibrationFile parseCalibrationFile(const std::string& text, const std::string& path);
 
 /// The record for one device, or the reason there is none ("no calibration for device 03701234
 /// in FILE", or the file's error).

@@ -13,6 +13,7 @@
 #include <sstream>
 
 #include "common/angles.hpp"
+#include "user_file.hpp"
 
 namespace maghead::settings {
 namespace {
@@ -402,15 +403,14 @@ ConfigResult parseConfig(const std::string& yaml_text, const std::string& name) 
 }
 
 ConfigResult loadConfig(const std::string& path) {
-    std::ifstream in(path);
-    if (!in) {
+    constexpr std::size_t kMaxConfigBytes = 1 << 20;
+    const UserFile read = readUserFile(path, kMaxConfigBytes);
+    if (!read.error.empty()) {
         ConfigResult result;
-        result.problems.push_back({path, 0, "", "cannot read the file"});
+        result.problems.push_back({path, 0, "", read.problem});
         return result;
     }
-    std::stringstream text;
-    text << in.rdbuf();
-    return parseConfig(text.str(), path);
+    return parseConfig(read.text, path);
 }
 
 }  // namespace maghead::settings

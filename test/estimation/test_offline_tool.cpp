@@ -129,7 +129,15 @@ TEST_CASE("maghead-offline rejects bad options and files with status 2", "[offli
     CHECK(run("--csv " + broad) == 2);  // no --out
     CHECK(lastLog().find("--out is required") != std::string::npos);
     CHECK(run("--csv /nonexistent.csv --out " + kTmp + "x.csv") == 2);
-    CHECK(lastLog().find("cannot read CSV file /nonexistent.csv") != std::string::npos);
+    CHECK(lastLog().find("cannot read the CSV file /nonexistent.csv: no such file") != std::string::npos);
+    // A directory where a file belongs is named as such (it crashed the tool before).
+    const std::string folder = kTmpDirectory.path;
+    for (const std::string& option :
+         {"--csv " + folder, "--xbus " + folder, "--csv " + broad + " --calibration " + folder}) {
+        INFO(option);
+        CHECK(run(option + " --out " + kTmp + "x.csv") == 2);
+        CHECK(lastLog().find(folder + ": a directory, not a file") != std::string::npos);
+    }
     CHECK(run("--csv " + broad + " --out " + kTmp + "x.csv --frame xyz") == 2);
     CHECK(run("--csv " + broad + " --out " + kTmp + "x.csv --mag-unit gauss") == 2);
     CHECK(run("--csv " + broad + " --out " + kTmp + "x.csv --lat 52") == 2);

@@ -174,6 +174,10 @@ TEST_CASE("malformed and hostile messages on COMMAND are dropped or refused, and
                    replied("unknown procedure 'poses'");
         },
         10s));
+    // Signals it has no use for are ignored, not the end of it.
+    live.daemon->sendSignal(SIGUSR1);
+    live.daemon->sendSignal(SIGPIPE);
+    REQUIRE(live.daemon->waitForOutput("SIGUSR1: ignored", 10s));
     // The status counts what came, and the daemon is still estimating.
     handleUntil(
         lcm,

@@ -174,3 +174,29 @@ TEST_CASE("SIGTERM and SIGINT stop the daemon with exit 0", "[magheadd]") {
         std::filesystem::remove_all(folder);
     }
 }
+
+TEST_CASE(
+    "a configuration that is a directory, and a capture that is missing, a directory or not Xbus, "
+    "end magheadd with an error",
+    "[magheadd][files]") {
+    const TestDirectory directory("badfiles");
+    const auto as_config = runToEnd(binPath("magheadd"), {"--check-config", "-c", directory.path});
+    CHECK(as_config.exit_code == 2);
+    CHECK(as_config.err.find(directory.path + ": a directory, not a file") != std::string::npos);
+
+    const std::string config =
+        writeConfig(directory.path, "calibration:\n  file: " + directory.path + "/c.yaml\n");
+    const std::string garbage = directory.path + "/garbage.bin";
+    std::ofstream(garbage) << std::string(5000, 'x');
+    for (const auto& [capture, words] :
+         {std::pair{directory.path + "/missing.bin", std::string("no such file")},
+          std::pair{directory.path, std::string("a directory, not a file")},
+          std::pair{garbage, std::string("no Xbus frame in the capture")}}) {
+        INFO(capture);
+        const auto run = runToEnd(binPath("magheadd"), {"-c", config, "--device", "file:" + capture, "--fast",
+                                                        "--lcm-url", kLcmUrl});
+        INFO(run.err);
+        CHECK(run.exit_code == 1);
+        CHECK(run.err.find(words) != std::string::npos);
+    }
+}

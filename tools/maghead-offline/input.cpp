@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "tool_options.hpp"
+#include "user_file.hpp"
 #include "xbus/framer.hpp"
 #include "xbus/imu_sample.hpp"
 #include "xbus/messages.hpp"
@@ -42,6 +43,8 @@ double parseNumber(const std::string& text, bool& ok) {
 }  // namespace
 
 InputRecording readCsv(const std::string& path) {
+    if (const std::string problem = settings::checkUserFile(path); !problem.empty())
+        throw UsageError("cannot read the CSV file " + problem);
     std::ifstream file(path);
     if (!file) throw UsageError("cannot read CSV file " + path);
     InputRecording rec;
@@ -107,6 +110,8 @@ InputRecording readCsv(const std::string& path) {
 }
 
 InputRecording readXbus(const std::string& path) {
+    if (const std::string problem = settings::checkUserFile(path); !problem.empty())
+        throw UsageError("cannot read the Xbus capture " + problem);
     std::ifstream file(path, std::ios::binary);
     if (!file) throw UsageError("cannot read Xbus capture " + path);
     const std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(file)),
