@@ -335,9 +335,20 @@ void Daemon::estimatorThread() {
                     spdlog::info("calibration started ({})", kThreeAxisProcedure);
                     pipeline_->startCalibration();
                     break;
-                case maghead::command_t::CMD_ABORT_CALIBRATION:
-                    pipeline_->abortCalibration();
+                case maghead::command_t::CMD_ABORT_CALIBRATION: {
+                    const bool aborted = pipeline_->abortCalibration();
+                    maghead::calibration_t reply = calibration_msg;
+                    reply.state =
+                        aborted ? maghead::calibration_t::STATE_ABORTED : maghead::calibration_t::STATE_IDLE;
+                    reply.message =
+                        aborted ? "calibration aborted: the heading goes on with the calibration in use"
+                                : "no calibration is running: nothing to abort";
+                    spdlog::info("{}", reply.message);
+                    reply.utime = wallTimeUs();
+                    reply.device_id = static_cast<std::int64_t>(device_id);
+                    publisher.publish(calibration_channel, reply);
                     break;
+                }
                 case maghead::command_t::CMD_SAVE_CALIBRATION:
                     // Whoever is on the bus must not choose where magheadd writes: only its own file.
                     if (!command.argument.empty() && !sameFile(command.argument, config_.calibration.file)) {

@@ -15,7 +15,6 @@
 namespace maghead::daemon {
 namespace {
 
-constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 // Recompute the declination when the vehicle has moved this far (deg of latitude, ~1 km): the
 // model changes by far less than the heading's uncertainty over that distance.
 constexpr double kWmmRefreshDeg = 0.01;
@@ -139,34 +138,26 @@ void EstimatorPipeline::applyCalibration(const CalibrationRecord& record) {
 
 void EstimatorPipeline::startCalibration() {
     estimator_.startCalibration();
-    calibrating_ = true;
     last_reported_state_ = -1;
     rest_samples_ = 0.0;
     rest_mag_sum_.setZero();
     rest_mag_sq_sum_ = 0.0;
 }
 
-void EstimatorPipeline::abortCalibration() {
-    if (!calibrating_) return;
-    estimator_.abortCalibration();
-    calibrating_ = false;
-    aborted_report_ = true;
+bool EstimatorPipeline::abortCalibration() {
+    return estimator_.abortCalibration();
 }
 
 void EstimatorPipeline::resetFilter() {
     estimator_.reset();
 }
 
-bool EstimatorPipeline::fillCalibration(const QueuedSample& sample, bool at_rest,
+bool EstimatorPipeline::fillCalibration(const QueuedSample& sample, const estimation::EstimatorOutput& out,
                                         maghead::calibration_t& report) {
-    if (aborted_report_) {
-        aborted_report_ = false;
-        report.utime = sample.host_utime;
-        report.state = maghead::calibration_t::STATE_ABORTED;
-        report.message = "calibration aborted";
-        return true;
-    }
-    if (!calibrating_) return false;
+    const bool at_rest = out.is_static;
+    // While the procedure runs, and once on the sample where it ends.
+    if (estimator_.phase() != estimation::EstimatorPhase::kCalibrating && !out.calibration_finished)
+        return false;
     const auto& procedure = estimator_.procedure();
     if (at_rest && sample.imu.has_mag) {
         rest_samples_ += 1.0;
@@ -176,7 +167,9 @@ bool EstimatorPipeline::fillCalibration(const QueuedSample& sample, bool at_rest
     const int state = lcmCalibrationState(procedure.step());
     const int axis = procedure.requestedAxis() + 1;
     const bool changed = state != last_reported_state_ || axis != last_reported_axis_;
-    if (!changed && sample.imu.device_time_us - last_report_us_ < kCalibrationReportPeriodUs) return false;
+    if (!changed && !out.calibration_finished &&
+        sample.imu.device_time_us - last_report_us_ < kCalibrationReportPeriodUs)
+        return false;
     last_report_us_ = sample.imu.device_time_us;
 
     const estimation::Calibration result = procedure.result();
@@ -217,14 +210,11 @@ EstimatorPipeline::Step EstimatorPipeline::process(const QueuedSample& sample, m
         updateDeclination(sample);
 
     const estimation::EstimatorOutput& out = estimator_.update(sample.imu);
-    step.calibration = fillCalibration(sample, out.is_static, calibration);
-    if (calibrating_ && estimator_.procedure().step() == estimation::CalibrationStep::kDone) {
-        calibrating_ = false;
+    step.calibration = fillCalibration(sample, out, calibration);
+    if (out.calibration_finished && out.calibration_step == estimation::CalibrationStep::kDone) {
         step.calibration_succeeded = true;
-        const estimation::Calibration result = estimator_.procedure().result();
-        result_ = settings::toRecord(result, device_id_, settings::isoUtc(sample.host_utime));
-    } else if (calibrating_ && estimator_.procedure().step() == estimation::CalibrationStep::kFailed) {
-        calibrating_ = false;
+        result_ = settings::toRecord(estimator_.storedCalibration(), device_id_,
+                                     settings::isoUtc(sample.host_utime));
     }
     if (!out.valid) return step;
 
@@ -245,30 +235,15 @@ EstimatorPipeline::Step EstimatorPipeline::process(const QueuedSample& sample, m
     heading.q_nb[1] = q_nb_true.x();
     heading.q_nb[2] = q_nb_true.y();
     heading.q_nb[3] = q_nb_true.z();
-    const estimation::Calibration& applied = estimator_.calibration();
-    const Eigen::Vector3d residual_sensor =
-        config_.estimation.stage2.mounting.transpose() * estimator_.headingFilter().residualGyrBias();
-    copyVector(applied.gyr_bias + residual_sensor, heading.gyro_bias);
-    copyVector(applied.hard_iron, heading.hard_iron);
+    copyVector(out.gyr_bias, heading.gyro_bias);
+    copyVector(out.hard_iron, heading.hard_iron);
     heading.is_static = out.is_static;
-    heading.calibrated = applied.valid;
+    heading.calibrated = out.calibrated;
     heading.stage = lcmStage(out.phase);
     heading.mag_status = lcmMagStatus(out.mag_status);
-    heading.mag_norm_ratio = kNaN;
-    heading.mag_dip_error_deg = kNaN;
-    heading.mag_nis = kNaN;
-    if (sample.imu.has_mag && out.phase == estimation::EstimatorPhase::kHeading) {
-        const auto& reference = estimator_.reference();
-        const Eigen::Vector3d field = sample.imu.mag - applied.hard_iron;
-        if (reference.intensity > 0.0) heading.mag_norm_ratio = field.norm() / reference.intensity;
-        if (sample.imu.has_acc && sample.imu.acc.norm() > 0.0 && field.norm() > 0.0) {
-            // Dip: the field's angle below the horizontal, with "down" from the accelerometer.
-            const Eigen::Vector3d down_s = -sample.imu.acc.normalized();
-            const double dip = std::asin(std::clamp(down_s.dot(field.normalized()), -1.0, 1.0));
-            heading.mag_dip_error_deg = radToDeg(dip - reference.inclination);
-        }
-        heading.mag_nis = estimator_.headingFilter().lastMagNis();
-    }
+    heading.mag_norm_ratio = out.mag_norm_ratio;
+    heading.mag_dip_error_deg = radToDeg(out.mag_dip_error);
+    heading.mag_nis = out.mag_nis;
     step.heading = true;
     return step;
 }

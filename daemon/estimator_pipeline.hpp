@@ -46,14 +46,16 @@ public:
     /// A calibration (stored or from a procedure of this run) is in use.
     bool calibrated() const { return estimator_.calibration().valid; }
     void startCalibration();
-    void abortCalibration();
+    /// False when no procedure was running.
+    bool abortCalibration();
     void resetFilter();
     /// The last successful calibration of this run, as the file stores it.
     std::optional<CalibrationRecord> calibrationResult() const { return result_; }
 
 private:
     void updateDeclination(const QueuedSample& sample);
-    bool fillCalibration(const QueuedSample& sample, bool at_rest, maghead::calibration_t& calibration);
+    bool fillCalibration(const QueuedSample& sample, const estimation::EstimatorOutput& out,
+                         maghead::calibration_t& calibration);
 
     Config config_;
     estimation::EstimatorParams params_;
@@ -65,8 +67,6 @@ private:
     double wmm_longitude_deg_ = 0.0;
 
     // The procedure as the person sees it.
-    bool calibrating_ = false;
-    bool aborted_report_ = false;  // publish one ABORTED report
     int last_reported_state_ = -1;
     int last_reported_axis_ = -1;
     std::int64_t last_report_us_ = 0;

@@ -23,7 +23,7 @@ namespace {
 constexpr const char* kFormat = "magheadd-calibration-1";
 
 std::optional<Eigen::Vector3d> readVector(const YAML::Node& node) {
-    if (!node.IsSequence() || node.size() != 3) return std::nullopt;
+    if (!node || !node.IsSequence() || node.size() != 3) return std::nullopt;
     Eigen::Vector3d vector;
     for (std::size_t i = 0; i < 3; ++i) {
         double value = 0.0;
@@ -169,6 +169,28 @@ std::string writeAtomically(const std::string& path, const std::string& text) {
     return {};
 }
 
+// The records under 'devices'; the first problem ends the reading with no records.
+void readDevices(const YAML::Node& devices, const std::string& path, CalibrationFile& file) {
+    for (const auto& entry : devices) {
+        const std::string key = entry.first.IsScalar() ? entry.first.Scalar() : std::string();
+        char* end = nullptr;
+        const unsigned long long device_id = std::strtoull(key.c_str(), &end, 16);
+        if (key.empty() || key.size() > 16 || *end != '\0') {
+            file.error = path + ": device id '" + key + "' is not 8 or 16 hexadecimal digits";
+            file.records.clear();
+            return;
+        }
+        CalibrationRecord record;
+        record.device_id = device_id;
+        if (std::string problem = readRecord(entry.second, record); !problem.empty()) {
+            file.error = path + ": device " + key + ": " + problem;
+            file.records.clear();
+            return;
+        }
+        file.records[record.device_id] = record;
+    }
+}
+
 }  // namespace
 
 estimation::Calibration toEstimatorCalibration(const CalibrationRecord& record) {
@@ -231,23 +253,12 @@ CalibrationFile parseCalibrationFile(const std::string& text, const std::string&
         return file;
     }
     if (!devices || devices.IsNull()) return file;
-    for (const auto& entry : devices) {
-        const std::string key = entry.first.IsScalar() ? entry.first.Scalar() : std::string();
-        char* end = nullptr;
-        const unsigned long long device_id = std::strtoull(key.c_str(), &end, 16);
-        if (key.empty() || key.size() > 16 || *end != '\0') {
-            file.error = path + ": device id '" + key + "' is not 8 or 16 hexadecimal digits";
-            file.records.clear();
-            return file;
-        }
-        CalibrationRecord record;
-        record.device_id = device_id;
-        if (std::string problem = readRecord(entry.second, record); !problem.empty()) {
-            file.error = path + ": device " + key + ": " + problem;
-            file.records.clear();
-            return file;
-        }
-        file.records[record.device_id] = record;
+    try {
+        readDevices(devices, path, file);
+    } catch (const YAML::Exception& exception) {
+        // Whatever the checks above did not foresee is still a broken file, never a crash.
+        file.error = path + ": not a valid calibration file (" + exception.msg + ")";
+        file.records.clear();
     }
     return file;
 }

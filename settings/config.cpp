@@ -394,7 +394,13 @@ ConfigResult parseConfig(const std::string& yaml_text, const std::string& name) 
             {name, lineOf(root), "", "expected a mapping of sections at the top level"});
         return result;
     }
-    visit(root, "", name, result);
+    try {
+        visit(root, "", name, result);
+    } catch (const YAML::Exception& error) {
+        // What the schema's checks did not foresee is still a problem to report, never a crash.
+        result.problems.push_back({name, error.mark.line + 1, "", "not a valid configuration: " + error.msg});
+        return result;
+    }
     // One gravity for the detector and both filters.
     result.config.estimation.stage1.gravity = result.config.estimation.detector.gravity;
     result.config.estimation.stage2.gravity = result.config.estimation.detector.gravity;

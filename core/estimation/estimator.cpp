@@ -16,8 +16,6 @@ const char* toString(EstimatorPhase phase) {
             return "learning_reference";
         case EstimatorPhase::kHeading:
             return "heading";
-        case EstimatorPhase::kCalibrationFailed:
-            return "calibration_failed";
     }
     return "unknown";
 }
@@ -28,7 +26,8 @@ Estimator::Estimator(const EstimatorParams& params)
       procedure_(params.procedure, params.stage1),
       heading_(params.stage2),
       online_hard_iron_(params.online_hard_iron.filter) {
-    phase_ = params_.calibrate_first ? EstimatorPhase::kCalibrating : EstimatorPhase::kLearningReference;
+    phase_ = params_.calibrate_first ? EstimatorPhase::kCalibrating
+                                     : EstimatorPhase::kLearningReference;  // no entry work yet
 }
 
 bool Estimator::onlineHardIronEnabled() const {
@@ -73,27 +72,43 @@ void Estimator::updateOnlineHardIron(const ImuSample& sample, bool at_rest) {
 
 void Estimator::setCalibration(const Calibration& calibration) {
     calibration_ = calibration;
+    stored_calibration_ = calibration;
     // The online hard iron's base: an estimate near it restores it (updateOnlineHardIron).
     base_hard_iron_ = calibration.hard_iron;
     base_hard_iron_std_ = calibration.hard_iron_std;
     heading_.setCalibration(calibration);
 }
 
-void Estimator::startCalibration() {
-    procedure_.reset();
-    phase_ = EstimatorPhase::kCalibrating;
+void Estimator::enterPhase(EstimatorPhase next) {
+    switch (next) {
+        case EstimatorPhase::kCalibrating:
+            procedure_.reset();
+            break;
+        case EstimatorPhase::kLearningReference:
+            // From the start: the reference is learnt (or taken from the calibration) again, and
+            // stage 2 starts afresh on the calibration in use.
+            heading_.reset();
+            learn_count_ = 0;
+            learn_rest_time_ = 0.0;
+            learn_elapsed_ = 0.0;
+            learn_acc_sum_.setZero();
+            learn_mag_sum_.setZero();
+            break;
+        case EstimatorPhase::kHeading:
+            break;  // startHeading() has set the filter up
+    }
+    phase_ = next;
 }
 
-void Estimator::abortCalibration() {
-    if (phase_ != EstimatorPhase::kCalibrating && phase_ != EstimatorPhase::kCalibrationFailed) return;
+void Estimator::startCalibration() {
+    enterPhase(EstimatorPhase::kCalibrating);
+}
+
+bool Estimator::abortCalibration() {
+    if (phase_ != EstimatorPhase::kCalibrating) return false;
     procedure_.reset();
-    heading_.reset();
-    learn_count_ = 0;
-    learn_rest_time_ = 0.0;
-    learn_elapsed_ = 0.0;
-    learn_acc_sum_.setZero();
-    learn_mag_sum_.setZero();
-    phase_ = EstimatorPhase::kLearningReference;
+    enterPhase(EstimatorPhase::kLearningReference);
+    return true;
 }
 
 void Estimator::setReference(const ReferenceParams& reference) {
@@ -107,8 +122,9 @@ void Estimator::setReference(const ReferenceParams& reference) {
 }
 
 void Estimator::reset() {
-    const Calibration kept = calibration_;
-    const EstimatorParams params = params_;
+    const Calibration kept = stored_calibration_;
+    EstimatorParams params = params_;
+    params.calibrate_first = false;  // a reset restarts the heading, never a procedure
     *this = Estimator(params);
     if (kept.valid) setCalibration(kept);
 }
@@ -122,7 +138,7 @@ void Estimator::startHeading(const HeadingReference& reference, const ImuSample&
         const Quat q_bs(params_.stage2.mounting);
         heading_.initialize((*q_ns_magnetic * q_bs.conjugate()).normalized(), sample.device_time_us);
     }
-    phase_ = EstimatorPhase::kHeading;
+    enterPhase(EstimatorPhase::kHeading);
 }
 
 bool Estimator::learnReference(const ImuSample& sample, bool at_rest, double dt) {
@@ -188,6 +204,7 @@ EstimatorOutput Estimator::computeOutput(const ImuSample& sample) {
     if (phase_ == EstimatorPhase::kCalibrating) {
         const CalibrationStep step = procedure_.update(sample, at_rest);
         if (step == CalibrationStep::kDone) {
+            out.calibration_finished = true;
             setCalibration(procedure_.result());
             HeadingReference reference;
             reference.intensity = params_.reference.intensity > 0.0 ? params_.reference.intensity
@@ -199,7 +216,9 @@ EstimatorOutput Estimator::computeOutput(const ImuSample& sample) {
             const Quat q_ns = procedure_.attitudeMagnetic();
             startHeading(reference, sample, &q_ns);
         } else if (step == CalibrationStep::kFailed) {
-            phase_ = EstimatorPhase::kCalibrationFailed;
+            // The procedure keeps its failure for the report; the heading goes on without it.
+            out.calibration_finished = true;
+            enterPhase(EstimatorPhase::kLearningReference);
         } else {
             const HardIronFilter& f = procedure_.filter();
             if (f.initialized()) {
@@ -265,8 +284,18 @@ EstimatorOutput Estimator::computeOutput(const ImuSample& sample) {
             out.pitch = heading_.pitch();
             out.roll_std = heading_.rollStd();
             out.pitch_std = heading_.pitchStd();
+            out.gyr_bias =
+                calibration_.gyr_bias + params_.stage2.mounting.transpose() * heading_.residualGyrBias();
+            if (sample.has_mag) {
+                out.mag_norm_ratio = heading_.lastMagNormRatio();
+                out.mag_dip_error = heading_.lastMagDipError();
+                out.mag_nis = heading_.lastMagNis();
+            }
         }
     }
+    out.calibrated = calibration_.valid;
+    out.hard_iron = calibration_.hard_iron;
+    if (phase_ != EstimatorPhase::kHeading) out.gyr_bias = calibration_.gyr_bias;
     out.phase = phase_;
     return out;
 }

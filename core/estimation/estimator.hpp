@@ -52,15 +52,24 @@ struct EstimatorParams {
     OnlineHardIronWiring online_hard_iron;
 };
 
+/// The estimator's phases. Every change goes through Estimator::enterPhase():
+///
+///   kLearningReference --reference known--> kHeading
+///   any phase --startCalibration()--> kCalibrating
+///   kCalibrating --procedure done--> kHeading (on the new calibration)
+///   kCalibrating --procedure failed, abortCalibration()--> kLearningReference (on the calibration
+///                                                          in use before: the heading goes on)
+///   any phase --reset()--> kLearningReference (on the stored calibration)
 enum class EstimatorPhase : std::uint8_t {
     kCalibrating = 0,        ///< the procedure runs; the attitude is stage 1's
     kLearningReference = 1,  ///< waiting for a rest to learn the field; no attitude yet
     kHeading = 2,            ///< stage 2 runs
-    kCalibrationFailed = 3,  ///< the procedure failed; nothing more is estimated
 };
 const char* toString(EstimatorPhase phase);
 
 /// One estimate per input sample.
+inline constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
 struct EstimatorOutput {
     std::int64_t device_time_us = 0;
     EstimatorPhase phase = EstimatorPhase::kLearningReference;
@@ -74,12 +83,21 @@ struct EstimatorOutput {
     double roll_std = 0.0, pitch_std = 0.0;
     bool is_static = false;
     MagStatus mag_status = MagStatus::kNoSample;
+    // What the heading filter applied and measured on this sample, as it decided with it.
+    bool calibrated = false;        ///< a calibration (stored, procedure or online) is applied
+    Vec3 hard_iron = Vec3::Zero();  ///< the hard iron removed, mag units, sensor frame
+    Vec3 gyr_bias = Vec3::Zero();   ///< the whole gyro bias estimate, rad/s, sensor frame
+    double mag_norm_ratio = kNaN;   ///< |m - b| / F, NaN without a magnetometer reading in kHeading
+    double mag_dip_error = kNaN;    ///< the field's dip in the filter's attitude minus I, rad
+    double mag_nis = kNaN;          ///< NIS of the reading, NaN when not computed
     // Calibration progress (meaningful in kCalibrating and after it).
     CalibrationStep calibration_step = CalibrationStep::kHoldStill;
     CalibrationFailure calibration_failure = CalibrationFailure::kNone;
     int calibration_axis = 2;         ///< the sensor axis to point up next (0 x, 1 y, 2 z)
     int calibration_poses = 0;        ///< poses counted so far
     double calibration_hold_s = 0.0;  ///< time in the current hold
+    /// The procedure ended on this sample (calibration_step says how: kDone or kFailed).
+    bool calibration_finished = false;
     /// The online hard-iron filter's state (kNotInitialized when it does not run).
     OnlineHardIronQuality online_hard_iron = OnlineHardIronQuality::kNotInitialized;
 };
@@ -95,12 +113,15 @@ public:
     void setCalibration(const Calibration& calibration);
     /// Starts (or restarts) the calibration procedure; stage 2 resumes once it is done.
     void startCalibration();
-    /// Stops a running procedure; the previous calibration stays; stage 2 restarts.
-    void abortCalibration();
+    /// Stops a running procedure; the previous calibration stays; stage 2 restarts. False when no
+    /// procedure was running.
+    bool abortCalibration();
     /// A new reference field (e.g. the WMM at a new GNSS position). Fields <= 0 / NaN keep
     /// learning from the data as in ReferenceParams.
     void setReference(const ReferenceParams& reference);
-    /// Back to the state after construction (the stored calibration is kept).
+    /// Back to the state after construction, on the stored calibration (the last one given or
+    /// produced by the procedure; an online hard-iron estimate is dropped). A running procedure
+    /// is stopped.
     void reset();
 
     /// One estimate per sample; the reference stays valid until the next call.
@@ -110,7 +131,10 @@ public:
     Calibration calibrationResult() const { return procedure_.result(); }
 
     EstimatorPhase phase() const { return phase_; }
+    /// The calibration applied now (the stored one, or an online hard-iron estimate on top).
     const Calibration& calibration() const { return calibration_; }
+    /// The last calibration given or produced by the procedure: what reset() returns to.
+    const Calibration& storedCalibration() const { return stored_calibration_; }
     const CalibrationProcedure& procedure() const { return procedure_; }
     const HeadingFilter& headingFilter() const { return heading_; }
     const StaticDetector& detector() const { return detector_; }
@@ -123,6 +147,8 @@ public:
     const HeadingReference& reference() const { return heading_.reference(); }
 
 private:
+    /// The one place the phase changes, with what entering each phase does.
+    void enterPhase(EstimatorPhase next);
     bool learnReference(const ImuSample& sample, bool at_rest, double dt);
     void updateOnlineHardIron(const ImuSample& sample, bool at_rest);
     void startHeading(const HeadingReference& reference, const ImuSample& sample, const Quat* q_ns_magnetic);
@@ -135,6 +161,7 @@ private:
     CalibrationProcedure procedure_;
     HeadingFilter heading_;
     Calibration calibration_;
+    Calibration stored_calibration_;
     EstimatorPhase phase_ = EstimatorPhase::kLearningReference;
     std::int64_t last_time_us_ = 0;
     bool started_ = false;

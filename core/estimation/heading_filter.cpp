@@ -45,7 +45,9 @@ void HeadingFilter::reset() {
     state_ = State{};
     c_nb_ = state_.q_nb.toRotationMatrix();
     last_mag_status_ = MagStatus::kNoSample;
-    last_mag_nis_ = 0.0;
+    last_mag_nis_ = std::numeric_limits<double>::quiet_NaN();
+    last_mag_norm_ratio_ = std::numeric_limits<double>::quiet_NaN();
+    last_mag_dip_sin_ = std::numeric_limits<double>::quiet_NaN();
 }
 
 void HeadingFilter::setReference(const HeadingReference& reference) {
@@ -235,10 +237,18 @@ void HeadingFilter::reopenHeading() {
     P.block<3, 3>(kBias, kBias).diagonal().setConstant(params_.initial_bias_std * params_.initial_bias_std);
 }
 
+double HeadingFilter::lastMagDipError() const {
+    return std::asin(std::clamp(last_mag_dip_sin_, -1.0, 1.0)) - reference_.inclination;
+}
+
 MagStatus HeadingFilter::magUpdate(const Vec3& mag_b, double dt) {
     last_mag_nis_ = std::numeric_limits<double>::quiet_NaN();  // until computed (heading_t.mag_nis)
     const double F = reference_.intensity;
     const double norm = mag_b.norm();
+    // What the gates judge, kept for the output: the published diagnostics are the decision's.
+    const Vec3 m_n = c_nb_ * mag_b;
+    last_mag_norm_ratio_ = F > 0.0 ? norm / F : std::numeric_limits<double>::quiet_NaN();
+    last_mag_dip_sin_ = norm > 0.0 ? m_n.z() / norm : std::numeric_limits<double>::quiet_NaN();
     state_.since_disturbed += dt;
     if (params_.gate_norm && F > 0.0 && std::abs(norm - F) > params_.gate_norm_rel * F) {
         state_.nis_reject_time = 0.0;
@@ -246,7 +256,6 @@ MagStatus HeadingFilter::magUpdate(const Vec3& mag_b, double dt) {
         state_.disturbed_reason = MagStatus::kRejectedNorm;
         return MagStatus::kRejectedNorm;
     }
-    const Vec3 m_n = c_nb_ * mag_b;
     if (params_.gate_dip && norm > 0.0) {
         // |asin(m_z / |m|) - I| > gate, as bounds on m_z (asin is monotonic): no asin per sample.
         if (m_n.z() > dip_sin_high_ * norm || m_n.z() < dip_sin_low_ * norm) {

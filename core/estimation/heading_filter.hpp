@@ -186,6 +186,10 @@ public:
     Vec3 residualGyrBias() const { return state_.residual_gyr_bias; }
     MagStatus lastMagStatus() const { return last_mag_status_; }
     double lastMagNis() const { return last_mag_nis_; }
+    /// |m| / F of the last magnetometer reading, as the norm gate saw it (NaN before one).
+    double lastMagNormRatio() const { return last_mag_norm_ratio_; }
+    /// Its dip in the filter's attitude minus the reference inclination, rad, as the dip gate saw it.
+    double lastMagDipError() const;
 
     const State& state() const { return state_; }
     void setState(const State& state);
@@ -227,8 +231,10 @@ private:
     Vec3 field_n_ = Vec3::UnitX();
     Quat q_bs_ = Quat::Identity();
     Quat q_declination_ = Quat::Identity();  ///< about down by the declination: magnetic to true
-    double dip_sin_high_ = 2.0;              ///< sin(I + gate_dip_rad), the dip gate's bounds on m_z / |m|
-    double dip_sin_low_ = -2.0;              ///< sin(I - gate_dip_rad)
+    double last_mag_norm_ratio_ = std::numeric_limits<double>::quiet_NaN();
+    double last_mag_dip_sin_ = std::numeric_limits<double>::quiet_NaN();
+    double dip_sin_high_ = 2.0;  ///< sin(I + gate_dip_rad), the dip gate's bounds on m_z / |m|
+    double dip_sin_low_ = -2.0;  ///< sin(I - gate_dip_rad)
     State state_;
     Mat3 c_nb_ = Mat3::Identity();  ///< state_.q_nb as a matrix, kept with it (setAttitude)
     MagStatus last_mag_status_ = MagStatus::kNoSample;

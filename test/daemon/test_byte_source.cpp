@@ -106,5 +106,5 @@ TEST_CASE("opening what is not there names the device", "[byte-source]") {
     auto tty = makeByteSource({DeviceSpec::Kind::tty, "/nonexistent/tty", 0}, 115200);
     CHECK(tty->open().find("cannot open /nonexistent/tty") == 0);
     auto file = makeByteSource({DeviceSpec::Kind::file, "/nonexistent/capture", 0}, 0);
-    CHECK(file->open().find("cannot open capture /nonexistent/capture") == 0);
+    CHECK(file->open().find("cannot open the capture /nonexistent/capture: no such file") == 0);
 }

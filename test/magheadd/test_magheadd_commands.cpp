@@ -113,6 +113,63 @@ TEST_CASE("maghead-calibrate runs the procedure on a live magheadd over LCM and 
     CHECK(record.hard_iron_std.maxCoeff() < 0.01);
 }
 
+TEST_CASE(
+    "a calibration that fails, or is aborted, leaves magheadd publishing headings on the calibration in use",
+    "[magheadd][commands][calibration]") {
+    const TestDirectory directory("failed-calibration");
+    const std::string calibration_file = directory.path + "/calibration.yaml";
+    maghead::settings::CalibrationRecord record;
+    record.device_id = kSimDeviceId;
+    record.hard_iron = {0.36, -0.28, 0.52};
+    record.field_intensity = 1.11;
+    record.field_inclination_deg = 63.6;
+    REQUIRE(maghead::settings::saveCalibration(calibration_file, record).empty());
+    // A drive: the vehicle never holds a pose, so the procedure started at once times out at 10 s.
+    LiveDaemon live(directory, {"--scenario", "vehicle", "--seed", "6"},
+                    "calibration:\n  file: " + calibration_file + "\n  timeout_s: 10\n", {"--calibrate"});
+    lcm::LCM lcm(kLcmUrl);
+    REQUIRE(lcm.good());
+    Collector<maghead::heading_t> headings;
+    Collector<maghead::calibration_t> reports;
+    lcm.subscribe("MAGHEAD_HEADING", &Collector<maghead::heading_t>::onMessage, &headings);
+    lcm.subscribe("MAGHEAD_CALIBRATION", &Collector<maghead::calibration_t>::onMessage, &reports);
+    INFO(live.daemon->err());
+    auto failed = [&] {
+        return !reports.messages.empty() &&
+               reports.messages.back().state == maghead::calibration_t::STATE_FAILED;
+    };
+    REQUIRE(handleUntil(lcm, failed, 20s));
+    const std::size_t at_failure = headings.messages.size();
+    REQUIRE(handleUntil(
+        lcm, [&] { return headings.messages.size() > at_failure + 100; }, 5s));
+    const maghead::heading_t& after = headings.messages.back();
+    CHECK(after.stage == maghead::heading_t::STAGE_HEADING);
+    CHECK(after.calibrated);
+    CHECK(after.hard_iron[0] == Approx(0.36));
+
+    // Started again and aborted: answered at once, and the heading goes on likewise.
+    sendCommand(lcm, maghead::command_t::CMD_START_CALIBRATION);
+    REQUIRE(handleUntil(
+        lcm, [&] { return headings.messages.back().stage == maghead::heading_t::STAGE_CALIBRATING; }, 5s));
+    sendCommand(lcm, maghead::command_t::CMD_ABORT_CALIBRATION);
+    REQUIRE(handleUntil(
+        lcm, [&] { return reports.messages.back().state == maghead::calibration_t::STATE_ABORTED; }, 5s));
+    const std::size_t at_abort = headings.messages.size();
+    REQUIRE(handleUntil(
+        lcm,
+        [&] {
+            return headings.messages.size() > at_abort + 100 &&
+                   headings.messages.back().stage == maghead::heading_t::STAGE_HEADING;
+        },
+        5s));
+    CHECK(headings.messages.back().calibrated);
+    // Nothing is running now: an abort says so.
+    sendCommand(lcm, maghead::command_t::CMD_ABORT_CALIBRATION);
+    REQUIRE(handleUntil(
+        lcm, [&] { return reports.messages.back().message.find("nothing to abort") != std::string::npos; },
+        5s));
+}
+
 TEST_CASE("malformed and hostile messages on COMMAND are dropped or refused, and the heading goes on",
           "[magheadd][commands][hostile]") {
     const TestDirectory directory("hostile");

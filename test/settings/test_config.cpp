@@ -100,7 +100,7 @@ TEST_CASE("the shipped configuration is valid", "[config]") {
 TEST_CASE("a missing file is a problem", "[config]") {
     const auto result = maghead::settings::loadConfig("/nonexistent/magheadd.yaml");
     REQUIRE_FALSE(result.ok());
-    CHECK(result.problems.front().toString() == "/nonexistent/magheadd.yaml: cannot read the file");
+    CHECK(result.problems.front().toString() == "/nonexistent/magheadd.yaml: no such file");
 }
 
 TEST_CASE("the estimation keys reach the estimator's parameters", "[config]") {

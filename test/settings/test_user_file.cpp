@@ -155,3 +155,13 @@ TEST_CASE("a configuration path that is a directory is an error, not the default
     CHECK(loadConfig((folder / "missing.yaml").string()).problems.at(0).toString() ==
           (folder / "missing.yaml").string() + ": no such file");
 }
+
+TEST_CASE("a record without a vector it needs is a problem, not an exception (found by fuzz_settings)",
+          "[user-file][calibration-store]") {
+    const CalibrationFile file = parseCalibrationFile(
+        "format: magheadd-calibration-1\ndevices:\n  037003F8:\n    created_utc: x\n    accel_bias: [0, 0, "
+        "0]\n",
+        "fuzzed.yaml");
+    CHECK(file.error == "fuzzed.yaml: device 037003F8: hard_iron: expected 3 finite numbers");
+    CHECK(file.records.empty());
+}

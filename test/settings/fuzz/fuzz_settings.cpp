@@ -13,7 +13,9 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <cstdio>
 #include <cstdlib>
+#include <exception>
 #include <string>
 
 #include "calibration_store.hpp"
@@ -32,8 +34,12 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
                 if (!std::isfinite(record.field_intensity)) std::abort();
             }
         }
+    } catch (const std::exception& exception) {
+        // Every problem must come back as a message, never as an exception.
+        std::fprintf(stderr, "fuzz_settings: exception: %s\n", exception.what());
+        std::abort();
     } catch (...) {
-        std::abort();  // every problem must come back as a message, never as an exception
+        std::abort();
     }
     return 0;
 }

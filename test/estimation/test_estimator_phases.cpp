@@ -1,0 +1,204 @@
+// The estimator's phase machine: every transition (start, done, failure, abort, reset) and what
+// the heading runs on after it. A failed or aborted calibration must leave the heading running on
+// the calibration in use, and a reset must return to the stored calibration, not to an online
+// estimate. The magnetometer diagnostics in the output are the ones the filter's gates judged.
+#include <catch2/catch.hpp>
+
+#include <cmath>
+
+#include "estimation/estimator.hpp"
+#include "synthetic.hpp"
+
+using namespace maghead::estimation;
+using maghead::ImuSample;
+using maghead::testing::SyntheticRun;
+using maghead::testing::SyntheticSensor;
+
+namespace {
+
+Calibration storedCalibration() {
+    Calibration calibration;
+    calibration.valid = true;
+    calibration.hard_iron = Vec3(0.2, -0.1, 0.3);
+    calibration.hard_iron_std = Vec3::Constant(0.001);
+    calibration.field_intensity = Vec3(0.35, 0.0, 0.94).norm();
+    calibration.field_inclination = std::atan2(0.94, 0.35);
+    return calibration;
+}
+
+SyntheticSensor sensorWith(const Calibration& calibration) {
+    SyntheticSensor sensor;
+    sensor.hard_iron = calibration.hard_iron;
+    return sensor;
+}
+
+// Feeds every sample of `run` from index `from`; returns the last output.
+EstimatorOutput feed(Estimator& estimator, const SyntheticRun& run, std::size_t from = 0) {
+    EstimatorOutput out;
+    for (std::size_t i = from; i < run.samples().size(); ++i) out = estimator.update(run.samples()[i].sample);
+    return out;
+}
+
+}  // namespace
+
+TEST_CASE("a calibration that fails leaves the heading running on the calibration in use",
+          "[estimator][phases]") {
+    EstimatorParams params;
+    params.procedure.timeout_s = 5.0;  // the vehicle never holds a pose: it keeps turning
+    Estimator estimator(params);
+    const Calibration stored = storedCalibration();
+    estimator.setCalibration(stored);
+    SyntheticRun run(sensorWith(stored), Quat::Identity(), 1);
+    run.hold(2.0);
+    feed(estimator, run);
+    REQUIRE(estimator.phase() == EstimatorPhase::kHeading);
+
+    estimator.startCalibration();
+    CHECK(estimator.phase() == EstimatorPhase::kCalibrating);
+    const std::size_t before = run.samples().size();
+    run.rotate(Vec3(0.0, 0.0, 0.3), 8.0);
+    bool finished_once = false;
+    int finished = 0;
+    for (std::size_t i = before; i < run.samples().size(); ++i) {
+        const EstimatorOutput& out = estimator.update(run.samples()[i].sample);
+        if (out.calibration_finished) {
+            ++finished;
+            finished_once = true;
+            CHECK(out.calibration_step == CalibrationStep::kFailed);
+            CHECK(out.calibration_failure == CalibrationFailure::kTimeout);
+        }
+    }
+    CHECK(finished_once);
+    CHECK(finished == 1);  // the end is reported on one sample only
+    // Heading again, on the stored calibration, with an attitude on every sample.
+    CHECK(estimator.phase() == EstimatorPhase::kHeading);
+    const EstimatorOutput out = estimator.output();
+    CHECK(out.valid);
+    CHECK(out.calibrated);
+    CHECK((out.hard_iron - stored.hard_iron).norm() < 1e-12);
+    CHECK(estimator.procedure().step() == CalibrationStep::kFailed);  // kept for the report
+}
+
+TEST_CASE("abortCalibration stops a running procedure and only that", "[estimator][phases]") {
+    Estimator estimator(EstimatorParams{});
+    const Calibration stored = storedCalibration();
+    estimator.setCalibration(stored);
+    SyntheticRun run(sensorWith(stored), Quat::Identity(), 2);
+    run.hold(2.0);
+    feed(estimator, run);
+    REQUIRE(estimator.phase() == EstimatorPhase::kHeading);
+    CHECK_FALSE(estimator.abortCalibration());  // nothing to abort: the heading is untouched
+    CHECK(estimator.phase() == EstimatorPhase::kHeading);
+    CHECK(estimator.headingFilter().initialized());
+
+    estimator.startCalibration();
+    const std::size_t before = run.samples().size();
+    run.hold(1.0);
+    const EstimatorOutput calibrating = feed(estimator, run, before);
+    CHECK(calibrating.phase == EstimatorPhase::kCalibrating);
+    CHECK(estimator.abortCalibration());
+    CHECK(estimator.phase() == EstimatorPhase::kLearningReference);
+    const std::size_t after_abort = run.samples().size();
+    run.hold(0.5);
+    const EstimatorOutput out = feed(estimator, run, after_abort);
+    CHECK(out.phase == EstimatorPhase::kHeading);
+    CHECK(out.valid);
+    CHECK((out.hard_iron - stored.hard_iron).norm() < 1e-12);
+    CHECK_FALSE(out.calibration_finished);
+}
+
+TEST_CASE("reset returns to the stored calibration, not to an online hard-iron estimate",
+          "[estimator][phases]") {
+    EstimatorParams params;
+    params.online_hard_iron.use = OnlineHardIronUse::kAlways;
+    Estimator estimator(params);
+    const Calibration stored = storedCalibration();
+    estimator.setCalibration(stored);
+    // A magnet arrives: the sensor's hard iron is 0.5 of the field away from the stored one.
+    SyntheticSensor magnet = sensorWith(stored);
+    magnet.hard_iron += Vec3(0.5, 0.0, 0.0);
+    SyntheticRun run(magnet, Quat::Identity(), 3);
+    run.hold(2.0);
+    for (int i = 0; i < 12; ++i) {
+        run.turn(Vec3(1.0, 0.3 * (i % 3), 0.5), 1.5, 1.5);
+        run.turn(Vec3(0.2, 1.0, -0.4 * (i % 2)), -1.2, 1.5);
+        run.hold(0.5);
+    }
+    feed(estimator, run);
+    REQUIRE(estimator.onlineHardIronApplied() > 0);
+    REQUIRE((estimator.calibration().hard_iron - stored.hard_iron).norm() > 0.2);
+    CHECK((estimator.storedCalibration().hard_iron - stored.hard_iron).norm() < 1e-12);
+
+    estimator.reset();
+    CHECK(estimator.phase() == EstimatorPhase::kLearningReference);
+    CHECK((estimator.calibration().hard_iron - stored.hard_iron).norm() < 1e-12);
+    CHECK(estimator.calibration().valid);
+}
+
+TEST_CASE("reset during a calibration, or with calibrate_first, restarts the heading, not a procedure",
+          "[estimator][phases]") {
+    EstimatorParams params;
+    params.calibrate_first = true;
+    Estimator estimator(params);
+    CHECK(estimator.phase() == EstimatorPhase::kCalibrating);
+    estimator.reset();
+    CHECK(estimator.phase() == EstimatorPhase::kLearningReference);
+    estimator.startCalibration();
+    CHECK(estimator.phase() == EstimatorPhase::kCalibrating);
+    estimator.reset();
+    CHECK(estimator.phase() == EstimatorPhase::kLearningReference);
+}
+
+TEST_CASE("the published magnetometer diagnostics are the ones the gates decided on", "[estimator][phases]") {
+    Estimator estimator(EstimatorParams{});
+    const Calibration stored = storedCalibration();
+    estimator.setCalibration(stored);
+    SyntheticSensor sensor = sensorWith(stored);
+    SyntheticRun run(sensor, Quat::Identity(), 4);
+    run.hold(3.0);
+    run.turn(Vec3(0.0, 0.0, 1.0), 1.0, 2.0);
+    const double gate_dip = EstimatorParams{}.stage2.gate_dip_rad;
+    const double gate_norm = EstimatorParams{}.stage2.gate_norm_rel;
+    int used = 0, rejected_dip = 0, rejected_norm = 0;
+    // The second half carries a field tilted by 10 deg about north (same norm): a dip error the
+    // accelerometer alone would not show while the sensor is level.
+    const Quat tilt(Eigen::AngleAxisd(0.17, Vec3::UnitX()));
+    for (std::size_t i = 0; i < run.samples().size(); ++i) {
+        ImuSample sample = run.samples()[i].sample;
+        const bool disturbed = i > run.samples().size() / 2;
+        if (disturbed) sample.mag = tilt * (sample.mag - stored.hard_iron) + stored.hard_iron;
+        if (i % 7 == 0 && disturbed) sample.mag *= 1.5;  // now and then the norm too
+        const EstimatorOutput& out = estimator.update(sample);
+        if (out.phase != EstimatorPhase::kHeading || out.mag_status == MagStatus::kNotInitialized) continue;
+        INFO("sample " << i << " status " << toString(out.mag_status) << " dip error " << out.mag_dip_error
+                       << " norm ratio " << out.mag_norm_ratio);
+        REQUIRE(std::isfinite(out.mag_norm_ratio));
+        REQUIRE(std::isfinite(out.mag_dip_error));
+        // The gates run norm first, then dip; after a rejection the hold-off repeats its reason.
+        const bool norm_out = std::abs(out.mag_norm_ratio - 1.0) > gate_norm;
+        const bool dip_out = std::abs(out.mag_dip_error) > gate_dip;
+        if (norm_out) {
+            ++rejected_norm;
+            CHECK(out.mag_status == MagStatus::kRejectedNorm);
+        } else if (dip_out) {
+            ++rejected_dip;
+            CHECK(out.mag_status == MagStatus::kRejectedDip);
+        }
+        if (out.mag_status == MagStatus::kUsed) {
+            ++used;
+            CHECK_FALSE(norm_out);
+            CHECK_FALSE(dip_out);
+        }
+    }
+    CHECK(used > 100);
+    CHECK(rejected_dip > 10);
+    CHECK(rejected_norm > 10);
+    // Without a magnetometer reading there is nothing to diagnose.
+    ImuSample no_mag = run.samples().back().sample;
+    no_mag.has_mag = false;
+    no_mag.device_time_us += 10'000;
+    const EstimatorOutput& out = estimator.update(no_mag);
+    CHECK(std::isnan(out.mag_norm_ratio));
+    CHECK(std::isnan(out.mag_dip_error));
+    CHECK(std::isnan(out.mag_nis));
+}
