@@ -154,6 +154,8 @@ int Daemon::run() {
         lcm_.subscribe(command_channel, &Daemon::onCommand, this);
         lcm_.subscribe(device_.path, &Daemon::onLcmSample, this);
         spdlog::info("reading imu_sample_t from LCM channel {}", device_.path);
+        if (config_.lcm.commands_from == settings::CommandSenders::kThisHost)
+            spdlog::warn("with an lcm: input no kernel filter is attached: commands from any host are taken");
     } else {
         subscribeCommandsOnly(command_channel);
     }
@@ -197,16 +199,29 @@ void Daemon::subscribeCommandsOnly(const std::string& channel) {
     for (int fd : udpSocketsBoundTo(*port))
         if (std::find(before.begin(), before.end(), fd) == before.end()) created.push_back(fd);
     if (created.size() != 1) {
+        if (config_.lcm.commands_from == settings::CommandSenders::kThisHost)
+            spdlog::warn("LCM's receive socket not identified: commands from any host are taken");
         spdlog::debug(
             "LCM's receive socket on port {} not identified: every message on the bus reaches magheadd",
             *port);
         return;
     }
-    if (const std::string error = attachLcmChannelFilter(created.front(), channel); !error.empty()) {
-        spdlog::warn("LCM socket filter for {}: {}; every message on the bus reaches magheadd", channel,
-                     error);
+    const bool this_host = config_.lcm.commands_from == settings::CommandSenders::kThisHost;
+    const std::vector<std::uint32_t> allowed =
+        this_host ? localIpv4Addresses() : std::vector<std::uint32_t>{};
+    if (this_host && allowed.empty()) {
+        spdlog::warn(
+            "lcm.commands_from: this_host, but this host's addresses are unknown: commands from any host "
+            "are taken");
+    }
+    if (const std::string error = attachLcmChannelFilter(created.front(), channel, allowed); !error.empty()) {
+        spdlog::warn(
+            "LCM socket filter for {}: {}; every message on the bus reaches magheadd, and commands "
+            "from any host are taken",
+            channel, error);
         return;
     }
+    if (this_host) spdlog::debug("commands are taken only from this host's {} addresses", allowed.size());
     commands_filtered_ = true;
     spdlog::debug("LCM receive socket (port {}) filtered in the kernel: only {} reaches magheadd", *port,
                   channel);

@@ -1,10 +1,13 @@
 #include "lcm_channel_filter.hpp"
 
+#include <arpa/inet.h>
+#include <ifaddrs.h>
 #include <netinet/in.h>
 #include <sys/resource.h>
 #include <sys/socket.h>
 #include <sys/stat.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstdint>
 #include <cstring>
@@ -16,6 +19,7 @@ constexpr std::uint32_t kShortMagic = 0x4c433032;     // "LC02": one datagram, c
 constexpr std::uint32_t kFragmentMagic = 0x4c433033;  // "LC03": a fragment of a large message
 constexpr std::uint32_t kUdpHeader = 8;
 constexpr std::uint32_t kChannelOffset = kUdpHeader + 8;  // after magic and sequence number
+constexpr std::uint32_t kIpv4Source = 12;                 // in the IPv4 header (SKF_NET_OFF)
 
 sock_filter statement(std::uint16_t code, std::uint32_t k) {
     return sock_filter{code, 0, 0, k};
@@ -26,7 +30,8 @@ sock_filter jump(std::uint16_t code, std::uint32_t k, std::uint8_t if_true, std:
 
 }  // namespace
 
-std::vector<sock_filter> lcmChannelFilter(const std::string& channel) {
+std::vector<sock_filter> lcmChannelFilter(const std::string& channel,
+                                          const std::vector<std::uint32_t>& allowed_sources) {
     // The bytes to match: the channel's name and its terminating NUL, in big-endian words
     // (BPF loads are big-endian), then halfwords and a byte for the rest.
     std::string wanted = channel;
@@ -49,15 +54,23 @@ std::vector<sock_filter> lcmChannelFilter(const std::string& channel) {
         at += width;
     }
 
-    // Layout: [0] load magic; [1] LC02? -> compares; [2] LC03? -> accept : drop;
-    // compares (2 each, a mismatch jumps to drop); accept; drop.
-    const auto n = static_cast<std::uint8_t>(compares.size());
     std::vector<sock_filter> program;
+    // The source: one of the allowed addresses, or drop. [0] load it; one compare each (a match
+    // skips the rest and the drop); drop.
+    if (!allowed_sources.empty()) {
+        const auto n = static_cast<std::uint8_t>(allowed_sources.size());
+        program.push_back(
+            statement(BPF_LD | BPF_W | BPF_ABS, static_cast<std::uint32_t>(SKF_NET_OFF) + kIpv4Source));
+        for (std::uint8_t i = 0; i < n; ++i)
+            program.push_back(
+                jump(BPF_JMP | BPF_JEQ | BPF_K, allowed_sources[i], static_cast<std::uint8_t>(n - i), 0));
+        program.push_back(statement(BPF_RET | BPF_K, 0));
+    }
+    // The channel: [0] load magic; [1] LC02? -> compares, else drop (a command is never large
+    // enough to come in fragments, LC03); compares (2 each, a mismatch jumps to drop); accept; drop.
+    const auto n = static_cast<std::uint8_t>(compares.size());
     program.push_back(statement(BPF_LD | BPF_W | BPF_ABS, kUdpHeader));
-    program.push_back(jump(BPF_JMP | BPF_JEQ | BPF_K, kShortMagic, 1, 0));
-    // Not LC02: accept if LC03 (skip to accept past the compares), else drop.
-    program.push_back(jump(BPF_JMP | BPF_JEQ | BPF_K, kFragmentMagic, static_cast<std::uint8_t>(2 * n),
-                           static_cast<std::uint8_t>(2 * n + 1)));
+    program.push_back(jump(BPF_JMP | BPF_JEQ | BPF_K, kShortMagic, 0, static_cast<std::uint8_t>(2 * n + 1)));
     for (std::uint8_t i = 0; i < n; ++i) {
         const Compare& compare = compares[i];
         program.push_back(
@@ -71,8 +84,29 @@ std::vector<sock_filter> lcmChannelFilter(const std::string& channel) {
     return program;
 }
 
-std::string attachLcmChannelFilter(int fd, const std::string& channel) {
-    std::vector<sock_filter> program = lcmChannelFilter(channel);
+std::vector<std::uint32_t> localIpv4Addresses() {
+    // A multicast datagram sent on this host where no address of ours fits the route (only
+    // loopback, whose address has host scope) carries 0.0.0.0; the kernel refuses that source
+    // from any real interface for a group beyond 224.0.0.x, so it can only be ours.
+    std::vector<std::uint32_t> addresses{0};
+    ifaddrs* list = nullptr;
+    if (::getifaddrs(&list) != 0) return addresses;
+    for (const ifaddrs* entry = list; entry != nullptr; entry = entry->ifa_next) {
+        if (entry->ifa_addr == nullptr || entry->ifa_addr->sa_family != AF_INET) continue;
+        const auto* address = reinterpret_cast<const sockaddr_in*>(entry->ifa_addr);
+        const std::uint32_t host_order = ntohl(address->sin_addr.s_addr);
+        if (std::find(addresses.begin(), addresses.end(), host_order) == addresses.end())
+            addresses.push_back(host_order);
+    }
+    ::freeifaddrs(list);
+    return addresses;
+}
+
+std::string attachLcmChannelFilter(int fd, const std::string& channel,
+                                   const std::vector<std::uint32_t>& allowed_sources) {
+    if (allowed_sources.size() > kMaxAllowedSources)
+        return "more than " + std::to_string(kMaxAllowedSources) + " addresses to allow";
+    std::vector<sock_filter> program = lcmChannelFilter(channel, allowed_sources);
     const sock_fprog filter{static_cast<unsigned short>(program.size()), program.data()};
     if (::setsockopt(fd, SOL_SOCKET, SO_ATTACH_FILTER, &filter, sizeof filter) != 0)
         return std::string("SO_ATTACH_FILTER: ") + std::strerror(errno);

@@ -8,19 +8,32 @@
 
 #include <linux/filter.h>
 
+#include <cstddef>
+#include <cstdint>
 #include <optional>
 #include <string>
 #include <vector>
 
 namespace maghead::daemon {
 
-/// The filter program for a UDP socket: accepts LCM's small messages ("LC02") on `channel`, and
-/// every fragment of a large one ("LC03", whose channel is only in the first fragment); drops the
-/// rest. Offsets count from the UDP header, as the kernel runs UDP socket filters.
-std::vector<sock_filter> lcmChannelFilter(const std::string& channel);
+/// The filter program for a UDP socket: accepts LCM's small messages ("LC02") on `channel` sent
+/// from one of `allowed_sources` (IPv4 addresses, host byte order; empty: from anywhere); drops
+/// the rest, fragments of large messages ("LC03") included. Offsets count from the UDP header,
+/// as the kernel runs UDP socket filters; the source is read from the IP header (SKF_NET_OFF).
+std::vector<sock_filter> lcmChannelFilter(const std::string& channel,
+                                          const std::vector<std::uint32_t>& allowed_sources = {});
+
+/// BPF jumps are 8 bits wide: the most addresses one program compares.
+inline constexpr std::size_t kMaxAllowedSources = 200;
 
 /// Attaches the filter to `fd`; an error message, empty on success.
-std::string attachLcmChannelFilter(int fd, const std::string& channel);
+std::string attachLcmChannelFilter(int fd, const std::string& channel,
+                                   const std::vector<std::uint32_t>& allowed_sources = {});
+
+/// The IPv4 addresses of this host's interfaces (host byte order), loopback and 0.0.0.0 included:
+/// whatever this host sends carries one of them as its source. A source address is no proof (a
+/// host on the network can forge one); it keeps other hosts' commands out, not an attacker.
+std::vector<std::uint32_t> localIpv4Addresses();
 
 /// The multicast port of an LCM URL ("udpm://239.255.76.67:7667?ttl=0" -> 7667; LCM's default
 /// 7667 when the URL is empty or names no port); nothing for other providers.

@@ -57,11 +57,18 @@ struct CalibrationConfig {
     bool save_on_success = true;  ///< write a successful calibration to the file
 };
 
+/// Whose commands magheadd takes on <prefix>COMMAND.
+enum class CommandSenders : std::uint8_t {
+    kThisHost = 0,  ///< only datagrams whose source is one of this host's addresses
+    kAny = 1,       ///< any host on the network (with ttl=1 and a route: the whole vehicle network)
+};
+
 struct LcmConfig {
     std::string url = "udpm://239.255.76.67:7667?ttl=0";  ///< LCM provider URL
     std::string channel_prefix =
         "MAGHEAD_";           ///< channels are <prefix>IMU, HEADING, CALIBRATION, STATUS, COMMAND
     bool publish_imu = true;  ///< publish every decoded sample on <prefix>IMU
+    CommandSenders commands_from = CommandSenders::kThisHost;
 };
 
 struct RealtimeConfig {

@@ -7,6 +7,7 @@
 #include <unistd.h>
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <string>
 #include <vector>
 
@@ -60,26 +61,48 @@ struct LoopbackPair {
 
 }  // namespace
 
-TEST_CASE("the LCM socket filter passes the command channel and its fragments, nothing else",
-          "[lcm_filter]") {
+TEST_CASE("the LCM socket filter passes the command channel, nothing else, no fragment", "[lcm_filter]") {
     for (const std::string channel : {"MAGHEAD_COMMAND", "CAR1_COMMAND", "X", "AB", "ABC"}) {
         INFO("channel " << channel);
         LoopbackPair pair;
         REQUIRE(attachLcmChannelFilter(pair.receiver, channel).empty());
         const std::string wanted = lcmDatagram("LC02", channel);
-        const std::string fragment = "LC03" + std::string(20, '\1');
         const auto arrived = pair.pass({
             lcmDatagram("LC02", "MAGHEAD_HEADING"), wanted,
             lcmDatagram("LC02", channel + "X"),                          // a longer name with the same start
             lcmDatagram("LC02", channel.substr(0, channel.size() - 1)),  // a shorter one
             lcmDatagram("LC01", channel),                                // not an LCM datagram
-            fragment,
-            "LC0",  // too short to hold a header
+            "LC03" + std::string(20, '\1'),  // a fragment: no command is that large
+            "LC0",                           // too short to hold a header
         });
-        REQUIRE(arrived.size() == 2);
+        REQUIRE(arrived.size() == 1);
         CHECK(arrived[0] == wanted);
-        CHECK(arrived[1] == fragment);
     }
+}
+
+TEST_CASE("the LCM socket filter takes commands only from the allowed source addresses", "[lcm_filter]") {
+    // Every 127/8 address is this host's, so both sides stay on loopback: the filter is told that
+    // only 127.0.0.2 is ours, and a sender bound to 127.0.0.1 stands for another host.
+    const std::uint32_t ours = 0x7F000002;  // 127.0.0.2, host byte order
+    LoopbackPair other;
+    REQUIRE(attachLcmChannelFilter(other.receiver, "MAGHEAD_COMMAND", {ours}).empty());
+    CHECK(other.pass({lcmDatagram("LC02", "MAGHEAD_COMMAND")}).empty());
+
+    LoopbackPair local;
+    sockaddr_in from{};
+    from.sin_family = AF_INET;
+    from.sin_addr.s_addr = htonl(ours);
+    REQUIRE(::bind(local.sender, reinterpret_cast<sockaddr*>(&from), sizeof from) == 0);
+    REQUIRE(attachLcmChannelFilter(local.receiver, "MAGHEAD_COMMAND", {0x7F000009, ours}).empty());
+    const auto arrived =
+        local.pass({lcmDatagram("LC02", "MAGHEAD_COMMAND"), lcmDatagram("LC02", "MAGHEAD_HEADING")});
+    REQUIRE(arrived.size() == 1);
+    CHECK(arrived[0] == lcmDatagram("LC02", "MAGHEAD_COMMAND"));
+}
+
+TEST_CASE("this host's addresses include loopback", "[lcm_filter]") {
+    const auto addresses = localIpv4Addresses();
+    CHECK(std::find(addresses.begin(), addresses.end(), 0x7F000001u) != addresses.end());
 }
 
 TEST_CASE("without the filter every datagram arrives (the test above is not vacuous)", "[lcm_filter]") {
