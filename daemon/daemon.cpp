@@ -399,6 +399,11 @@ void Daemon::estimatorThread() {
             publisher.publish(imu_channel, imu_msg);
         }
         const EstimatorPipeline::Step step = pipeline_->process(sample, heading_msg, calibration_msg);
+        if (step.heading) {
+            counters_.calibrated.store(heading_msg.calibrated, std::memory_order_relaxed);
+            counters_.calibration_heading_std_deg.store(step.calibration_heading_std_deg,
+                                                        std::memory_order_relaxed);
+        }
         if (step.heading && sample_index % config_.estimator.heading_decimation == 0) {
             heading_msg.device_id = device_id;
             publisher.publish(heading_channel, heading_msg);
@@ -482,6 +487,8 @@ void Daemon::publishStatus() {
     status.latency_p50_us = counters_.latency_p50_us.load();
     status.latency_p99_us = counters_.latency_p99_us.load();
     status.latency_max_us = counters_.latency_max_us.load();
+    status.calibrated = counters_.calibrated.load();
+    status.calibration_heading_std_deg = counters_.calibration_heading_std_deg.load();
     LcmPublisher publisher(lcm_, config_.lcm.channel_prefix);
     publisher.publish(publisher.channel("STATUS"), status);
 }

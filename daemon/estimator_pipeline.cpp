@@ -227,6 +227,7 @@ EstimatorPipeline::Step EstimatorPipeline::process(const QueuedSample& sample, m
     heading.heading_true_deg = wrapDeg360(radToDeg(out.heading_magnetic + declination_rad_));
     heading.declination_deg = radToDeg(declination_rad_);
     heading.heading_std_deg = radToDeg(out.heading_std);
+    step.calibration_heading_std_deg = radToDeg(out.calibration_heading_std);
     heading.roll_deg = radToDeg(out.roll);
     heading.pitch_deg = radToDeg(out.pitch);
     heading.roll_std_deg = radToDeg(out.roll_std);

@@ -32,9 +32,10 @@ public:
     explicit EstimatorPipeline(const Config& config);
 
     struct Step {
-        bool heading = false;                ///< `heading` holds an estimate to publish
-        bool calibration = false;            ///< `calibration` holds a report to publish
-        bool calibration_succeeded = false;  ///< the procedure finished well on this sample
+        bool heading = false;                      ///< `heading` holds an estimate to publish
+        bool calibration = false;                  ///< `calibration` holds a report to publish
+        bool calibration_succeeded = false;        ///< the procedure finished well on this sample
+        double calibration_heading_std_deg = 0.0;  ///< the calibration's part of the heading std
     };
     /// One sample. Writes only fixed-size fields of the messages (no allocation) except the
     /// calibration message's text, which changes only when the procedure's state does.

@@ -24,6 +24,9 @@ struct StatusCounters {
     std::atomic<double> latency_p50_us{0.0};
     std::atomic<double> latency_p99_us{0.0};
     std::atomic<double> latency_max_us{0.0};
+    // The calibration in use, as the estimator saw it on its last sample.
+    std::atomic<bool> calibrated{false};
+    std::atomic<double> calibration_heading_std_deg{0.0};
 };
 
 }  // namespace maghead::daemon

@@ -70,6 +70,23 @@ void Estimator::updateOnlineHardIron(const ImuSample& sample, bool at_rest) {
     ++online_hard_iron_applied_;
 }
 
+double Estimator::calibrationHeadingStd() const {
+    const HeadingReference& reference = heading_.reference();
+    const double horizontal = reference.intensity * std::cos(reference.inclination);
+    if (!(horizontal > 0.0)) return std::numbers::pi / 2.0;
+    double sigma_b = calibration_.valid
+                         ? calibration_.hard_iron_std.maxCoeff()
+                         : params_.calibration_uncertainty.uncalibrated_hard_iron_rel * reference.intensity;
+    // A converged online estimate measures the hard iron actually there: the applied one is off by
+    // at most the distance to it and its own std.
+    if (onlineHardIronEnabled() && online_hard_iron_.converged()) {
+        const double measured = (online_hard_iron_.hardIron() - calibration_.hard_iron).norm() +
+                                online_hard_iron_.hardIronStd().maxCoeff();
+        sigma_b = std::min(sigma_b, measured);
+    }
+    return std::atan2(sigma_b, horizontal);
+}
+
 void Estimator::setCalibration(const Calibration& calibration) {
     calibration_ = calibration;
     stored_calibration_ = calibration;
@@ -279,7 +296,8 @@ EstimatorOutput Estimator::computeOutput(const ImuSample& sample) {
             out.heading_magnetic = heading_.headingMagnetic();
             // headingTrue() without a second atan2
             out.heading_true = wrapRadPi(out.heading_magnetic + heading_.reference().declination);
-            out.heading_std = heading_.headingStd();
+            out.calibration_heading_std = calibrationHeadingStd();
+            out.heading_std = std::hypot(heading_.headingStd(), out.calibration_heading_std);
             out.roll = heading_.roll();
             out.pitch = heading_.pitch();
             out.roll_std = heading_.rollStd();

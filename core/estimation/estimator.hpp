@@ -42,6 +42,15 @@ struct OnlineHardIronWiring {
     OnlineHardIronParams filter;
 };
 
+/// How the calibration's own uncertainty enters the published heading std: a hard-iron error
+/// db turns the heading by about |db| / H (H the horizontal field), whatever the filter's
+/// statistics say, so heading_std = hypot(filter std, atan(sigma_b / H)).
+struct CalibrationUncertaintyParams {
+    /// sigma_b without any calibration, as a fraction of F: the hard iron of an IMU near motors
+    /// and batteries is easily of the order of the field itself. Default 0.5
+    double uncalibrated_hard_iron_rel = 0.5;
+};
+
 struct EstimatorParams {
     StaticDetectorParams detector;
     HardIronFilterParams stage1;
@@ -50,6 +59,7 @@ struct EstimatorParams {
     ReferenceParams reference;
     bool calibrate_first = false;  ///< run the calibration procedure until done, then stage 2
     OnlineHardIronWiring online_hard_iron;
+    CalibrationUncertaintyParams calibration_uncertainty;
 };
 
 /// The estimator's phases. Every change goes through Estimator::enterPhase():
@@ -73,13 +83,14 @@ inline constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 struct EstimatorOutput {
     std::int64_t device_time_us = 0;
     EstimatorPhase phase = EstimatorPhase::kLearningReference;
-    bool valid = false;                 ///< an attitude exists
-    Quat q_nb_true = Quat::Identity();  ///< body to NED, true north
-    Quat q_ns_true = Quat::Identity();  ///< sensor to NED, true north
-    double heading_true = 0.0;          ///< rad, (-pi, pi]
-    double heading_magnetic = 0.0;      ///< rad
-    double heading_std = 0.0;           ///< rad
-    double roll = 0.0, pitch = 0.0;     ///< rad
+    bool valid = false;                    ///< an attitude exists
+    Quat q_nb_true = Quat::Identity();     ///< body to NED, true north
+    Quat q_ns_true = Quat::Identity();     ///< sensor to NED, true north
+    double heading_true = 0.0;             ///< rad, (-pi, pi]
+    double heading_magnetic = 0.0;         ///< rad
+    double heading_std = 0.0;              ///< rad: the filter's and the calibration's uncertainty together
+    double calibration_heading_std = 0.0;  ///< rad: the calibration's part alone
+    double roll = 0.0, pitch = 0.0;        ///< rad
     double roll_std = 0.0, pitch_std = 0.0;
     bool is_static = false;
     MagStatus mag_status = MagStatus::kNoSample;
@@ -150,6 +161,8 @@ private:
     /// The one place the phase changes, with what entering each phase does.
     void enterPhase(EstimatorPhase next);
     bool learnReference(const ImuSample& sample, bool at_rest, double dt);
+    /// The heading std that the hard iron's uncertainty alone gives (CalibrationUncertaintyParams).
+    double calibrationHeadingStd() const;
     void updateOnlineHardIron(const ImuSample& sample, bool at_rest);
     void startHeading(const HeadingReference& reference, const ImuSample& sample, const Quat* q_ns_magnetic);
 

@@ -43,6 +43,8 @@ DetectorScore scoreDetector(sim::SimParams params, const StaticDetectorParams& d
 
 struct HeadingScore {
     double rmse_deg = 0.0, max_deg = 0.0;
+    double within_3_sigma = 0.0;  ///< fraction of scored samples with |error| <= 3 heading_std
+    double median_std_deg = 0.0;
     double disturbed_max_deg = 0.0;
     long samples = 0;
     Calibration calibration;
@@ -67,6 +69,8 @@ HeadingScore scoreDrive(const sim::SimParams& sim_params, bool calibrate) {
     sim::Frame frame;
     HeadingScore score;
     double sum_sq = 0.0;
+    std::vector<double> stds;
+    long covered = 0;
     while (simulator.next(frame)) {
         const EstimatorOutput out = estimator.update(frame.imu[0].sample);
         const auto& phase = simulator.phases()[static_cast<std::size_t>(frame.truth.phase)];
@@ -80,8 +84,16 @@ HeadingScore scoreDrive(const sim::SimParams& sim_params, bool calibrate) {
         sum_sq += error * error;
         score.max_deg = std::max(score.max_deg, error);
         ++score.samples;
+        stds.push_back(radToDeg(out.heading_std));
+        covered += error <= 3.0 * stds.back();
     }
     score.rmse_deg = std::sqrt(sum_sq / static_cast<double>(std::max(1L, score.samples)));
+    score.within_3_sigma = static_cast<double>(covered) / static_cast<double>(std::max(1L, score.samples));
+    if (!stds.empty()) {
+        std::nth_element(stds.begin(), stds.begin() + static_cast<std::ptrdiff_t>(stds.size() / 2),
+                         stds.end());
+        score.median_std_deg = stds[stds.size() / 2];
+    }
     score.calibration = estimator.calibration();
     score.calibrated = estimator.calibration().valid;
     return score;
@@ -269,6 +281,15 @@ TEST_CASE("stage 2 on a simulated drive after calibration, and without", "[estim
     INFO("without calibration: RMSE " << raw.rmse_deg << " deg, max " << raw.max_deg);
     CHECK(raw.rmse_deg > 10.0 * calibrated.rmse_deg);
     CHECK(raw.max_deg > 5.0 * calibrated.max_deg);
+
+    // The published std covers the error either way: uncalibrated it says the heading is poor.
+    INFO("3-sigma coverage: calibrated "
+         << calibrated.within_3_sigma << " (median std " << calibrated.median_std_deg
+         << " deg), uncalibrated " << raw.within_3_sigma << " (median std " << raw.median_std_deg << " deg)");
+    CHECK(calibrated.within_3_sigma >= 0.99);
+    CHECK(calibrated.median_std_deg < 1.0);
+    CHECK(raw.within_3_sigma >= 0.99);
+    CHECK(raw.median_std_deg > raw.rmse_deg / 3.0);
 }
 
 TEST_CASE("two parallel IMUs agree when parked after calibration", "[estimation][stage2][sim]") {

@@ -252,6 +252,13 @@ TEST_CASE("malformed and hostile messages on COMMAND are dropped or refused, and
     REQUIRE(handleUntil(
         lcm, [&] { return headings.messages.size() > before + 100; }, 10s));
     CHECK(headings.messages.back().stage != maghead::heading_t::STAGE_CALIBRATING);
+    // Uncalibrated (the emulated MTi has a hard iron of 0.65 of the field): every message says so,
+    // and the heading's std carries the calibration's uncertainty.
+    CHECK_FALSE(headings.messages.back().calibrated);
+    CHECK_FALSE(statuses.messages.back().calibrated);
+    CHECK(statuses.messages.back().calibration_heading_std_deg > 10.0);
+    CHECK(headings.messages.back().heading_std_deg >=
+          statuses.messages.back().calibration_heading_std_deg * 0.9);
     // Nothing was written anywhere, and the log said so a bounded number of times.
     std::ifstream kept(elsewhere);
     CHECK(std::string(std::istreambuf_iterator<char>(kept), {}) == "someone's configuration\n");

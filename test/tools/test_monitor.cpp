@@ -351,6 +351,7 @@ TEST_CASE("monitor prints a live table in words with the status counters, and SI
     heading.roll_deg = 1.5;
     heading.pitch_deg = -2.25;
     heading.is_static = true;
+    heading.calibrated = false;  // shown, so that an uncalibrated heading is not taken at its word
     heading.stage = maghead::heading_t::STAGE_HEADING;
     heading.mag_status = maghead::heading_t::MAG_REJECTED_NORM;
     const maghead::status_t status = makeStatus(4242);
@@ -360,7 +361,7 @@ TEST_CASE("monitor prints a live table in words with the status counters, and SI
     calibration.message = "keep still";
     // The table shows the latest status with each new heading: publish until a row carries both.
     const std::string expected_row_part =
-        "yes  heading     rejected: norm  |    99.5      4242       3      5       2      1      123";
+        "yes     NO  heading     rejected: norm  |    99.5      4242       3      5       2      1      123";
     bool seen = false;
     for (int attempt = 0; attempt < 100 && !seen; ++attempt) {
         REQUIRE(lcm.publish("CAR2_STATUS", &status) == 0);
@@ -373,6 +374,7 @@ TEST_CASE("monitor prints a live table in words with the status counters, and SI
     CHECK(monitor.out().find("     12.346   123.45   120.25    0.75      1.50     -2.25") !=
           std::string::npos);
     CHECK(monitor.out().find("dev_time_s") != std::string::npos);
+    CHECK(monitor.out().find(" calib ") != std::string::npos);
     CHECK(monitor.out().find("err_deg") == std::string::npos);  // no truth, no error column
     CHECK(monitor.out().find("# calibration holding, axis Y, progress x 0.00 y 0.00 z 0.00: keep still") !=
           std::string::npos);

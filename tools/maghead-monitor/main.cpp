@@ -169,7 +169,8 @@ public:
                 std::printf(" %8s", "-");
             }
         }
-        std::printf(" %9.2f %9.2f %6s  %-11s %-15s |", h.roll_deg, h.pitch_deg, h.is_static ? "yes" : "no",
+        std::printf(" %9.2f %9.2f %6s %6s  %-11s %-15s |", h.roll_deg, h.pitch_deg,
+                    h.is_static ? "yes" : "no", h.calibrated ? "yes" : "NO",
                     std::string(stageWords(h.stage)).c_str(),
                     std::string(magStatusWords(h.mag_status)).c_str());
         if (status_) {
@@ -237,9 +238,9 @@ private:
     void printHeader() const {
         std::printf("%11s %8s %8s %7s", "dev_time_s", "true_deg", "mag_deg", "std_deg");
         if (truth_) std::printf(" %8s", "err_deg");
-        std::printf(" %9s %9s %6s  %-11s %-15s | %7s %9s %7s %6s %7s %6s %8s\n", "roll_deg", "pitch_deg",
-                    "static", "stage", "mag", "rate_hz", "frames", "chk_err", "lost", "overrun", "reconn",
-                    "p99_us");
+        std::printf(" %9s %9s %6s %6s  %-11s %-15s | %7s %9s %7s %6s %7s %6s %8s\n", "roll_deg", "pitch_deg",
+                    "static", "calib", "stage", "mag", "rate_hz", "frames", "chk_err", "lost", "overrun",
+                    "reconn", "p99_us");
     }
 
     void printTextSummary(const char* end_reason) const {
@@ -267,6 +268,9 @@ private:
                         ", reconnects %" PRId64 ", latency p99 %.0f us\n",
                         std::string(linkStateWords(s.link_state)).c_str(), s.sample_rate_hz, s.frames,
                         s.checksum_errors, s.lost_samples, s.queue_overruns, s.reconnects, s.latency_p99_us);
+            std::printf("  calibration        %s, its part of the heading std %.1f deg\n",
+                        s.calibrated ? "in use" : "NONE: the heading may be far off",
+                        s.calibration_heading_std_deg);
         }
         if (malformed_ > 0) std::printf("  malformed          %" PRId64 " messages (dropped)\n", malformed_);
     }
@@ -313,6 +317,8 @@ private:
             add("lost_samples", count(s.lost_samples));
             add("queue_overruns", count(s.queue_overruns));
             add("reconnects", count(s.reconnects));
+            add("calibrated", s.calibrated ? "true" : "false");
+            add("calibration_heading_std_deg", jsonNumber(s.calibration_heading_std_deg));
             add("latency_p50_us", jsonNumber(s.latency_p50_us));
             add("latency_p99_us", jsonNumber(s.latency_p99_us));
             add("latency_max_us", jsonNumber(s.latency_max_us));
