@@ -67,6 +67,10 @@ void fillImuMessage(const QueuedSample& sample, std::uint64_t device_id, maghead
     msg.status_word = sample.status_word;
     for (int i = 0; i < 4; ++i) msg.device_q[i] = sample.device_q[static_cast<std::size_t>(i)];
     msg.device_frame = sample.device_frame;
+    msg.has_position = sample.has_position;
+    msg.latitude_deg = sample.latitude_deg;
+    msg.longitude_deg = sample.longitude_deg;
+    msg.time_gap_us = sample.imu.time_gap_us;
 }
 
 QueuedSample sampleFromMessage(const maghead::imu_sample_t& msg) {
@@ -90,6 +94,10 @@ QueuedSample sampleFromMessage(const maghead::imu_sample_t& msg) {
     sample.status_word = static_cast<std::uint32_t>(msg.status_word);
     for (int i = 0; i < 4; ++i) sample.device_q[static_cast<std::size_t>(i)] = msg.device_q[i];
     sample.device_frame = msg.device_frame;
+    sample.has_position = msg.has_position;
+    sample.latitude_deg = msg.latitude_deg;
+    sample.longitude_deg = msg.longitude_deg;
+    sample.imu.time_gap_us = msg.time_gap_us;
     return sample;
 }
 
@@ -110,8 +118,12 @@ bool plausibleSample(const maghead::imu_sample_t& msg) {
     if (msg.has_orientation)
         for (const double x : msg.device_q)
             if (!std::isfinite(x) || std::abs(x) > 1.5) return false;
+    if (msg.has_position && !(std::abs(msg.latitude_deg) <= 90.0 && std::abs(msg.longitude_deg) <= 180.0))
+        return false;
     constexpr std::int64_t kMaxLost = 1'000'000'000;
-    return msg.lost_samples >= 0 && msg.lost_samples <= kMaxLost && msg.device_time_us >= 0;
+    constexpr std::int64_t kMaxGapUs = 86'400'000'000;  // a day
+    return msg.lost_samples >= 0 && msg.lost_samples <= kMaxLost && msg.device_time_us >= 0 &&
+           msg.time_gap_us >= 0 && msg.time_gap_us <= kMaxGapUs;
 }
 
 }  // namespace

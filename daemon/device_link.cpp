@@ -15,11 +15,20 @@
 #include "xbus/messages.hpp"
 #include "xbus/mtdata2.hpp"
 #include "xbus/protocol.hpp"
-#include "xbus/sample_tracker.hpp"
+#include "xbus/sample_stream.hpp"
 #include "xbus/session.hpp"
 
 namespace maghead::daemon {
 namespace {
+
+// The device's period when magheadd set its output (then a message without SampleTimeFine can
+// take its time from PacketCounter); unknown otherwise.
+xbus::SampleStreamOptions streamOptions(const Config& config) {
+    xbus::SampleStreamOptions options;
+    if (config.device.configure_output && config.device.sample_rate_hz > 0)
+        options.nominal_period_us = 1'000'000 / config.device.sample_rate_hz;
+    return options;
+}
 
 constexpr int kReadTimeoutMs = 100;  // how long a read waits: bounds the reaction to a stop
 
@@ -86,7 +95,8 @@ struct DeviceLink::Impl {
           fast_replay(fast_in),
           counters(counters_in),
           on_identified(std::move(on_identified_in)),
-          source(makeByteSource(spec, config.device.baud)) {}
+          source(makeByteSource(spec, config.device.baud)),
+          stream(streamOptions(config)) {}
 
     std::string run(const std::atomic<bool>& stop, const Deliver& deliver);
     std::string setUp(const std::atomic<bool>& stop, const Deliver& deliver);
@@ -104,15 +114,10 @@ struct DeviceLink::Impl {
     std::unique_ptr<ByteSource> source;
 
     xbus::Framer framer;
-    xbus::SampleTracker tracker;
-    xbus::MtData2 decoded;  // reused for every message: no allocation per frame
+    xbus::SampleStream stream;  // one policy for duplicates, time-less samples, discontinuities
     std::array<std::uint8_t, 4096> read_buffer{};
     long long arrival_steady_ns = 0;  // when the chunk holding the current frame arrived
     long long arrival_wall_us = 0;
-
-    bool pending_position = false;  // a position arrived and is not yet handed on
-    double latest_latitude_deg = 0.0;
-    double latest_longitude_deg = 0.0;
 
     // Replay pacing: device time against the steady clock at the first sample.
     bool pacing_started = false;
@@ -150,7 +155,7 @@ std::string DeviceLink::Impl::run(const std::atomic<bool>& stop, const Deliver& 
             continue;
         }
         framer.reset();
-        tracker.reset();
+        stream.onReopen();
         if (!replay && !config.device.read_only) {
             counters.link_state.store(maghead::status_t::LINK_CONFIGURING);
             if (std::string failure = setUp(stop, deliver); !failure.empty()) {
@@ -306,47 +311,38 @@ void DeviceLink::Impl::paceReplay(std::int64_t device_time_us, const std::atomic
 void DeviceLink::Impl::onFrame(const xbus::Frame& frame, const Deliver& deliver,
                                const std::atomic<bool>& stop) {
     if (frame.mid != xbus::mid::kMtData2) return;
-    xbus::decodeMtData2(frame.payload, decoded);
+    const xbus::StreamSample* streamed = stream.onMtData2(frame.payload, arrival_steady_ns / 1000);
+    const xbus::MtData2& decoded = stream.lastMessage();
     if (decoded.malformed_packets > 0 || decoded.truncated)
         counters.decode_errors.fetch_add(decoded.malformed_packets + (decoded.truncated ? 1 : 0),
                                          std::memory_order_relaxed);
-
-    if (decoded.lat_lon) {  // may come in a GNSS-only message: keep it for the next sample
-        pending_position = true;
-        latest_latitude_deg = (*decoded.lat_lon)[0];
-        latest_longitude_deg = (*decoded.lat_lon)[1];
-    }
-    const xbus::TrackedSample tracked = tracker.update(decoded);
-    if (tracked.out_of_order || tracked.duplicate) return;  // never feed a filter time going backwards
-    const auto imu = xbus::toImuSample(decoded, tracked.device_time_us.value_or(0));
-    if (!imu) return;  // no inertial data (a GNSS message)
+    if (streamed == nullptr) return;
 
     QueuedSample sample;
-    sample.imu = *imu;
+    sample.imu = streamed->imu;
     sample.host_utime = arrival_wall_us;
     sample.arrival_steady_ns = arrival_steady_ns;
-    sample.has_device_time = tracked.device_time_us.has_value();
-    sample.lost_samples = tracked.lost_before;
-    if (decoded.packet_counter) sample.packet_counter = *decoded.packet_counter;
-    if (decoded.status_word) {
+    sample.has_device_time = !streamed->time_from_counter;
+    sample.lost_samples = streamed->lost_before;
+    if (streamed->packet_counter) sample.packet_counter = *streamed->packet_counter;
+    if (streamed->status_word) {
         sample.has_status = true;
-        sample.status_word = *decoded.status_word;
+        sample.status_word = *streamed->status_word;
     }
-    if (decoded.quaternion) {
+    if (streamed->quaternion) {
         sample.has_orientation = true;
-        for (std::size_t i = 0; i < 4; ++i) sample.device_q[i] = (*decoded.quaternion)[i];
-        sample.device_frame = lcmFrame(decoded.quaternion->frame);
+        for (std::size_t i = 0; i < 4; ++i) sample.device_q[i] = (*streamed->quaternion)[i];
+        sample.device_frame = lcmFrame(streamed->quaternion->frame);
     }
-    if (pending_position) {
+    if (streamed->position) {
         sample.has_position = true;
-        sample.latitude_deg = latest_latitude_deg;
-        sample.longitude_deg = latest_longitude_deg;
-        pending_position = false;
+        sample.latitude_deg = (*streamed->position)[0];
+        sample.longitude_deg = (*streamed->position)[1];
     }
     counters.lost_samples.fetch_add(sample.lost_samples, std::memory_order_relaxed);
 
     if (spec.kind == DeviceSpec::Kind::file) {
-        if (!fast_replay && sample.has_device_time) paceReplay(sample.imu.device_time_us, stop);
+        if (!fast_replay) paceReplay(sample.imu.device_time_us, stop);
         // A file is no real-time device: wait for room rather than lose a sample.
         while (!deliver(sample) && !stop.load()) std::this_thread::sleep_for(std::chrono::microseconds(200));
         return;

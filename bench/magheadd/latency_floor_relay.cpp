@@ -1,8 +1,8 @@
 // The latency floor for bench_magheadd_latency: the least a daemon can do on this machine with
 // the same path. One thread reads the pty through the daemon's own byte source, frames and
 // decodes each MTData2 message with the core's code, and publishes one MAGHEAD_HEADING carrying
-// its device time over LCM: no queue, no second thread, no estimator, no IMU message. What magheadd measures above this is
-// what its own work costs; what this measures is the kernel's and the machine's.
+// its device time over LCM: no queue, no second thread, no estimator, no IMU message. What magheadd measures
+// above this is what its own work costs; what this measures is the kernel's and the machine's.
 //
 //   latency_floor_relay TTY LCM_URL      (runs until SIGTERM or SIGINT)
 #include <lcm/lcm-cpp.hpp>
@@ -15,8 +15,8 @@
 #include "byte_source.hpp"
 #include "maghead/heading_t.hpp"
 #include "xbus/framer.hpp"
-#include "xbus/mtdata2.hpp"
 #include "xbus/protocol.hpp"
+#include "xbus/sample_stream.hpp"
 
 namespace {
 
@@ -56,21 +56,21 @@ int main(int argc, char** argv) {
     }
 
     maghead::xbus::Framer framer;
-    maghead::xbus::MtData2 data;
+    maghead::xbus::SampleStream stream;  // the daemon's own policy from message to sample
     maghead::heading_t heading{};
     std::array<std::uint8_t, 4096> chunk{};
     while (!g_stop) {
         const maghead::daemon::ReadOutcome got = source->read(chunk, 1000);
         if (got.kind == maghead::daemon::ReadOutcome::Kind::timeout) continue;
         if (got.kind != maghead::daemon::ReadOutcome::Kind::data) break;
-        framer.feed(std::span<const std::uint8_t>(chunk.data(), got.bytes),
-                    [&](const maghead::xbus::Frame& frame) {
-                        if (frame.mid != maghead::xbus::mid::kMtData2) return;
-                        if (!maghead::xbus::decodeMtData2(frame.payload, data) || !data.sample_time_fine)
-                            return;
-                        heading.device_time_us = static_cast<std::int64_t>(*data.sample_time_fine) * 100;
-                        lcm.publish("MAGHEAD_HEADING", &heading);
-                    });
+        framer.feed(
+            std::span<const std::uint8_t>(chunk.data(), got.bytes), [&](const maghead::xbus::Frame& frame) {
+                if (frame.mid != maghead::xbus::mid::kMtData2) return;
+                const maghead::xbus::StreamSample* sample = stream.onMtData2(frame.payload, std::nullopt);
+                if (sample == nullptr) return;
+                heading.device_time_us = sample->imu.device_time_us;
+                lcm.publish("MAGHEAD_HEADING", &heading);
+            });
     }
     source->close();
     return 0;

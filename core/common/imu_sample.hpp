@@ -15,6 +15,9 @@ struct ImuSample {
     bool has_acc = false;
     bool has_gyr = false;
     bool has_mag = false;  ///< the magnetometer runs slower than the inertial sensors
+    /// > 0: the stream broke for this long before this sample (an unplug, a device restart). The
+    /// filters grow their uncertainty by it instead of integrating across it.
+    std::int64_t time_gap_us = 0;
 };
 
 }  // namespace maghead

@@ -192,6 +192,12 @@ const EstimatorOutput& Estimator::update(const ImuSample& sample) {
 EstimatorOutput Estimator::computeOutput(const ImuSample& sample) {
     double dt = 0.0;
     if (started_) dt = std::max(0.0, static_cast<double>(sample.device_time_us - last_time_us_) * 1e-6);
+    if (sample.time_gap_us > 0) {
+        // The stream broke: no timer runs across the gap and no rest spans it (the heading filter
+        // grows its uncertainty by the gap itself).
+        dt = 0.0;
+        detector_.reset();
+    }
     started_ = true;
     last_time_us_ = sample.device_time_us;
 

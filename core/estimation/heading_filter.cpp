@@ -43,6 +43,7 @@ HeadingFilter::HeadingFilter(const HeadingFilterParams& params) : params_(params
 
 void HeadingFilter::reset() {
     state_ = State{};
+    reacquire_.reset();
     c_nb_ = state_.q_nb.toRotationMatrix();
     last_mag_status_ = MagStatus::kNoSample;
     last_mag_nis_ = std::numeric_limits<double>::quiet_NaN();
@@ -84,6 +85,27 @@ void HeadingFilter::initialize(const Quat& q_nb, std::int64_t time_us) {
     P(1, 1) = tilt2;
     P(2, 2) = params_.initial_heading_std * params_.initial_heading_std;
     P.block<3, 3>(kBias, kBias).diagonal().setConstant(params_.initial_bias_std * params_.initial_bias_std);
+}
+
+void HeadingFilter::bridgeGap(double gap_s) {
+    if (!state_.initialized || !(gap_s > 0.0)) return;
+    // The batches hold residuals from before the gap, against an attitude that no longer holds.
+    state_.mag.clear();
+    state_.free_acc.clear();
+    Covariance& P = state_.P;
+    const double turned = params_.gap_rate_std * gap_s;
+    const double heading_var = P(kPhi + 2, kPhi + 2) + turned * turned;
+    if (heading_var > params_.initial_heading_std * params_.initial_heading_std) {
+        // Unknown again: start from the next reading, keeping what is known of the gyro bias.
+        const Vec3 bias = state_.residual_gyr_bias;
+        const Mat3 P_bias = P.block<3, 3>(kBias, kBias);
+        reacquire_ = {bias, P_bias};
+        state_.initialized = false;
+        return;
+    }
+    P.diagonal().head<3>().array() +=
+        turned * turned + params_.gyr_noise_density * params_.gyr_noise_density * gap_s;
+    P.diagonal().tail<3>().array() += params_.gyr_bias_walk * params_.gyr_bias_walk * gap_s;
 }
 
 Quat HeadingFilter::attitudeTrue() const {
@@ -321,9 +343,18 @@ MagStatus HeadingFilter::update(const ImuSample& sample, bool at_rest) {
     const Vec3 acc_b = R_bs * (sample.acc - calibration_.acc_bias);
     const Vec3 mag_b = R_bs * (sample.mag - calibration_.hard_iron);
 
+    if (state_.initialized && sample.time_gap_us > 0) {
+        bridgeGap(static_cast<double>(sample.time_gap_us) * 1e-6);
+        state_.last_time_us = sample.device_time_us;  // nothing to integrate across the gap
+    }
     if (!state_.initialized) {
         if (sample.has_acc && sample.has_mag) {
             initialize(attitudeFromAccMag(acc_b, mag_b), sample.device_time_us);
+            if (reacquire_) {
+                state_.residual_gyr_bias = reacquire_->bias;
+                state_.P.block<3, 3>(kBias, kBias) = reacquire_->P_bias;
+                reacquire_.reset();
+            }
             last_mag_status_ = MagStatus::kNotInitialized;
         } else {
             last_mag_status_ = sample.has_mag ? MagStatus::kNotInitialized : MagStatus::kNoSample;

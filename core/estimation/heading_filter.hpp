@@ -2,6 +2,7 @@
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <optional>
 
 #include "common/imu_sample.hpp"
 #include "estimation/calibration.hpp"
@@ -113,6 +114,11 @@ struct HeadingFilterParams {
     double gate_nis_threshold = 16.27;  ///< chi2(3) at 0.999. Default 16.27
     double nis_lockout_s = 5.0;         ///< s of NIS-only rejections before forcing. Default 5
     double max_dt = 0.1;                ///< s, longer steps are clamped (a gap). Default 0.1
+    /// rad/s: how fast the sensor may have turned while the stream was broken (ImuSample::
+    /// time_gap_us). A gap grows the attitude's variance by (rate T)^2; one that would take the
+    /// heading's std past initial_heading_std starts the attitude again from the next
+    /// accelerometer and magnetometer reading (the gyro bias estimate is kept). Default 0.5
+    double gap_rate_std = 0.5;
     /// The field's visible departure from the reference, dn = |m| - F and dv = (C m)_down - F sin I,
     /// is a lower bound on a disturbance's size: each mag update gets R = (sigma^2 + k (dn^2 + dv^2)) I.
     /// k > 1 because the horizontal part across the field moves the heading and is invisible to
@@ -194,6 +200,8 @@ public:
     const State& state() const { return state_; }
     void setState(const State& state);
     void reset();
+    /// Nothing was measured for `gap_s`: grow the uncertainty by it (HeadingFilterParams::gap_rate_std).
+    void bridgeGap(double gap_s);
     const HeadingFilterParams& params() const { return params_; }
 
     // For the Jacobian tests: predictions and Jacobians at the current state.
@@ -231,6 +239,11 @@ private:
     Vec3 field_n_ = Vec3::UnitX();
     Quat q_bs_ = Quat::Identity();
     Quat q_declination_ = Quat::Identity();  ///< about down by the declination: magnetic to true
+    struct Reacquire {
+        Vec3 bias;
+        Mat3 P_bias;
+    };
+    std::optional<Reacquire> reacquire_;  ///< after a long gap: the bias to keep at the re-initialisation
     double last_mag_norm_ratio_ = std::numeric_limits<double>::quiet_NaN();
     double last_mag_dip_sin_ = std::numeric_limits<double>::quiet_NaN();
     double dip_sin_high_ = 2.0;  ///< sin(I + gate_dip_rad), the dip gate's bounds on m_z / |m|

@@ -6,4 +6,5 @@ target_sources(maghead_core PRIVATE
   messages.cpp
   session.cpp
   sample_tracker.cpp
+  sample_stream.cpp
   imu_sample.cpp)

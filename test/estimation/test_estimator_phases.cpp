@@ -5,12 +5,17 @@
 #include <catch2/catch.hpp>
 
 #include <cmath>
+#include <numbers>
+
+#include "common/angles.hpp"
 
 #include "estimation/estimator.hpp"
 #include "synthetic.hpp"
 
 using namespace maghead::estimation;
 using maghead::ImuSample;
+using maghead::radToDeg;
+using maghead::wrapRadPi;
 using maghead::testing::SyntheticRun;
 using maghead::testing::SyntheticSensor;
 
@@ -201,4 +206,42 @@ TEST_CASE("the published magnetometer diagnostics are the ones the gates decided
     CHECK(std::isnan(out.mag_norm_ratio));
     CHECK(std::isnan(out.mag_dip_error));
     CHECK(std::isnan(out.mag_nis));
+}
+
+TEST_CASE("a break in the stream grows the uncertainty by its real length, or starts the attitude again",
+          "[estimator][gap]") {
+    Estimator estimator(EstimatorParams{});
+    const Calibration stored = storedCalibration();
+    estimator.setCalibration(stored);
+    SyntheticRun before(sensorWith(stored), Quat::Identity(), 5);
+    before.hold(3.0);
+    const EstimatorOutput settled = feed(estimator, before);
+    REQUIRE(settled.phase == EstimatorPhase::kHeading);
+    const double settled_std = settled.heading_std;
+
+    // A short break (0.2 s): the same attitude, a larger std (0.5 rad/s for 0.2 s, about 6 deg).
+    ImuSample resumed = before.samples().back().sample;
+    resumed.device_time_us += 200'000;
+    resumed.time_gap_us = 200'000;
+    const EstimatorOutput short_gap = estimator.update(resumed);
+    CHECK(short_gap.valid);
+    CHECK(radToDeg(short_gap.heading_std) > 5.0);
+    CHECK(short_gap.heading_std > 5.0 * settled_std);
+
+    // A long break (10 s) while the vehicle turned by 90 deg: the attitude starts again from the
+    // next readings instead of holding the old heading with a small std.
+    const std::int64_t resume_us = resumed.device_time_us + 10'000'000;
+    SyntheticRun after(sensorWith(stored), Quat(Eigen::AngleAxisd(std::numbers::pi / 2, Vec3::UnitZ())), 6);
+    after.hold(2.0);
+    EstimatorOutput out;
+    for (std::size_t i = 0; i < after.samples().size(); ++i) {
+        ImuSample sample = after.samples()[i].sample;
+        sample.device_time_us += resume_us;
+        if (i == 0) sample.time_gap_us = 10'000'000;
+        out = estimator.update(sample);
+    }
+    REQUIRE(out.valid);
+    const Quat truth = after.samples().back().q_ns;
+    const double true_heading = maghead::headingOf(truth.toRotationMatrix());
+    CHECK(std::abs(radToDeg(wrapRadPi(out.heading_magnetic - true_heading))) < 2.0);
 }

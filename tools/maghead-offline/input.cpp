@@ -13,7 +13,7 @@
 #include "xbus/imu_sample.hpp"
 #include "xbus/messages.hpp"
 #include "xbus/mtdata2.hpp"
-#include "xbus/sample_tracker.hpp"
+#include "xbus/sample_stream.hpp"
 
 namespace maghead::offline {
 
@@ -118,40 +118,34 @@ InputRecording readXbus(const std::string& path) {
                                           std::istreambuf_iterator<char>());
     InputRecording rec;
     xbus::Framer framer;
-    xbus::SampleTracker tracker;
-    xbus::MtData2 message;
-    long without_time = 0;
+    xbus::SampleStream stream;  // the daemon's own policy from message to sample
     auto on_frame = [&](const xbus::Frame& frame) {
         if (frame.mid == xbus::mid::kDeviceId && !rec.device_id)
             rec.device_id = xbus::decodeDeviceId(frame.payload);
         if (frame.mid != xbus::mid::kMtData2) return;
-        xbus::decodeMtData2(frame.payload, message);
-        if (message.lat_lon && !rec.latitude_deg) {
-            rec.latitude_deg = (*message.lat_lon)[0];
-            rec.longitude_deg = (*message.lat_lon)[1];
+        const xbus::StreamSample* sample = stream.onMtData2(frame.payload, std::nullopt);
+        if (sample == nullptr) return;
+        if (sample->position && !rec.latitude_deg) {
+            rec.latitude_deg = (*sample->position)[0];
+            rec.longitude_deg = (*sample->position)[1];
         }
-        const xbus::TrackedSample tracked = tracker.update(message);
-        if (!tracked.device_time_us) {
-            if (message.acceleration || message.rate_of_turn || message.magnetic_field) ++without_time;
-            return;
-        }
-        if (tracked.out_of_order) return;
-        const auto sample = xbus::toImuSample(message, *tracked.device_time_us);
-        if (!sample) return;
-        rec.samples.push_back(*sample);
-        rec.t_s.push_back(static_cast<double>(*tracked.device_time_us) * 1e-6);
+        rec.samples.push_back(sample->imu);
+        rec.t_s.push_back(static_cast<double>(sample->imu.device_time_us) * 1e-6);
     };
     framer.feed(std::span<const std::uint8_t>(bytes.data(), bytes.size()), on_frame);
     framer.finish(on_frame);
     if (rec.samples.empty()) {
         throw UsageError(path + ": no MTData2 message with inertial data and SampleTimeFine" +
-                         std::string(without_time > 0 ? " (inertial messages lack SampleTimeFine)" : "") +
+                         std::string(stream.counters().without_time > 0
+                                         ? " (inertial messages lack SampleTimeFine)"
+                                         : "") +
                          " in " + std::to_string(bytes.size()) + " bytes");
     }
     rec.description = std::to_string(rec.samples.size()) + " samples from " + path + " (" +
                       std::to_string(framer.stats().frames) + " frames, " +
                       std::to_string(framer.stats().checksum_errors) + " checksum errors, " +
-                      std::to_string(tracker.lostTotal()) + " lost)";
+                      std::to_string(stream.counters().lost) + " lost, " +
+                      std::to_string(stream.counters().discontinuities) + " discontinuities)";
     return rec;
 }
 

@@ -1,0 +1,90 @@
+#pragma once
+// From MTData2 messages to the samples the estimators take: the one policy, after the framer, that
+// the daemon, maghead-offline, maghead-dump and the latency floor share.
+//
+// - Inertial messages become samples; GNSS-only messages only update the position, which the
+//   next sample carries (once per fix).
+// - A repeated PacketCounter (a duplicate) and a sample older than the newest (out of order) are
+//   dropped and counted: a filter never sees time go backwards.
+// - A message without SampleTimeFine gets its time from PacketCounter at the nominal period when
+//   that is known; otherwise it is dropped and counted.
+// - A discontinuity (the device restarted, the link was down: SampleTracker says so, or the
+//   caller reports a reopen) keeps the sample time monotonic and marks the sample with the gap's
+//   real length (from the caller's arrival clock when it has one), so that the filters grow their
+//   uncertainty by it.
+// No I/O and no clock of its own; no allocation per message.
+
+#include <array>
+#include <cstdint>
+#include <optional>
+#include <span>
+
+#include "common/imu_sample.hpp"
+#include "xbus/mtdata2.hpp"
+#include "xbus/sample_tracker.hpp"
+
+namespace maghead::xbus {
+
+struct SampleStreamOptions {
+    /// The device's output period, us; 0: unknown (then a message without SampleTimeFine is dropped).
+    std::int64_t nominal_period_us = 0;
+    SampleTrackerOptions tracker;
+};
+
+struct StreamSample {
+    ImuSample imu;                   ///< device_time_us monotonic; time_gap_us > 0 after a discontinuity
+    bool time_from_counter = false;  ///< no SampleTimeFine: the time is PacketCounter x nominal period
+    std::optional<std::uint16_t> packet_counter;
+    std::uint32_t lost_before = 0;  ///< messages missing before this one (PacketCounter gap)
+    std::optional<std::uint32_t> status_word;
+    std::optional<Reals<4>> quaternion;  ///< the device's own orientation, in its frame
+    /// A GNSS position that arrived since the previous sample (lat, lon, deg).
+    std::optional<std::array<double, 2>> position;
+};
+
+struct SampleStreamCounters {
+    std::uint64_t messages = 0;       ///< MTData2 messages seen
+    std::uint64_t samples = 0;        ///< samples delivered
+    std::uint64_t decode_errors = 0;  ///< malformed packets, truncated messages
+    std::uint64_t duplicates = 0;
+    std::uint64_t out_of_order = 0;
+    std::uint64_t without_time = 0;  ///< inertial messages dropped for want of a time
+    std::uint64_t discontinuities = 0;
+    std::uint64_t lost = 0;  ///< from PacketCounter gaps
+};
+
+class SampleStream {
+public:
+    explicit SampleStream(SampleStreamOptions options = {});
+
+    /// One MTData2 payload that arrived at `arrival_us` (host clock, any epoch; nullopt when the
+    /// caller has no clock, as for a file read offline). The sample, or nullptr when the message
+    /// gives none. The pointer is valid until the next call.
+    const StreamSample* onMtData2(std::span<const std::uint8_t> payload,
+                                  std::optional<std::int64_t> arrival_us);
+
+    /// The link was closed and opened again: the next sample is a discontinuity, and the device's
+    /// counters may have restarted.
+    void onReopen();
+
+    const SampleStreamCounters& counters() const { return counters_; }
+    /// The message last given to onMtData2 (for the fields a caller republishes as they came).
+    const MtData2& lastMessage() const { return message_; }
+
+private:
+    SampleStreamOptions options_;
+    SampleTracker tracker_;
+    MtData2 message_;
+    StreamSample sample_;
+    SampleStreamCounters counters_;
+    std::optional<std::array<double, 2>> pending_position_;
+    bool reopened_ = false;
+    bool started_ = false;
+    std::int64_t offset_us_ = 0;     ///< added to the tracker's time: keeps the output monotonic
+    std::int64_t last_time_us_ = 0;  ///< the last sample's output time
+    std::optional<std::int64_t> last_arrival_us_;
+    std::optional<std::uint32_t> counter_unwrapped_;  ///< for times from PacketCounter
+    std::uint16_t last_counter_ = 0;
+};
+
+}  // namespace maghead::xbus
