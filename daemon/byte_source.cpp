@@ -197,6 +197,22 @@ private:
     sp_port* port_ = nullptr;
 };
 
+// A connect that gives up after kConnectTimeoutMs, so that a bridge that never answers cannot hold
+// the I/O thread (and SIGTERM) longer than that. An error, empty once connected.
+constexpr int kConnectTimeoutMs = 1000;
+std::string connectWithin(int fd, const sockaddr* address, socklen_t length) {
+    if (::connect(fd, address, length) == 0) return {};
+    if (errno != EINPROGRESS) return std::strerror(errno);
+    pollfd writable{fd, POLLOUT, 0};
+    const int ready = ::poll(&writable, 1, kConnectTimeoutMs);
+    if (ready == 0) return "no answer within " + std::to_string(kConnectTimeoutMs) + " ms";
+    if (ready < 0) return std::strerror(errno);
+    int status = 0;
+    socklen_t size = sizeof status;
+    if (::getsockopt(fd, SOL_SOCKET, SO_ERROR, &status, &size) != 0) return std::strerror(errno);
+    return status == 0 ? std::string() : std::string(std::strerror(status));
+}
+
 class TcpSource final : public FdSource {
 public:
     TcpSource(std::string host, int port) : host_(std::move(host)), port_(port) {}
@@ -211,16 +227,18 @@ public:
             return "cannot resolve " + host_ + ": " + ::gai_strerror(status);
         std::string error = "cannot connect to " + host_ + ":" + service;
         for (addrinfo* address = addresses; address; address = address->ai_next) {
-            fd_ = ::socket(address->ai_family, address->ai_socktype | SOCK_CLOEXEC, address->ai_protocol);
+            fd_ = ::socket(address->ai_family, address->ai_socktype | SOCK_CLOEXEC | SOCK_NONBLOCK,
+                           address->ai_protocol);
             if (fd_ < 0) continue;
-            if (::connect(fd_, address->ai_addr, address->ai_addrlen) == 0) {
+            if (const std::string failed = connectWithin(fd_, address->ai_addr, address->ai_addrlen);
+                failed.empty()) {
                 const int on = 1;
                 ::setsockopt(fd_, IPPROTO_TCP, TCP_NODELAY, &on, sizeof on);
-                ::fcntl(fd_, F_SETFL, ::fcntl(fd_, F_GETFL) | O_NONBLOCK);
                 ::freeaddrinfo(addresses);
                 return {};
+            } else {
+                error = "cannot connect to " + host_ + ":" + service + ": " + failed;
             }
-            error = systemError("cannot connect to " + host_ + ":" + service);
             closeFd();
         }
         ::freeaddrinfo(addresses);

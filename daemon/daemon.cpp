@@ -270,6 +270,7 @@ void Daemon::estimatorThread() {
             spdlog::warn("realtime.priority: the system refused SCHED_FIFO for the estimator: {}", refused);
     }
     LcmPublisher publisher(lcm_, config_.lcm.channel_prefix);
+    publisher.countFailuresIn(counters_.publish_failures);
     const std::string imu_channel = publisher.channel("IMU");
     const std::string heading_channel = publisher.channel("HEADING");
     const std::string calibration_channel = publisher.channel("CALIBRATION");
@@ -496,12 +497,14 @@ void Daemon::publishStatus() {
     status.reconnects = counters_.reconnects.load();
     status.messages_malformed = counters_.messages_malformed.load();
     status.commands_refused = counters_.commands_refused.load();
+    status.publish_failures = counters_.publish_failures.load();
     status.latency_p50_us = counters_.latency_p50_us.load();
     status.latency_p99_us = counters_.latency_p99_us.load();
     status.latency_max_us = counters_.latency_max_us.load();
     status.calibrated = counters_.calibrated.load();
     status.calibration_heading_std_deg = counters_.calibration_heading_std_deg.load();
     LcmPublisher publisher(lcm_, config_.lcm.channel_prefix);
+    publisher.countFailuresIn(counters_.publish_failures);
     publisher.publish(publisher.channel("STATUS"), status);
 }
 

@@ -3,6 +3,7 @@
 #include <lcm/lcm-cpp.hpp>
 
 #include <array>
+#include <atomic>
 #include <cstdint>
 #include <string>
 
@@ -20,14 +21,20 @@ public:
     template <typename Message>
     bool publish(const std::string& channel, const Message& message) {
         const int size = message.getEncodedSize();
-        if (size < 0 || static_cast<std::size_t>(size) > buffer_.size()) return false;
-        if (message.encode(buffer_.data(), 0, size) != size) return false;
-        return lcm_.publish(channel, buffer_.data(), static_cast<unsigned>(size)) == 0;
+        const bool sent = size >= 0 && static_cast<std::size_t>(size) <= buffer_.size() &&
+                          message.encode(buffer_.data(), 0, size) == size &&
+                          lcm_.publish(channel, buffer_.data(), static_cast<unsigned>(size)) == 0;
+        if (!sent && failures_ != nullptr) failures_->fetch_add(1, std::memory_order_relaxed);
+        return sent;
     }
+
+    /// Where to count the messages that could not be published (status_t.publish_failures).
+    void countFailuresIn(std::atomic<std::int64_t>& failures) { failures_ = &failures; }
 
 private:
     lcm::LCM& lcm_;
     std::string prefix_;
+    std::atomic<std::int64_t>* failures_ = nullptr;
     std::array<std::uint8_t, 8192> buffer_{};
 };
 

@@ -19,6 +19,7 @@ struct StatusCounters {
     std::atomic<std::int64_t> reconnects{0};
     std::atomic<std::int64_t> messages_malformed{0};
     std::atomic<std::int64_t> commands_refused{0};
+    std::atomic<std::int64_t> publish_failures{0};
     std::atomic<std::int64_t> samples{0};  // samples the estimator took
     // The estimator's latency figures over its last second, us.
     std::atomic<double> latency_p50_us{0.0};

@@ -1,13 +1,19 @@
 // Device strings pick the transport; the tty and file paths move real bytes through a real pty
 // and a real file.
+#include <arpa/inet.h>
 #include <fcntl.h>
+#include <netinet/in.h>
 #include <stdlib.h>
+#include <sys/socket.h>
 #include <unistd.h>
 #include <catch2/catch.hpp>
 
 #include <array>
 #include <filesystem>
 #include <fstream>
+#include <memory>
+#include <string>
+#include <vector>
 
 #include "byte_source.hpp"
 
@@ -107,4 +113,28 @@ TEST_CASE("opening what is not there names the device", "[byte-source]") {
     CHECK(tty->open().find("cannot open /nonexistent/tty") == 0);
     auto file = makeByteSource({DeviceSpec::Kind::file, "/nonexistent/capture", 0}, 0);
     CHECK(file->open().find("cannot open the capture /nonexistent/capture: no such file") == 0);
+}
+
+TEST_CASE("a TCP bridge that never answers is given up after a bounded wait", "[byte-source][tcp]") {
+    // A loopback listener that never accepts: once its queue is full, a connect gets no answer.
+    const int listener = ::socket(AF_INET, SOCK_STREAM, 0);
+    REQUIRE(listener >= 0);
+    sockaddr_in address{};
+    address.sin_family = AF_INET;
+    address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    REQUIRE(::bind(listener, reinterpret_cast<sockaddr*>(&address), sizeof address) == 0);
+    socklen_t length = sizeof address;
+    REQUIRE(::getsockname(listener, reinterpret_cast<sockaddr*>(&address), &length) == 0);
+    REQUIRE(::listen(listener, 0) == 0);
+    std::vector<std::unique_ptr<ByteSource>> queued;  // connected ones stay open, in the queue
+    std::string error;
+    // Fill the queue (its size depends on the kernel); bounded: a few tries at most.
+    for (int attempt = 0; attempt < 8 && error.empty(); ++attempt) {
+        auto source = makeByteSource({DeviceSpec::Kind::tcp, "127.0.0.1", ntohs(address.sin_port)}, 0);
+        error = source->open();
+        if (error.empty()) queued.push_back(std::move(source));
+    }
+    INFO(error);
+    CHECK(error.find("no answer within 1000 ms") != std::string::npos);
+    ::close(listener);
 }

@@ -188,6 +188,7 @@ TEST_CASE("status_t survives an LCM round trip", "[lcmtypes]") {
     sent.reconnects = 4;
     sent.messages_malformed = 6;
     sent.commands_refused = 8;
+    sent.publish_failures = 9;
     sent.calibrated = true;
     sent.calibration_heading_std_deg = 12.5;
     sent.latency_p50_us = 35.5;
@@ -211,6 +212,7 @@ TEST_CASE("status_t survives an LCM round trip", "[lcmtypes]") {
     CHECK(got.reconnects == sent.reconnects);
     CHECK(got.messages_malformed == sent.messages_malformed);
     CHECK(got.commands_refused == sent.commands_refused);
+    CHECK(got.publish_failures == sent.publish_failures);
     CHECK(got.calibrated == sent.calibrated);
     CHECK(got.calibration_heading_std_deg == sent.calibration_heading_std_deg);
     CHECK(got.latency_p50_us == sent.latency_p50_us);
