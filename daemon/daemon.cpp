@@ -275,12 +275,21 @@ void Daemon::estimatorThread() {
     const std::string heading_channel = publisher.channel("HEADING");
     const std::string calibration_channel = publisher.channel("CALIBRATION");
 
-    // Loaded at start; then on SIGHUP or CMD_RELOAD_CONFIG, and whenever the device id changes.
+    // Loaded at start; then on SIGHUP or CMD_RELOAD_CONFIG, and whenever the device id changes. The
+    // file is read on the LCM thread (never here, which may run SCHED_FIFO); the lookup comes back
+    // as a kApplyCalibration command.
     std::optional<std::uint64_t> calibrated_device;
-    auto loadCalibration = [&](std::uint64_t device_id) {
+    const bool identifies_itself = device_.kind == DeviceSpec::Kind::serial ||
+                                   device_.kind == DeviceSpec::Kind::tty ||
+                                   device_.kind == DeviceSpec::Kind::tcp;
+    auto requestCalibration = [&](std::uint64_t device_id) {
         calibrated_device = device_id;
         if (!config_.calibration.load_at_start) return;
-        const auto lookup = settings::findCalibration(config_.calibration.file, device_id);
+        if (device_id == 0 && identifies_itself) return;  // its id comes with the identification
+        requestFileWork({FileWork::Kind::load, device_id, {}, {}});
+    };
+    auto applyLookup = [&](std::uint64_t device_id, const settings::CalibrationLookup& lookup) {
+        if (device_id != calibrated_device) return;  // for a device that is gone
         if (lookup.record) {
             pipeline_->applyCalibration(*lookup.record);
             spdlog::info("calibration for device {} loaded from {}", settings::formatDeviceId(device_id),
@@ -296,29 +305,13 @@ void Daemon::estimatorThread() {
     maghead::heading_t heading_msg{};
     maghead::calibration_t calibration_msg{};
 
-    // Saving the result (on success, or by CMD_SAVE_CALIBRATION) is answered on CALIBRATION:
-    // the last report again, its message saying where it was saved or why it was not.
-    auto saveAndReport = [&](const std::string& path, std::uint64_t device_id) {
-        const auto result = pipeline_->calibrationResult();
+    // Saving the result (on success, or by CMD_SAVE_CALIBRATION) is done on the LCM thread and
+    // answered on CALIBRATION there: the last report again, its message saying where it was saved
+    // or why it was not.
+    auto requestSave = [&](std::uint64_t device_id) {
         maghead::calibration_t reply = calibration_msg;
-        bool saved = false;
-        if (!result) {
-            reply.state = maghead::calibration_t::STATE_IDLE;
-            reply.message = "nothing to save: no calibration has succeeded since magheadd started";
-        } else if (const std::string error = settings::saveCalibration(path, *result); !error.empty()) {
-            reply.message = "not saved: " + error;
-        } else {
-            reply.message =
-                "calibration of device " + settings::formatDeviceId(result->device_id) + " saved to " + path;
-            saved = true;
-        }
-        if (saved)
-            spdlog::info("{}", reply.message);
-        else
-            spdlog::error("{}", reply.message);
-        reply.utime = wallTimeUs();
         reply.device_id = static_cast<std::int64_t>(device_id);
-        publisher.publish(calibration_channel, reply);
+        requestFileWork({FileWork::Kind::save, device_id, pipeline_->calibrationResult(), std::move(reply)});
     };
     // A refused command is answered on CALIBRATION (the last report, its message the reason),
     // counted, and logged at most once per interval.
@@ -349,7 +342,7 @@ void Daemon::estimatorThread() {
         const std::uint64_t device_id = counters_.device_id.load(std::memory_order_relaxed);
         if (calibrated_device != device_id) {
             pipeline_->setDeviceId(device_id);
-            loadCalibration(device_id);
+            requestCalibration(device_id);
         }
         while (has_commands_.load(std::memory_order_acquire) && takeCommand(command)) {
             switch (command.command) {
@@ -387,14 +380,17 @@ void Daemon::estimatorThread() {
                                    "'");
                         break;
                     }
-                    saveAndReport(config_.calibration.file, device_id);
+                    requestSave(device_id);
                     break;
                 case maghead::command_t::CMD_RESET_FILTER:
                     pipeline_->resetFilter();
                     spdlog::info("heading filter reset");
                     break;
                 case maghead::command_t::CMD_RELOAD_CONFIG:
-                    loadCalibration(device_id);
+                    requestCalibration(device_id);
+                    break;
+                case kApplyCalibration:
+                    applyLookup(command.device_id, command.lookup);
                     break;
                 default:
                     refuse(device_id,
@@ -426,10 +422,7 @@ void Daemon::estimatorThread() {
             calibration_msg.device_id = device_id;
             publisher.publish(calibration_channel, calibration_msg);
         }
-        if (step.calibration_succeeded && config_.calibration.save_on_success) {
-            // Rare (once per procedure), so the file write may happen here.
-            saveAndReport(config_.calibration.file, device_id);
-        }
+        if (step.calibration_succeeded && config_.calibration.save_on_success) requestSave(device_id);
 
         const long long now_ns = steadyTimeNs();
         latency.add(static_cast<double>(now_ns - sample.arrival_steady_ns) / 1e3);
@@ -447,6 +440,8 @@ void Daemon::estimatorThread() {
 
 void Daemon::lcmThread() {
     nameThisThread("maghead-lcm");
+    LcmPublisher publisher(lcm_, config_.lcm.channel_prefix);
+    publisher.countFailuresIn(counters_.publish_failures);
     last_status_ns_ = steadyTimeNs();
     // Each message that reaches us is for us (a sample from lcm:, or a command through the
     // kernel filter): take each at once. Without the filter the socket also gets every message
@@ -461,13 +456,57 @@ void Daemon::lcmThread() {
             while (lcm_.handleTimeout(0) > 0) {
             }
         }
+        serveFileWork(publisher);
         const long long now_ns = steadyTimeNs();
         if (now_ns - last_status_ns_ >= kNsPerSecond) {
             publishStatus();
             last_status_ns_ = now_ns;
         }
     }
-    publishStatus();  // the final totals
+    serveFileWork(publisher);  // a save asked for at the end still happens
+    publishStatus();           // the final totals
+}
+
+void Daemon::requestFileWork(FileWork work) {
+    std::lock_guard lock(file_work_mutex_);
+    file_work_.push_back(std::move(work));
+}
+
+void Daemon::serveFileWork(LcmPublisher& publisher) {
+    std::vector<FileWork> work;
+    {
+        std::lock_guard lock(file_work_mutex_);
+        work.swap(file_work_);
+    }
+    for (FileWork& item : work) {
+        if (item.kind == FileWork::Kind::load) {
+            PendingCommand apply{kApplyCalibration, {}};
+            apply.device_id = item.device_id;
+            apply.lookup = settings::findCalibration(config_.calibration.file, item.device_id);
+            postCommand(std::move(apply));
+            continue;
+        }
+        maghead::calibration_t& reply = item.reply;
+        bool saved = false;
+        if (!item.result) {
+            reply.state = maghead::calibration_t::STATE_IDLE;
+            reply.message = "nothing to save: no calibration has succeeded since magheadd started";
+        } else if (const std::string error =
+                       settings::saveCalibration(config_.calibration.file, *item.result);
+                   !error.empty()) {
+            reply.message = "not saved: " + error;
+        } else {
+            reply.message = "calibration of device " + settings::formatDeviceId(item.result->device_id) +
+                            " saved to " + config_.calibration.file;
+            saved = true;
+        }
+        if (saved)
+            spdlog::info("{}", reply.message);
+        else
+            spdlog::error("{}", reply.message);
+        reply.utime = wallTimeUs();
+        publisher.publish(publisher.channel("CALIBRATION"), reply);
+    }
 }
 
 void Daemon::publishStatus() {

@@ -22,8 +22,11 @@
 #include <vector>
 
 #include "byte_source.hpp"
+#include "calibration_store.hpp"
 #include "config.hpp"
+#include "lcm_publisher.hpp"
 #include "log_limiter.hpp"
+#include "maghead/calibration_t.hpp"
 #include "queued_sample.hpp"
 #include "spsc_queue.hpp"
 #include "status_counters.hpp"
@@ -37,8 +40,24 @@ class DeviceLink;
 
 /// A command for the estimator thread, from LCM or a signal.
 struct PendingCommand {
-    int command = 0;  ///< command_t::CMD_*
+    PendingCommand() = default;
+    PendingCommand(int command_in, std::string argument_in)
+        : command(command_in), argument(std::move(argument_in)) {}
+    int command = 0;  ///< command_t::CMD_*, or kApplyCalibration
     std::string argument;
+    std::uint64_t device_id = 0;         ///< kApplyCalibration: the device the lookup is for
+    settings::CalibrationLookup lookup;  ///< kApplyCalibration: what the file held
+};
+/// Not a command_t value: the calibration file was read (on the LCM thread); apply what it held.
+inline constexpr int kApplyCalibration = -1;
+
+/// File work the estimator thread hands to the LCM thread, so that no file is read or written,
+/// and no fsync waited for, on the thread that may run SCHED_FIFO.
+struct FileWork {
+    enum class Kind { load, save } kind = Kind::load;
+    std::uint64_t device_id = 0;
+    std::optional<settings::CalibrationRecord> result;  ///< save: what to save (none: nothing succeeded)
+    maghead::calibration_t reply;                       ///< save: the report to answer with
 };
 
 /// What the command line adds to the configuration for one run.
@@ -72,6 +91,9 @@ private:
     bool takeCommand(PendingCommand& command);
     void onCommand(const lcm::ReceiveBuffer* buffer, const std::string& channel);
     void onLcmSample(const lcm::ReceiveBuffer* buffer, const std::string& channel);
+    void requestFileWork(FileWork work);
+    /// On the LCM thread: reads or saves the calibration file as asked, answers saves.
+    void serveFileWork(LcmPublisher& publisher);
     /// Counts a message that was not well-formed, and logs it (rate-limited).
     void noteMalformed(const std::string& channel, std::size_t size);
     void startWorkers();
@@ -97,6 +119,9 @@ private:
 
     LogLimiter malformed_log_;  // LCM thread only
     LogLimiter refused_log_;    // estimator thread only
+
+    std::mutex file_work_mutex_;
+    std::vector<FileWork> file_work_;
 
     std::mutex identity_mutex_;  // product code and firmware, written by the I/O thread
     std::string product_code_;

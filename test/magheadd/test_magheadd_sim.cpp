@@ -185,11 +185,24 @@ TEST_CASE("an unplugged device is reopened, set up again and counted", "[maghead
     CHECK(run.daemon_exit == 0);
     REQUIRE_FALSE(run.received.statuses.empty());
     CHECK(run.received.statuses.back().reconnects >= 1);
-    // Headings before and after the unplug: the device restarts its clock when plugged in again.
+    // Headings before and after the unplug. The device restarts its clock when plugged in again;
+    // the sample time stays monotonic and goes on by the outage's real length (2 s unplugged, and
+    // the reconnect), so the filters see the gap as it was.
     std::size_t after_replug = 0;
-    for (std::size_t i = 1; i < run.received.headings.size(); ++i)
-        if (run.received.headings[i].device_time_us < run.received.headings[i - 1].device_time_us)
+    std::int64_t longest_step_us = 0;
+    bool monotonic = true;
+    for (std::size_t i = 1; i < run.received.headings.size(); ++i) {
+        const std::int64_t step =
+            run.received.headings[i].device_time_us - run.received.headings[i - 1].device_time_us;
+        monotonic = monotonic && step > 0;
+        if (step > longest_step_us) {
+            longest_step_us = step;
             after_replug = i;
+        }
+    }
+    CHECK(monotonic);
+    CHECK(longest_step_us > 1'500'000);
+    CHECK(longest_step_us < 10'000'000);
     CHECK(after_replug > 100);
     CHECK(run.received.headings.size() - after_replug > 100);
 }
