@@ -14,8 +14,7 @@ option(MAGHEAD_SANITIZE "AddressSanitizer + UndefinedBehaviorSanitizer build of 
 
 # Every executable, tests included, lands in build/bin.
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
-set(MAGHEAD_SHARED_DIR ${CMAKE_SOURCE_DIR}/../shared CACHE PATH "The shared/ folder with real data (tests read it)")
-set(MAGHEAD_DATA_DIR ${CMAKE_SOURCE_DIR}/data CACHE PATH "Data that ships with the project")
+set(MAGHEAD_DATA_DIR ${CMAKE_SOURCE_DIR}/data CACHE PATH "Data that ships with the project (tests, benchmarks and make eval read it)")
 
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_SOURCE_DIR}/cmake)
 include(Dependencies)

@@ -33,6 +33,7 @@ maghead_require_package(Eigen3 libeigen3-dev 3.3 NO_MODULE)
 maghead_require_package(spdlog libspdlog-dev)
 maghead_require_package(yaml-cpp libyaml-cpp-dev)
 maghead_require_package(Catch2 catch2 2)
+maghead_require_package(LibLZMA liblzma-dev)  # the tests' reader of data/broad/*.cols.xz
 find_package(Threads REQUIRED)
 
 # Debian's yaml-cpp 0.7 exports the target without a namespace.

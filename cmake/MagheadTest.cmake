@@ -29,7 +29,6 @@ function(maghead_add_test name)
   add_executable(${name} ${T_SOURCES})
   target_link_libraries(${name} PRIVATE maghead_catch_main ${T_LIBS})
   target_compile_definitions(${name} PRIVATE
-    MAGHEAD_SHARED_DIR="${MAGHEAD_SHARED_DIR}"
     MAGHEAD_DATA_DIR="${MAGHEAD_DATA_DIR}"
     MAGHEAD_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}"
     MAGHEAD_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
@@ -55,7 +54,7 @@ function(maghead_add_benchmark name)
   target_link_libraries(bench_${name} PRIVATE ${B_LIBS})
   target_include_directories(bench_${name} PRIVATE ${CMAKE_SOURCE_DIR}/bench)  # support/
   target_compile_definitions(bench_${name} PRIVATE
-    MAGHEAD_SHARED_DIR="${MAGHEAD_SHARED_DIR}" MAGHEAD_DATA_DIR="${MAGHEAD_DATA_DIR}"
+    MAGHEAD_DATA_DIR="${MAGHEAD_DATA_DIR}"
     MAGHEAD_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
   maghead_set_warnings(bench_${name})
 endfunction()

@@ -18,7 +18,6 @@
 #include "xbus/mtdata2.hpp"
 #include "xbus/mtdata2_builder.hpp"
 
-
 namespace {
 
 using namespace maghead::xbus;
@@ -32,12 +31,12 @@ std::vector<std::uint8_t> readFile(const std::string& path) {
 std::vector<std::uint8_t> realStream(std::size_t target_bytes) {
     std::vector<std::vector<std::uint8_t>> captures;
     for (const char* name : {"einride-1", "einride-2", "einride-4"})
-        captures.push_back(readFile(std::string(MAGHEAD_SHARED_DIR) + "/data/xsens/" + name + "/output.bin"));
+        captures.push_back(readFile(std::string(MAGHEAD_DATA_DIR) + "/xsens/" + name + "/output.bin"));
     std::vector<std::uint8_t> stream;
     while (stream.size() < target_bytes) {
         for (const auto& c : captures) {
             if (c.empty()) {
-                std::fprintf(stderr, "bench_xbus: capture missing under %s\n", MAGHEAD_SHARED_DIR);
+                std::fprintf(stderr, "bench_xbus: capture missing under %s/xsens\n", MAGHEAD_DATA_DIR);
                 std::exit(1);
             }
             stream.insert(stream.end(), c.begin(), c.end());

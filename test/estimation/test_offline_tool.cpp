@@ -11,15 +11,26 @@
 
 #include "calibration_store.hpp"
 #include "child_process.hpp"
+#include "column_file.hpp"
 #include "common/angles.hpp"
 #include "sim/simulator.hpp"
 
 namespace {
 
 const std::string kTool = std::string(MAGHEAD_BIN_DIR) + "/maghead-offline";
-const std::string kBroad = std::string(MAGHEAD_SHARED_DIR) + "/data/broad/";
 const maghead::test::TestDirectory kTmpDirectory("offline");
 const std::string kTmp = kTmpDirectory.path + "/";
+
+// maghead-offline reads the CSV interchange format (what a user's recording is): the BROAD trial's
+// column file (data/broad) written out as a CSV in the test's folder, once per trial.
+std::string broadCsv(const std::string& trial) {
+    const std::string path = kTmp + trial + ".csv";
+    if (!std::ifstream(path).good())
+        maghead::test::writeCsv(
+            maghead::test::readColumnFile(std::string(MAGHEAD_DATA_DIR) + "/broad/" + trial + ".cols.xz"),
+            path);
+    return path;
+}
 
 std::string last_log;  // stdout and stderr of the last run()
 
@@ -68,7 +79,7 @@ struct HeadingError {
     long samples = 0;
 };
 
-// shared/data/README.md: e = q_est * inverse(q_ref), heading error = its rotation about the
+// data/README.md: e = q_est * inverse(q_ref), heading error = its rotation about the
 // vertical (ENU z), over samples with moving = 1 and a valid reference.
 HeadingError broadError(const std::string& input, const std::string& output) {
     const auto in = readRows(input);
@@ -98,7 +109,7 @@ TEST_CASE("maghead-offline on the five BROAD recordings: heading RMSE under 5 de
                             "14_undisturbed_slow_translation_with_breaks_B",
                             "30_disturbed_stationary_magnet_C", "32_disturbed_attached_magnet_1cm"};
     for (const char* trial : trials) {
-        const std::string input = kBroad + trial + ".csv";
+        const std::string input = broadCsv(trial);
         const std::string output = kTmp + trial + ".out.csv";
         REQUIRE(run("--csv " + input + " --mag-unit uT --frame enu --mode free --out " + output) == 0);
         const HeadingError e = broadError(input, output);
@@ -111,8 +122,8 @@ TEST_CASE("maghead-offline on the five BROAD recordings: heading RMSE under 5 de
 
 TEST_CASE("maghead-offline writes one row per Xbus message with inertial data", "[offline][xbus]") {
     const std::string output = kTmp + "einride-1.out.csv";
-    REQUIRE(run("--xbus " + std::string(MAGHEAD_SHARED_DIR) + "/data/xsens/einride-1/output.bin --out " +
-                output) == 0);
+    REQUIRE(run("--xbus " + std::string(MAGHEAD_DATA_DIR) + "/xsens/einride-1/output.bin --out " + output) ==
+            0);
     std::vector<std::string> status;
     const auto rows = readRows(output, &status);
     INFO(lastLog());
@@ -123,7 +134,7 @@ TEST_CASE("maghead-offline writes one row per Xbus message with inertial data", 
 }
 
 TEST_CASE("maghead-offline rejects bad options and files with status 2", "[offline][errors]") {
-    const std::string broad = kBroad + "05_undisturbed_slow_rotation_with_breaks_B.csv";
+    const std::string broad = broadCsv("05_undisturbed_slow_rotation_with_breaks_B");
     CHECK(run("--bogus") == 2);
     CHECK(lastLog().find("unknown option --bogus") != std::string::npos);
     CHECK(run("--csv " + broad) == 2);  // no --out
@@ -150,7 +161,7 @@ TEST_CASE("maghead-offline rejects bad options and files with status 2", "[offli
 }
 
 TEST_CASE("maghead-offline uses the declination: true heading = magnetic + D", "[offline][reference]") {
-    const std::string input = kBroad + "05_undisturbed_slow_rotation_with_breaks_B.csv";
+    const std::string input = broadCsv("05_undisturbed_slow_rotation_with_breaks_B");
     REQUIRE(run("--csv " + input + " --mode free --out " + kTmp + "d0.csv") == 0);
     REQUIRE(run("--csv " + input + " --mode free --declination-deg 10 --out " + kTmp + "d10.csv") == 0);
     const auto a = readRows(kTmp + "d0.csv");
@@ -176,7 +187,7 @@ std::string slurp(const std::string& path) {
 
 TEST_CASE("maghead-offline takes magheadd's configuration: the same run as the same options",
           "[offline][config]") {
-    const std::string input = kBroad + "05_undisturbed_slow_rotation_with_breaks_B.csv";
+    const std::string input = broadCsv("05_undisturbed_slow_rotation_with_breaks_B");
     REQUIRE(run("--csv " + input + " --mode free --declination-deg 10 --out " + kTmp + "options.csv") == 0);
     std::ofstream(kTmp + "magheadd.yaml") << "estimator:\n  mode: free\n"
                                           << "geomagnetic:\n  source: fixed\n  declination_deg: 10\n";

@@ -17,9 +17,9 @@ using maghead::test::readBroad;
 namespace {
 
 const std::vector<std::string> kRecordings = {
-    "05_undisturbed_slow_rotation_with_breaks_B.csv", "07_undisturbed_fast_rotation_B.csv",
-    "14_undisturbed_slow_translation_with_breaks_B.csv", "30_disturbed_stationary_magnet_C.csv",
-    "32_disturbed_attached_magnet_1cm.csv"};
+    "05_undisturbed_slow_rotation_with_breaks_B", "07_undisturbed_fast_rotation_B",
+    "14_undisturbed_slow_translation_with_breaks_B", "30_disturbed_stationary_magnet_C",
+    "32_disturbed_attached_magnet_1cm"};
 
 constexpr double kRestFrom = 12.0, kRestTo = 20.0;  // s, inside the first rest
 

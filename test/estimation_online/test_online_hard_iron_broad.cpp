@@ -1,4 +1,4 @@
-// The online hard-iron filter on real BROAD recordings (../shared/data/broad, mag in uT):
+// The online hard-iron filter on real BROAD recordings (data/broad, mag in uT):
 // 32 has a magnet fixed 1 cm from the IMU from about 37 s to about 94 s (a real hard iron that
 // comes and goes), 30 a magnet fixed in the room, 05/07/14 nothing. The truth for 32 comes from
 // the optical reference: a least-squares fit of m = R^T m_n + b over the magnet's span.
@@ -102,7 +102,7 @@ constexpr double kField = 44.0;  // uT, |m| at rest in these recordings (data RE
 
 TEST_CASE("BROAD 32: the attached magnet is estimated online and |m - b| becomes near-constant",
           "[online_hard_iron][broad]") {
-    const auto rows = readBroad("32_disturbed_attached_magnet_1cm.csv");
+    const auto rows = readBroad("32_disturbed_attached_magnet_1cm");
     const Trace trace = runFilter(rows);
     const Vec3 magnet = referenceHardIron(rows, 42.0, 93.0);
     const Vec3 without = referenceHardIron(rows, 96.0, 124.0);
@@ -138,7 +138,7 @@ TEST_CASE("BROAD 32: the attached magnet is estimated online and |m - b| becomes
 
 TEST_CASE("BROAD 32: updates at most every update_interval_s estimate what updates on every sample do",
           "[online_hard_iron][broad]") {
-    const auto rows = readBroad("32_disturbed_attached_magnet_1cm.csv");
+    const auto rows = readBroad("32_disturbed_attached_magnet_1cm");
     OnlineHardIronParams every_sample;
     every_sample.update_interval_s = 0.0;
     const Trace full = runFilter(rows, every_sample);
@@ -166,9 +166,8 @@ TEST_CASE("BROAD 32: updates at most every update_interval_s estimate what updat
 }
 
 TEST_CASE("BROAD 05, 07, 14 (undisturbed): the estimate stays near zero", "[online_hard_iron][broad]") {
-    for (const char* name :
-         {"05_undisturbed_slow_rotation_with_breaks_B.csv", "07_undisturbed_fast_rotation_B.csv",
-          "14_undisturbed_slow_translation_with_breaks_B.csv"}) {
+    for (const char* name : {"05_undisturbed_slow_rotation_with_breaks_B", "07_undisturbed_fast_rotation_B",
+                             "14_undisturbed_slow_translation_with_breaks_B"}) {
         const auto rows = readBroad(name);
         const Trace trace = runFilter(rows);
         const auto [worst, converged] = largestWhileConverged(trace);
@@ -180,7 +179,7 @@ TEST_CASE("BROAD 05, 07, 14 (undisturbed): the estimate stays near zero", "[onli
 }
 
 TEST_CASE("BROAD 30: a magnet in the room does not drag the estimate", "[online_hard_iron][broad]") {
-    const auto rows = readBroad("30_disturbed_stationary_magnet_C.csv");
+    const auto rows = readBroad("30_disturbed_stationary_magnet_C");
     const Trace trace = runFilter(rows);
     const auto [worst, converged] = largestWhileConverged(trace);
     // The passes near the magnet (up to 60 % of F, 0.1 s each, at 45.6, 84.4 and 126.4 s).
@@ -200,7 +199,7 @@ TEST_CASE("BROAD 30: a magnet in the room does not drag the estimate", "[online_
 
 TEST_CASE("BROAD 32 through the Estimator in free mode: the magnet's hard iron reaches the heading filter",
           "[online_hard_iron][broad][estimator]") {
-    const auto rows = readBroad("32_disturbed_attached_magnet_1cm.csv");
+    const auto rows = readBroad("32_disturbed_attached_magnet_1cm");
     const Vec3 magnet = referenceHardIron(rows, 42.0, 93.0);
     EstimatorParams params;
     params.stage2.mode = MotionMode::kFree;

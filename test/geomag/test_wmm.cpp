@@ -34,7 +34,7 @@ struct OfficialValue {
 };
 
 std::vector<OfficialValue> readOfficialValues() {
-    std::ifstream in(std::string(MAGHEAD_SHARED_DIR) + "/data/wmm/WMM2025_TEST_VALUES.txt");
+    std::ifstream in(std::string(MAGHEAD_DATA_DIR) + "/wmm/WMM2025_TEST_VALUES.txt");
     REQUIRE(in.good());
     std::vector<OfficialValue> rows;
     std::string line;
@@ -195,9 +195,8 @@ TEST_CASE("A pure axial dipole gives the textbook field", "[geomag]") {
     CHECK(later->north_nt_per_year == Approx(-10.0 * expected_x / 30000.0).epsilon(1e-12));
 }
 
-TEST_CASE("parseCof reads the shared coefficient file exactly as the built-in model", "[geomag]") {
-    const auto parsed =
-        MagneticModel::parseCof(readFile(std::string(MAGHEAD_SHARED_DIR) + "/data/wmm/WMM2025.COF"));
+TEST_CASE("parseCof reads the shipped WMM2025.COF exactly as the built-in model", "[geomag]") {
+    const auto parsed = MagneticModel::parseCof(readFile(std::string(MAGHEAD_DATA_DIR) + "/wmm/WMM2025.COF"));
     REQUIRE(parsed.error.empty());
     REQUIRE(parsed.model.has_value());
     CHECK(parsed.model->releaseDate() == "11/13/2024");

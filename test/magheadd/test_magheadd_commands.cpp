@@ -204,7 +204,7 @@ TEST_CASE("a command is answered while the device is unplugged", "[magheadd][com
 
 TEST_CASE("a serial-to-Ethernet bridge on tcp:// is read like the port, and reconnected when it drops",
           "[magheadd][tcp]") {
-    const std::string capture = std::string(MAGHEAD_SHARED_DIR) + "/data/xsens/einride-1/output.bin";
+    const std::string capture = std::string(MAGHEAD_DATA_DIR) + "/xsens/einride-1/output.bin";
     std::ifstream in(capture, std::ios::binary);
     const std::vector<char> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
     REQUIRE(bytes.size() > 10000);

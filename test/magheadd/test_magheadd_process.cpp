@@ -116,7 +116,7 @@ TEST_CASE("a real capture replays through the daemon as imu_sample_t messages", 
     Collector<maghead::imu_sample_t> imu;
     lcm.subscribe("MAGHEAD_IMU", &Collector<maghead::imu_sample_t>::onMessage, &imu);
 
-    const std::string capture = std::string(MAGHEAD_SHARED_DIR) + "/data/xsens/einride-1/output.bin";
+    const std::string capture = std::string(MAGHEAD_DATA_DIR) + "/xsens/einride-1/output.bin";
     // Paced by the device clock (about 1 s): a burst faster than that would overrun UDP buffers.
     ChildProcess daemon(binPath("magheadd"),
                         {"-c", config, "--device", "file:" + capture, "--lcm-url", kLcmUrl});

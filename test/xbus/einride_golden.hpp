@@ -1,5 +1,5 @@
 #pragma once
-// Reader for einride/xsens-go's golden text format (../shared/data/xsens/*/output.golden):
+// Reader for einride/xsens-go's golden text format (data/xsens/*/output.golden):
 // messages separated by blank lines; each item is a "Name(Options):" line followed by indented
 // "  value" or "  Key:value" lines.
 

@@ -148,7 +148,7 @@ std::size_t checkMessage(const std::vector<GoldenItem>& golden, const JsonValue&
 TEST_CASE("maghead-dump reproduces every golden value of the real captures", "[xbus][dump][real]") {
     for (const char* capture : {"einride-1", "einride-2", "einride-4"}) {
         INFO("capture " << capture);
-        const std::string dir = std::string(MAGHEAD_SHARED_DIR) + "/data/xsens/" + capture;
+        const std::string dir = std::string(MAGHEAD_DATA_DIR) + "/xsens/" + capture;
         const auto golden = maghead::xbus::test::readGolden(dir + "/output.golden");
         for (const std::string& argument : {dir + "/output.bin", std::string("-")}) {
             INFO("argument " << argument);
@@ -175,7 +175,7 @@ TEST_CASE("maghead-dump reproduces every golden value of the real captures", "[x
 
 TEST_CASE("maghead-dump on a damaged stream: replies, junk and a bad frame", "[xbus][dump]") {
     using namespace maghead::xbus;
-    const std::string dir = std::string(MAGHEAD_SHARED_DIR) + "/data/xsens/einride-1";
+    const std::string dir = std::string(MAGHEAD_DATA_DIR) + "/xsens/einride-1";
     auto capture = maghead::xbus::test::readBinary(dir + "/output.bin");
     std::vector<unsigned char> stream = {'j', 'u', 'n', 'k'};
     const std::uint8_t period[] = {error_code::kPeriodOutOfRange};

@@ -502,7 +502,7 @@ std::size_t countItems(const MtData2& m) {
 TEST_CASE("real captures decode exactly as einride/xsens-go does", "[xbus][mtdata2][real]") {
     for (const char* capture : {"einride-1", "einride-2", "einride-4"}) {
         INFO("capture " << capture);
-        const std::string dir = std::string(MAGHEAD_SHARED_DIR) + "/data/xsens/" + capture;
+        const std::string dir = std::string(MAGHEAD_DATA_DIR) + "/xsens/" + capture;
         const auto stream = maghead::xbus::test::readBinary(dir + "/output.bin");
         const auto golden = maghead::xbus::test::readGolden(dir + "/output.golden");
         REQUIRE(golden.size() == 100);

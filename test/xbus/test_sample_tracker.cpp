@@ -97,7 +97,7 @@ TEST_CASE("a restart is a discontinuity and time stays monotonic", "[xbus][track
 }
 
 TEST_CASE("real capture: GNSS messages are out of order, nothing is lost", "[xbus][tracker][real]") {
-    const std::string dir = std::string(MAGHEAD_SHARED_DIR) + "/data/xsens/einride-1";
+    const std::string dir = std::string(MAGHEAD_DATA_DIR) + "/xsens/einride-1";
     const auto frames =
         maghead::xbus::test::frameAll(maghead::xbus::test::readBinary(dir + "/output.bin"), 0);
     REQUIRE(frames.size() == 100);
