@@ -71,7 +71,13 @@ def run_ours(rec, offline_binary, out_dir, mode="free", mag_unit="uT"):
     declination is given). Cost: the figure maghead-offline prints itself ('N ns/sample' or
     'N us per sample'), else its wall time over the sample count, said so."""
     out_csv = Path(out_dir) / f"{rec.name}.maghead.csv"
-    command = [str(offline_binary), "--csv", str(rec.path), "--mag-unit", mag_unit, "--frame", "enu",
+    # maghead-offline reads CSV: a column file (data/broad) is written out as one for the run.
+    in_csv = Path(rec.path)
+    written = None
+    if in_csv.suffix != ".csv":
+        written = in_csv = Path(out_dir) / f"{rec.name}.input.csv"
+        recordings.write_csv(rec, in_csv)
+    command = [str(offline_binary), "--csv", str(in_csv), "--mag-unit", mag_unit, "--frame", "enu",
                "--mode", mode, "--out", str(out_csv)]
     # MAGHEAD_EVAL_OURS_ARGS: more maghead-offline options for every recording (e.g. --config
     # FILE with tuning keys), for experiments; the table then says so.
@@ -79,6 +85,8 @@ def run_ours(rec, offline_binary, out_dir, mode="free", mag_unit="uT"):
     start = time.perf_counter()
     proc = subprocess.run(command, capture_output=True, text=True)
     wall = time.perf_counter() - start
+    if written is not None:
+        written.unlink()
     if proc.returncode != 0:
         raise RuntimeError(f"{' '.join(command)} failed ({proc.returncode}):\n{proc.stderr.strip()}")
     names, data = recordings.read_columns(out_csv)

@@ -1,4 +1,4 @@
-"""Quaternion helpers and the heading error metric of shared/data/README.md.
+"""Quaternion helpers and the heading error metric of data/README.md.
 
 Quaternions are numpy arrays [..., 4] in the order [w, x, y, z], Hamilton product, and rotate
 sensor-frame vectors into the reference frame (ENU here).

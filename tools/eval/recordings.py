@@ -1,4 +1,5 @@
-"""Reader of the interchange CSV (shared/data/README.md):
+"""Reader of the recordings: the interchange CSV (data/README.md), and the same columns in the
+project's column files (data/broad/*.cols.xz, read by tools/data/colfile.py):
 
     t_s,gyr_x,gyr_y,gyr_z,acc_x,acc_y,acc_z,mag_x,mag_y,mag_z,ref_qw,ref_qx,ref_qy,ref_qz,moving
 
@@ -7,10 +8,16 @@ into ENU aligned with magnetic north (nan where tracking was lost); lines starti
 comments. Columns are found by name.
 """
 
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "data"))
+import colfile  # noqa: E402  (tools/data: the one Python reader of the column files)
+
+COLUMN_FILE_SUFFIX = ".cols.xz"
 
 REQUIRED_COLUMNS = ["t_s", "gyr_x", "gyr_y", "gyr_z", "acc_x", "acc_y", "acc_z", "mag_x", "mag_y", "mag_z",
                     "ref_qw", "ref_qx", "ref_qy", "ref_qz", "moving"]
@@ -58,18 +65,34 @@ def read_columns(path):
 
 
 def load(path):
+    """A recording from an interchange CSV or a column file (.cols.xz)."""
     path = Path(path)
-    names, data = read_columns(path)
+    if path.name.endswith(COLUMN_FILE_SUFFIX):
+        table = colfile.read(path)
+        names = table.names
+        col = {name: np.asarray(values, dtype=np.float64) for name, values in zip(names, table.columns)}
+        name = path.name[:-len(COLUMN_FILE_SUFFIX)]
+    else:
+        names, data = read_columns(path)
+        col = {name: data[:, names.index(name)] for name in names}
+        name = path.stem
     missing = [c for c in REQUIRED_COLUMNS if c not in names]
     if missing:
         raise ValueError(f"{path}: missing columns {', '.join(missing)}")
-    col = {name: data[:, names.index(name)] for name in names}
 
     def stack(*columns):
         return np.ascontiguousarray(np.stack([col[c] for c in columns], axis=1))
 
     return Recording(
-        name=path.stem, path=path, t=col["t_s"],
+        name=name, path=path, t=col["t_s"],
         gyr=stack("gyr_x", "gyr_y", "gyr_z"), acc=stack("acc_x", "acc_y", "acc_z"),
         mag=stack("mag_x", "mag_y", "mag_z"), q_ref=stack("ref_qw", "ref_qx", "ref_qy", "ref_qz"),
         moving=col["moving"].astype(int))
+
+
+def write_csv(rec, path):
+    """The recording as an interchange CSV (what maghead-offline reads): t_s to the double it is,
+    the other columns to 9 significant digits (a float32 reads back to itself), NaN as nan."""
+    data = np.column_stack([rec.t, rec.gyr, rec.acc, rec.mag, rec.q_ref, rec.moving])
+    np.savetxt(path, data, delimiter=",", header=",".join(REQUIRED_COLUMNS), comments="",
+               fmt=["%.17g"] + ["%.9g"] * 13 + ["%d"])
