@@ -1,7 +1,7 @@
 #pragma once
 // The simulator's text outputs, formatted into a caller's buffer (no I/O, no heap):
 // - the truth CSV (what accuracy is measured against), one row per sample;
-// - the CSV interchange format of ../shared/data/README.md (as the BROAD recordings), so that
+// - the CSV interchange format of data/README.md (as the BROAD recordings), so that
 //   offline tools read simulated and recorded data the same way.
 
 #include <cstddef>

@@ -37,7 +37,7 @@ Output (one of; default stdout):
   --out2 FILE           two-imu: the second IMU's stream (default FILE.imu2; with --pty a
                         second pty is created and printed on the next line)
   --truth FILE          truth CSV (t_s, heading_deg, q_nb, roll, pitch, static, disturbed, ...)
-  --csv FILE            the CSV interchange format of shared/data/README.md (mag in uT)
+  --csv FILE            the CSV interchange format of data/README.md (mag in uT)
   --fast                as fast as possible (default: real time). With --pty, the scenario
                         advances as fast as the reader takes the data while it is measuring
   --speed X             X times real time (default 1), paced: a fast-forward a host keeps up with
@@ -136,8 +136,7 @@ Options parse(int argc, char** argv) {
         else if (arg == "--speed") {
             o.speed = std::strtod(value(), nullptr);
             if (!(o.speed > 0.0 && o.speed <= 1000.0)) die("--speed takes a factor between 0 and 1000");
-        }
-        else if (arg == "--scenario") {
+        } else if (arg == "--scenario") {
             try {
                 o.sim.scenario = parseScenario(value());
             } catch (const std::invalid_argument& e) {
@@ -377,7 +376,8 @@ int run(const Options& o) {
         const double t = frame.truth.t_s;
         const bool measuring = devices[0]->mode() == DeviceMode::measurement;
         if (!o.fast || (o.pty && !measuring))
-            std::this_thread::sleep_until(start + std::chrono::duration<double>(t / (o.fast ? 1.0 : o.speed)));
+            std::this_thread::sleep_until(start +
+                                          std::chrono::duration<double>(t / (o.fast ? 1.0 : o.speed)));
         if (m.unplug_at_s >= 0.0 && !unplugged && t >= m.unplug_at_s) {
             unplugged = true;
             for (Port& port : ports) port.close();
