@@ -218,7 +218,12 @@ def _format(value, kind):
         return "nan"
     if kind == "d":
         return repr(value)
-    return "%.9g" % value  # enough digits for float32 to read back to the same value
+    # The shortest of 6 to 9 significant digits that reads back to the same float32 (9 always do).
+    for digits in (6, 7, 8):
+        text = "%.*g" % (digits, value)
+        if struct.unpack("<f", struct.pack("<f", float(text)))[0] == value:
+            return text
+    return "%.9g" % value
 
 
 def write_csv(table, path):
