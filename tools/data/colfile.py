@@ -45,8 +45,8 @@ MAGIC = b"MAGHCOLS"
 VERSION = 1
 TYPE_SIZE = {"f": 4, "d": 8}
 QUIET_NAN = {"f": struct.pack("<f", float("nan")), "d": struct.pack("<d", float("nan"))}
-# Columns kept as float64 in the BROAD files: the time stamps (s, printed to 1 us in the CSVs, which
-# float32 would round to 15 us at 200 s).
+# Columns kept as float64 in the BROAD files: the time stamps (s, printed to 1 us in the CSVs, where
+# float32 has steps of 15 us at 200 s).
 BROAD_DOUBLE_COLUMNS = ("t_s",)
 
 
