@@ -197,6 +197,11 @@ bool EstimatorPipeline::fillCalibration(const QueuedSample& sample, const estima
             std::max(0.0, mean_sq - 2.0 * result.hard_iron.dot(mean) + result.hard_iron.squaredNorm()));
     }
     report.field_norm_reference = intensity;
+    report.poses_done = static_cast<std::int8_t>(std::min(procedure.posesCounted(), 127));
+    report.poses_required = static_cast<std::int8_t>(std::min(procedure.params().min_poses, 127));
+    report.hold_elapsed_s = procedure.holdTime();
+    report.hold_required_s = procedure.params().hold_s;
+    report.interrupted_holds = procedure.interruptedHolds();
     if (changed) report.message = procedure.instruction();  // allocates, but only on a change
     last_reported_state_ = state;
     last_reported_axis_ = axis;

@@ -53,6 +53,7 @@ void CalibrationProcedure::reset() {
     failure_ = CalibrationFailure::kNone;
     requested_axis_ = 2;
     pose_count_ = 0;
+    interrupted_holds_ = 0;
     hold_time_ = 0.0;
     elapsed_ = 0.0;
     last_time_us_ = 0;
@@ -78,20 +79,55 @@ bool CalibrationProcedure::poseIsNew(const Vec3& up) const {
     return true;
 }
 
+const char* describe(CalibrationFailure failure) {
+    switch (failure) {
+        case CalibrationFailure::kNone:
+            return "no failure";
+        case CalibrationFailure::kTimeout:
+            return "not done in time: hold each pose still for the whole hold, then turn to the pose named";
+        case CalibrationFailure::kMovedDuringHold:
+            return "the device moved during a hold";
+        case CalibrationFailure::kHardIronTooLarge:
+            return "the hard iron found is larger than the field allows: move the IMU away from magnets and "
+                   "steel, or check the magnetometer";
+        case CalibrationFailure::kFieldOutOfBounds:
+            return "the field measured is far from the expected one: a disturbance nearby, or a wrong "
+                   "geomagnetic setting";
+        case CalibrationFailure::kAccBiasTooLarge:
+            return "the accelerometer bias found is too large: was the device really still and level?";
+        case CalibrationFailure::kGyrBiasTooLarge:
+            return "the gyro bias found is too large: was the device really still?";
+    }
+    return "unknown failure";
+}
+
+Vec3 upDirection(int pose) {
+    Vec3 up = Vec3::Zero();
+    up[pose % 3] = pose < 3 ? 1.0 : -1.0;
+    return up;
+}
+
 std::string CalibrationProcedure::instruction() const {
-    const char* axis = requested_axis_ == 0 ? "x" : requested_axis_ == 1 ? "y" : "z";
+    const int pose = requested_axis_;
+    const std::string axis = std::string(pose % 3 == 0   ? "x"
+                                         : pose % 3 == 1 ? "y"
+                                                         : "z") +
+                             " axis" + (pose < 3 ? " up" : " down");
+    const std::string count = " (pose " + std::to_string(pose_count_ + 1) + " of at least " +
+                              std::to_string(params_.min_poses) + ")";
     switch (step_) {
         case CalibrationStep::kHoldStill:
-            return std::string("hold the device still with its ") + axis + " axis up";
+            return (interrupted_holds_ > 0 ? "the device moved: " : "") +
+                   std::string("hold the device still with its ") + axis + count;
         case CalibrationStep::kHolding:
-            return "keep still (" + std::to_string(static_cast<int>(hold_time_)) + " of " +
-                   std::to_string(static_cast<int>(params_.hold_s)) + " s)";
+            return "keep still for " + std::to_string(static_cast<int>(std::ceil(params_.hold_s))) + " s" +
+                   count;
         case CalibrationStep::kTurn:
-            return std::string("turn the device so that its ") + axis + " axis points up";
+            return "pose done: turn the device so that its " + axis + count;
         case CalibrationStep::kDone:
             return "calibration done";
         case CalibrationStep::kFailed:
-            return std::string("calibration failed: ") + toString(failure_);
+            return describe(failure_);
     }
     return "";
 }
@@ -132,8 +168,19 @@ void CalibrationProcedure::finishPose(const Vec3& up) {
         checkResult();
         return;
     }
-    requested_axis_ = filter_.weakestAxis();
+    requested_axis_ = nextPose();
     setStep(CalibrationStep::kTurn);
+}
+
+int CalibrationProcedure::nextPose() const {
+    // The axis whose hard iron is least known first, pointing up, then the others; a direction
+    // already held is no new pose (it would never count), so then the same axes pointing down.
+    const int weakest = filter_.weakestAxis();
+    const int order[6] = {weakest,     (weakest + 1) % 3,     (weakest + 2) % 3,
+                          weakest + 3, (weakest + 1) % 3 + 3, (weakest + 2) % 3 + 3};
+    for (const int pose : order)
+        if (poseIsNew(upDirection(pose))) return pose;
+    return weakest;
 }
 
 CalibrationStep CalibrationProcedure::update(const ImuSample& sample, bool at_rest) {
@@ -162,8 +209,13 @@ CalibrationStep CalibrationProcedure::update(const ImuSample& sample, bool at_re
             break;
         case CalibrationStep::kHolding:
             if (!at_rest) {
+                // A bump pauses the hold; more than max_interruption_s of motion starts this pose
+                // over (only the timeout ends the run).
                 interruption_ += dt;
-                if (interruption_ > params_.max_interruption_s) fail(CalibrationFailure::kMovedDuringHold);
+                if (interruption_ > params_.max_interruption_s) {
+                    ++interrupted_holds_;
+                    setStep(CalibrationStep::kHoldStill);
+                }
                 break;
             }
             interruption_ = 0.0;

@@ -21,7 +21,7 @@ enum class CalibrationStep : std::uint8_t {
 enum class CalibrationFailure : std::uint8_t {
     kNone = 0,
     kTimeout = 1,           ///< not good enough within timeout_s
-    kMovedDuringHold = 2,   ///< the device moved before the hold had lasted hold_s
+    kMovedDuringHold = 2,   ///< no longer a failure: a hold that is interrupted starts over
     kHardIronTooLarge = 3,  ///< |b_hi| above max_hard_iron_rel of the field
     kFieldOutOfBounds = 4,  ///< learnt intensity too far from the expected one
     kAccBiasTooLarge = 5,   ///< |b_a| above max_acc_bias
@@ -29,6 +29,10 @@ enum class CalibrationFailure : std::uint8_t {
 };
 const char* toString(CalibrationStep step);
 const char* toString(CalibrationFailure failure);
+/// The failure in plain words for the person, with what to do.
+const char* describe(CalibrationFailure failure);
+/// The up direction of a pose in the sensor frame: 0, 1, 2 for x, y, z up; 3, 4, 5 for them down.
+Vec3 upDirection(int pose);
 
 /// The calibration procedure on top of stage 1: one explicit state machine (ArduPilot's
 /// lesson), one function (setStep / fail) that changes the status, each failure named.
@@ -38,14 +42,15 @@ const char* toString(CalibrationFailure failure);
 /// of it). It is done when at least min_poses poses are counted and every hard-iron std is
 /// below good_enough_rel of the field; then the result is checked against sane bounds.
 struct CalibrationProcedureParams {
-    double hold_s = 30.0;              ///< s, static time per pose. Default 30 (the paper: 120)
-    double max_interruption_s = 1.0;   ///< s, a motion this short pauses a hold; longer fails it. Default 1
-    int min_poses = 3;                 ///< Default 3
-    double min_pose_separation = 0.7;  ///< rad (40 deg) between up directions. Default 0.7
-    double timeout_s = 900.0;          ///< s, from the first sample. Default 900
-    double good_enough_rel = 0.001;    ///< hard-iron std per axis, fraction of F. Default 0.001
-    double max_hard_iron_rel = 10.0;   ///< |b_hi| / F at most. Default 10
-    double expected_intensity = 0.0;   ///< mag units; <= 0: not checked. Default 0
+    double hold_s = 30.0;  ///< s, static time per pose. Default 30 (the paper: 120)
+    double max_interruption_s =
+        1.0;            ///< s, a motion this short pauses a hold; longer starts the pose over. Default 1
+    int min_poses = 3;  ///< Default 3
+    double min_pose_separation = 0.7;      ///< rad (40 deg) between up directions. Default 0.7
+    double timeout_s = 900.0;              ///< s, from the first sample. Default 900
+    double good_enough_rel = 0.001;        ///< hard-iron std per axis, fraction of F. Default 0.001
+    double max_hard_iron_rel = 10.0;       ///< |b_hi| / F at most. Default 10
+    double expected_intensity = 0.0;       ///< mag units; <= 0: not checked. Default 0
     double intensity_tolerance_rel = 0.3;  ///< |F_learnt / F_expected - 1| at most. Default 0.3
     double max_acc_bias = 0.5;             ///< m/s^2. Default 0.5
     double max_gyr_bias = 0.1;             ///< rad/s. Default 0.1
@@ -61,9 +66,15 @@ public:
 
     CalibrationStep step() const { return step_; }
     CalibrationFailure failure() const { return failure_; }
-    /// The sensor axis to point up (0 x, 1 y, 2 z) for kHoldStill / kTurn.
+    /// The pose to take next for kHoldStill / kTurn: 0, 1, 2 for the x, y, z axis up, 3, 4, 5 for
+    /// it down (upDirection()). Always a direction not yet held.
     int requestedAxis() const { return requested_axis_; }
     int posesCounted() const { return pose_count_; }
+    /// The up direction (sensor frame, unit) of counted pose i, 0 <= i < posesCounted().
+    const Vec3& countedPoseUp(int i) const { return poses_[i]; }
+    /// Holds that the device's motion interrupted for longer than max_interruption_s.
+    int interruptedHolds() const { return interrupted_holds_; }
+    const CalibrationProcedureParams& params() const { return params_; }
     double holdTime() const { return hold_time_; }
     double elapsed() const { return elapsed_; }
     /// A sentence for the person (allocates: not for the per-sample path).
@@ -83,6 +94,7 @@ private:
     bool poseIsNew(const Vec3& up) const;
     void finishPose(const Vec3& up);
     void checkResult();
+    int nextPose() const;
 
     static constexpr int kMaxPoses = 16;
     CalibrationProcedureParams params_;
@@ -92,6 +104,7 @@ private:
     int requested_axis_ = 2;
     Vec3 poses_[kMaxPoses];
     int pose_count_ = 0;
+    int interrupted_holds_ = 0;
     Vec3 hold_up_ = Vec3::UnitZ();
     double hold_time_ = 0.0;
     double interruption_ = 0.0;

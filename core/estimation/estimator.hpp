@@ -104,7 +104,7 @@ struct EstimatorOutput {
     // Calibration progress (meaningful in kCalibrating and after it).
     CalibrationStep calibration_step = CalibrationStep::kHoldStill;
     CalibrationFailure calibration_failure = CalibrationFailure::kNone;
-    int calibration_axis = 2;         ///< the sensor axis to point up next (0 x, 1 y, 2 z)
+    int calibration_axis = 2;         ///< the pose to take next (CalibrationProcedure::requestedAxis())
     int calibration_poses = 0;        ///< poses counted so far
     double calibration_hold_s = 0.0;  ///< time in the current hold
     /// The procedure ended on this sample (calibration_step says how: kDone or kFailed).

@@ -230,7 +230,9 @@ TEST_CASE("calibration procedure on a simulated session: three poses, then done"
     CHECK(procedure.result().valid);
 }
 
-TEST_CASE("calibration procedure fails when the device moves during a hold", "[estimation][sim]") {
+TEST_CASE(
+    "calibration procedure starts a hold over when the device moves before it is done, and does not fail",
+    "[estimation][sim]") {
     sim::SimParams params;
     params.scenario = sim::Scenario::calibration;
     params.calibration.hold_s = 10.0;  // shorter than the procedure's 30 s holds
@@ -244,8 +246,47 @@ TEST_CASE("calibration procedure fails when the device moves during a hold", "[e
         detector.setGyroBiasKnown(f.initialized() && f.gyrBiasStd().maxCoeff() < 1e-3);
         procedure.update(s, detector.update(s.acc, s.gyr - f.gyrBias(), simulator.samplePeriod()));
     }
-    CHECK(procedure.step() == CalibrationStep::kFailed);
-    CHECK(procedure.failure() == CalibrationFailure::kMovedDuringHold);
+    // Every 10 s hold was cut short by the turn to the next pose: each started over, none counted,
+    // and the run waits for a pose held long enough (only the timeout would end it).
+    CHECK(procedure.step() != CalibrationStep::kFailed);
+    CHECK(procedure.failure() == CalibrationFailure::kNone);
+    CHECK(procedure.posesCounted() == 0);
+    CHECK(procedure.interruptedHolds() >= 2);
+}
+
+TEST_CASE("calibration procedure asks only for poses not yet held, up then down", "[estimation][sim]") {
+    // Three poses are counted (x, y, z up) but the hard iron is asked to be more precise than they
+    // give: the next pose must be a new one, so an axis pointing down.
+    sim::SimParams params;
+    params.scenario = sim::Scenario::calibration;
+    params.calibration.hold_s = 45.0;
+    sim::Simulator simulator(params);
+    StaticDetector detector;
+    CalibrationProcedureParams procedure_params;
+    procedure_params.good_enough_rel = 1e-9;  // never precise enough
+    CalibrationProcedure procedure(procedure_params);
+    sim::Frame frame;
+    std::vector<int> asked;
+    const double min_cos = std::cos(procedure_params.min_pose_separation);
+    while (simulator.next(frame)) {
+        const ImuSample& s = frame.imu[0].sample;
+        const HardIronFilter& f = procedure.filter();
+        detector.setGyroBiasKnown(f.initialized() && f.gyrBiasStd().maxCoeff() < 1e-3);
+        procedure.update(s, detector.update(s.acc, s.gyr - f.gyrBias(), simulator.samplePeriod()));
+        if (procedure.step() != CalibrationStep::kTurn ||
+            (!asked.empty() && asked.back() == procedure.requestedAxis()))
+            continue;
+        asked.push_back(procedure.requestedAxis());
+        // What is asked for is a direction away from every pose held so far.
+        const Vec3 up = upDirection(procedure.requestedAxis());
+        for (int i = 0; i < procedure.posesCounted(); ++i) {
+            INFO("asked pose " << procedure.requestedAxis() << " against held pose " << i);
+            CHECK(up.dot(procedure.countedPoseUp(i)) < min_cos);
+        }
+    }
+    REQUIRE(procedure.posesCounted() == 3);
+    REQUIRE(asked.size() == 3);  // after each of the three poses
+    CHECK(asked.back() >= 3);    // all three axes were up once: the fourth pose points one down
 }
 
 TEST_CASE("calibration procedure times out", "[estimation][sim]") {

@@ -58,8 +58,14 @@ public:
     }
 
     void publish(std::int8_t state, std::int8_t axis, double progress_x, double progress_y, double progress_z,
-                 const std::string& message) {
+                 const std::string& message, int poses_done = 0, double hold_elapsed_s = 0.0,
+                 int interrupted_holds = 0) {
         calibration_t c{};
+        c.poses_done = static_cast<std::int8_t>(poses_done);
+        c.poses_required = 3;
+        c.hold_elapsed_s = hold_elapsed_s;
+        c.hold_required_s = 30.0;
+        c.interrupted_holds = interrupted_holds;
         c.utime = 1'765'000'000'000'000;
         c.device_id = kDeviceId;
         c.state = state;
@@ -180,12 +186,11 @@ TEST_CASE("calibrate exits 1 on FAILED with the daemon's reason and does not ask
           "[tools][calibrate]") {
     TestDirectory directory("calibrate-failed");
     ScriptedDaemon daemon("MAGHEAD_");
-    ChildProcess tool(
-        {kCalibrate, "--lcm-url", kUrl, "--procedure", "poses", "--save", directory.path + "/c.yaml"});
+    ChildProcess tool({kCalibrate, "--lcm-url", kUrl, "--save", directory.path + "/c.yaml"});
     const command_t* start = daemon.waitForCommand(command_t::CMD_START_CALIBRATION, 5s);
     INFO(tool.transcript());
     REQUIRE(start != nullptr);
-    CHECK(start->argument == "poses");
+    CHECK(start->argument == "three-axis");
     CHECK(start->device_id == 0);
     using S = calibration_t;
     daemon.publish(S::STATE_WAIT_STATIC, S::AXIS_NONE, 0, 0, 0, "pose 1 of 6");
@@ -197,6 +202,9 @@ TEST_CASE("calibrate exits 1 on FAILED with the daemon's reason and does not ask
     CHECK(*exit_code == 1);
     CHECK(contains(tool.out(), ">> hold the device still in the next pose"));
     CHECK(contains(tool.out(), "calibration failed: the X axis was never observed: too few poses"));
+    // The reason once, not "calibration failed: calibration failed: ..." nor again as magheadd's line.
+    CHECK_FALSE(contains(tool.out(), "magheadd: the X axis was never observed"));
+    CHECK_FALSE(contains(tool.out(), ">> calibration failed"));
     daemon.drain(200ms);
     CHECK(daemon.count(command_t::CMD_SAVE_CALIBRATION) == 0);
 }
@@ -248,7 +256,8 @@ TEST_CASE("calibrate without an answering daemon resends START, then aborts at t
 
 TEST_CASE("calibrate refuses a bad command line with exit 2", "[tools][calibrate]") {
     const std::vector<std::pair<std::vector<std::string>, std::string>> cases = {
-        {{"--procedure", "figure-eight"}, "--procedure: 'figure-eight' is neither 'three-axis' nor 'poses'"},
+        {{"--procedure", "figure-eight"}, "--procedure: 'figure-eight': magheadd has only 'three-axis'"},
+        {{"--procedure", "poses"}, "--procedure: 'poses': magheadd has only 'three-axis'"},
         {{"--device-id", "xyz"}, "--device-id: 'xyz' is not a hexadecimal device id"},
         {{"--timeout"}, "--timeout needs a value"},
         {{"--save", "a.yaml", "--save-default"}, "--save and --save-default exclude each other"},
@@ -263,4 +272,38 @@ TEST_CASE("calibrate refuses a bad command line with exit 2", "[tools][calibrate
         CHECK(*exit_code == 2);
         CHECK(contains(tool.err(), expected));
     }
+}
+
+TEST_CASE("calibrate gives up at once when no magheadd answers, and says what to check",
+          "[tools][calibrate]") {
+    ScriptedDaemon daemon("MAGHEAD_");  // receives, never answers
+    ChildProcess tool({kCalibrate, "--lcm-url", kUrl, "--timeout", "600", "--answer-timeout", "1"});
+    const auto exit_code = tool.waitExit(10s);
+    INFO(tool.transcript());
+    REQUIRE(exit_code.has_value());
+    CHECK(*exit_code == 4);
+    CHECK(contains(tool.out(),
+                   "no answer from magheadd on MAGHEAD_CALIBRATION within 1 s: is it running, with the "
+                   "same --lcm-url and --channel-prefix?"));
+}
+
+TEST_CASE("calibrate counts the hold down, names a pose pointing down, and says when a hold started over",
+          "[tools][calibrate]") {
+    ScriptedDaemon daemon("MAGHEAD_");
+    ChildProcess tool({kCalibrate, "--lcm-url", kUrl, "--timeout", "30"});
+    REQUIRE(daemon.waitForCommand(command_t::CMD_START_CALIBRATION, 5s) != nullptr);
+    using S = calibration_t;
+    daemon.publish(S::STATE_HOLDING, S::AXIS_Z, 0, 0, 0, "", 0, 1.2);
+    daemon.publish(S::STATE_HOLDING, S::AXIS_Z, 0, 0, 0, "", 0, 12.7);
+    daemon.publish(S::STATE_WAIT_STATIC, S::AXIS_Z, 0, 0, 0, "", 0, 0.0, 1);
+    daemon.publish(S::STATE_MOVE, S::AXIS_Y_DOWN, 0, 0, 0, "", 3, 0.0, 1);
+    daemon.publish(S::STATE_ABORTED, S::AXIS_NONE, 0, 0, 0, "aborted by command", 3);
+    const auto exit_code = tool.waitExit(5s);
+    INFO(tool.transcript());
+    REQUIRE(exit_code.has_value());
+    CHECK(*exit_code == 3);
+    CHECK(contains(tool.out(), "  pose 1 of 3: held 1 of 30 s ["));
+    CHECK(contains(tool.out(), "  pose 1 of 3: held 12 of 30 s ["));
+    CHECK(contains(tool.out(), "(1 hold(s) started over: the device moved)"));
+    CHECK(contains(tool.out(), ">> this pose is done: turn the device so that its Y axis points down"));
 }

@@ -67,6 +67,12 @@ std::string_view axisName(std::int8_t axis) {
             return "Y";
         case calibration_t::AXIS_Z:
             return "Z";
+        case calibration_t::AXIS_X_DOWN:
+            return "X down";
+        case calibration_t::AXIS_Y_DOWN:
+            return "Y down";
+        case calibration_t::AXIS_Z_DOWN:
+            return "Z down";
         default:
             return "";
     }

@@ -32,7 +32,8 @@ constexpr const char* kUsage =
     "\n"
     "  --lcm-url URL            LCM provider (default udpm://239.255.76.67:7667?ttl=0)\n"
     "  --channel-prefix P       channel prefix of the daemon (default MAGHEAD_)\n"
-    "  --procedure NAME         three-axis (default) or poses\n"
+    "  --procedure NAME         three-axis (the default, and the only one magheadd has)\n"
+    "  --answer-timeout S       give up when no magheadd answers within S seconds (default 5)\n"
     "  --device-id HEX          the device to calibrate (default 0: whichever magheadd has)\n"
     "  --timeout S              give up (and abort the run) after S seconds (default 600, 0 = never)\n"
     "  --save FILE              when done, ask magheadd to save the result to FILE\n"
@@ -57,27 +58,41 @@ struct CalibrateOptions {
     std::string procedure = "three-axis";
     std::int64_t device_id = 0;
     double timeout_s = 600.0;
+    double answer_timeout_s = 5.0;
     std::string save_path;
     bool save_default = false;
     bool help = false;
 };
 
+/// The pose named by axis_up: "X axis pointing up", "Y axis points down"; empty for none.
+std::string poseWords(std::int8_t axis_up, bool present = true) {
+    const std::string axis(axisName(axis_up));
+    if (axis.empty()) return {};
+    const bool down = axis_up >= calibration_t::AXIS_X_DOWN;
+    return axis.substr(0, 1) + " axis " + (present ? "pointing " : "points ") + (down ? "down" : "up");
+}
+
+bool isFinalState(std::int8_t state) {
+    return state == calibration_t::STATE_DONE || state == calibration_t::STATE_FAILED ||
+           state == calibration_t::STATE_ABORTED;
+}
+
 /// The instruction for the person, in plain words.
 std::string instruction(const calibration_t& c) {
-    const std::string axis(axisName(c.axis_up));
+    const std::string pose = poseWords(c.axis_up);
     switch (c.state) {
         case calibration_t::STATE_IDLE:
             return "magheadd reports no calibration running";
         case calibration_t::STATE_WAIT_STATIC:
-            return axis.empty() ? "hold the device still in the next pose"
-                                : "hold the device with its " + axis + " axis pointing up and keep still";
+            return pose.empty() ? "hold the device still in the next pose"
+                                : "hold the device with its " + pose + " and keep still";
         case calibration_t::STATE_HOLDING:
-            return axis.empty() ? "keep still: measuring this pose"
-                                : "keep still: measuring with the " + axis + " axis pointing up";
+            return pose.empty() ? "keep still: measuring this pose"
+                                : "keep still: measuring with the " + pose;
         case calibration_t::STATE_MOVE:
-            return axis.empty()
+            return pose.empty()
                        ? "this pose is done: turn the device to a new pose"
-                       : "this pose is done: turn the device so that its " + axis + " axis points up";
+                       : "this pose is done: turn the device so that its " + poseWords(c.axis_up, false);
         case calibration_t::STATE_DONE:
             return "calibration done";
         case calibration_t::STATE_FAILED:
@@ -106,6 +121,25 @@ std::string progressLine(const calibration_t& c) {
                       std::string(kBarCells - cells, '-').c_str(), percent);
         line += text;
     }
+    return line;
+}
+
+/// Where the person is in the procedure: poses held, and the hold's count in whole seconds.
+std::string poseLine(const calibration_t& c) {
+    char text[160];
+    const int required = std::max<int>(c.poses_required, 1);
+    if (c.state == calibration_t::STATE_HOLDING && c.hold_required_s > 0.0) {
+        const int held = static_cast<int>(std::clamp(c.hold_elapsed_s, 0.0, c.hold_required_s));
+        const int cells = barCells(c.hold_elapsed_s / c.hold_required_s);
+        std::snprintf(text, sizeof text, "  pose %d of %d: held %d of %.0f s [%s%s]", c.poses_done + 1,
+                      required, held, c.hold_required_s, std::string(cells, '#').c_str(),
+                      std::string(kBarCells - cells, '-').c_str());
+    } else {
+        std::snprintf(text, sizeof text, "  poses done %d of %d", c.poses_done, required);
+    }
+    std::string line = text;
+    if (c.interrupted_holds > 0)
+        line += "  (" + std::to_string(c.interrupted_holds) + " hold(s) started over: the device moved)";
     return line;
 }
 
@@ -138,19 +172,27 @@ public:
         }
         last_ = c;
         if (terminal_) {
-            std::string block = progressLine(c) + "\n" + estimateLines(c);
+            std::string block = poseLine(c) + "\n" + progressLine(c) + "\n" + estimateLines(c);
             if (!step_changed && !message_changed && block == last_block_) return;  // nothing new to see
             eraseBlock();
-            if (step_changed) std::printf(">> %s\n", instruction(c).c_str());
-            if (message_changed && !c.message.empty()) std::printf("   magheadd: %s\n", c.message.c_str());
+            if (step_changed && c.state != calibration_t::STATE_FAILED)
+                std::printf(">> %s\n", instruction(c).c_str());
+            if (message_changed && !c.message.empty() && c.state != calibration_t::STATE_FAILED)
+                std::printf("   magheadd: %s\n", c.message.c_str());
             std::fputs(block.c_str(), stdout);
             last_block_ = std::move(block);
-            block_lines_ = 3;
+            block_lines_ = 4;
         } else {
-            if (step_changed) std::printf(">> %s\n", instruction(c).c_str());
-            if (message_changed && !c.message.empty()) std::printf("   magheadd: %s\n", c.message.c_str());
-            if (step_changed || progress_changed) {
-                std::printf("%s\n%s", progressLine(c).c_str(), estimateLines(c).c_str());
+            if (step_changed && c.state != calibration_t::STATE_FAILED)
+                std::printf(">> %s\n", instruction(c).c_str());
+            if (message_changed && !c.message.empty() && c.state != calibration_t::STATE_FAILED)
+                std::printf("   magheadd: %s\n", c.message.c_str());
+            const int held_s = static_cast<int>(c.hold_elapsed_s);
+            const bool hold_counted = c.state == calibration_t::STATE_HOLDING && held_s != last_held_s_;
+            last_held_s_ = held_s;
+            if (step_changed || progress_changed || hold_counted) {
+                std::printf("%s\n%s\n%s", poseLine(c).c_str(), progressLine(c).c_str(),
+                            estimateLines(c).c_str());
             }
         }
         std::fflush(stdout);
@@ -173,6 +215,7 @@ private:
     std::optional<calibration_t> last_;
     int last_cells_[3] = {0, 0, 0};
     int block_lines_ = 0;
+    int last_held_s_ = -1;
     std::string last_block_;
 };
 
@@ -242,11 +285,6 @@ private:
     std::optional<calibration_t> latest_;
 };
 
-bool isFinalState(std::int8_t state) {
-    return state == calibration_t::STATE_DONE || state == calibration_t::STATE_FAILED ||
-           state == calibration_t::STATE_ABORTED;
-}
-
 int run(int argc, const char* const* argv) {
     CalibrateOptions options;
     CommandLine command_line;
@@ -255,6 +293,7 @@ int run(int argc, const char* const* argv) {
     command_line.text("--procedure", &options.procedure);
     command_line.hex("--device-id", &options.device_id);
     command_line.number("--timeout", &options.timeout_s, 0.0, 1e9);
+    command_line.number("--answer-timeout", &options.answer_timeout_s, 0.1, 1e9);
     command_line.text("--save", &options.save_path);
     command_line.flag("--save-default", &options.save_default);
     command_line.flag("--help", &options.help);
@@ -267,8 +306,8 @@ int run(int argc, const char* const* argv) {
         std::fputs(kUsage, stdout);
         return 0;
     }
-    if (options.procedure != "three-axis" && options.procedure != "poses") {
-        std::fprintf(stderr, "maghead-calibrate: --procedure: '%s' is neither 'three-axis' nor 'poses'\n",
+    if (options.procedure != "three-axis") {
+        std::fprintf(stderr, "maghead-calibrate: --procedure: '%s': magheadd has only 'three-axis'\n",
                      options.procedure.c_str());
         return kExitUsage;
     }
@@ -321,6 +360,19 @@ int run(int argc, const char* const* argv) {
             calibrator.display().note(text);
             return kExitTimeout;
         }
+        const auto answer_deadline = start + std::chrono::duration_cast<Clock::duration>(
+                                                 std::chrono::duration<double>(options.answer_timeout_s));
+        if (!calibrator.heard() && now >= answer_deadline) {
+            calibrator.sendCommand(command_t::CMD_ABORT_CALIBRATION, "");
+            char text[256];
+            std::snprintf(
+                text, sizeof text,
+                "no answer from magheadd on %s within %g s: is it running, with the same --lcm-url and "
+                "--channel-prefix?",
+                calibration_channel.c_str(), options.answer_timeout_s);
+            calibrator.display().note(text);
+            return kExitTimeout;
+        }
         if (!calibrator.heard() && start_attempts < kStartAttempts && now >= next_start) {
             if (start_attempts == 1) {
                 std::fprintf(stderr, "maghead-calibrate: waiting for magheadd on %s ...\n",
@@ -332,6 +384,7 @@ int run(int argc, const char* const* argv) {
         }
         Clock::time_point wake = options.timeout_s > 0.0 ? deadline : now + std::chrono::hours(1);
         if (!calibrator.heard() && start_attempts < kStartAttempts) wake = std::min(wake, next_start);
+        if (!calibrator.heard()) wake = std::min(wake, answer_deadline);
         const auto wait =
             std::chrono::duration_cast<std::chrono::milliseconds>(wake - now) + std::chrono::milliseconds(1);
         const Wake woke = waitAndHandle(lcm, signals, wait);
