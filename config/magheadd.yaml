@@ -95,13 +95,16 @@ heading:
   # gyr_rest_std: 0.003     # zero-rate observation at rest, rad/s
   # acc_rest_std: 0.3       # accel observation at rest, m/s^2
   # mag_noise_rel: 0.02     # magnetometer noise per sample, fraction of the field
+  # mag_tilt_noise_rel: 0.02  # free mode: the same in the two directions that see only the tilt
   # level_std_deg: 5.73     # vehicle mode: flat-road pseudo-observation, deg
   # free_acc_interval_s: 0.5  # free mode: the accel in motion, averaged in the navigation frame
                             # over this window into one tilt update, s (0 = every sample) ...
   # free_acc_std: 0.03      # ... whose std is this floor, m/s^2, ...
   # free_acc_correlation_s: 0.015  # ... plus the window's own scatter / min(n, window / this), s
-  # free_acc_norm_tolerance: 5.0   # ... of samples with | |f| - g | below this, m/s^2 ...
+  # free_acc_norm_tolerance: 5.0   # ... of windows whose samples all have | |f| - g | below this, m/s^2 ...
   # free_max_rate: 20.0     # ... and the rate below this, rad/s
+  # free_velocity_std: 0.5  # free mode: the accel also integrated into a horizontal velocity,
+                            # held to zero with this std at each window's end, m/s (0 = off)
   # mag_interval_s: 0.02    # magnetometer samples, each gated alone, averaged over this long
                             # into one update, s (0 = every sample)
   # gate_norm: true         # reject a magnetometer sample whose |m| is off the reference ...

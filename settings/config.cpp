@@ -270,6 +270,8 @@ const std::vector<KeySpec>& schema() {
                 0.0, 20.0),
         realKey("heading.free_max_rate", CONFIG_FIELD(estimation.stage2.free_max_rate), 0.0, 50.0),
         realKey("heading.free_acc_interval_s", CONFIG_FIELD(estimation.stage2.free_acc_interval_s), 0.0, 5.0),
+        realKey("heading.free_velocity_std", CONFIG_FIELD(estimation.stage2.free_velocity_std), 0.0, 100.0),
+        realKey("heading.mag_tilt_noise_rel", CONFIG_FIELD(estimation.stage2.mag_tilt_noise_rel), 1e-4, 10.0),
         realKey("heading.mag_interval_s", CONFIG_FIELD(estimation.stage2.mag_interval_s), 0.0, 1.0),
         boolKey("heading.gate_norm", CONFIG_FIELD(estimation.stage2.gate_norm)),
         realKey("heading.gate_norm_rel", CONFIG_FIELD(estimation.stage2.gate_norm_rel), 1e-3, 1.0),

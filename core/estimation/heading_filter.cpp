@@ -13,6 +13,7 @@ namespace maghead::estimation {
 namespace {
 constexpr int kPhi = 0;
 constexpr int kBias = 3;
+constexpr int kVel = 6;
 using Mat33 = Eigen::Matrix<double, 3, 3>;
 using Vec3z = Eigen::Matrix<double, 3, 1>;
 }  // namespace
@@ -82,6 +83,10 @@ void HeadingFilter::initialize(const Quat& q_nb, std::int64_t time_us) {
     P(1, 1) = tilt2;
     P(2, 2) = params_.initial_heading_std * params_.initial_heading_std;
     P.block<3, 3>(kBias, kBias).diagonal().setConstant(params_.initial_bias_std * params_.initial_bias_std);
+    if (usesVelocity())
+        P.block<2, 2>(kVel, kVel)
+            .diagonal()
+            .setConstant(params_.free_velocity_std * params_.free_velocity_std);
 }
 
 Quat HeadingFilter::attitudeTrue() const {
@@ -135,22 +140,32 @@ double HeadingFilter::pitchStd() const {
 
 void HeadingFilter::propagate(const Vec3& gyr_b, double dt) {
     State& s = state_;
-    // P <- F P F^T + Q with F = [[I, A], [0, I]], A = -C dt, blockwise on the 3x3 blocks:
-    // P_ab <- P_ab + A P_bb, P_aa <- P_aa + A P_ba + P_ab(new) A^T, P_bb unchanged.
+    // P <- F P F^T + Q with F = I + E, E = A = -C dt on (phi, bias): first the rows
+    // (F P: phi rows += A bias rows), then the columns ((F P) F^T: phi columns += bias columns A^T).
     Covariance& P = s.P;
     const Mat3 A = -c_nb_ * dt;
-    Mat3 P_ab = P.block<3, 3>(kPhi, kBias);
-    P_ab.noalias() += A.lazyProduct(P.block<3, 3>(kBias, kBias));
-    Mat3 P_aa = P.block<3, 3>(kPhi, kPhi);
-    P_aa.noalias() += A.lazyProduct(P.block<3, 3>(kBias, kPhi));
-    P_aa.noalias() += P_ab.lazyProduct(A.transpose());
-    P.block<3, 3>(kPhi, kPhi) = 0.5 * (P_aa + P_aa.transpose());
-    P.block<3, 3>(kPhi, kBias) = P_ab;
-    P.block<3, 3>(kBias, kPhi) = P_ab.transpose();
+    Eigen::Matrix<double, 3, kStates> rows = P.middleRows<3>(kPhi);
+    rows.noalias() += A.lazyProduct(P.middleRows<3>(kBias));
+    P.middleRows<3>(kPhi) = rows;
+    Eigen::Matrix<double, kStates, 3> cols = P.middleCols<3>(kPhi);
+    cols.noalias() += P.middleCols<3>(kBias).lazyProduct(A.transpose());
+    P.middleCols<3>(kPhi) = cols;
+    if (usesVelocity()) {
+        // The velocity error dv = v_true - v grows with the tilt error: d(dv)/dt = (phi x f_n)_xy,
+        // with f_n ~ -g_n: (-g phi_y, g phi_x) (the accelerometer's level H, negated). F_v = I
+        // + those two rows, applied after F (second order in dt apart from F_v F).
+        const double gdt = params_.gravity * dt;
+        P.row(kVel).noalias() -= gdt * P.row(kPhi + 1);
+        P.row(kVel + 1).noalias() += gdt * P.row(kPhi);
+        P.col(kVel).noalias() -= gdt * P.col(kPhi + 1);
+        P.col(kVel + 1).noalias() += gdt * P.col(kPhi);
+        P.diagonal().tail<2>().array() += params_.free_acc_std * params_.free_acc_std * dt;
+    }
+    P = 0.5 * (P + P.transpose()).eval();
     const double qa = params_.gyr_noise_density * params_.gyr_noise_density * dt;
     const double qb = params_.gyr_bias_walk * params_.gyr_bias_walk * dt;
-    P.diagonal().head<3>().array() += qa;
-    P.diagonal().tail<3>().array() += qb;
+    P.diagonal().segment<3>(kPhi).array() += qa;
+    P.diagonal().segment<3>(kBias).array() += qb;
     setAttitude(s.q_nb * quatFromRotationVector((gyr_b - s.residual_gyr_bias) * dt));
 }
 
@@ -158,6 +173,7 @@ HeadingFilter::State HeadingFilter::injected(const StateVector& dx) const {
     State s = state_;
     s.q_nb = (quatFromRotationVector(dx.segment<3>(kPhi)) * s.q_nb).normalized();
     s.residual_gyr_bias += dx.segment<3>(kBias);
+    s.velocity += dx.segment<2>(kVel);
     return s;
 }
 
@@ -169,6 +185,7 @@ void HeadingFilter::applyUpdate(const KalmanInnovation<kStates, M>& innovation) 
     // [1, dphi/2] * q, normalised once by setAttitude.
     setAttitude(Quat(1.0, 0.5 * dphi.x(), 0.5 * dphi.y(), 0.5 * dphi.z()) * state_.q_nb);
     state_.residual_gyr_bias += dx.template segment<3>(kBias);
+    state_.velocity += dx.template segment<2>(kVel);
     resetAttitudeCovariance<kStates>(state_.P, kPhi, dphi);
     // Residuals waiting in a batch were taken against the attitude before this correction:
     // z = H phi and phi is now phi - dphi, so each loses H dphi (first order).
@@ -263,7 +280,8 @@ MagStatus HeadingFilter::magUpdate(const Vec3& mag_b, double dt) {
     const double dnorm = F > 0.0 ? norm - F : 0.0;
     const double dvert = m_n.z() - field_n_.z();
     const double inflation = vehicle ? params_.mag_disturbance_inflation : 0.0;
-    const Mat33 R = Mat33::Identity() * (sigma * sigma + inflation * (dnorm * dnorm + dvert * dvert));
+    const double variance = sigma * sigma + inflation * (dnorm * dnorm + dvert * dvert);
+    const Mat33 R = magCovariance(variance);
     const Vec3z z = m_n - field_n_;
     // NIS of this sample alone: S = H P_aa H^T + R, on the attitude block (H touches only phi).
     const Mat33 H = skew(field_n_);
@@ -281,15 +299,25 @@ MagStatus HeadingFilter::magUpdate(const Vec3& mag_b, double dt) {
         return MagStatus::kUsed;
     }
     state_.nis_reject_time = 0.0;
-    state_.mag.add(z, R(0, 0));
+    state_.mag.add(z, variance);
     if (!(params_.mag_interval_s > 0.0)) flushMagBatch();
     return MagStatus::kUsed;
+}
+
+Eigen::Matrix3d HeadingFilter::magCovariance(double variance) const {
+    Eigen::Matrix3d R = Eigen::Matrix3d::Identity() * variance;
+    if (params_.mode == MotionMode::kFree) {
+        const double k = params_.mag_tilt_noise_rel / params_.mag_noise_rel;
+        R(0, 0) *= k * k;
+        R(2, 2) *= k * k;
+    }
+    return R;
 }
 
 void HeadingFilter::flushMagBatch() {
     ObservationBatch<3>& batch = state_.mag;
     if (!batch.empty()) {
-        const Mat33 R = Mat33::Identity() * batch.meanVariance();
+        const Mat33 R = magCovariance(batch.meanVariance());
         applyUpdate<3>(innovation<kStates, 3, 3>(state_.P, kPhi, skew(field_n_), R, batch.mean()));
     }
     batch.clear();
@@ -297,13 +325,20 @@ void HeadingFilter::flushMagBatch() {
 
 void HeadingFilter::flushFreeAccWindow() {
     ObservationBatch<2>& window = state_.free_acc;
-    if (!window.empty()) {
+    if (!window.empty() && !state_.free_acc_gross) {
         const double n = static_cast<double>(window.count);
         const double independent = std::min(n, std::max(1.0, window.time / params_.free_acc_correlation_s));
         accLevelUpdate(window.mean(),
                        params_.free_acc_std * params_.free_acc_std + window.spread() / independent);
     }
     window.clear();
+    state_.free_acc_gross = false;
+    if (usesVelocity()) {  // the motion's velocity is bounded: z = 0 - v = dv + v_true, v_true ~ N(0, std^2)
+        const double bound = params_.free_velocity_std;
+        const Eigen::Matrix2d R = Eigen::Matrix2d::Identity() * (bound * bound);
+        const Eigen::Vector2d z = -state_.velocity;
+        applyUpdate<2>(innovation<kStates, 2, 2>(state_.P, kVel, Eigen::Matrix2d::Identity(), R, z));
+    }
 }
 
 MagStatus HeadingFilter::update(const ImuSample& sample, bool at_rest) {
@@ -337,6 +372,11 @@ MagStatus HeadingFilter::update(const ImuSample& sample, bool at_rest) {
         }
         if (sample.has_acc)
             accLevelUpdate((c_nb_ * acc_b).head<2>(), params_.acc_rest_std * params_.acc_rest_std);
+        if (usesVelocity()) {  // at rest the velocity is zero, and known
+            state_.velocity.setZero();
+            state_.P.middleRows<2>(kVel).setZero();
+            state_.P.middleCols<2>(kVel).setZero();
+        }
     } else if (params_.mode == MotionMode::kVehicle) {
         const Eigen::Matrix2d R = Eigen::Matrix2d::Identity() * (params_.level_std * params_.level_std);
         const Eigen::Vector2d z = -predictLevel();
@@ -346,7 +386,12 @@ MagStatus HeadingFilter::update(const ImuSample& sample, bool at_rest) {
         const bool near_gravity = std::abs(acc_b.norm() - params_.gravity) < params_.free_acc_norm_tolerance;
         const bool slow = (gyr_b - state_.residual_gyr_bias).norm() < params_.free_max_rate;
         ObservationBatch<2>& window = state_.free_acc;
-        if (near_gravity && slow) window.add((c_nb_ * acc_b).head<2>(), 0.0);  // R: flushFreeAccWindow
+        const Eigen::Vector2d level = (c_nb_ * acc_b).head<2>();
+        // Every sample goes into the window and the velocity: a mean over some of them is no
+        // longer Delta v / T (flushFreeAccWindow). A gross one drops the whole window.
+        window.add(level, 0.0);  // R: flushFreeAccWindow
+        if (!(near_gravity && slow)) state_.free_acc_gross = true;
+        if (usesVelocity()) state_.velocity += level * dt;
         window.time += dt;
         if (window.time >= params_.free_acc_interval_s) flushFreeAccWindow();
     }

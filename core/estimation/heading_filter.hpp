@@ -31,33 +31,38 @@ enum class MotionMode : std::uint8_t {
 /// by the mounting R_bs: x_b = R_bs (x_s - bias_s).
 ///
 /// Nominal state: q = q_nb [w x y z] (body to NED against MAGNETIC north), residual gyro bias
-/// b_r (rad/s, body). Error state x (6): [phi(0..2), db_r(3..5)], attitude error on the left in
-/// n: C_true = exp([phi x]) C_hat.
+/// b_r (rad/s, body), and in free mode v (m/s, north and east), the horizontal velocity the
+/// accelerometer integrates. Error state x (8): [phi(0..2), db_r(3..5), dv(6..7)], attitude
+/// error on the left in n: C_true = exp([phi x]) C_hat; dv = v_true - v (zero, and unused,
+/// in vehicle mode).
 /// Models (dt from the device clock):
 ///   propagation  q <- q * exp((w_b - b_r) dt);  phi_dot = -C db_r + n_g;  db_r: random walk.
+///                free: v <- v + (C f_b)_xy dt;  dv_dot = (phi x f_n)_xy ~ (-g phi_y, g phi_x)
+///                + n (free_acc_std: what the accelerometer's own error adds).
 ///   static       zero rate  z = w_b - b_r           = db_r + n
 ///                accel      z = f_b - C^T (-g_n)    = C^T [(-g_n) x] phi + n
 ///   always       mag        z = m_b - C^T m_n       = C^T [m_n x] phi + n   (when the gate passes)
 ///   moving       vehicle: level  z = -(C e3)_xy     = -[(C e3) x]_xy phi + n (flat road, std level_std)
 ///                free:    accel: the mean of (C f)_xy over a window of free_acc_interval_s,
-///                         R from the window's own scatter (see free_acc_interval_s).
+///                         R from the window's own scatter (see free_acc_interval_s);
+///                         velocity: z = 0 - v = dv + v_true at the end of each window, R =
+///                         free_velocity_std^2 (the motion's velocity is bounded, see there).
+///                         At rest v is zero, and known: v and its rows of P are zeroed.
 /// The accel and mag residuals are used rotated into n (z_n = C z, H_n = C H = [v x] on phi;
-/// R is isotropic, so unchanged): the same update, with H on three states only; the accel's
-/// down row is zero in H_n and is dropped. test_heading_filter_updates.cpp holds each update
-/// against the textbook one in the body frame.
-/// After each update phi is folded into q (q <- [1, phi/2] * q, normalised), phi reset to zero
-/// and P transformed by G = I + 1/2 [phi x] on the attitude block (consistent reset).
-/// Magnetometer gate (each check can be switched off): norm | |m_b| - F | / F, dip against I,
-/// and NIS against chi2(3). While rejected the gyro carries the heading and P grows, so the
-/// NIS test reopens by itself; a long run of NIS-only rejections with norm and dip fine means
-/// the filter, not the field, is wrong: after nis_lockout_s the heading and the gyro bias (which
-/// drove it off while the gyro carried it) get their initial uncertainty back, uncorrelated, and
-/// the update is made. Forced against the collapsed P, one update would hardly move a heading
-/// tens of degrees off, and the gate would then lock it out for another nis_lockout_s
-/// (test_heading_filter.cpp; BROAD 30 with its gyro scaled by 1.005: 40.8 -> 6.0 deg RMSE).
-/// A disturbance's fading tail passes the gates before it is gone: after a norm or dip
-/// rejection the magnetometer stays out for mag_holdoff_s, and R grows with the field's visible
-/// departure from the reference (mag_disturbance_inflation). test_disturbance_recovery.cpp.
+/// R_n = C R_b C^T, isotropic for the accel; for the mag see mag_tilt_noise_rel): the same
+/// update, with H on three states only; the accel's down row is zero in H_n and is dropped.
+/// test_heading_filter_updates.cpp holds each update against the textbook one in the body frame. After each
+/// update phi is folded into q (q <- [1, phi/2] * q, normalised), phi reset to zero and P transformed by G =
+/// I + 1/2 [phi x] on the attitude block (consistent reset). Magnetometer gate (each check can be switched
+/// off): norm | |m_b| - F | / F, dip against I, and NIS against chi2(3). While rejected the gyro carries the
+/// heading and P grows, so the NIS test reopens by itself; a long run of NIS-only rejections with norm and
+/// dip fine means the filter, not the field, is wrong: after nis_lockout_s the heading and the gyro bias
+/// (which drove it off while the gyro carried it) get their initial uncertainty back, uncorrelated, and the
+/// update is made. Forced against the collapsed P, one update would hardly move a heading tens of degrees
+/// off, and the gate would then lock it out for another nis_lockout_s (test_heading_filter.cpp; BROAD 30 with
+/// its gyro scaled by 1.005: 40.8 -> 6.0 deg RMSE). A disturbance's fading tail passes the gates before it is
+/// gone: after a norm or dip rejection the magnetometer stays out for mag_holdoff_s, and R grows with the
+/// field's visible departure from the reference (mag_disturbance_inflation). test_disturbance_recovery.cpp.
 /// Heading psi = atan2(C[1,0], C[0,0]) (magnetic); true heading = psi + declination.
 /// Hooks: setCalibration() may be called at any time (an online hard-iron estimator feeds it);
 /// setReference() likewise (a WMM update from a new GNSS position).
@@ -72,6 +77,11 @@ struct HeadingFilterParams {
     double acc_rest_std = 0.3;    ///< m/s^2, accel observation at rest (weak: a stop that is not quite one
                                   ///< reads as tilt). Default 0.3
     double mag_noise_rel = 0.02;  ///< magnetometer std per sample, fraction of F. Default 0.02
+    /// Free mode: the magnetometer's std per sample, fraction of F, in the two directions of its
+    /// residual in n that see only the tilt (north and down: with the field in the north-down
+    /// plane, z_n = m_n x phi puts the heading in the east row alone, with phi_x by the dip).
+    /// Equal to mag_noise_rel: isotropic, as before. Vehicle mode: always isotropic. Default 0.02
+    double mag_tilt_noise_rel = 0.02;
     double level_std = 0.1;  ///< rad, flat-road pseudo-observation per sample (vehicle mode). Default 0.1
     /// Free mode, the accelerometer in motion. Over a window of free_acc_interval_s the level
     /// part of the specific force in n, (C f)_xy, is averaged: what the motion adds to gravity
@@ -81,7 +91,12 @@ struct HeadingFilterParams {
     /// about their mean (per axis), n_eff = min(n, window / free_acc_correlation_s) the
     /// window's independent pieces. A still sensor gets R = free_acc_std^2 and a firm tilt;
     /// shaking or fast turns widen R by what they show, so no threshold decides (the hard
-    /// limits below only drop gross samples: a free fall, an impact). This is what VQF's
+    /// limits below drop a window that holds a gross sample: a free fall, an impact).
+    /// Every sample counts: the window's mean of the true level acceleration is Delta v / T,
+    /// which a back and forth brings back toward zero, but a mean over the samples that pass a
+    /// test on their own |f| is not (until 2026-12 samples with ||f| - g| > 5 m/s^2 were left
+    /// out one by one: on BROAD 15, 5 g of back and forth, 37 % of the samples passed, their
+    /// mean read as a tilt that grew to 17 deg, and the heading followed to 50 deg). This is what VQF's
     /// low-pass of the accelerometer in its gyro-integrated frame does, with R from the data.
     /// Limit (as before, and as for any filter that learns the gyro bias from the accelerometer
     /// in motion): a pull fixed in the body, as on a turntable turning steadily with the sensor
@@ -91,11 +106,24 @@ struct HeadingFilterParams {
     /// R = 0.5^2 / n per 20 ms): 0.93/1.19/0.77/1.80/1.07 deg; with this: 0.82/1.29/0.39/2.04/0.98.
     double free_acc_std = 0.03;  ///< m/s^2, the window mean's floor (accel bias, misalignment). Default 0.03
     double free_acc_correlation_s = 0.015;  ///< s, the motion's correlation time for n_eff. Default 0.015
-    double free_acc_norm_tolerance = 5.0;   ///< m/s^2, ||f| - g| beyond which a sample is dropped. Default 5
-    double free_max_rate = 20.0;            ///< rad/s, |w| beyond which a sample is dropped. Default 20
+    double free_acc_norm_tolerance = 5.0;  ///< m/s^2, ||f| - g| beyond which the window is dropped. Default 5
+    double free_max_rate = 20.0;           ///< rad/s, |w| beyond which the window is dropped. Default 20
     /// s, the window (one tilt update per window; the residuals lose what an update in between
     /// corrected, as the magnetometer's). 0: every sample alone, R = free_acc_std^2. Default 0.5
     double free_acc_interval_s = 0.5;
+    /// m/s, free mode: how fast the sensor moves, the bound that keeps the tilt bounded whatever
+    /// the motion does. A window's mean still holds Delta v / T of motion: over 0.5 s, a hand's
+    /// back and forth at 1 to 2 Hz does not cancel (BROAD 15: 25 deg of apparent tilt in the
+    /// median window), and its scatter, which assumes motion that decorrelates within
+    /// free_acc_correlation_s, claims 10 to 16 times less than that. So the accelerometer is
+    /// also integrated into v, and v is held to zero with this std at each window's end: a
+    /// tilt error phi makes v grow as g phi t without bound, a motion's velocity does not
+    /// (VQF's low-pass of the accelerometer in its gyro-integrated frame with tau = 3 s bounds
+    /// it the same way: error ~ v / tau). Handheld and bench motion stays below about 1 m/s:
+    /// 0.5 m/s is its scale, not fitted (0.25, 0.5, 1 and 2 measured, commit message); a
+    /// translation at speed (a car) would read as tilt, v / (g t), which is why vehicle mode
+    /// does without. 0: off (the window alone, as before). Default 0.5
+    double free_velocity_std = 0.5;
     /// s, the magnetometer's batch. Each sample passes its gates (norm, dip, NIS against
     /// the current P) alone and reports kUsed; the accepted residuals (C m - m_n) are averaged
     /// and used as one update with R = sum(sigma_i^2) / n^2 at most this long after the last
@@ -139,7 +167,7 @@ struct HeadingReference {
 
 class HeadingFilter {
 public:
-    static constexpr int kStates = 6;
+    static constexpr int kStates = 8;
     using StateVector = Eigen::Matrix<double, kStates, 1>;
     using Covariance = Eigen::Matrix<double, kStates, kStates>;
 
@@ -147,6 +175,9 @@ public:
         bool initialized = false;
         Quat q_nb = Quat::Identity();           ///< body to NED, magnetic north
         Vec3 residual_gyr_bias = Vec3::Zero();  ///< rad/s, body
+        /// Free mode: m/s, the horizontal velocity in n (north, east) the accelerometer
+        /// integrates, (C f)_xy dt; zero at rest (free_velocity_std).
+        Eigen::Vector2d velocity = Eigen::Vector2d::Zero();
         Covariance P = Covariance::Zero();
         std::int64_t last_time_us = 0;
         double nis_reject_time = 0.0;  ///< s of consecutive NIS-only rejections
@@ -154,6 +185,7 @@ public:
         MagStatus disturbed_reason = MagStatus::kRejectedNorm;  ///< that rejection's reason
         /// Free mode: accel samples not yet used (free_acc_interval_s), (C f)_xy in m/s^2.
         ObservationBatch<2> free_acc;
+        bool free_acc_gross = false;  ///< the window holds a gross sample: it is not used
         /// Magnetometer samples accepted, not yet used (mag_interval_s): C m - m_n.
         ObservationBatch<3> mag;
     };
@@ -203,6 +235,8 @@ public:
     Eigen::Matrix<double, 1, 3> headingJacobian() const;  ///< d psi / d phi
 
 private:
+    /// Free mode's velocity bound is on (free_velocity_std > 0).
+    bool usesVelocity() const { return params_.mode == MotionMode::kFree && params_.free_velocity_std > 0.0; }
     void propagate(const Vec3& gyr_b, double dt);
     void setAttitude(const Quat& q_nb);  ///< q_nb and its rotation matrix, together
     template <int M>
@@ -217,6 +251,8 @@ private:
     void reopenHeading();
     /// The accepted magnetometer residuals as one update (mag_interval_s); empties them.
     void flushMagBatch();
+    /// The magnetometer's R in n for a per-axis variance (mag_tilt_noise_rel in free mode).
+    Eigen::Matrix3d magCovariance(double variance) const;
     /// The free-mode accelerometer window as one tilt update, R from its scatter
     /// (free_acc_interval_s); empties it.
     void flushFreeAccWindow();

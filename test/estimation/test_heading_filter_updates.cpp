@@ -18,22 +18,27 @@ using Covariance = HeadingFilter::Covariance;
 using StateVector = HeadingFilter::StateVector;
 
 const Mat3 kMounting = Eigen::Vector3d(1.0, -1.0, -1.0).asDiagonal();
+constexpr int kStates = HeadingFilter::kStates;
+constexpr int kBias = 3;
+constexpr int kVel = 6;
 
 /// A prior with every state correlated with every other (a random SPD matrix, fixed seed).
 Covariance correlatedPrior() {
     std::srand(3);
     const Covariance A = Covariance::Random();
     Covariance P = 1e-3 * (A * A.transpose()) + 1e-4 * Covariance::Identity();
-    P.bottomRightCorner<3, 3>() *= 1e-3;  // bias variances smaller, as after stage 1
-    P.topRightCorner<3, 3>() *= std::sqrt(1e-3);
-    P.bottomLeftCorner<3, 3>() *= std::sqrt(1e-3);
-    return P;
+    StateVector scale = StateVector::Ones();
+    scale.segment<3>(kBias).setConstant(std::sqrt(1e-3));  // bias variances smaller, as after stage 1
+    return scale.asDiagonal() * P * scale.asDiagonal();
 }
 
-HeadingFilter filterWithPrior(MotionMode mode, double free_acc_interval_s = 0.0,
-                              double mag_interval_s = 0.0) {
+/// velocity: free mode's velocity bound on (free_velocity_std); off, the window and magnetometer
+/// updates are tested alone (the velocity update has its own test).
+HeadingFilter filterWithPrior(MotionMode mode, double free_acc_interval_s = 0.0, double mag_interval_s = 0.0,
+                              bool velocity = false) {
     HeadingFilterParams params;
     params.mode = mode;
+    if (!velocity) params.free_velocity_std = 0.0;
     params.free_acc_interval_s = free_acc_interval_s;
     params.mag_interval_s = mag_interval_s;
     params.gate_nis = false;
@@ -45,6 +50,7 @@ HeadingFilter filterWithPrior(MotionMode mode, double free_acc_interval_s = 0.0,
     filter.initialize(quatFromRotationVector(Vec3(0.2, -0.3, 2.1)), 1000000);
     HeadingFilter::State s = filter.state();
     s.residual_gyr_bias = Vec3(1e-3, -2e-3, 5e-4);
+    s.velocity = Eigen::Vector2d(0.3, -0.2);
     s.P = correlatedPrior();
     filter.setState(s);
     return filter;
@@ -52,13 +58,12 @@ HeadingFilter filterWithPrior(MotionMode mode, double free_acc_interval_s = 0.0,
 
 /// The textbook update on a copy's state: Joseph form, then fold phi into q and reset P.
 template <int M>
-void textbookUpdate(HeadingFilter& ref, const Eigen::Matrix<double, M, 6>& H, double std,
-                    const Eigen::Matrix<double, M, 1>& z) {
+void textbookUpdate(HeadingFilter& ref, const Eigen::Matrix<double, M, kStates>& H,
+                    const Eigen::Matrix<double, M, M>& R, const Eigen::Matrix<double, M, 1>& z) {
     HeadingFilter::State s = ref.state();
-    const Eigen::Matrix<double, M, M> R = Eigen::Matrix<double, M, M>::Identity() * (std * std);
 
     const Eigen::Matrix<double, M, M> S = H * s.P * H.transpose() + R;
-    const Eigen::Matrix<double, 6, M> K = s.P * H.transpose() * S.inverse();
+    const Eigen::Matrix<double, kStates, M> K = s.P * H.transpose() * S.inverse();
     const StateVector dx = K * z;
     const Covariance I_KH = Covariance::Identity() - K * H;
     Covariance P = I_KH * s.P * I_KH.transpose() + K * R * K.transpose();
@@ -67,8 +72,30 @@ void textbookUpdate(HeadingFilter& ref, const Eigen::Matrix<double, M, 6>& H, do
     G.topLeftCorner<3, 3>() += 0.5 * skew(dphi);
     s.P = G * P * G.transpose();
     s.q_nb = (Quat(1.0, 0.5 * dphi.x(), 0.5 * dphi.y(), 0.5 * dphi.z()) * s.q_nb).normalized();
-    s.residual_gyr_bias += dx.tail<3>();
+    s.residual_gyr_bias += dx.segment<3>(kBias);
+    s.velocity += dx.segment<2>(kVel);
     ref.setState(s);
+}
+
+template <int M>
+void textbookUpdate(HeadingFilter& ref, const Eigen::Matrix<double, M, kStates>& H, double std,
+                    const Eigen::Matrix<double, M, 1>& z) {
+    textbookUpdate<M>(ref, H,
+                      Eigen::Matrix<double, M, M>(Eigen::Matrix<double, M, M>::Identity() * (std * std)), z);
+}
+
+/// The magnetometer's R in the body frame: in n (NED, the field in the north-down plane) its
+/// heading row (east) has the variance v, the two rows that see only the tilt
+/// (mag_tilt_noise_rel / mag_noise_rel)^2 v in free mode; R_b = C^T R_n C.
+Mat3 magBodyCovariance(const HeadingFilter& f, double variance) {
+    Vec3 diagonal = Vec3::Constant(variance);
+    if (f.params().mode == MotionMode::kFree) {
+        const double k = f.params().mag_tilt_noise_rel / f.params().mag_noise_rel;
+        diagonal.x() *= k * k;
+        diagonal.z() *= k * k;
+    }
+    const Mat3 C = f.attitude().toRotationMatrix();
+    return C.transpose() * diagonal.asDiagonal() * C;
 }
 
 void requireSameState(const HeadingFilter& fast, const HeadingFilter& ref) {
@@ -78,6 +105,7 @@ void requireSameState(const HeadingFilter& fast, const HeadingFilter& ref) {
     INFO("attitude differs by " << angle << " rad, bias by " << bias << ", P by " << cov);
     CHECK(angle < 1e-12);
     CHECK(bias < 1e-12);
+    CHECK((fast.state().velocity - ref.state().velocity).norm() < 1e-12);
     CHECK(cov < 1e-12 * ref.state().P.cwiseAbs().maxCoeff());
     CHECK((fast.state().P - fast.state().P.transpose()).cwiseAbs().maxCoeff() <=
           1e-15 * ref.state().P.cwiseAbs().maxCoeff());
@@ -92,25 +120,96 @@ ImuSample sampleAt(std::int64_t time_us) {
 }  // namespace
 
 TEST_CASE("stage 2 propagation equals F P F^T + Q with the dense F", "[estimation][stage2]") {
-    HeadingFilter fast = filterWithPrior(MotionMode::kFree);
-    HeadingFilter ref = fast;
-    ImuSample sample = sampleAt(1010000);
-    sample.gyr = Vec3(0.3, -0.2, 0.5);
-    sample.has_gyr = true;
-    fast.update(sample, false);
+    for (const bool velocity : {false, true}) {
+        HeadingFilter fast = filterWithPrior(MotionMode::kFree, 0.0, 0.0, velocity);
+        HeadingFilter ref = fast;
+        ImuSample sample = sampleAt(1010000);
+        sample.gyr = Vec3(0.3, -0.2, 0.5);
+        sample.has_gyr = true;
+        fast.update(sample, false);
 
-    const double dt = 0.01;
+        const double dt = 0.01;
+        HeadingFilter::State s = ref.state();
+        const Vec3 gyr_b = kMounting * sample.gyr;
+        Covariance F = Covariance::Identity();  // attitude error from the gyro bias error
+        F.block<3, 3>(0, kBias) = -s.q_nb.toRotationMatrix() * dt;
+        Covariance F_v = Covariance::Identity();  // velocity error from the tilt error
+        Covariance Q = Covariance::Zero();
+        Q.diagonal().head<3>().setConstant(std::pow(ref.params().gyr_noise_density, 2) * dt);
+        Q.diagonal().segment<3>(kBias).setConstant(std::pow(ref.params().gyr_bias_walk, 2) * dt);
+        if (velocity) {
+            const double g = ref.params().gravity;
+            F_v(kVel, 1) = -g * dt;  // d(dv)/dt = (phi x f_n)_xy, f_n = -g_n
+            F_v(kVel + 1, 0) = g * dt;
+            Q.diagonal().segment<2>(kVel).setConstant(std::pow(ref.params().free_acc_std, 2) * dt);
+        }
+        s.P = F_v * F * s.P * F.transpose() * F_v.transpose() + Q;
+        s.q_nb = (s.q_nb * quatFromRotationVector((gyr_b - s.residual_gyr_bias) * dt)).normalized();
+        ref.setState(s);
+        INFO((velocity ? "with the velocity bound" : "without"));
+        requireSameState(fast, ref);
+    }
+}
+
+TEST_CASE(
+    "stage 2 free mode: v integrates every (C f)_xy dt; a window with a gross sample is not used, "
+    "and ends with the velocity bound, one textbook update of z = -v with R = free_velocity_std^2",
+    "[estimation][stage2]") {
+    HeadingFilter fast = filterWithPrior(MotionMode::kFree, 0.02, 0.0, true);
+    HeadingFilter ref = fast;
+    const Vec3 predicted_b = fast.predictAcc();
+    const Mat3 C = ref.attitude().toRotationMatrix();
+    Eigen::Vector2d velocity = ref.state().velocity;
+    const Vec3 axes[2] = {Vec3(0.8, -0.5, 0.1), Vec3(-0.2, 0.9, 0.3)};
+    for (int k = 0; k < 2; ++k) {  // no gyro: the attitude is not propagated between them
+        ImuSample sample = sampleAt(1000000 + 10000 * (k + 1));
+        // The first 0.6 g off g, beyond free_acc_norm_tolerance: the window is dropped, v keeps it.
+        const double scale = k == 0 ? 1.6 : 1.0;
+        sample.acc = kMounting.transpose() *
+                     (scale * (Eigen::AngleAxisd(degToRad(1.0 + k), axes[k].normalized()) * predicted_b));
+        sample.has_acc = true;
+        fast.update(sample, false);
+        velocity += (C * kMounting * sample.acc).head<2>() * 0.01;
+        if (k == 0) {
+            CHECK((fast.state().velocity - velocity).norm() < 1e-15);
+            CHECK(angleBetween(fast.attitude(), ref.attitude()) == 0.0);  // 10 ms: not yet used
+        }
+    }
     HeadingFilter::State s = ref.state();
-    const Vec3 gyr_b = kMounting * sample.gyr;
-    Covariance F = Covariance::Identity();
-    F.topRightCorner<3, 3>() = -s.q_nb.toRotationMatrix() * dt;
-    Covariance Q = Covariance::Zero();
-    Q.diagonal().head<3>().setConstant(std::pow(ref.params().gyr_noise_density, 2) * dt);
-    Q.diagonal().tail<3>().setConstant(std::pow(ref.params().gyr_bias_walk, 2) * dt);
-    s.P = F * s.P * F.transpose() + Q;
-    s.q_nb = (s.q_nb * quatFromRotationVector((gyr_b - s.residual_gyr_bias) * dt)).normalized();
+    s.velocity = velocity;
     ref.setState(s);
+    Eigen::Matrix<double, 2, kStates> H = Eigen::Matrix<double, 2, kStates>::Zero();
+    H.middleCols<2>(kVel).setIdentity();
+    textbookUpdate<2>(ref, H, ref.params().free_velocity_std, Eigen::Vector2d(-velocity));
     requireSameState(fast, ref);
+}
+
+TEST_CASE("stage 2 free mode: a tilt error makes v grow, and the velocity bound takes it out",
+          "[estimation][stage2]") {
+    // A still sensor, 2 deg off in tilt, every window dropped (a zero norm tolerance): only the
+    // velocity bound can see the tilt, as g phi t in v.
+    HeadingFilterParams params;
+    params.mode = MotionMode::kFree;
+    params.free_acc_norm_tolerance = 0.0;
+    params.gate_nis = false;
+    HeadingFilter filter(params);
+    HeadingReference reference;
+    reference.intensity = 1.0;
+    reference.inclination = degToRad(62.0);
+    filter.setReference(reference);
+    const Quat truth = Quat::Identity();
+    filter.initialize(quatFromRotationVector(Vec3(degToRad(2.0), 0.0, 0.0)), 0);
+    const Vec3 f_b = truth.conjugate() * Vec3(0.0, 0.0, -params.gravity);
+    for (int i = 1; i <= 3000; ++i) {  // 30 s at 100 Hz
+        ImuSample sample = sampleAt(10000 * i);
+        sample.acc = kMounting.transpose() * f_b;
+        sample.gyr = Vec3::Zero();
+        sample.has_acc = sample.has_gyr = true;
+        filter.update(sample, false);
+    }
+    const double tilt = angleBetween(filter.attitude(), truth);
+    INFO("tilt error after 30 s: " << radToDeg(tilt) << " deg, v " << filter.state().velocity.transpose());
+    CHECK(tilt < degToRad(0.5));
 }
 
 TEST_CASE("stage 2 magnetometer update equals the textbook update in the body frame",
@@ -138,7 +237,7 @@ TEST_CASE("stage 2 magnetometer update equals the textbook update in the body fr
             variance += ref.params().mag_disturbance_inflation * (dn * dn + dv * dv);
         }
         const Vec3 z = kMounting * sample.mag - ref.predictMag();
-        textbookUpdate<3>(ref, ref.magJacobian(), std::sqrt(variance), z);
+        textbookUpdate<3>(ref, ref.magJacobian(), magBodyCovariance(ref, variance), z);
         INFO((mode == MotionMode::kVehicle ? "vehicle mode" : "free mode"));
         requireSameState(fast, ref);
     }
@@ -167,7 +266,7 @@ TEST_CASE(
     }
     // Free mode: no inflation, each sample's variance is sigma^2.
     const double sigma = ref.params().mag_noise_rel;
-    textbookUpdate<3>(ref, ref.magJacobian(), std::sqrt(2.0 * sigma * sigma) / 2.0, z_sum / 2.0);
+    textbookUpdate<3>(ref, ref.magJacobian(), magBodyCovariance(ref, 2.0 * sigma * sigma / 4.0), z_sum / 2.0);
     requireSameState(fast, ref);
 }
 
@@ -203,7 +302,7 @@ TEST_CASE("stage 2 magnetometer batch across an accelerometer update counts that
     const Vec3 z_mean =
         0.5 * ((kMounting * first.mag - ref.predictMag()) + (kMounting * second.mag - ref.predictMag()));
     const double sigma = ref.params().mag_noise_rel;
-    textbookUpdate<3>(ref, ref.magJacobian(), sigma / std::sqrt(2.0), z_mean);
+    textbookUpdate<3>(ref, ref.magJacobian(), magBodyCovariance(ref, sigma * sigma / 2.0), z_mean);
     const double difference = angleBetween(fast.attitude(), ref.attitude());
     INFO("the accelerometer turned the attitude by " << accel_turn << " rad; batched and reference differ by "
                                                      << difference << " rad");
@@ -293,8 +392,8 @@ TEST_CASE("stage 2 rest updates (zero rate, then accelerometer) equal the textbo
     sample.has_gyr = sample.has_acc = true;
     fast.update(sample, true);
 
-    Eigen::Matrix<double, 3, 6> H_rate = Eigen::Matrix<double, 3, 6>::Zero();
-    H_rate.rightCols<3>().setIdentity();
+    Eigen::Matrix<double, 3, kStates> H_rate = Eigen::Matrix<double, 3, kStates>::Zero();
+    H_rate.middleCols<3>(kBias).setIdentity();
     const Vec3 z_rate = kMounting * sample.gyr - ref.residualGyrBias();
     textbookUpdate<3>(ref, H_rate, ref.params().gyr_rest_std, z_rate);
     const Vec3 z_acc = kMounting * sample.acc - ref.predictAcc();
