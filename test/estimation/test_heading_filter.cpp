@@ -209,7 +209,7 @@ TEST_CASE("stage 2 recovers a heading far off after the innovation lockout", "[e
     filter.initialize(Quat(rotationAboutDown(true_heading + degToRad(40.0))), 0);
     HeadingFilter::State s = filter.state();
     s.P.setZero();
-    s.P.diagonal() << 1e-6, 1e-6, 1e-5, 1e-10, 1e-10, 1e-10;  // heading std 0.18 deg
+    s.P.diagonal().head<6>() << 1e-6, 1e-6, 1e-5, 1e-10, 1e-10, 1e-10;  // heading std 0.18 deg
     filter.setState(s);
 
     const double lockout = filter.params().nis_lockout_s;
