@@ -95,7 +95,7 @@ heading:
   # gyr_rest_std: 0.003     # zero-rate observation at rest, rad/s
   # acc_rest_std: 0.3       # accel observation at rest, m/s^2
   # mag_noise_rel: 0.02     # magnetometer noise per sample, fraction of the field
-  # mag_tilt_noise_rel: 0.02  # free mode: the same in the two directions that see only the tilt
+  # mag_tilt_noise_rel: 0.05  # free mode: the same in the two directions that see only the tilt
   # level_std_deg: 5.73     # vehicle mode: flat-road pseudo-observation, deg
   # free_acc_interval_s: 0.5  # free mode: the accel in motion, averaged in the navigation frame
                             # over this window into one tilt update, s (0 = every sample) ...

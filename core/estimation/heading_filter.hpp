@@ -80,8 +80,16 @@ struct HeadingFilterParams {
     /// Free mode: the magnetometer's std per sample, fraction of F, in the two directions of its
     /// residual in n that see only the tilt (north and down: with the field in the north-down
     /// plane, z_n = m_n x phi puts the heading in the east row alone, with phi_x by the dip).
-    /// Equal to mag_noise_rel: isotropic, as before. Vehicle mode: always isotropic. Default 0.02
-    double mag_tilt_noise_rel = 0.02;
+    /// The magnetometer's error is not white where the field is learnt and the hard iron
+    /// estimated online: what is left of the hard iron (up to ~0.05 F on BROAD, see
+    /// OnlineHardIronWiring::apply_rel), of soft iron and of the room's gradients stays as
+    /// the sensor moves, and at mag_noise_rel every 20 ms the filter took it for tilt, several
+    /// degrees of it (BROAD 10 and 15 with the velocity bound: inclination error 4.6 and 3.4 deg
+    /// at 0.02, 1.5 and 2.1 at 0.05). The heading row keeps mag_noise_rel: the magnetometer is
+    /// the only heading there is. Set from the online hard iron's error (0.05 F), not fitted;
+    /// 0.1 measured about the same (figures in the commit). Vehicle mode: isotropic
+    /// mag_noise_rel, as before. Default 0.05
+    double mag_tilt_noise_rel = 0.05;
     double level_std = 0.1;  ///< rad, flat-road pseudo-observation per sample (vehicle mode). Default 0.1
     /// Free mode, the accelerometer in motion. Over a window of free_acc_interval_s the level
     /// part of the specific force in n, (C f)_xy, is averaged: what the motion adds to gravity

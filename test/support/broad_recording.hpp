@@ -21,6 +21,7 @@ struct BroadRow {
     ImuSample sample;
     estimation::Quat q_ref = estimation::Quat::Identity();  // sensor to ENU
     bool ref_valid = false;
+    bool moving = false;  // the samples BROAD scores
 };
 
 inline std::vector<BroadRow> readBroad(const std::string& name) {
@@ -46,6 +47,7 @@ inline std::vector<BroadRow> readBroad(const std::string& name) {
         r.ref_valid =
             std::isfinite(v[10]) && std::isfinite(v[11]) && std::isfinite(v[12]) && std::isfinite(v[13]);
         if (r.ref_valid) r.q_ref = estimation::Quat(v[10], v[11], v[12], v[13]).normalized();
+        r.moving = v[14] == 1.0;
         rows.push_back(r);
     }
     return rows;
