@@ -140,28 +140,43 @@ double HeadingFilter::pitchStd() const {
 
 void HeadingFilter::propagate(const Vec3& gyr_b, double dt) {
     State& s = state_;
-    // P <- F P F^T + Q with F = I + E, E = A = -C dt on (phi, bias): first the rows
-    // (F P: phi rows += A bias rows), then the columns ((F P) F^T: phi columns += bias columns A^T).
+    // P <- F P F^T + Q with F = [[I, A, 0], [0, I, 0], [0, 0, I]], A = -C dt, blockwise on the
+    // 3x3 blocks: P_ab <- P_ab + A P_bb, P_aa <- P_aa + A P_ba + P_ab(new) A^T, P_av <- P_av +
+    // A P_bv, the rest unchanged.
     Covariance& P = s.P;
     const Mat3 A = -c_nb_ * dt;
-    Eigen::Matrix<double, 3, kStates> rows = P.middleRows<3>(kPhi);
-    rows.noalias() += A.lazyProduct(P.middleRows<3>(kBias));
-    P.middleRows<3>(kPhi) = rows;
-    Eigen::Matrix<double, kStates, 3> cols = P.middleCols<3>(kPhi);
-    cols.noalias() += P.middleCols<3>(kBias).lazyProduct(A.transpose());
-    P.middleCols<3>(kPhi) = cols;
+    Mat3 P_ab = P.block<3, 3>(kPhi, kBias);
+    P_ab.noalias() += A.lazyProduct(P.block<3, 3>(kBias, kBias));
+    Mat3 P_aa = P.block<3, 3>(kPhi, kPhi);
+    P_aa.noalias() += A.lazyProduct(P.block<3, 3>(kBias, kPhi));
+    P_aa.noalias() += P_ab.lazyProduct(A.transpose());
+    P.block<3, 3>(kPhi, kPhi) = 0.5 * (P_aa + P_aa.transpose());
+    P.block<3, 3>(kPhi, kBias) = P_ab;
+    P.block<3, 3>(kBias, kPhi) = P_ab.transpose();
+    Eigen::Matrix<double, 3, 2> P_av = P.block<3, 2>(kPhi, kVel);
+    P_av.noalias() += A.lazyProduct(P.block<3, 2>(kBias, kVel));
+    P.block<3, 2>(kPhi, kVel) = P_av;
+    P.block<2, 3>(kVel, kPhi) = P_av.transpose();
     if (usesVelocity()) {
-        // The velocity error dv = v_true - v grows with the tilt error: d(dv)/dt = (phi x f_n)_xy,
-        // with f_n ~ -g_n: (-g phi_y, g phi_x) (the accelerometer's level H, negated). F_v = I
-        // + those two rows, applied after F (second order in dt apart from F_v F).
+        // Then F_v = I + E_v: the velocity error dv = v_true - v grows with the tilt error,
+        // d(dv)/dt = (phi x f_n)_xy, with f_n ~ -g_n: (-g phi_y, g phi_x) (the accelerometer's
+        // level H, negated). F_v P F_v^T = P + E P + (E P)^T + E P E^T, where E P = D, the phi
+        // rows of P turned into the two velocity rows, and E P E^T touches only P_vv.
         const double gdt = params_.gravity * dt;
-        P.row(kVel).noalias() -= gdt * P.row(kPhi + 1);
-        P.row(kVel + 1).noalias() += gdt * P.row(kPhi);
-        P.col(kVel).noalias() -= gdt * P.col(kPhi + 1);
-        P.col(kVel + 1).noalias() += gdt * P.col(kPhi);
-        P.diagonal().tail<2>().array() += params_.free_acc_std * params_.free_acc_std * dt;
+        Eigen::Matrix<double, 2, kStates> D;
+        D.row(0) = -gdt * P.row(kPhi + 1);
+        D.row(1) = gdt * P.row(kPhi);
+        Eigen::Matrix2d P_vv =
+            P.block<2, 2>(kVel, kVel) + D.middleCols<2>(kVel) + D.middleCols<2>(kVel).transpose();
+        P_vv(0, 0) -= gdt * D(0, kPhi + 1);
+        P_vv(0, 1) += gdt * D(0, kPhi);
+        P_vv(1, 0) -= gdt * D(1, kPhi + 1);
+        P_vv(1, 1) += gdt * D(1, kPhi);
+        P.middleRows<2>(kVel) += D;
+        P.middleCols<2>(kVel) += D.transpose();
+        P.block<2, 2>(kVel, kVel) = 0.5 * (P_vv + P_vv.transpose());
+        P.diagonal().segment<2>(kVel).array() += params_.free_acc_std * params_.free_acc_std * dt;
     }
-    P = 0.5 * (P + P.transpose()).eval();
     const double qa = params_.gyr_noise_density * params_.gyr_noise_density * dt;
     const double qb = params_.gyr_bias_walk * params_.gyr_bias_walk * dt;
     P.diagonal().segment<3>(kPhi).array() += qa;
