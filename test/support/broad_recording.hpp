@@ -24,12 +24,13 @@ struct BroadRow {
     ImuSample sample;
     estimation::Quat q_ref = estimation::Quat::Identity();  // sensor to ENU
     bool ref_valid = false;
+    bool moving = false;  // the samples BROAD scores
 };
 
 inline std::vector<BroadRow> readBroad(const std::string& trial) {
     const ColumnFile file = readColumnFile(broadPath(trial));
-    const char* names[] = {"t_s",   "gyr_x", "gyr_y", "gyr_z",  "acc_x",  "acc_y",  "acc_z",
-                           "mag_x", "mag_y", "mag_z", "ref_qw", "ref_qx", "ref_qy", "ref_qz"};
+    const char* names[] = {"t_s",   "gyr_x", "gyr_y",  "gyr_z",  "acc_x",  "acc_y",  "acc_z", "mag_x",
+                           "mag_y", "mag_z", "ref_qw", "ref_qx", "ref_qy", "ref_qz", "moving"};
     std::vector<const std::vector<double>*> c;
     for (const char* name : names) c.push_back(&file.column(name));
     std::vector<BroadRow> rows(file.rows());
@@ -45,6 +46,7 @@ inline std::vector<BroadRow> readBroad(const std::string& trial) {
         r.ref_valid =
             std::isfinite(v(10)) && std::isfinite(v(11)) && std::isfinite(v(12)) && std::isfinite(v(13));
         if (r.ref_valid) r.q_ref = estimation::Quat(v(10), v(11), v(12), v(13)).normalized();
+        r.moving = v(14) == 1.0;
     }
     REQUIRE(!rows.empty());
     return rows;
