@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "byte_source.hpp"
+#include "loopback_listener.hpp"
 
 using namespace maghead::daemon;
 
@@ -117,24 +118,16 @@ TEST_CASE("opening what is not there names the device", "[byte-source]") {
 
 TEST_CASE("a TCP bridge that never answers is given up after a bounded wait", "[byte-source][tcp]") {
     // A loopback listener that never accepts: once its queue is full, a connect gets no answer.
-    const int listener = ::socket(AF_INET, SOCK_STREAM, 0);
-    REQUIRE(listener >= 0);
-    sockaddr_in address{};
-    address.sin_family = AF_INET;
-    address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-    REQUIRE(::bind(listener, reinterpret_cast<sockaddr*>(&address), sizeof address) == 0);
-    socklen_t length = sizeof address;
-    REQUIRE(::getsockname(listener, reinterpret_cast<sockaddr*>(&address), &length) == 0);
-    REQUIRE(::listen(listener, 0) == 0);
+    maghead::test::LoopbackListener listener(0);
+    REQUIRE(listener.fd >= 0);
     std::vector<std::unique_ptr<ByteSource>> queued;  // connected ones stay open, in the queue
     std::string error;
     // Fill the queue (its size depends on the kernel); bounded: a few tries at most.
     for (int attempt = 0; attempt < 8 && error.empty(); ++attempt) {
-        auto source = makeByteSource({DeviceSpec::Kind::tcp, "127.0.0.1", ntohs(address.sin_port)}, 0);
+        auto source = makeByteSource({DeviceSpec::Kind::tcp, "127.0.0.1", listener.port}, 0);
         error = source->open();
         if (error.empty()) queued.push_back(std::move(source));
     }
     INFO(error);
     CHECK(error.find("no answer within 1000 ms") != std::string::npos);
-    ::close(listener);
 }

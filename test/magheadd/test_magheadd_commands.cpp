@@ -21,6 +21,7 @@
 #include "calibration_store.hpp"
 #include "child_process.hpp"
 #include "lcm_collector.hpp"
+#include "loopback_listener.hpp"
 #include "maghead/calibration_t.hpp"
 #include "maghead/command_t.hpp"
 #include "maghead/heading_t.hpp"
@@ -79,6 +80,16 @@ void sendCommand(lcm::LCM& lcm, std::int8_t command, const std::string& argument
     REQUIRE(lcm.publish("MAGHEAD_COMMAND", &message) == 0);
 }
 
+// A calibration of the emulated MTi (its hard iron, field and dip), saved as magheadd keeps it.
+std::string saveSimCalibration(const std::string& path) {
+    maghead::settings::CalibrationRecord record;
+    record.device_id = kSimDeviceId;
+    record.hard_iron = {0.36, -0.28, 0.52};
+    record.field_intensity = 1.11;
+    record.field_inclination_deg = 63.6;
+    return maghead::settings::saveCalibration(path, record);
+}
+
 std::size_t occurrences(const std::string& text, const std::string& needle) {
     std::size_t count = 0;
     for (auto at = text.find(needle); at != std::string::npos; at = text.find(needle, at + 1)) ++count;
@@ -118,12 +129,7 @@ TEST_CASE(
     "[magheadd][commands][calibration]") {
     const TestDirectory directory("failed-calibration");
     const std::string calibration_file = directory.path + "/calibration.yaml";
-    maghead::settings::CalibrationRecord record;
-    record.device_id = kSimDeviceId;
-    record.hard_iron = {0.36, -0.28, 0.52};
-    record.field_intensity = 1.11;
-    record.field_inclination_deg = 63.6;
-    REQUIRE(maghead::settings::saveCalibration(calibration_file, record).empty());
+    REQUIRE(saveSimCalibration(calibration_file).empty());
     // A drive: the vehicle never holds a pose, so the procedure started at once times out at 10 s.
     LiveDaemon live(directory, {"--scenario", "vehicle", "--seed", "6"},
                     "calibration:\n  file: " + calibration_file + "\n  timeout_s: 10\n", {"--calibrate"});
@@ -292,12 +298,7 @@ TEST_CASE(
           std::string::npos);
 
     // A calibration for this device appears in the file: SIGHUP applies it.
-    maghead::settings::CalibrationRecord record;
-    record.device_id = kSimDeviceId;
-    record.hard_iron = {0.36, -0.28, 0.52};
-    record.field_intensity = 1.11;
-    record.field_inclination_deg = 63.6;
-    REQUIRE(maghead::settings::saveCalibration(calibration_file, record).empty());
+    REQUIRE(saveSimCalibration(calibration_file).empty());
     live.daemon->sendSignal(SIGHUP);
     REQUIRE(live.daemon->waitForOutput("calibration for device 037003F8 loaded", 10s));
     REQUIRE(handleUntil(
@@ -363,16 +364,10 @@ TEST_CASE("a serial-to-Ethernet bridge on tcp:// is read like the port, and reco
 
     // The bridge: a loopback listener that sends the capture on each of two connections, paced
     // (about 1 s each, as the device would), then hangs up.
-    const int listener = ::socket(AF_INET, SOCK_STREAM, 0);
-    REQUIRE(listener >= 0);
-    sockaddr_in address{};
-    address.sin_family = AF_INET;
-    address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-    REQUIRE(::bind(listener, reinterpret_cast<sockaddr*>(&address), sizeof address) == 0);
-    socklen_t length = sizeof address;
-    REQUIRE(::getsockname(listener, reinterpret_cast<sockaddr*>(&address), &length) == 0);
-    REQUIRE(::listen(listener, 2) == 0);
-    const int port = ntohs(address.sin_port);
+    maghead::test::LoopbackListener bridge_listener(2);
+    REQUIRE(bridge_listener.fd >= 0);
+    const int listener = bridge_listener.fd;
+    const int port = bridge_listener.port;
     std::atomic<int> connections{0};
     std::thread bridge([&] {
         for (int round = 0; round < 2; ++round) {
@@ -408,7 +403,7 @@ TEST_CASE("a serial-to-Ethernet bridge on tcp:// is read like the port, and reco
     handleUntil(
         lcm, [&] { return imu.messages.size() >= 192; }, 20s);
     bridge.join();
-    ::close(listener);
+    bridge_listener.close();
     handleUntil(
         lcm, [&] { return !statuses.messages.empty() && statuses.messages.back().reconnects >= 1; }, 5s);
     daemon.sendSignal(SIGTERM);
