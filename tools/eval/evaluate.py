@@ -124,6 +124,7 @@ def main():
     filter_names = ["ours", "VQF"] + ([] if args.no_fusion else ["Fusion"])
     rows = []
     costs = {}
+    consistency = {}  # recording -> (share within 3 sigma, median sigma) of ours
     for rec, mode in items:
         scored = metrics.scored_mask(rec.moving, rec.q_ref)
         errors, results = {}, {}
@@ -134,11 +135,13 @@ def main():
             runners["ours"] = lambda: filters.run_ours(rec, offline, out_dir, mode=mode)
         for name, run in runners.items():
             try:
-                quat, cost = run()
+                quat, cost, *rest = run()
             except RuntimeError as error:
                 print(f"{name} on {rec.title}: failed: {error}")
                 continue
             errors[name] = metrics.heading_error_deg(quat, rec.q_ref)
+            if name == "ours" and rest and rest[0] is not None:
+                consistency[rec.name] = metrics.sigma_coverage(errors[name], rest[0], scored)
             results[name] = metrics.rmse_and_max(errors[name], scored)
             if cost is not None:
                 costs.setdefault(name, []).append((cost, len(rec)))
@@ -161,6 +164,13 @@ def main():
         values = [r[2][n][0] for r in broad_rows if n in r[2]]
         means.append(f"{np.mean(values):6.2f} {'':>7}" if len(values) == len(broad_rows) else f"{'-':>6} {'':>7}")
     print(f"{'mean RMSE over the BROAD recordings':<46} {'':>7} " + " ".join(f"| {m:>14}" for m in means))
+
+    print()
+    print("Is ours' heading_std_deg honest? Share of scored samples with |error| <= 3 sigma, and the median sigma")
+    for rec, _, _ in rows:
+        if rec.name in consistency:
+            share, median = consistency[rec.name]
+            print(f"  {rec.title[:46]:<46} {100.0 * share:6.1f} % within 3 sigma, median sigma {median:6.2f} deg")
 
     print()
     print("Cost per sample, measured in this run:")

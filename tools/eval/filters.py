@@ -67,8 +67,8 @@ _TIMING = re.compile(r"([0-9]+(?:\.[0-9]+)?)\s*(ns|us|µs)\s*(?:/|per)\s*sample"
 
 
 def run_ours(rec, offline_binary, out_dir, mode="free", mag_unit="uT"):
-    """maghead-offline on the recording's CSV, quaternion sensor to ENU (magnetic north, as no
-    declination is given). Cost: the figure maghead-offline prints itself ('N ns/sample' or
+    """maghead-offline on the recording's CSV: quaternion sensor to ENU (magnetic north, as no
+    declination is given), cost, and the published heading std (deg) per sample. Cost: the figure maghead-offline prints itself ('N ns/sample' or
     'N us per sample'), else its wall time over the sample count, said so."""
     out_csv = Path(out_dir) / f"{rec.name}.maghead.csv"
     # maghead-offline reads CSV: a column file (data/broad) is written out as one for the run.
@@ -96,6 +96,8 @@ def run_ours(rec, offline_binary, out_dir, mode="free", mag_unit="uT"):
         raise RuntimeError(f"{out_csv}: no qw,qx,qy,qz columns (got {','.join(names)})")
     if len(quat) != len(rec):
         raise RuntimeError(f"{out_csv}: {len(quat)} rows for {len(rec)} input samples (one per sample expected)")
+    # The heading's published 1-sigma, deg, for the consistency figures.
+    heading_std = data[:, names.index("heading_std_deg")] if "heading_std_deg" in names else None
     match = _TIMING.search(proc.stdout + "\n" + proc.stderr)
     if match:
         value, unit = float(match.group(1)), match.group(2).lower()
@@ -103,4 +105,4 @@ def run_ours(rec, offline_binary, out_dir, mode="free", mag_unit="uT"):
         cost = CostPerSample(ns, "maghead-offline's own timing")
     else:
         cost = CostPerSample(wall / len(rec) * 1e9, "maghead-offline wall time / samples (includes start-up and file I/O)")
-    return quat, cost
+    return quat, cost, heading_std

@@ -57,6 +57,16 @@ def rmse_and_max(error_deg, mask):
     return float(np.sqrt(np.mean(scored ** 2))), float(np.max(np.abs(scored)))
 
 
+def sigma_coverage(error_deg, sigma_deg, mask):
+    """(share of masked samples with |error| <= 3 sigma, median sigma) over the samples where both
+    are finite: whether a filter's published uncertainty covers its actual error."""
+    both = mask & np.isfinite(error_deg) & np.isfinite(sigma_deg)
+    if not np.any(both):
+        return float("nan"), float("nan")
+    error, sigma = np.abs(error_deg[both]), sigma_deg[both]
+    return float(np.mean(error <= 3.0 * sigma)), float(np.median(sigma))
+
+
 def self_check():
     """Fails loudly if the metric itself is wrong: a known heading offset must come back."""
     rng = np.random.default_rng(1)
@@ -67,3 +77,6 @@ def self_check():
     error = heading_error_deg(q_est, q_ref)
     assert np.allclose(error, offset_deg), f"heading error of a {offset_deg} deg offset: got {error[:3]}"
     assert np.allclose(heading_error_deg(-q_est, q_ref), offset_deg), "quaternion sign changed the error"
+    share, median = sigma_coverage(np.array([1.0, -2.5, 10.0, 0.0]), np.array([1.0, 1.0, 1.0, np.nan]),
+                                   np.array([True, True, True, True]))
+    assert np.isclose(share, 2.0 / 3.0) and median == 1.0, f"3-sigma coverage: got {share}, {median}"
