@@ -458,6 +458,14 @@ void Daemon::lcmThread() {
         }
         serveFileWork(publisher);
         const long long now_ns = steadyTimeNs();
+        const long long last_sample_ns = last_lcm_sample_ns_.load(std::memory_order_relaxed);
+        if (run_options_.exit_when_idle_s > 0.0 && last_sample_ns != 0 &&
+            static_cast<double>(now_ns - last_sample_ns) / 1e9 > run_options_.exit_when_idle_s) {
+            spdlog::info("no sample on {} for {:.1f} s: the replay has ended", device_.path,
+                         run_options_.exit_when_idle_s);
+            stopConsumer();  // the estimator drains the ring and finishes; run() then returns 0
+            break;
+        }
         if (now_ns - last_status_ns_ >= kNsPerSecond) {
             publishStatus();
             last_status_ns_ = now_ns;
@@ -596,6 +604,7 @@ void Daemon::onLcmSample(const lcm::ReceiveBuffer* buffer, const std::string& ch
     }
     if (msg.device_id != 0) counters_.device_id.store(static_cast<std::uint64_t>(msg.device_id));
     counters_.lost_samples.fetch_add(msg.lost_samples, std::memory_order_relaxed);
+    last_lcm_sample_ns_.store(steadyTimeNs(), std::memory_order_relaxed);
     if (!queue_.tryPush(sampleFromMessage(msg)))
         counters_.queue_overruns.fetch_add(1, std::memory_order_relaxed);
 }

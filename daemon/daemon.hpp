@@ -64,6 +64,7 @@ struct FileWork {
 struct RunOptions {
     bool fast_replay = false;         ///< file: sources as fast as the estimator takes them
     bool calibrate_at_start = false;  ///< start the calibration procedure with the first sample
+    double exit_when_idle_s = 0.0;    ///< lcm: input: stop once no sample came for this long (0: never)
 };
 
 class Daemon {
@@ -111,7 +112,8 @@ private:
     std::atomic<bool> stop_{false};           // SIGINT/SIGTERM: everyone stops
     std::atomic<bool> consumer_stop_{false};  // no more samples will come: drain the ring, then stop
     std::atomic<bool> estimator_done_{false};
-    bool commands_filtered_ = false;  // the kernel passes only commands to our LCM socket
+    std::atomic<long long> last_lcm_sample_ns_{0};  // lcm: input, for RunOptions::exit_when_idle_s
+    bool commands_filtered_ = false;                // the kernel passes only commands to our LCM socket
 
     std::mutex commands_mutex_;
     std::vector<PendingCommand> commands_;  // rare: guarded by a mutex, flagged by an atomic

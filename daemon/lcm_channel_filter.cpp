@@ -15,7 +15,7 @@
 namespace maghead::daemon {
 namespace {
 
-constexpr std::uint32_t kShortMagic = 0x4c433032;     // "LC02": one datagram, channel at byte 8
+constexpr std::uint32_t kShortMagic = 0x4c433032;  // "LC02": one datagram, channel at byte 8
 constexpr std::uint32_t kUdpHeader = 8;
 constexpr std::uint32_t kChannelOffset = kUdpHeader + 8;  // after magic and sequence number
 constexpr std::uint32_t kIpv4Source = 12;                 // in the IPv4 header (SKF_NET_OFF)

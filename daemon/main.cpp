@@ -81,6 +81,10 @@ int main(int argc, char** argv) {
 
     // Before any thread starts, so that only the main thread takes SIGINT, SIGTERM and SIGHUP.
     blockStopSignals();
-    Daemon daemon(loaded.config, {options.fast, options.calibrate});
+    if (options.exit_when_idle_s > 0.0 && loaded.config.device.device.rfind("lcm:", 0) != 0) {
+        std::fprintf(stderr, "magheadd: --exit-when-idle applies to an lcm: input only\n");
+        return 2;
+    }
+    Daemon daemon(loaded.config, {options.fast, options.calibrate, options.exit_when_idle_s});
     return daemon.run();
 }

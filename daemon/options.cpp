@@ -1,5 +1,6 @@
 #include "options.hpp"
 
+#include <cstdlib>
 #include <string_view>
 
 namespace maghead::daemon {
@@ -16,6 +17,8 @@ std::string usage() {
            "      --calibration-file F calibration file (overrides calibration.file)\n"
            "      --calibrate          start the hard-iron calibration procedure at once\n"
            "      --fast               replay file: sources as fast as possible\n"
+           "      --exit-when-idle S   with an lcm: input, exit once no sample came for S seconds (the\n"
+           "                           end of an lcm-logplayer replay)\n"
            "      --check-config       validate the configuration and exit (0 when valid)\n"
            "      --list-ports         list serial ports and exit\n"
            "  -v, --verbose            log at debug level\n"
@@ -34,12 +37,14 @@ OptionsResult parseOptions(int argc, const char* const* argv) {
         std::optional<std::string>* target;
     };
     std::optional<std::string> config_path;
+    std::optional<std::string> exit_when_idle;
     const ValueOption value_options[] = {
         {"--config", "-c", &config_path},
         {"--device", "", &options.device},
         {"--lcm-url", "", &options.lcm_url},
         {"--calibration-file", "", &options.calibration_file},
         {"--channel-prefix", "", &options.channel_prefix},
+        {"--exit-when-idle", "", &exit_when_idle},
     };
     struct FlagOption {
         std::string_view name;
@@ -85,6 +90,16 @@ OptionsResult parseOptions(int argc, const char* const* argv) {
         }
     }
     options.config_path = config_path.value_or("");
+    if (exit_when_idle) {
+        char* end = nullptr;
+        options.exit_when_idle_s = std::strtod(exit_when_idle->c_str(), &end);
+        if (end == exit_when_idle->c_str() || *end != '\0' || !(options.exit_when_idle_s > 0.0) ||
+            options.exit_when_idle_s > 86400.0) {
+            result.error =
+                "--exit-when-idle: '" + *exit_when_idle + "' is not a number of seconds in (0, 86400]";
+            return result;
+        }
+    }
     return result;
 }
 

@@ -13,10 +13,11 @@ struct Options {
     std::optional<std::string> calibration_file;  ///< --calibration-file
     std::optional<std::string> channel_prefix;    ///< --channel-prefix
     bool calibrate = false;                       ///< start the calibration procedure at once
-    bool fast = false;          ///< file: sources as fast as possible instead of the device clock
-    bool verbose = false;       ///< log at debug level
-    bool check_config = false;  ///< validate and exit
-    bool list_ports = false;    ///< list serial ports and exit
+    bool fast = false;              ///< file: sources as fast as possible instead of the device clock
+    double exit_when_idle_s = 0.0;  ///< lcm: input: exit once no sample came for this long (0: never)
+    bool verbose = false;           ///< log at debug level
+    bool check_config = false;      ///< validate and exit
+    bool list_ports = false;        ///< list serial ports and exit
     bool help = false;
     bool version = false;
 };

@@ -31,3 +31,14 @@ TEST_CASE("bad command lines are named", "[options]") {
     CHECK(parse({"--device"}).error == "--device needs a value");
     CHECK(parse({"-c"}).error == "--config needs a value");
 }
+
+TEST_CASE("--exit-when-idle takes a number of seconds", "[options]") {
+    const auto result = parse({"--device", "lcm:MAGHEAD_IMU", "--exit-when-idle", "2.5"});
+    REQUIRE(result.error.empty());
+    CHECK(result.options.exit_when_idle_s == 2.5);
+    CHECK(parse({}).options.exit_when_idle_s == 0.0);
+    for (const char* bad : {"0", "-1", "soon", "2s", "1e9"}) {
+        INFO(bad);
+        CHECK(parse({"--exit-when-idle", bad}).error.find("--exit-when-idle: '") == 0);
+    }
+}

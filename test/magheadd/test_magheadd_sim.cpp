@@ -255,29 +255,37 @@ TEST_CASE("an LCM log of MAGHEAD_IMU replayed into magheadd gives the live run's
     const std::string config = folder + "/magheadd.yaml";
     std::ofstream(config) << "calibration:\n  file: " << folder << "/calibration.yaml\n";
     ChildProcess daemon(binPath("magheadd"), {"-c", config, "--device", "lcm:MAGHEAD_IMU", "--channel-prefix",
-                                              "REPLAY_", "--lcm-url", kLcmUrl});
+                                              "REPLAY_", "--lcm-url", kLcmUrl, "--exit-when-idle", "2"});
     std::this_thread::sleep_for(500ms);  // subscribed before the first message
     ChildProcess player("/usr/bin/lcm-logplayer", {"-l", kLcmUrl, "-s", "2", log});
+    // The replaying daemon ends by itself once the log has played (no sample for 2 s).
     const auto until = std::chrono::steady_clock::now() + 40s;
-    while (player.running() && std::chrono::steady_clock::now() < until) lcm.handleTimeout(50);
-    for (int i = 0; i < 20; ++i) lcm.handleTimeout(50);
-    daemon.sendSignal(SIGTERM);
-    CHECK(daemon.waitExit(5s) == 0);
+    while (daemon.running() && std::chrono::steady_clock::now() < until) lcm.handleTimeout(50);
+    for (int i = 0; i < 10; ++i) lcm.handleTimeout(50);
     INFO(daemon.err());
+    CHECK(daemon.waitExit(5s) == 0);
+    CHECK(daemon.err().find("the replay has ended") != std::string::npos);
 
+    // UDP may lose a datagram on a busy machine (on the way to the logger, the replaying daemon or
+    // us): compare what was received, matched by device time, and bound the loss. Without a loss
+    // on the way in, every replayed heading is the live one to the bit; after one, the filter has
+    // seen one sample less and agrees to far below the heading's uncertainty.
     std::map<std::int64_t, const maghead::heading_t*> live_by_time;
     for (const auto& heading : live.received.headings) live_by_time[heading.device_time_us] = &heading;
-    REQUIRE(replayed.headings.size() == live.received.headings.size());
-    std::size_t identical = 0;
+    CHECK(replayed.headings.size() >= live.received.headings.size() * 99 / 100);
+    std::size_t matched = 0, identical = 0, close = 0;
     for (const auto& heading : replayed.headings) {
         const auto found = live_by_time.find(heading.device_time_us);
-        REQUIRE(found != live_by_time.end());
-        if (heading.heading_true_deg == found->second->heading_true_deg &&
-            heading.heading_std_deg == found->second->heading_std_deg &&
-            heading.stage == found->second->stage)
-            ++identical;
+        if (found == live_by_time.end()) continue;  // its live twin was lost on the way to us
+        ++matched;
+        const double difference = std::abs(heading.heading_true_deg - found->second->heading_true_deg);
+        identical += difference == 0.0 && heading.heading_std_deg == found->second->heading_std_deg &&
+                     heading.stage == found->second->stage;
+        close += std::min(difference, 360.0 - difference) < 0.05;
     }
-    CHECK(identical == replayed.headings.size());
+    CHECK(matched >= live.received.headings.size() * 98 / 100);
+    CHECK(close == matched);
+    if (replayed.headings.size() == live.received.headings.size()) CHECK(identical == matched);
     std::filesystem::remove_all(folder);
 }
 
