@@ -32,7 +32,7 @@ TEST_CASE("bad command lines are named", "[options]") {
     CHECK(parse({"-c"}).error == "--config needs a value");
 }
 
-TEST_CASE("--exit-when-idle takes a number of seconds", "[options]") {
+TEST_CASE("the option --exit-when-idle takes a number of seconds", "[options]") {
     const auto result = parse({"--device", "lcm:MAGHEAD_IMU", "--exit-when-idle", "2.5"});
     REQUIRE(result.error.empty());
     CHECK(result.options.exit_when_idle_s == 2.5);
