@@ -25,7 +25,7 @@ std::string_view scenarioName(Scenario scenario);
 Scenario parseScenario(std::string_view name);
 
 /// The errors of one IMU (sensor frame s: the Xsens housing, x forward, y left, z up when flat).
-/// Defaults: the MTi-G710 data sheet (../shared/docs/xsens-protocol.md).
+/// Defaults: the MTi-G710 data sheet (the Xsens MTi family reference and the MTi-G710 data sheet).
 struct ImuErrorParams {
     // Gyroscope.
     double gyro_noise_density = degToRad(0.01);              ///< rad/s/sqrt(Hz). Default 0.01 deg/s/sqrt(Hz)

@@ -1,5 +1,5 @@
 #pragma once
-// Xbus constants: framing, message ids and MTData2 data ids (../shared/docs/xsens-protocol.md).
+// Xbus constants: framing, message ids and MTData2 data ids (the Xsens MTi family reference and the MTi-G710 data sheet).
 
 #include <cstddef>
 #include <cstdint>

@@ -5,7 +5,6 @@ evaluate.py does (moving = 1 and a valid reference).
 """
 
 import argparse
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -30,8 +29,8 @@ def main():
     here = Path(__file__).resolve().parent
     parser = argparse.ArgumentParser()
     parser.add_argument("--build-dir", type=Path, default=Path("build"))
-    parser.add_argument("--shared-dir", type=Path,
-                        default=Path(os.environ.get("MAGHEAD_SHARED_DIR", str(here.parents[1] / ".." / "shared"))))
+    parser.add_argument("--data-dir", type=Path, default=here.parents[1] / "data",
+                        help="the project's data/ (BROAD as column files in data/broad)")
     parser.add_argument("--only", default="", help="comma-separated recording prefixes")
     parser.add_argument("--keep", action="store_true", help="keep per-recording outputs with inclination")
     parser.add_argument("--out-dir", type=Path, help="where the outputs go (default BUILD_DIR/score)")
@@ -43,7 +42,7 @@ def main():
     out_dir.mkdir(parents=True, exist_ok=True)
     only = [s for s in args.only.split(",") if s]
     rmses = []
-    for path in sorted((args.shared_dir / "data" / "broad").glob("*.csv")):
+    for path in sorted((args.data_dir / "broad").glob("*" + recordings.COLUMN_FILE_SUFFIX)):
         if only and not any(path.name.startswith(o) for o in only):
             continue
         rec = recordings.load(path)
@@ -52,9 +51,12 @@ def main():
             q, _ = filters.run_vqf(rec, repeats=1)
         else:
             out = out_dir / f"{rec.name}.csv"
-            cmd = [str(offline), "--csv", str(path), "--mag-unit", "uT", "--frame", "enu", "--mode", "free",
+            in_csv = out_dir / f"{rec.name}.input.csv"  # maghead-offline reads CSV, as a user's recording is
+            recordings.write_csv(rec, in_csv)
+            cmd = [str(offline), "--csv", str(in_csv), "--mag-unit", "uT", "--frame", "enu", "--mode", "free",
                    "--out", str(out), *args.extra]
             subprocess.run(cmd, check=True, capture_output=True)
+            in_csv.unlink()
             names, data = recordings.read_columns(out)
             q = data[:, [names.index(c) for c in ("qw", "qx", "qy", "qz")]]
         mask = metrics.scored_mask(rec.moving, rec.q_ref)
