@@ -1,5 +1,6 @@
 #pragma once
-// Xbus constants: framing, message ids and MTData2 data ids (the Xsens MTi family reference and the MTi-G710 data sheet).
+// Xbus constants: framing, message ids and MTData2 data ids (the Xsens MTi family reference and the MTi-G710
+// data sheet).
 
 #include <cstddef>
 #include <cstdint>
