@@ -27,8 +27,6 @@ const char* toString(CalibrationFailure failure) {
             return "none";
         case CalibrationFailure::kTimeout:
             return "timeout";
-        case CalibrationFailure::kMovedDuringHold:
-            return "moved_during_hold";
         case CalibrationFailure::kHardIronTooLarge:
             return "hard_iron_too_large";
         case CalibrationFailure::kFieldOutOfBounds:
@@ -85,8 +83,6 @@ const char* describe(CalibrationFailure failure) {
             return "no failure";
         case CalibrationFailure::kTimeout:
             return "not done in time: hold each pose still for the whole hold, then turn to the pose named";
-        case CalibrationFailure::kMovedDuringHold:
-            return "the device moved during a hold";
         case CalibrationFailure::kHardIronTooLarge:
             return "the hard iron found is larger than the field allows: move the IMU away from magnets and "
                    "steel, or check the magnetometer";

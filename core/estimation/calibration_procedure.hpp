@@ -21,7 +21,6 @@ enum class CalibrationStep : std::uint8_t {
 enum class CalibrationFailure : std::uint8_t {
     kNone = 0,
     kTimeout = 1,           ///< not good enough within timeout_s
-    kMovedDuringHold = 2,   ///< no longer a failure: a hold that is interrupted starts over
     kHardIronTooLarge = 3,  ///< |b_hi| above max_hard_iron_rel of the field
     kFieldOutOfBounds = 4,  ///< learnt intensity too far from the expected one
     kAccBiasTooLarge = 5,   ///< |b_a| above max_acc_bias

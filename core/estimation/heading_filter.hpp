@@ -84,12 +84,11 @@ struct HeadingFilterParams {
     /// The magnetometer's error is not white where the field is learnt and the hard iron
     /// estimated online: what is left of the hard iron (up to ~0.05 F on BROAD, see
     /// OnlineHardIronWiring::apply_rel), of soft iron and of the room's gradients stays as
-    /// the sensor moves, and at mag_noise_rel every 20 ms the filter took it for tilt, several
+    /// the sensor moves, and at mag_noise_rel every 20 ms the filter takes it for tilt, several
     /// degrees of it (BROAD 10 and 15 with the velocity bound: inclination error 4.6 and 3.4 deg
     /// at 0.02, 1.5 and 2.1 at 0.05). The heading row keeps mag_noise_rel: the magnetometer is
-    /// the only heading there is. Set from the online hard iron's error (0.05 F), not fitted;
-    /// 0.1 measured about the same (figures in the commit). Vehicle mode: isotropic
-    /// mag_noise_rel, as before. Default 0.05
+    /// the only heading there is. Set from the online hard iron's error (0.05 F), not fitted.
+    /// Vehicle mode: isotropic mag_noise_rel. Default 0.05
     double mag_tilt_noise_rel = 0.05;
     double level_std = 0.1;  ///< rad, flat-road pseudo-observation per sample (vehicle mode). Default 0.1
     /// Free mode, the accelerometer in motion. Over a window of free_acc_interval_s the level
@@ -103,14 +102,11 @@ struct HeadingFilterParams {
     /// limits below drop a window that holds a gross sample: a free fall, an impact).
     /// Every sample counts: the window's mean of the true level acceleration is Delta v / T,
     /// which a back and forth brings back toward zero, but a mean over the samples that pass a
-    /// test on their own |f| is not (until 2026-12 samples with ||f| - g| > 5 m/s^2 were left
-    /// out one by one: on BROAD 15, 5 g of back and forth, 37 % of the samples passed, their
-    /// mean read as a tilt that grew to 17 deg, and the heading followed to 50 deg). This is what VQF's
-    /// low-pass of the accelerometer in its gyro-integrated frame does, with R from the data.
-    /// Limit (as before, and as for any filter that learns the gyro bias from the accelerometer
-    /// in motion): a pull fixed in the body, as on a turntable turning steadily with the sensor
-    /// off its axis, looks like a gyro bias; over tens of seconds it is read as tilt, toward
-    /// atan(w^2 r / g) (the former 2 rad/s gate kept the accelerometer out above that rate).
+    /// test on their own |f| is not: it reads as a tilt. This is what VQF's low-pass of the
+    /// accelerometer in its gyro-integrated frame does, with R from the data.
+    /// Limit (as for any filter that learns the gyro bias from the accelerometer in motion): a
+    /// pull fixed in the body, as on a turntable turning steadily with the sensor off its axis,
+    /// looks like a gyro bias; over tens of seconds it is read as tilt, toward atan(w^2 r / g).
     /// make eval, BROAD heading RMSE with the former per-sample gate (0.5 m/s^2, 2 rad/s,
     /// R = 0.5^2 / n per 20 ms): 0.93/1.19/0.77/1.80/1.07 deg; with this: 0.82/1.29/0.39/2.04/0.98.
     double free_acc_std = 0.03;  ///< m/s^2, the window mean's floor (accel bias, misalignment). Default 0.03
@@ -129,9 +125,8 @@ struct HeadingFilterParams {
     /// tilt error phi makes v grow as g phi t without bound, a motion's velocity does not
     /// (VQF's low-pass of the accelerometer in its gyro-integrated frame with tau = 3 s bounds
     /// it the same way: error ~ v / tau). Handheld and bench motion stays below about 1 m/s:
-    /// 0.5 m/s is its scale, not fitted (0.25, 0.5, 1 and 2 measured, commit message); a
-    /// translation at speed (a car) would read as tilt, v / (g t), which is why vehicle mode
-    /// does without. 0: off (the window alone, as before). Default 0.5
+    /// 0.5 m/s is its scale, not fitted; a translation at speed (a car) would read as tilt,
+    /// v / (g t), which is why vehicle mode does without. 0: off (the window alone). Default 0.5
     double free_velocity_std = 0.5;
     /// s, the magnetometer's batch. Each sample passes its gates (norm, dip, NIS against
     /// the current P) alone and reports kUsed; the accepted residuals (C m - m_n) are averaged
