@@ -198,8 +198,7 @@ int Daemon::run() {
         counters_.frames.load(), counters_.samples.load(), counters_.checksum_errors.load(),
         counters_.bytes_discarded.load(), counters_.lost_samples.load(), counters_.queue_overruns.load(),
         counters_.reconnects.load());
-    std::lock_guard lock(identity_mutex_);
-    return input_failure_.empty() ? 0 : 1;
+    return input_failure_.empty() ? 0 : 1;  // the I/O thread that wrote it has been joined
 }
 
 void Daemon::subscribeCommandsOnly(const std::string& channel) {
@@ -255,7 +254,6 @@ void Daemon::ioThread() {
         link_->run(stop_, [this](const QueuedSample& sample) { return queue_.tryPush(sample); });
     if (!failure.empty()) {
         spdlog::error("{}", failure);
-        std::lock_guard lock(identity_mutex_);
         input_failure_ = std::move(failure);
     } else if (!stop_.load()) {
         spdlog::info("end of {}: finishing", config_.device.device);
@@ -313,18 +311,23 @@ void Daemon::estimatorThread() {
         reply.device_id = static_cast<std::int64_t>(device_id);
         requestFileWork({FileWork::Kind::save, device_id, pipeline_->calibrationResult(), std::move(reply)});
     };
-    // A refused command is answered on CALIBRATION (the last report, its message the reason),
-    // counted, and logged at most once per interval.
+    // A command is answered on CALIBRATION: the last report again, with the answer as its message
+    // (and a state, when the answer changes it).
+    auto answer = [&](std::uint64_t device_id, std::string message, std::optional<std::int8_t> state = {}) {
+        maghead::calibration_t reply = calibration_msg;
+        reply.message = std::move(message);
+        if (state) reply.state = *state;
+        reply.utime = wallTimeUs();
+        reply.device_id = static_cast<std::int64_t>(device_id);
+        publisher.publish(calibration_channel, reply);
+    };
+    // A refused command is answered, counted, and logged at most once per interval.
     auto refuse = [&](std::uint64_t device_id, const std::string& reason) {
         counters_.commands_refused.fetch_add(1, std::memory_order_relaxed);
         std::int64_t held_back = 0;
         if (refused_log_.admit(steadyTimeNs(), held_back))
             spdlog::warn("{} ({} more refused since the last report)", reason, held_back);
-        maghead::calibration_t reply = calibration_msg;
-        reply.message = reason;
-        reply.utime = wallTimeUs();
-        reply.device_id = static_cast<std::int64_t>(device_id);
-        publisher.publish(calibration_channel, reply);
+        answer(device_id, reason);
     };
     LatencyStats latency;
     long long period_start_ns = steadyTimeNs();
@@ -358,16 +361,13 @@ void Daemon::estimatorThread() {
                     break;
                 case maghead::command_t::CMD_ABORT_CALIBRATION: {
                     const bool aborted = pipeline_->abortCalibration();
-                    maghead::calibration_t reply = calibration_msg;
-                    reply.state =
-                        aborted ? maghead::calibration_t::STATE_ABORTED : maghead::calibration_t::STATE_IDLE;
-                    reply.message =
+                    const char* words =
                         aborted ? "calibration aborted: the heading goes on with the calibration in use"
                                 : "no calibration is running: nothing to abort";
-                    spdlog::info("{}", reply.message);
-                    reply.utime = wallTimeUs();
-                    reply.device_id = static_cast<std::int64_t>(device_id);
-                    publisher.publish(calibration_channel, reply);
+                    spdlog::info("{}", words);
+                    answer(
+                        device_id, words,
+                        aborted ? maghead::calibration_t::STATE_ABORTED : maghead::calibration_t::STATE_IDLE);
                     break;
                 }
                 case maghead::command_t::CMD_SAVE_CALIBRATION:

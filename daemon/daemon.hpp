@@ -128,7 +128,9 @@ private:
     std::mutex identity_mutex_;  // product code and firmware, written by the I/O thread
     std::string product_code_;
     std::string firmware_;
-    std::string input_failure_;  // why a capture could not be replayed (then magheadd exits 1)
+    // Why a capture could not be replayed (then magheadd exits 1): written by the I/O thread, read
+    // by run() after joining it.
+    std::string input_failure_;
 
     std::unique_ptr<EstimatorPipeline> pipeline_;
     std::unique_ptr<DeviceLink> link_;

@@ -312,10 +312,8 @@ void DeviceLink::Impl::onFrame(const xbus::Frame& frame, const Deliver& deliver,
                                const std::atomic<bool>& stop) {
     if (frame.mid != xbus::mid::kMtData2) return;
     const xbus::StreamSample* streamed = stream.onMtData2(frame.payload, arrival_steady_ns / 1000);
-    const xbus::MtData2& decoded = stream.lastMessage();
-    if (decoded.malformed_packets > 0 || decoded.truncated)
-        counters.decode_errors.fetch_add(decoded.malformed_packets + (decoded.truncated ? 1 : 0),
-                                         std::memory_order_relaxed);
+    counters.decode_errors.store(static_cast<std::int64_t>(stream.counters().decode_errors),
+                                 std::memory_order_relaxed);
     if (streamed == nullptr) return;
 
     QueuedSample sample;

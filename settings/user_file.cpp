@@ -4,7 +4,6 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#include <algorithm>
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
@@ -55,22 +54,22 @@ UserFile readUserFile(const std::string& path, std::size_t max_bytes) {
     struct stat info {};
     const int fd = openRegular(path, info, result);
     if (fd < 0) return result;
-    if (static_cast<std::size_t>(info.st_size) > max_bytes) {
+    auto tooLarge = [&](double bytes) {
         setProblem(result, path,
-                   megabytes(static_cast<double>(info.st_size)) + ", more than the " +
-                       megabytes(static_cast<double>(max_bytes)) + " such a file may have");
+                   megabytes(bytes) + ", more than the " + megabytes(static_cast<double>(max_bytes)) +
+                       " such a file may have");
+        result.text.clear();
+    };
+    if (static_cast<std::size_t>(info.st_size) > max_bytes) {
+        tooLarge(static_cast<double>(info.st_size));
         ::close(fd);
         return result;
     }
-    result.text.resize(static_cast<std::size_t>(info.st_size));
-    std::size_t got = 0;
+    // Read to the end, not to the size fstat gave: the file may grow meanwhile, within the limit.
+    result.text.reserve(static_cast<std::size_t>(info.st_size));
+    char chunk[65536];
     for (;;) {
-        if (got == result.text.size()) {
-            // The file may have grown since fstat: read on, within the limit.
-            if (got >= max_bytes) break;
-            result.text.resize(std::min(max_bytes, got + 4096));
-        }
-        const ssize_t n = ::read(fd, result.text.data() + got, result.text.size() - got);
+        const ssize_t n = ::read(fd, chunk, sizeof chunk);
         if (n < 0 && errno == EINTR) continue;
         if (n < 0) {
             setProblem(result, path, std::string("cannot read: ") + std::strerror(errno));
@@ -78,9 +77,12 @@ UserFile readUserFile(const std::string& path, std::size_t max_bytes) {
             break;
         }
         if (n == 0) break;
-        got += static_cast<std::size_t>(n);
+        if (result.text.size() + static_cast<std::size_t>(n) > max_bytes) {
+            tooLarge(static_cast<double>(result.text.size() + static_cast<std::size_t>(n)));
+            break;
+        }
+        result.text.append(chunk, static_cast<std::size_t>(n));
     }
-    if (result.error.empty()) result.text.resize(got);
     ::close(fd);
     return result;
 }

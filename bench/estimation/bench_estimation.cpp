@@ -84,7 +84,7 @@ int main() {
         reference.intensity = simulator.earthFieldNed().norm();
         reference.inclination = simulator.earthField_nT().inclination_rad;
         filter.setReference(reference);
-        measure("stage 2 (heading, 6 states), truth rest flags", n,
+        measure("stage 2 (heading filter), truth rest flags", n,
                 [&](std::size_t i) { filter.update(rec.samples[i], rec.at_rest[i] != 0); });
         HeadingFilter moving(p);
         moving.setReference(reference);

@@ -26,8 +26,7 @@ Estimator::Estimator(const EstimatorParams& params)
       procedure_(params.procedure, params.stage1),
       heading_(params.stage2),
       online_hard_iron_(params.online_hard_iron.filter) {
-    phase_ = params_.calibrate_first ? EstimatorPhase::kCalibrating
-                                     : EstimatorPhase::kLearningReference;  // no entry work yet
+    enterPhase(params_.calibrate_first ? EstimatorPhase::kCalibrating : EstimatorPhase::kLearningReference);
 }
 
 bool Estimator::onlineHardIronEnabled() const {
@@ -54,10 +53,10 @@ void Estimator::updateOnlineHardIron(const ImuSample& sample, bool at_rest) {
     // magnet fixed to the board). Small differences are the filter's own error, not news.
     const Vec3 estimate = online_hard_iron_.hardIron();
     const double tolerance = params_.online_hard_iron.apply_rel * online_hard_iron_.fieldIntensity();
-    const bool near_base = (estimate - base_hard_iron_).norm() <= tolerance;
-    const Vec3 wanted = near_base ? base_hard_iron_ : estimate;
+    const bool near_base = (estimate - stored_calibration_.hard_iron).norm() <= tolerance;
+    const Vec3 wanted = near_base ? stored_calibration_.hard_iron : estimate;
     // Once an estimate is in use it follows the filter as it refines (steps of refine_rel F).
-    const bool estimate_in_use = (calibration_.hard_iron - base_hard_iron_).norm() > tolerance;
+    const bool estimate_in_use = (calibration_.hard_iron - stored_calibration_.hard_iron).norm() > tolerance;
     const double step =
         near_base
             ? 0.0
@@ -65,7 +64,8 @@ void Estimator::updateOnlineHardIron(const ImuSample& sample, bool at_rest) {
                                : tolerance);
     if ((wanted - calibration_.hard_iron).norm() <= step) return;
     calibration_.hard_iron = wanted;
-    calibration_.hard_iron_std = near_base ? base_hard_iron_std_ : online_hard_iron_.hardIronStd();
+    calibration_.hard_iron_std =
+        near_base ? stored_calibration_.hard_iron_std : online_hard_iron_.hardIronStd();
     heading_.setCalibration(calibration_);
     ++online_hard_iron_applied_;
 }
@@ -89,10 +89,8 @@ double Estimator::calibrationHeadingStd() const {
 
 void Estimator::setCalibration(const Calibration& calibration) {
     calibration_ = calibration;
+    // Also the online hard iron's base: an estimate near it restores it (updateOnlineHardIron).
     stored_calibration_ = calibration;
-    // The online hard iron's base: an estimate near it restores it (updateOnlineHardIron).
-    base_hard_iron_ = calibration.hard_iron;
-    base_hard_iron_std_ = calibration.hard_iron_std;
     heading_.setCalibration(calibration);
 }
 

@@ -187,8 +187,6 @@ private:
     // Online hard iron.
     OnlineHardIron online_hard_iron_;
     int online_hard_iron_applied_ = 0;
-    Vec3 base_hard_iron_ = Vec3::Zero();  // of the last calibration given or found
-    Vec3 base_hard_iron_std_ = Vec3::Zero();
 };
 
 }  // namespace maghead::estimation

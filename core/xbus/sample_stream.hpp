@@ -67,9 +67,8 @@ public:
     /// counters may have restarted.
     void onReopen();
 
+    /// Totals over the stream's life, reopens included.
     const SampleStreamCounters& counters() const { return counters_; }
-    /// The message last given to onMtData2 (for the fields a caller republishes as they came).
-    const MtData2& lastMessage() const { return message_; }
 
 private:
     SampleStreamOptions options_;

@@ -60,6 +60,19 @@ struct LiveDaemon {
     std::unique_ptr<ChildProcess> sim, daemon;
 };
 
+// What a daemon publishes on HEADING, CALIBRATION and STATUS, collected as it comes.
+struct DaemonOutput {
+    DaemonOutput() {
+        lcm.subscribe("MAGHEAD_HEADING", &Collector<maghead::heading_t>::onMessage, &headings);
+        lcm.subscribe("MAGHEAD_CALIBRATION", &Collector<maghead::calibration_t>::onMessage, &reports);
+        lcm.subscribe("MAGHEAD_STATUS", &Collector<maghead::status_t>::onMessage, &statuses);
+    }
+    lcm::LCM lcm{kLcmUrl};
+    Collector<maghead::heading_t> headings;
+    Collector<maghead::calibration_t> reports;
+    Collector<maghead::status_t> statuses;
+};
+
 // Handles LCM until `done()` holds or `timeout` passes; true if it held.
 template <typename Predicate>
 bool handleUntil(lcm::LCM& lcm, Predicate done, std::chrono::milliseconds timeout) {
@@ -133,12 +146,9 @@ TEST_CASE(
     // A drive: the vehicle never holds a pose, so the procedure started at once times out at 10 s.
     LiveDaemon live(directory, {"--scenario", "vehicle", "--seed", "6"},
                     "calibration:\n  file: " + calibration_file + "\n  timeout_s: 10\n", {"--calibrate"});
-    lcm::LCM lcm(kLcmUrl);
-    REQUIRE(lcm.good());
-    Collector<maghead::heading_t> headings;
-    Collector<maghead::calibration_t> reports;
-    lcm.subscribe("MAGHEAD_HEADING", &Collector<maghead::heading_t>::onMessage, &headings);
-    lcm.subscribe("MAGHEAD_CALIBRATION", &Collector<maghead::calibration_t>::onMessage, &reports);
+    DaemonOutput output;
+    REQUIRE(output.lcm.good());
+    auto& [lcm, headings, reports, statuses] = output;
     INFO(live.daemon->err());
     auto failed = [&] {
         return !reports.messages.empty() &&
@@ -184,14 +194,9 @@ TEST_CASE("malformed and hostile messages on COMMAND are dropped or refused, and
     std::ofstream(elsewhere) << "someone's configuration\n";
     LiveDaemon live(directory, {"--scenario", "parked", "--hold", "60", "--seed", "5"},
                     "calibration:\n  file: " + configured + "\n");
-    lcm::LCM lcm(kLcmUrl);
-    REQUIRE(lcm.good());
-    Collector<maghead::heading_t> headings;
-    Collector<maghead::calibration_t> reports;
-    Collector<maghead::status_t> statuses;
-    lcm.subscribe("MAGHEAD_HEADING", &Collector<maghead::heading_t>::onMessage, &headings);
-    lcm.subscribe("MAGHEAD_CALIBRATION", &Collector<maghead::calibration_t>::onMessage, &reports);
-    lcm.subscribe("MAGHEAD_STATUS", &Collector<maghead::status_t>::onMessage, &statuses);
+    DaemonOutput output;
+    REQUIRE(output.lcm.good());
+    auto& [lcm, headings, reports, statuses] = output;
     INFO(live.daemon->err());
     REQUIRE(handleUntil(
         lcm, [&] { return headings.messages.size() > 10; }, 20s));
@@ -279,12 +284,9 @@ TEST_CASE(
     const std::string calibration_file = directory.path + "/calibration.yaml";
     LiveDaemon live(directory, {"--scenario", "parked", "--hold", "60", "--seed", "4"},
                     "calibration:\n  file: " + calibration_file + "\n", {"--verbose"});
-    lcm::LCM lcm(kLcmUrl);
-    REQUIRE(lcm.good());
-    Collector<maghead::heading_t> headings;
-    Collector<maghead::calibration_t> reports;
-    lcm.subscribe("MAGHEAD_HEADING", &Collector<maghead::heading_t>::onMessage, &headings);
-    lcm.subscribe("MAGHEAD_CALIBRATION", &Collector<maghead::calibration_t>::onMessage, &reports);
+    DaemonOutput output;
+    REQUIRE(output.lcm.good());
+    auto& [lcm, headings, reports, statuses] = output;
     auto latest_heading_is = [&](bool calibrated) {
         return !headings.messages.empty() && headings.messages.back().calibrated == calibrated;
     };

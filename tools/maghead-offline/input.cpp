@@ -5,6 +5,7 @@
 #include <fstream>
 #include <iterator>
 #include <map>
+#include <span>
 #include <sstream>
 
 #include "tool_options.hpp"
@@ -110,12 +111,11 @@ InputRecording readCsv(const std::string& path) {
 }
 
 InputRecording readXbus(const std::string& path) {
-    if (const std::string problem = settings::checkUserFile(path); !problem.empty())
-        throw UsageError("cannot read the Xbus capture " + problem);
-    std::ifstream file(path, std::ios::binary);
-    if (!file) throw UsageError("cannot read Xbus capture " + path);
-    const std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(file)),
-                                          std::istreambuf_iterator<char>());
+    constexpr std::size_t kMaxCaptureBytes = std::size_t{1} << 30;  // hours of data at 400 Hz
+    const settings::UserFile capture = settings::readUserFile(path, kMaxCaptureBytes);
+    if (!capture.error.empty()) throw UsageError("cannot read the Xbus capture " + capture.error);
+    const std::span<const std::uint8_t> bytes(reinterpret_cast<const std::uint8_t*>(capture.text.data()),
+                                              capture.text.size());
     InputRecording rec;
     xbus::Framer framer;
     xbus::SampleStream stream;  // the daemon's own policy from message to sample
@@ -132,7 +132,7 @@ InputRecording readXbus(const std::string& path) {
         rec.samples.push_back(sample->imu);
         rec.t_s.push_back(static_cast<double>(sample->imu.device_time_us) * 1e-6);
     };
-    framer.feed(std::span<const std::uint8_t>(bytes.data(), bytes.size()), on_frame);
+    framer.feed(bytes, on_frame);
     framer.finish(on_frame);
     if (rec.samples.empty()) {
         throw UsageError(path + ": no MTData2 message with inertial data and SampleTimeFine" +
