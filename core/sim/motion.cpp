@@ -17,6 +17,7 @@ constexpr double kTwoPi = 2.0 * std::numbers::pi;
 constexpr std::uint64_t kRouteStream = 1;
 constexpr std::uint64_t kPoseStream = 2;
 constexpr std::uint64_t kVibrationStream = 3;
+constexpr std::uint64_t kFollowStream = 4;
 
 /// Raised-cosine step over [0, 1]: s(0) = 0, s(1) = 1, with s' and s'' zero at both ends, so a
 /// quantity that follows it has continuous rate and acceleration at the phase boundaries.
@@ -45,6 +46,16 @@ double vibrationFactor(double speed_mps) {
 
 Eigen::Quaterniond quatFromMatrix(const Eigen::Matrix3d& rotation) {
     return Eigen::Quaterniond(rotation).normalized();
+}
+
+/// "hold x up", "hold z down" for a sensor axis; "hold pose" for any other direction.
+std::string holdName(const Eigen::Vector3d& up_axis) {
+    const char* names[] = {"x", "y", "z"};
+    for (int axis = 0; axis < 3; ++axis)
+        for (const double sign : {1.0, -1.0})
+            if (up_axis == sign * Eigen::Vector3d::Unit(axis))
+                return std::string("hold ") + names[axis] + (sign > 0 ? " up" : " down");
+    return "hold pose";
 }
 
 }  // namespace
@@ -79,7 +90,11 @@ void fillBank(Bank& bank, Rng& rng, int count, double f_low, double f_high, cons
 
 }  // namespace
 
-Motion::Motion(const SimParams& params) : vehicle_(params.vehicle) {
+Motion::Motion(const SimParams& params)
+    : calibration_(params.calibration),
+      q_sb_(quatFromMatrix(params.imu[0].R_bs).conjugate()),
+      follow_rng_(params.seed, kFollowStream),
+      vehicle_(params.vehicle) {
     Rng vibration_rng(params.seed, kVibrationStream);
     const CalibrationParams& cal = params.calibration;
     if (cal.tremor_rad < 0.0 || cal.tremor_m < 0.0)
@@ -148,6 +163,10 @@ void Motion::buildCalibration(const SimParams& params, double& t, Eigen::Quatern
         throw std::invalid_argument("calibration hold_s and move_s must be > 0");
     Rng rng(params.seed, kPoseStream);
     std::vector<Eigen::Vector3d> up_axes = cal.up_axes;
+    if (cal.follow) {
+        if (up_axes.empty()) throw std::invalid_argument("calibration needs at least one pose");
+        up_axes.resize(1);  // the pose it starts in; the rest it is told
+    }
     if (cal.random_pose_count > 0) {
         up_axes.clear();
         for (int i = 0; i < cal.random_pose_count; ++i)
@@ -155,19 +174,10 @@ void Motion::buildCalibration(const SimParams& params, double& t, Eigen::Quatern
     }
     if (up_axes.empty()) throw std::invalid_argument("calibration needs at least one pose");
 
-    // Each hold: the given sensor axis up, at a heading drawn from the seed. The truth is q_nb;
-    // the body frame stays attached to the sensor through the mounting R_bs of the first IMU.
-    const Eigen::Quaterniond q_sb = quatFromMatrix(params.imu[0].R_bs).conjugate();
-    const Eigen::Vector3d up_n(0.0, 0.0, -1.0);
     const bool hand_held = cal.tremor_rad > 0.0 || cal.tremor_m > 0.0;
     Eigen::Quaterniond previous = Eigen::Quaterniond::Identity();
     for (std::size_t i = 0; i < up_axes.size(); ++i) {
-        if (!(up_axes[i].norm() > 0.0)) throw std::invalid_argument("calibration up axis is zero");
-        const Eigen::Quaterniond level = Eigen::Quaterniond::FromTwoVectors(up_axes[i].normalized(), up_n);
-        const double heading = rng.uniform(0.0, kTwoPi);
-        const Eigen::Quaterniond q_ns =
-            Eigen::Quaterniond(Eigen::AngleAxisd(heading, Eigen::Vector3d::UnitZ())) * level;
-        const Eigen::Quaterniond q_nb = (q_ns * q_sb).normalized();
+        const Eigen::Quaterniond q_nb = poseAttitude(up_axes[i], rng);
         if (i > 0) {
             Leg move;
             move.kind = PhaseKind::hand_move;
@@ -186,18 +196,68 @@ void Motion::buildCalibration(const SimParams& params, double& t, Eigen::Quatern
         hold.duration_s = cal.hold_s;
         hold.hand_held = hand_held;
         hold.q_from = hold.q_to = q_nb;
-        std::string name = "hold pose " + std::to_string(i + 1);
-        if (cal.random_pose_count <= 0) {
-            const Eigen::Vector3d& a = up_axes[i];
-            if (a == Eigen::Vector3d::UnitX()) name = "hold x up";
-            if (a == Eigen::Vector3d::UnitY()) name = "hold y up";
-            if (a == Eigen::Vector3d::UnitZ()) name = "hold z up";
-        }
-        addLeg(hold, name, -1, false);
+        const std::string name = holdName(up_axes[i]);
+        addLeg(hold,
+               cal.random_pose_count > 0 || name == "hold pose" ? "hold pose " + std::to_string(i + 1) : name,
+               -1, false);
         t += hold.duration_s;
         previous = q_nb;
     }
     q_nb_out = previous;
+}
+
+Eigen::Quaterniond Motion::poseAttitude(const Eigen::Vector3d& up_axis, Rng& rng) const {
+    // The truth is q_nb; the body frame stays attached to the sensor through the mounting R_bs
+    // of the first IMU.
+    if (!(up_axis.norm() > 0.0)) throw std::invalid_argument("calibration up axis is zero");
+    const Eigen::Vector3d up_n(0.0, 0.0, -1.0);
+    const Eigen::Quaterniond level = Eigen::Quaterniond::FromTwoVectors(up_axis.normalized(), up_n);
+    const double heading = rng.uniform(0.0, kTwoPi);
+    const Eigen::Quaterniond q_ns =
+        Eigen::Quaterniond(Eigen::AngleAxisd(heading, Eigen::Vector3d::UnitZ())) * level;
+    return (q_ns * q_sb_).normalized();
+}
+
+void Motion::cutLastHold(double now_s) {
+    if (!calibration_.follow || legs_.empty() || legs_.back().kind != PhaseKind::hold)
+        throw std::logic_error("Motion: takePose and end are for the calibration's follow mode");
+    Leg& hold = legs_.back();
+    if (now_s <= hold.start_s && legs_.size() > 1) {  // the turn to it is still under way
+        legs_.pop_back();
+        phases_.pop_back();
+        duration_s_ = legs_.back().start_s + legs_.back().duration_s;
+        return;
+    }
+    hold.duration_s = std::clamp(now_s - hold.start_s, 1e-6, hold.duration_s);
+    phases_.back().end_s = duration_s_ = hold.start_s + hold.duration_s;
+}
+
+double Motion::takePose(double now_s, const Eigen::Vector3d& up_axis) {
+    cutLastHold(now_s);
+    const Leg& last = legs_.back();
+    const Eigen::Quaterniond from = last.kind == PhaseKind::hold ? last.q_from : last.q_to;
+    Leg move;
+    move.kind = PhaseKind::hand_move;
+    move.start_s = duration_s_;
+    move.duration_s = calibration_.move_s;
+    move.hand_held = true;
+    move.q_from = from;
+    move.q_to = poseAttitude(up_axis, follow_rng_);
+    move.lift_m = calibration_.lift_m;
+    addLeg(move, "move to " + holdName(up_axis).substr(5), -1, false);
+    Leg hold;
+    hold.kind = PhaseKind::hold;
+    hold.start_s = move.start_s + move.duration_s;
+    hold.duration_s = calibration_.hold_s;
+    hold.hand_held = calibration_.tremor_rad > 0.0 || calibration_.tremor_m > 0.0;
+    hold.q_from = hold.q_to = move.q_to;
+    addLeg(hold, holdName(up_axis), -1, false);
+    duration_s_ = hold.start_s + hold.duration_s;
+    return hold.start_s;
+}
+
+void Motion::end(double now_s) {
+    cutLastHold(now_s);
 }
 
 void Motion::buildVehicle(const SimParams& params, double& t, const Eigen::Quaterniond* start_q_nb) {

@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "sim/params.hpp"
+#include "sim/random.hpp"
 
 namespace maghead::sim {
 
@@ -56,6 +57,13 @@ public:
     /// The kinematics at t (clamped to [0, duration]).
     Kinematics evaluate(double t_s) const;
 
+    /// Calibration with `follow`: the pose held at now_s ends, and the device is turned (by hand,
+    /// in move_s) so that sensor axis `up_axis` points up, then held for hold_s at most. Asked
+    /// during a turn, the next turn starts when that one ends. Returns when the new hold starts.
+    double takePose(double now_s, const Eigen::Vector3d& up_axis);
+    /// Calibration with `follow`: the scenario ends at now_s (or when the turn under way ends).
+    void end(double now_s);
+
     /// The field disturbance in NED (same unit as the Earth's field passed), at t, given the
     /// envelope from evaluate(): a slowly turning vector of size strength * field * envelope.
     Eigen::Vector3d disturbanceNed(double t_s, double envelope, double field_intensity) const;
@@ -85,11 +93,18 @@ private:
     };
 
     void buildCalibration(const SimParams& params, double& t, Eigen::Quaterniond& q_nb_out);
+    /// q_nb with sensor axis `up_axis` pointing up, at a heading drawn from `rng`.
+    Eigen::Quaterniond poseAttitude(const Eigen::Vector3d& up_axis, Rng& rng) const;
+    /// Follow mode: drops a hold not yet begun at now_s, cuts the one under way at now_s.
+    void cutLastHold(double now_s);
     void buildVehicle(const SimParams& params, double& t, const Eigen::Quaterniond* start_q_nb);
     void buildParked(const SimParams& params, double& t);
     void addLeg(const Leg& leg, const std::string& name, int segment, bool disturbed);
     Kinematics evaluateLeg(const Leg& leg, double t_s) const;
 
+    CalibrationParams calibration_;
+    Eigen::Quaterniond q_sb_ = Eigen::Quaterniond::Identity();  // sensor to body of the first IMU
+    Rng follow_rng_;                                            // follow mode: the poses' headings
     std::vector<Leg> legs_;
     std::vector<Phase> phases_;
     double duration_s_ = 0.0;

@@ -71,6 +71,9 @@ struct CalibrationParams {
                                          Eigen::Vector3d::UnitZ()};
     /// If > 0, the holds are this many arbitrary static poses drawn from the seed instead.
     int random_pose_count = 0;
+    /// A person who does as told: hold up_axes[0] up, then each pose Simulator::takePose() names
+    /// (moving there in move_s), each held until the next is named or for hold_s at most.
+    bool follow = false;
     /// Hand tremor during holds and moves: angular amplitude (rad) and displacement (m), each
     /// a sum of 4-12 Hz sines. 0 = a perfectly still fixture. `withTremor()` gives typical values.
     double tremor_rad = 0.0;

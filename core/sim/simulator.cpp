@@ -47,6 +47,8 @@ void validate(const SimParams& p) {
         fail("mag_rate_hz must be 1..100 and divide rate_hz (got " + std::to_string(p.mag_rate_hz) + ")");
     if (p.gnss_rate_hz <= 0 || p.gnss_rate_hz > p.rate_hz)
         fail("gnss_rate_hz must be 1..rate_hz (got " + std::to_string(p.gnss_rate_hz) + ")");
+    if (p.calibration.follow && (p.scenario != Scenario::calibration || p.calibration.random_pose_count > 0))
+        fail("calibration.follow is for the calibration scenario with its axis poses");
     if (!(p.mag_unit_nT > 0.0)) fail("mag_unit_nT must be > 0");
     if (!(p.gravity_mps2 > 0.0)) fail("gravity_mps2 must be > 0");
     if (std::abs(p.latitude_deg) > 89.0) fail("latitude_deg must be within +-89");
@@ -70,7 +72,7 @@ void validate(const SimParams& p) {
 
 Simulator::Simulator(const SimParams& params)
     : params_((validate(params), params)), motion_(params_), gnss_rng_(params.seed, kGnssStream) {
-    sample_count_ = static_cast<std::int64_t>(std::floor(motion_.duration_s() * params_.rate_hz + 1e-9)) + 1;
+    countSamples();
     if (params_.earth_field_nT) {
         earth_field_nT_ = *params_.earth_field_nT;
     } else {
@@ -123,6 +125,21 @@ Simulator::Simulator(const SimParams& params)
                                     .cwiseProduct(normal3(imu.orientation_rng));
         imus_.push_back(imu);
     }
+}
+
+void Simulator::countSamples() {
+    sample_count_ = static_cast<std::int64_t>(std::floor(motion_.duration_s() * params_.rate_hz + 1e-9)) + 1;
+}
+
+double Simulator::takePose(const Eigen::Vector3d& up_axis) {
+    const double hold_start = motion_.takePose(static_cast<double>(index_) * samplePeriod(), up_axis);
+    countSamples();
+    return hold_start;
+}
+
+void Simulator::endFollow() {
+    motion_.end(static_cast<double>(index_) * samplePeriod());
+    countSamples();
 }
 
 bool Simulator::next(Frame& frame) {

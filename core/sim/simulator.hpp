@@ -91,7 +91,16 @@ public:
     /// The next frame; false (frame untouched) once the scenario has ended.
     bool next(Frame& frame);
 
+    /// Calibration with `follow` (a person doing as told): from the next sample on, the device is
+    /// turned so that sensor axis `up_axis` points up, then held (Motion::takePose). Returns the
+    /// time at which that hold starts.
+    double takePose(const Eigen::Vector3d& up_axis);
+    /// Calibration with `follow`: the scenario ends with the next sample (or the turn under way).
+    void endFollow();
+
 private:
+    void countSamples();
+
     struct ImuState {
         ImuErrorParams params;
         Eigen::Quaterniond q_bs;

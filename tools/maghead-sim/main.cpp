@@ -48,6 +48,10 @@ Scenario:
   --mag-rate HZ         magnetometer rate, <= 100 (default 100)
   --hold S              calibration hold, and parked time at each heading (default 120)
   --random-poses N      calibration: N arbitrary static poses instead of x, y, z up
+  --follow              calibration: a person doing as told: lies with z up, then takes each
+                        pose named by a line on stdin ("x up", "y down", ...; "end" or EOF
+                        ends), turning there in 8 s and holding it (--hold s at most); says
+                        "maghead-sim: holding x up from T s" on stderr as each hold starts
   --tremor              calibration: hand tremor during holds and moves
   --with-calibration    vehicle/two-imu: the calibration holds first, then mount and drive
   --slopes              vehicle: road grades up to +-3 deg
@@ -152,6 +156,8 @@ Options parse(int argc, char** argv) {
             o.sim.calibration.hold_s = o.sim.parked.hold_s = number();
         else if (arg == "--random-poses")
             o.sim.calibration.random_pose_count = static_cast<int>(integer());
+        else if (arg == "--follow")
+            o.sim.calibration.follow = true;
         else if (arg == "--tremor")
             o.sim.calibration.withTremor();
         else if (arg == "--with-calibration")
@@ -198,6 +204,10 @@ Options parse(int argc, char** argv) {
             die("unknown option '" + arg + "' (see --help)");
     }
     if (ideal) o.sim.imu[0] = o.sim.imu[1] = ImuErrorParams::ideal();
+    if (o.sim.calibration.follow) {
+        if (o.sim.scenario != Scenario::calibration) die("--follow needs --scenario calibration");
+        o.sim.calibration.up_axes = {Eigen::Vector3d::UnitZ()};  // lying on the table
+    }
     for (int k = 0; k < 2; ++k)
         if (hard_iron[k]) o.sim.imu[k].hard_iron_nT = *hard_iron[k];
     if (orientation_error_deg)
@@ -320,6 +330,51 @@ private:
     std::string link_;
 };
 
+/// --follow: the poses a person is told, one a line on stdin, read without waiting.
+class PoseRequests {
+public:
+    enum class Kind { none, pose, end };
+    struct Request {
+        Kind kind = Kind::none;
+        Eigen::Vector3d up_axis = Eigen::Vector3d::Zero();
+    };
+
+    /// The next complete request, if one has come.
+    Request poll() {
+        if (!ended_) {
+            pollfd p{STDIN_FILENO, POLLIN, 0};
+            if (::poll(&p, 1, 0) > 0) {
+                char chunk[256];
+                const ssize_t got = ::read(STDIN_FILENO, chunk, sizeof chunk);
+                if (got > 0) pending_.append(chunk, static_cast<std::size_t>(got));
+                if (got == 0) ended_ = true;
+            }
+        }
+        const std::size_t newline = pending_.find('\n');
+        if (newline == std::string::npos) return {ended_ ? Kind::end : Kind::none, {}};
+        const std::string line = pending_.substr(0, newline);
+        pending_.erase(0, newline + 1);
+        return parse(line);
+    }
+
+private:
+    static Request parse(const std::string& line) {
+        if (line == "end") return {Kind::end, {}};
+        const char axes[] = {'x', 'y', 'z'};
+        for (int axis = 0; axis < 3; ++axis) {
+            const std::string name(1, axes[axis]);
+            if (line == name + " up") return {Kind::pose, Eigen::Vector3d::Unit(axis)};
+            if (line == name + " down") return {Kind::pose, -Eigen::Vector3d::Unit(axis)};
+        }
+        std::fprintf(stderr, "maghead-sim: --follow: '%s' is no pose (x|y|z up|down, or end)\n",
+                     line.c_str());
+        return {Kind::none, {}};
+    }
+
+    std::string pending_;
+    bool ended_ = false;
+};
+
 struct CsvFile {
     std::FILE* file = nullptr;
     explicit CsvFile(const std::string& path, const std::string& header) {
@@ -372,8 +427,21 @@ int run(const Options& o) {
     Frame frame;
     char row[2048];
     std::uint8_t input[4096];
+    PoseRequests requests;
+    int reported_phase = -1;
     while (sim.next(frame)) {
         const double t = frame.truth.t_s;
+        if (o.sim.calibration.follow) {
+            const PoseRequests::Request request = requests.poll();
+            if (request.kind == PoseRequests::Kind::pose) sim.takePose(request.up_axis);
+            if (request.kind == PoseRequests::Kind::end) sim.endFollow();
+            const Phase& phase = sim.phases()[static_cast<std::size_t>(frame.truth.phase)];
+            if (frame.truth.phase != reported_phase && phase.kind == PhaseKind::hold) {
+                std::fprintf(stderr, "maghead-sim: holding %s from %.2f s\n", phase.name.substr(5).c_str(),
+                             t);
+                reported_phase = frame.truth.phase;
+            }
+        }
         const bool measuring = devices[0]->mode() == DeviceMode::measurement;
         if (!o.fast || (o.pty && !measuring))
             std::this_thread::sleep_until(start +
