@@ -129,18 +129,35 @@ bool plausibleSample(const maghead::imu_sample_t& msg) {
 }  // namespace
 
 Daemon::Daemon(Config config, RunOptions run_options)
-    : config_(std::move(config)), run_options_(run_options), lcm_(config_.lcm.url) {
+    : config_(std::move(config)), run_options_(std::move(run_options)), lcm_(config_.lcm.url) {
     parseDeviceSpec(config_.device.device, device_);  // validated before we get here
     pipeline_ = std::make_unique<EstimatorPipeline>(config_);
     if (device_.kind != DeviceSpec::Kind::lcm)
         link_ = std::make_unique<DeviceLink>(
             config_, device_, run_options_.fast_replay, counters_,
             [this](std::uint64_t device_id, const std::string& product, const std::string& firmware) {
+                const std::uint64_t assumed = run_options_.assumed_device_id;
+                if (device_id != 0 && assumed != 0 && device_id != assumed)
+                    spdlog::warn(
+                        "the device says it is {}, not {} as --device-id said: taking the device's word",
+                        settings::formatDeviceId(device_id), settings::formatDeviceId(assumed));
                 std::lock_guard lock(identity_mutex_);
                 product_code_ = product;
                 firmware_ = firmware;
-                counters_.device_id.store(device_id);
+                counters_.device_id.store(device_id != 0 ? device_id : assumed);
             });
+    counters_.device_id.store(run_options_.assumed_device_id);
+    // A device named on the command line is known before the first sample: its calibration is
+    // applied before that (here, before any thread runs), so that a fast replay is calibrated
+    // from its start.
+    if (const std::uint64_t id = run_options_.assumed_device_id;
+        id != 0 && config_.calibration.load_at_start) {
+        applyCalibrationLookup(id, settings::findCalibration(config_.calibration.file, id));
+        preloaded_device_ = id;
+    }
+    if (!run_options_.command_key.empty())
+        authenticator_.emplace(run_options_.command_key, config_.lcm.channel_prefix + "COMMAND",
+                               static_cast<std::int64_t>(config_.lcm.command_max_age_s * 1e6));
     if (run_options_.calibrate_at_start) postCommand({maghead::command_t::CMD_START_CALIBRATION, {}});
 }
 
@@ -166,8 +183,10 @@ int Daemon::run() {
         lcm_.subscribe(command_channel, &Daemon::onCommand, this);
         lcm_.subscribe(device_.path, &Daemon::onLcmSample, this);
         spdlog::info("reading imu_sample_t from LCM channel {}", device_.path);
-        if (config_.lcm.commands_from == settings::CommandSenders::kThisHost)
-            spdlog::warn("with an lcm: input no kernel filter is attached: commands from any host are taken");
+        if (config_.lcm.commands_from == settings::CommandSenders::kThisHost && !authenticator_)
+            spdlog::warn(
+                "with an lcm: input no kernel filter is attached: commands from any host are taken (set "
+                "lcm.command_key_file to take only signed ones)");
     } else {
         subscribeCommandsOnly(command_channel);
     }
@@ -276,7 +295,7 @@ void Daemon::estimatorThread() {
     // Loaded at start; then on SIGHUP or CMD_RELOAD_CONFIG, and whenever the device id changes. The
     // file is read on the LCM thread (never here, which may run SCHED_FIFO); the lookup comes back
     // as a kApplyCalibration command.
-    std::optional<std::uint64_t> calibrated_device;
+    std::optional<std::uint64_t> calibrated_device = preloaded_device_;
     const bool identifies_itself = device_.kind == DeviceSpec::Kind::serial ||
                                    device_.kind == DeviceSpec::Kind::tty ||
                                    device_.kind == DeviceSpec::Kind::tcp;
@@ -288,15 +307,7 @@ void Daemon::estimatorThread() {
     };
     auto applyLookup = [&](std::uint64_t device_id, const settings::CalibrationLookup& lookup) {
         if (device_id != calibrated_device) return;  // for a device that is gone
-        if (lookup.record) {
-            pipeline_->applyCalibration(*lookup.record);
-            spdlog::info("calibration for device {} loaded from {}", settings::formatDeviceId(device_id),
-                         config_.calibration.file);
-        } else if (pipeline_->calibrated()) {
-            spdlog::warn("{}: keeping the calibration in use", lookup.reason);
-        } else {
-            spdlog::warn("{}: running uncalibrated", lookup.reason);
-        }
+        applyCalibrationLookup(device_id, lookup);
     };
 
     maghead::imu_sample_t imu_msg{};
@@ -313,21 +324,23 @@ void Daemon::estimatorThread() {
     };
     // A command is answered on CALIBRATION: the last report again, with the answer as its message
     // (and a state, when the answer changes it).
-    auto answer = [&](std::uint64_t device_id, std::string message, std::optional<std::int8_t> state = {}) {
+    auto answer = [&](std::uint64_t device_id, std::string message, std::optional<std::int8_t> state = {},
+                      std::int64_t refused_command_utime = 0) {
         maghead::calibration_t reply = calibration_msg;
         reply.message = std::move(message);
+        reply.refused_command_utime = refused_command_utime;
         if (state) reply.state = *state;
         reply.utime = wallTimeUs();
         reply.device_id = static_cast<std::int64_t>(device_id);
         publisher.publish(calibration_channel, reply);
     };
     // A refused command is answered, counted, and logged at most once per interval.
-    auto refuse = [&](std::uint64_t device_id, const std::string& reason) {
+    auto refuse = [&](std::uint64_t device_id, const PendingCommand& refused, const std::string& reason) {
         counters_.commands_refused.fetch_add(1, std::memory_order_relaxed);
         std::int64_t held_back = 0;
         if (refused_log_.admit(steadyTimeNs(), held_back))
             spdlog::warn("{} ({} more refused since the last report)", reason, held_back);
-        answer(device_id, reason);
+        answer(device_id, reason, {}, refused.utime);
     };
     LatencyStats latency;
     long long period_start_ns = steadyTimeNs();
@@ -351,9 +364,10 @@ void Daemon::estimatorThread() {
             switch (command.command) {
                 case maghead::command_t::CMD_START_CALIBRATION:
                     if (!command.argument.empty() && command.argument != kThreeAxisProcedure) {
-                        refuse(device_id, "CMD_START_CALIBRATION refused: unknown procedure '" +
-                                              printable(command.argument) + "' (magheadd has \"" +
-                                              kThreeAxisProcedure + "\")");
+                        refuse(device_id, command,
+                               "CMD_START_CALIBRATION refused: unknown procedure '" +
+                                   printable(command.argument) + "' (magheadd has \"" + kThreeAxisProcedure +
+                                   "\")");
                         break;
                     }
                     spdlog::info("calibration started ({})", kThreeAxisProcedure);
@@ -373,7 +387,7 @@ void Daemon::estimatorThread() {
                 case maghead::command_t::CMD_SAVE_CALIBRATION:
                     // Whoever is on the bus must not choose where magheadd writes: only its own file.
                     if (!command.argument.empty() && !sameFile(command.argument, config_.calibration.file)) {
-                        refuse(device_id,
+                        refuse(device_id, command,
                                "CMD_SAVE_CALIBRATION refused: magheadd saves only to its configured "
                                "calibration file " +
                                    config_.calibration.file + ", not to '" + printable(command.argument) +
@@ -392,8 +406,11 @@ void Daemon::estimatorThread() {
                 case kApplyCalibration:
                     applyLookup(command.device_id, command.lookup);
                     break;
+                case kRefuseCommand:
+                    refuse(device_id, command, command.argument);
+                    break;
                 default:
-                    refuse(device_id,
+                    refuse(device_id, command,
                            "command " + std::to_string(command.command) + " refused: unknown command");
             }
         }
@@ -480,6 +497,18 @@ void Daemon::requestFileWork(FileWork work) {
     file_work_.push_back(std::move(work));
 }
 
+void Daemon::applyCalibrationLookup(std::uint64_t device_id, const settings::CalibrationLookup& lookup) {
+    if (lookup.record) {
+        pipeline_->applyCalibration(*lookup.record);
+        spdlog::info("calibration for device {} loaded from {}", settings::formatDeviceId(device_id),
+                     config_.calibration.file);
+    } else if (pipeline_->calibrated()) {
+        spdlog::warn("{}: keeping the calibration in use", lookup.reason);
+    } else {
+        spdlog::warn("{}: running uncalibrated", lookup.reason);
+    }
+}
+
 void Daemon::serveFileWork(LcmPublisher& publisher) {
     std::vector<FileWork> work;
     {
@@ -563,6 +592,10 @@ void Daemon::stopConsumer() {
 void Daemon::postCommand(PendingCommand command) {
     {
         std::lock_guard lock(commands_mutex_);
+        if (commands_.size() >= kMaxPendingCommands) {
+            counters_.commands_refused.fetch_add(1, std::memory_order_relaxed);
+            return;
+        }
         commands_.push_back(std::move(command));
         has_commands_.store(true, std::memory_order_release);
     }
@@ -593,7 +626,19 @@ void Daemon::onCommand(const lcm::ReceiveBuffer* buffer, const std::string& chan
                       settings::formatDeviceId(device_id));
         return;
     }
-    postCommand({command.command, std::move(command.argument)});
+    if (authenticator_) {
+        const wire::CommandVerdict verdict = authenticator_->check(command, wallTimeUs());
+        if (verdict != wire::CommandVerdict::kAccepted) {
+            PendingCommand refusal(kRefuseCommand, "command " + std::to_string(command.command) +
+                                                       " refused: " + wire::describe(verdict));
+            refusal.utime = command.utime;
+            postCommand(std::move(refusal));
+            return;
+        }
+    }
+    PendingCommand pending(command.command, std::move(command.argument));
+    pending.utime = command.utime;
+    postCommand(std::move(pending));
 }
 
 void Daemon::onLcmSample(const lcm::ReceiveBuffer* buffer, const std::string& channel) {

@@ -23,6 +23,7 @@
 
 #include "byte_source.hpp"
 #include "calibration_store.hpp"
+#include "command_auth.hpp"
 #include "config.hpp"
 #include "lcm_publisher.hpp"
 #include "log_limiter.hpp"
@@ -43,13 +44,16 @@ struct PendingCommand {
     PendingCommand() = default;
     PendingCommand(int command_in, std::string argument_in)
         : command(command_in), argument(std::move(argument_in)) {}
-    int command = 0;  ///< command_t::CMD_*, or kApplyCalibration
+    int command = 0;  ///< command_t::CMD_*, kApplyCalibration or kRefuseCommand
     std::string argument;
+    std::int64_t utime = 0;              ///< the command_t's utime (named in a refusal's answer)
     std::uint64_t device_id = 0;         ///< kApplyCalibration: the device the lookup is for
     settings::CalibrationLookup lookup;  ///< kApplyCalibration: what the file held
 };
 /// Not a command_t value: the calibration file was read (on the LCM thread); apply what it held.
 inline constexpr int kApplyCalibration = -1;
+/// Not a command_t value: the LCM thread refused a command (argument: why); answer and count it.
+inline constexpr int kRefuseCommand = -2;
 
 /// File work the estimator thread hands to the LCM thread, so that no file is read or written,
 /// and no fsync waited for, on the thread that may run SCHED_FIFO.
@@ -62,9 +66,11 @@ struct FileWork {
 
 /// What the command line adds to the configuration for one run.
 struct RunOptions {
-    bool fast_replay = false;         ///< file: sources as fast as the estimator takes them
-    bool calibrate_at_start = false;  ///< start the calibration procedure with the first sample
-    double exit_when_idle_s = 0.0;    ///< lcm: input: stop once no sample came for this long (0: never)
+    bool fast_replay = false;               ///< file: sources as fast as the estimator takes them
+    bool calibrate_at_start = false;        ///< start the calibration procedure with the first sample
+    double exit_when_idle_s = 0.0;          ///< lcm: input: stop once no sample came for this long (0: never)
+    std::vector<std::uint8_t> command_key;  ///< lcm.command_key_file's key; empty: commands unsigned
+    std::uint64_t assumed_device_id = 0;    ///< --device-id: for a source that tells none (0: unknown)
 };
 
 class Daemon {
@@ -95,6 +101,8 @@ private:
     void requestFileWork(FileWork work);
     /// On the LCM thread: reads or saves the calibration file as asked, answers saves.
     void serveFileWork(LcmPublisher& publisher);
+    /// Applies what the calibration file holds for the device (or says why nothing), logged.
+    void applyCalibrationLookup(std::uint64_t device_id, const settings::CalibrationLookup& lookup);
     /// Counts a message that was not well-formed, and logs it (rate-limited).
     void noteMalformed(const std::string& channel, std::size_t size);
     void startWorkers();
@@ -112,9 +120,15 @@ private:
     std::atomic<bool> stop_{false};           // SIGINT/SIGTERM: everyone stops
     std::atomic<bool> consumer_stop_{false};  // no more samples will come: drain the ring, then stop
     std::atomic<bool> estimator_done_{false};
-    std::atomic<long long> last_lcm_sample_ns_{0};  // lcm: input, for RunOptions::exit_when_idle_s
-    bool commands_filtered_ = false;                // the kernel passes only commands to our LCM socket
+    std::atomic<long long> last_lcm_sample_ns_{0};   // lcm: input, for RunOptions::exit_when_idle_s
+    bool commands_filtered_ = false;                 // the kernel passes only commands to our LCM socket
+    std::optional<std::uint64_t> preloaded_device_;  // whose calibration the constructor applied
 
+    // Checks signed commands (lcm.command_key_file); LCM thread only.
+    std::optional<wire::CommandAuthenticator> authenticator_;
+
+    // A flood of commands must not grow memory: beyond this many waiting, more are dropped.
+    static constexpr std::size_t kMaxPendingCommands = 64;
     std::mutex commands_mutex_;
     std::vector<PendingCommand> commands_;  // rare: guarded by a mutex, flagged by an atomic
     std::atomic<bool> has_commands_{false};

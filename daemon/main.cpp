@@ -6,6 +6,7 @@
 #include <iostream>
 
 #include "byte_source.hpp"
+#include "command_key.hpp"
 #include "common/version.hpp"
 #include "config.hpp"
 #include "daemon.hpp"
@@ -68,6 +69,17 @@ int main(int argc, char** argv) {
             std::fprintf(stderr, "magheadd: %s\n", problem.toString().c_str());
         return kExitUsage;
     }
+    RunOptions run_options{options.fast, options.calibrate, options.exit_when_idle_s, {}, options.device_id};
+    if (const std::string& key_file = loaded.config.lcm.command_key_file; !key_file.empty()) {
+        settings::CommandKeyFile key = settings::loadCommandKey(key_file);
+        if (!key.error.empty()) {
+            std::fprintf(stderr, "magheadd: %s: lcm.command_key_file: %s\n",
+                         options.config_path.empty() ? "defaults" : options.config_path.c_str(),
+                         key.error.c_str());
+            return kExitUsage;
+        }
+        run_options.command_key = std::move(key.key);
+    }
     if (options.check_config) {
         std::printf("%s: valid\n", options.config_path.empty() ? "defaults" : options.config_path.c_str());
         return 0;
@@ -85,6 +97,7 @@ int main(int argc, char** argv) {
         std::fprintf(stderr, "magheadd: --exit-when-idle applies to an lcm: input only\n");
         return 2;
     }
-    Daemon daemon(loaded.config, {options.fast, options.calibrate, options.exit_when_idle_s});
+    if (!run_options.command_key.empty()) spdlog::info("commands are taken only when signed with the key");
+    Daemon daemon(loaded.config, std::move(run_options));
     return daemon.run();
 }

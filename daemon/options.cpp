@@ -3,6 +3,8 @@
 #include <cstdlib>
 #include <string_view>
 
+#include "calibration_store.hpp"
+
 namespace maghead::daemon {
 
 std::string usage() {
@@ -15,6 +17,8 @@ std::string usage() {
            "      --lcm-url URL        LCM provider (overrides lcm.url)\n"
            "      --channel-prefix P   LCM channel prefix (overrides lcm.channel_prefix)\n"
            "      --calibration-file F calibration file (overrides calibration.file)\n"
+           "      --device-id HEX      the device id of a file: capture or lcm: replay that does not\n"
+           "                           carry one (which calibration record applies)\n"
            "      --calibrate          start the hard-iron calibration procedure at once\n"
            "      --fast               replay file: sources as fast as possible\n"
            "      --exit-when-idle S   with an lcm: input, exit once no sample came for S seconds (the\n"
@@ -38,6 +42,7 @@ OptionsResult parseOptions(int argc, const char* const* argv) {
     };
     std::optional<std::string> config_path;
     std::optional<std::string> exit_when_idle;
+    std::optional<std::string> device_id;
     const ValueOption value_options[] = {
         {"--config", "-c", &config_path},
         {"--device", "", &options.device},
@@ -45,6 +50,7 @@ OptionsResult parseOptions(int argc, const char* const* argv) {
         {"--calibration-file", "", &options.calibration_file},
         {"--channel-prefix", "", &options.channel_prefix},
         {"--exit-when-idle", "", &exit_when_idle},
+        {"--device-id", "", &device_id},
     };
     struct FlagOption {
         std::string_view name;
@@ -99,6 +105,14 @@ OptionsResult parseOptions(int argc, const char* const* argv) {
                 "--exit-when-idle: '" + *exit_when_idle + "' is not a number of seconds in (0, 86400]";
             return result;
         }
+    }
+    if (device_id) {
+        const std::optional<std::uint64_t> id = settings::parseDeviceId(*device_id);
+        if (!id || *id == 0) {
+            result.error = "--device-id: '" + *device_id + "' is not a device id (hex, e.g. 037003F8)";
+            return result;
+        }
+        options.device_id = *id;
     }
     return result;
 }

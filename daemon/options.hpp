@@ -1,5 +1,6 @@
 #pragma once
 
+#include <cstdint>
 #include <optional>
 #include <string>
 
@@ -12,8 +13,9 @@ struct Options {
     std::optional<std::string> lcm_url;           ///< --lcm-url
     std::optional<std::string> calibration_file;  ///< --calibration-file
     std::optional<std::string> channel_prefix;    ///< --channel-prefix
-    bool calibrate = false;                       ///< start the calibration procedure at once
-    bool fast = false;              ///< file: sources as fast as possible instead of the device clock
+    std::uint64_t device_id = 0;  ///< --device-id: the device a file: or lcm: source comes from (0: unknown)
+    bool calibrate = false;       ///< start the calibration procedure at once
+    bool fast = false;            ///< file: sources as fast as possible instead of the device clock
     double exit_when_idle_s = 0.0;  ///< lcm: input: exit once no sample came for this long (0: never)
     bool verbose = false;           ///< log at debug level
     bool check_config = false;      ///< validate and exit

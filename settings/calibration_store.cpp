@@ -173,15 +173,14 @@ std::string writeAtomically(const std::string& path, const std::string& text) {
 void readDevices(const YAML::Node& devices, const std::string& path, CalibrationFile& file) {
     for (const auto& entry : devices) {
         const std::string key = entry.first.IsScalar() ? entry.first.Scalar() : std::string();
-        char* end = nullptr;
-        const unsigned long long device_id = std::strtoull(key.c_str(), &end, 16);
-        if (key.empty() || key.size() > 16 || *end != '\0') {
+        const std::optional<std::uint64_t> device_id = parseDeviceId(key);
+        if (!device_id) {
             file.error = path + ": device id '" + key + "' is not 8 or 16 hexadecimal digits";
             file.records.clear();
             return;
         }
         CalibrationRecord record;
-        record.device_id = device_id;
+        record.device_id = *device_id;
         if (std::string problem = readRecord(entry.second, record); !problem.empty()) {
             file.error = path + ": device " + key + ": " + problem;
             file.records.clear();
@@ -226,6 +225,21 @@ std::string isoUtc(std::int64_t utime_us) {
     char text[32];
     std::strftime(text, sizeof text, "%Y-%m-%dT%H:%M:%SZ", &utc);
     return text;
+}
+
+std::optional<std::uint64_t> parseDeviceId(std::string_view text) {
+    if (text.size() > 2 && text[0] == '0' && (text[1] == 'x' || text[1] == 'X')) text.remove_prefix(2);
+    if (text.empty() || text.size() > 16) return std::nullopt;
+    std::uint64_t id = 0;
+    for (const char c : text) {
+        const int digit = c >= '0' && c <= '9'   ? c - '0'
+                          : c >= 'a' && c <= 'f' ? c - 'a' + 10
+                          : c >= 'A' && c <= 'F' ? c - 'A' + 10
+                                                 : -1;
+        if (digit < 0) return std::nullopt;
+        id = id * 16 + static_cast<std::uint64_t>(digit);
+    }
+    return id;
 }
 
 std::string formatDeviceId(std::uint64_t device_id) {

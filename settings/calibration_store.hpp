@@ -11,6 +11,7 @@
 #include <map>
 #include <optional>
 #include <string>
+#include <string_view>
 
 #include "estimation/calibration.hpp"
 
@@ -66,5 +67,7 @@ std::string isoUtc(std::int64_t utime_us);
 
 /// "03701234" (16 digits for an 8-byte id): how Xsens writes device ids, in the file and in messages.
 std::string formatDeviceId(std::uint64_t device_id);
+/// A device id as formatDeviceId writes it (1 to 16 hexadecimal digits, 0x allowed); nothing else.
+std::optional<std::uint64_t> parseDeviceId(std::string_view text);
 
 }  // namespace maghead::settings

@@ -304,6 +304,8 @@ const std::vector<KeySpec>& schema() {
         enumKey("lcm.commands_from", CONFIG_FIELD(lcm.commands_from),
                 std::vector<std::pair<std::string, CommandSenders>>{{"this_host", CommandSenders::kThisHost},
                                                                     {"any", CommandSenders::kAny}}),
+        stringKey("lcm.command_key_file", CONFIG_FIELD(lcm.command_key_file), true),
+        realKey("lcm.command_max_age_s", CONFIG_FIELD(lcm.command_max_age_s), 1.0, 3600.0),
 
         intKey("realtime.priority", CONFIG_FIELD(realtime.priority), 0, 99),
         boolKey("realtime.lock_memory", CONFIG_FIELD(realtime.lock_memory)),
@@ -362,6 +364,9 @@ void crossCheck(const Config& config, const std::string& file, std::vector<Confi
             {file, 0, "device.reconnect_max_s", "must not be smaller than device.reconnect_min_s"});
     if (config.device.mag_rate_hz > config.device.sample_rate_hz)
         problems.push_back({file, 0, "device.mag_rate_hz", "must not exceed device.sample_rate_hz"});
+    if (config.lcm.commands_from == CommandSenders::kAny && config.lcm.command_key_file.empty())
+        problems.push_back({file, 0, "lcm.commands_from",
+                            "'any' needs lcm.command_key_file: commands from other hosts must be signed"});
     if (config.device.sample_rate_hz > 0 && 10000 % config.device.sample_rate_hz != 0)
         problems.push_back({file, 0, "device.sample_rate_hz",
                             "must divide the device's 10 kHz clock (100, 200, 400, 1000, 2000, ...), got " +

@@ -69,6 +69,10 @@ struct LcmConfig {
         "MAGHEAD_";           ///< channels are <prefix>IMU, HEADING, CALIBRATION, STATUS, COMMAND
     bool publish_imu = true;  ///< publish every decoded sample on <prefix>IMU
     CommandSenders commands_from = CommandSenders::kThisHost;
+    /// A file holding the key (hex) that every command must be signed with; empty: none. Needed
+    /// for commands_from: any.
+    std::string command_key_file;
+    double command_max_age_s = 30.0;  ///< a signed command's utime at most this far from our clock
 };
 
 struct RealtimeConfig {

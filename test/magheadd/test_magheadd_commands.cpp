@@ -2,8 +2,10 @@
 // maghead-calibrate, a person's tool), SIGHUP, a serial-to-Ethernet bridge on tcp://, and
 // --list-ports. Real processes, real LCM over UDP multicast inside test/netns-run's namespace.
 #include <arpa/inet.h>
+#include <fcntl.h>
 #include <netinet/in.h>
 #include <sys/socket.h>
+#include <sys/stat.h>
 #include <unistd.h>
 #include <catch2/catch.hpp>
 #include <lcm/lcm-cpp.hpp>
@@ -13,13 +15,16 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <optional>
 #include <random>
+#include <set>
 #include <sstream>
 #include <thread>
 #include <vector>
 
 #include "calibration_store.hpp"
 #include "child_process.hpp"
+#include "command_auth.hpp"
 #include "lcm_collector.hpp"
 #include "loopback_listener.hpp"
 #include "maghead/calibration_t.hpp"
@@ -135,6 +140,108 @@ TEST_CASE("maghead-calibrate runs the procedure on a live magheadd over LCM and 
     const auto& record = file.records.at(kSimDeviceId);
     CHECK(record.hard_iron.norm() > 0.1);  // the emulated MTi has a hard iron of about 0.7 of the field
     CHECK(record.hard_iron_std.maxCoeff() < 0.01);
+}
+
+namespace {
+
+// A pose as maghead-calibrate words it ("Z axis pointing up", "X axis points down") and as
+// maghead-sim --follow takes it ("z up", "x down"); empty when the line names none.
+std::string poseNamedIn(const std::string& line) {
+    for (const char axis : {'X', 'Y', 'Z'})
+        for (const std::string verb : {" axis pointing ", " axis points "})
+            for (const std::string direction : {"up", "down"})
+                if (line.find(std::string(1, axis) + verb + direction) != std::string::npos)
+                    return std::string(1, static_cast<char>(axis - 'X' + 'x')) + " " + direction;
+    return {};
+}
+
+std::vector<std::string> linesStartingWith(const std::string& text, const std::string& prefix) {
+    std::vector<std::string> lines;
+    std::istringstream in(text);
+    for (std::string line; std::getline(in, line);)
+        if (line.rfind(prefix, 0) == 0) lines.push_back(line.substr(prefix.size()));
+    return lines;
+}
+
+}  // namespace
+
+TEST_CASE("a person doing what maghead-calibrate says finishes the calibration on the first try",
+          "[magheadd][commands][calibration]") {
+    // The emulated MTi is the person: it lies with z up, takes each pose it is told (on its
+    // stdin, a FIFO) and says on stderr when it holds one. The test reads maghead-calibrate's
+    // words, tells the emulator, and checks every instruction against what the emulator holds.
+    const TestDirectory directory("guided-calibration");
+    const std::string requests = directory.path + "/poses";
+    REQUIRE(::mkfifo(requests.c_str(), 0600) == 0);
+    const int to_person = ::open(requests.c_str(), O_RDWR);  // read-write: opening never waits
+    REQUIRE(to_person >= 0);
+    const std::string link = directory.path + "/mti", config = directory.path + "/magheadd.yaml";
+    const std::string configured = directory.path + "/calibration.yaml";
+    ChildProcess::Options sim_options;
+    sim_options.stdin_path = requests;
+    ChildProcess sim({binPath("maghead-sim"), "--scenario", "calibration", "--follow", "--hold", "300",
+                      "--speed", "4", "--seed", "11", "--pty", "--pty-link", link},
+                     sim_options);
+    REQUIRE(maghead::test::waitForPath(link));
+    std::ofstream(config) << "calibration:\n  file: " << configured
+                          << "\n  save_on_success: false\n  hold_s: 8\n";
+    ChildProcess daemon(binPath("magheadd"), {"-c", config, "--device", link, "--lcm-url", kLcmUrl});
+    ChildProcess calibrate(binPath("maghead-calibrate"),
+                           {"--lcm-url", kLcmUrl, "--save", configured, "--timeout", "150"});
+
+    std::vector<std::string> told;      // poses the person was told to take, in order
+    std::vector<std::string> measured;  // poses the daemon measured, in order
+    std::vector<std::string> mismatches;
+    std::size_t instructions_seen = 0;
+    const auto deadline = std::chrono::steady_clock::now() + 170s;
+    while (calibrate.running() && std::chrono::steady_clock::now() < deadline) {
+        const std::vector<std::string> instructions = linesStartingWith(calibrate.out(), ">> ");
+        const std::vector<std::string> holds = linesStartingWith(sim.err(), "maghead-sim: holding ");
+        const std::string held = holds.empty() ? "" : holds.back().substr(0, holds.back().find(" from"));
+        for (; instructions_seen < instructions.size(); ++instructions_seen) {
+            const std::string& words = instructions[instructions_seen];
+            const std::string pose = poseNamedIn(words);
+            if (words.rfind("keep still: measuring with the ", 0) == 0) {
+                // Measuring: the pose it names is the one the device holds.
+                if (pose != held) mismatches.push_back("'" + words + "' while the device holds " + held);
+                if (measured.empty() || measured.back() != pose) measured.push_back(pose);
+            } else if (!pose.empty() && (told.empty() || told.back() != pose)) {
+                // Asked for a pose: a new one, never one held and done before.
+                if (std::find(told.begin(), told.end(), pose) != told.end())
+                    mismatches.push_back("'" + words + "': that pose was held before");
+                if (told.empty() && pose == held) {
+                    told.push_back(pose);  // already lying so: keep still
+                    continue;
+                }
+                told.push_back(pose);
+                const std::string line = pose + "\n";
+                REQUIRE(::write(to_person, line.data(), line.size()) == static_cast<ssize_t>(line.size()));
+            }
+        }
+        std::this_thread::sleep_for(50ms);
+    }
+    const auto exit_code = calibrate.waitExit(5s);
+    ::close(to_person);
+    INFO(calibrate.transcript());
+    INFO(sim.err());
+    INFO(daemon.err());
+    CHECK(mismatches.empty());
+    for (const std::string& m : mismatches) UNSCOPED_INFO(m);
+    REQUIRE(exit_code == 0);
+    CHECK_THAT(calibrate.out(), Catch::Contains("calibration done"));
+    // Three poses measured, each once, none asked for twice or interrupted: the first try.
+    CHECK(measured.size() == 3);
+    CHECK(std::set<std::string>(measured.begin(), measured.end()).size() == measured.size());
+    CHECK(std::set<std::string>(told.begin(), told.end()).size() == told.size());
+    for (const std::string& pose : told)
+        CHECK(std::find(measured.begin(), measured.end(), pose) != measured.end());
+    CHECK(calibrate.out().find("interrupted") == std::string::npos);
+    const auto file = maghead::settings::readCalibrationFile(configured);
+    REQUIRE(file.error.empty());
+    REQUIRE(file.records.count(kSimDeviceId) == 1);
+    CHECK(file.records.at(kSimDeviceId).hard_iron_std.maxCoeff() < 0.01);
+    daemon.sendSignal(SIGTERM);
+    CHECK(daemon.waitExit(5s) == 0);
 }
 
 TEST_CASE(
@@ -338,6 +445,158 @@ TEST_CASE(
     REQUIRE(live.daemon->waitForOutput("heading filter reset", 10s));
     lcm.handleTimeout(500);
     CHECK(occurrences(live.daemon->err(), "heading filter reset") == 1);
+}
+
+namespace {
+
+// A key file as a user makes one (the README's recipe: 32 random bytes in hex, readable by its owner).
+std::string writeKeyFile(const std::string& path, const std::string& hex) {
+    std::ofstream(path) << hex << "\n";
+    std::filesystem::permissions(path,
+                                 std::filesystem::perms::owner_read | std::filesystem::perms::owner_write);
+    return path;
+}
+
+std::int64_t unixNowUs() {
+    return std::chrono::duration_cast<std::chrono::microseconds>(
+               std::chrono::system_clock::now().time_since_epoch())
+        .count();
+}
+
+}  // namespace
+
+TEST_CASE(
+    "with lcm.command_key_file magheadd takes only commands signed with the key, fresh and not replayed",
+    "[magheadd][commands][hostile]") {
+    const TestDirectory directory("signed-commands");
+    const std::string key_hex = "00112233445566778899aabbccddeeff0123456789abcdef0123456789abcdef";
+    const std::string key_file = writeKeyFile(directory.path + "/command.key", key_hex);
+    const std::string wrong_key_file = writeKeyFile(
+        directory.path + "/wrong.key", "ffeeddccbbaa99887766554433221100ffeeddccbbaa99887766554433221100");
+    const std::vector<std::uint8_t> key = *maghead::wire::parseCommandKey(key_hex);
+    const std::vector<std::uint8_t> wrong_key =
+        *maghead::wire::parseCommandKey("ffeeddccbbaa99887766554433221100ffeeddccbbaa99887766554433221100");
+    // Commands from any host, as on a vehicle network: the key is then what keeps others out.
+    LiveDaemon live(directory, {"--scenario", "parked", "--hold", "60", "--seed", "5"},
+                    "calibration:\n  file: " + directory.path +
+                        "/calibration.yaml\n  save_on_success: false\n"
+                        "lcm:\n  commands_from: any\n  command_key_file: " +
+                        key_file + "\n  command_max_age_s: 10\n");
+    DaemonOutput output;
+    REQUIRE(output.lcm.good());
+    auto& [lcm, headings, reports, statuses] = output;
+    INFO(live.daemon->err());
+    REQUIRE(handleUntil(
+        lcm, [&] { return headings.messages.size() > 10; }, 20s));
+
+    std::int64_t last_utime = unixNowUs();
+    auto command = [&](std::int8_t kind, const std::vector<std::uint8_t>* signing_key,
+                       std::int64_t age_us = 0) {
+        maghead::command_t message{};
+        last_utime = std::max(last_utime + 1, unixNowUs());
+        message.utime = last_utime - age_us;
+        message.command = kind;
+        if (signing_key) maghead::wire::signCommand(message, "MAGHEAD_COMMAND", *signing_key);
+        REQUIRE(lcm.publish("MAGHEAD_COMMAND", &message) == 0);
+        return message;
+    };
+    // The answer that names a command's utime: refused, with the reason.
+    auto refusalOf = [&](const maghead::command_t& sent) -> std::optional<std::string> {
+        for (const auto& r : reports.messages)
+            if (r.refused_command_utime == sent.utime) return r.message;
+        return std::nullopt;
+    };
+    auto awaitRefusal = [&](const maghead::command_t& sent) {
+        handleUntil(
+            lcm, [&] { return refusalOf(sent).has_value(); }, 5s);
+        return refusalOf(sent).value_or("(no refusal)");
+    };
+    const auto calibrating = [&] {
+        return std::any_of(reports.messages.begin(), reports.messages.end(),
+                           [](const maghead::calibration_t& r) {
+                               return r.state == maghead::calibration_t::STATE_WAIT_STATIC ||
+                                      r.state == maghead::calibration_t::STATE_HOLDING;
+                           });
+    };
+
+    CHECK_THAT(awaitRefusal(command(maghead::command_t::CMD_START_CALIBRATION, nullptr)),
+               Catch::Contains("unsigned"));
+    CHECK_THAT(awaitRefusal(command(maghead::command_t::CMD_START_CALIBRATION, &wrong_key)),
+               Catch::Contains("MAC does not match"));
+    CHECK_THAT(awaitRefusal(command(maghead::command_t::CMD_START_CALIBRATION, &key, 60'000'000)),
+               Catch::Contains("too far from magheadd's clock"));
+    // A command signed for another daemon's channel is refused here.
+    maghead::command_t other_channel{};
+    other_channel.utime = last_utime = last_utime + 1;
+    other_channel.command = maghead::command_t::CMD_START_CALIBRATION;
+    maghead::wire::signCommand(other_channel, "CAR2_COMMAND", key);
+    REQUIRE(lcm.publish("MAGHEAD_COMMAND", &other_channel) == 0);
+    CHECK_THAT(awaitRefusal(other_channel), Catch::Contains("MAC does not match"));
+    CHECK_FALSE(calibrating());
+
+    // Signed and fresh: taken. The same bytes again (a recording of it) are a replay.
+    const maghead::command_t start = command(maghead::command_t::CMD_START_CALIBRATION, &key);
+    REQUIRE(handleUntil(lcm, calibrating, 5s));
+    CHECK_FALSE(refusalOf(start).has_value());
+    REQUIRE(lcm.publish("MAGHEAD_COMMAND", &start) == 0);
+    CHECK_THAT(awaitRefusal(start), Catch::Contains("replay"));
+
+    // maghead-calibrate signs with --key-file; with another key it is told why it was refused.
+    const auto refused =
+        maghead::test::runToEnd(binPath("maghead-calibrate"),
+                                {"--lcm-url", kLcmUrl, "--key-file", wrong_key_file, "--timeout", "20"}, 30s);
+    INFO(refused.out << refused.err);
+    CHECK(refused.exit_code == 1);
+    CHECK_THAT(refused.out, Catch::Contains("magheadd refused: command 1 refused: its MAC does not match"));
+    const std::size_t reports_before = reports.messages.size();
+    command(maghead::command_t::CMD_ABORT_CALIBRATION, &key);
+    REQUIRE(handleUntil(
+        lcm,
+        [&] {
+            return std::any_of(reports.messages.begin() + static_cast<std::ptrdiff_t>(reports_before),
+                               reports.messages.end(), [](const maghead::calibration_t& r) {
+                                   return r.state == maghead::calibration_t::STATE_ABORTED;
+                               });
+        },
+        5s));
+    // Every refusal was counted (5 here, 5 from maghead-calibrate's retries at most), and the
+    // heading never stopped.
+    REQUIRE(handleUntil(
+        lcm, [&] { return !statuses.messages.empty() && statuses.messages.back().commands_refused >= 6; },
+        5s));
+    CHECK(statuses.messages.back().commands_refused <= 10);
+    const std::size_t headings_before = headings.messages.size();
+    CHECK(handleUntil(
+        lcm, [&] { return headings.messages.size() > headings_before + 50; }, 5s));
+}
+
+TEST_CASE("a wrong lcm.command_key_file is named before the device is opened", "[magheadd][commands]") {
+    const TestDirectory directory("bad-key");
+    const std::string config = directory.path + "/magheadd.yaml";
+    const std::string world_readable = directory.path + "/open.key";
+    std::ofstream(world_readable) << "00112233445566778899aabbccddeeff\n";
+    std::filesystem::permissions(world_readable, std::filesystem::perms::owner_read |
+                                                     std::filesystem::perms::owner_write |
+                                                     std::filesystem::perms::others_read);
+    const std::string short_key = writeKeyFile(directory.path + "/short.key", "0011223344");
+    struct Case {
+        std::string lcm_section, expected;
+    };
+    const std::vector<Case> cases{
+        {"  commands_from: any\n", "lcm.commands_from: 'any' needs lcm.command_key_file"},
+        {"  command_key_file: " + world_readable + "\n", "readable by every user"},
+        {"  command_key_file: " + short_key + "\n", "not a key: expected at least 32 hexadecimal digits"},
+        {"  command_key_file: " + directory.path + "\n", "a directory, not a file"},
+        {"  command_key_file: " + directory.path + "/missing.key\n", "no such file"},
+    };
+    for (const Case& c : cases) {
+        std::ofstream(config) << "lcm:\n" << c.lcm_section;
+        const auto result = maghead::test::runToEnd(
+            binPath("magheadd"), {"-c", config, "--device", "/dev/null", "--check-config"});
+        INFO(c.lcm_section << result.err);
+        CHECK(result.exit_code == 2);
+        CHECK_THAT(result.err, Catch::Contains(c.expected));
+    }
 }
 
 TEST_CASE("a command is answered while the device is unplugged", "[magheadd][commands]") {

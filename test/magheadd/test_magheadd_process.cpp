@@ -11,6 +11,7 @@
 #include <thread>
 #include <vector>
 
+#include "calibration_store.hpp"
 #include "child_process.hpp"
 #include "lcm_collector.hpp"
 #include "maghead/imu_sample_t.hpp"
@@ -149,6 +150,44 @@ TEST_CASE("a real capture replays through the daemon as imu_sample_t messages", 
         CHECK(imu.messages[i].lost_samples == 0);
     }
     std::filesystem::remove_all(folder);
+}
+
+TEST_CASE("a file: capture names no device: --device-id finds its calibration record", "[magheadd][replay]") {
+    const TestDirectory directory("device-id");
+    const std::string capture = directory.path + "/parked.bin";
+    const auto sim = runToEnd(binPath("maghead-sim"), {"--scenario", "parked", "--hold", "5", "--seed", "5",
+                                                       "--fast", "--out", capture});
+    REQUIRE(sim.exit_code == 0);
+    const std::string calibration_file = directory.path + "/calibration.yaml";
+    maghead::settings::CalibrationRecord record;
+    record.device_id = 0x037003F8;  // maghead-sim's
+    record.hard_iron = {0.36, -0.28, 0.52};
+    record.field_intensity = 1.11;
+    record.field_inclination_deg = 63.6;
+    REQUIRE(maghead::settings::saveCalibration(calibration_file, record).empty());
+    const std::string config =
+        writeConfig(directory.path, "calibration:\n  file: " + calibration_file + "\n");
+
+    auto replay = [&](std::vector<std::string> extra) {
+        std::vector<std::string> args{"-c",     config,      "--device", "file:" + capture,
+                                      "--fast", "--lcm-url", kLcmUrl};
+        args.insert(args.end(), extra.begin(), extra.end());
+        return runToEnd(binPath("magheadd"), args);
+    };
+    const auto with_id = replay({"--device-id", "037003F8"});
+    INFO(with_id.err);
+    CHECK(with_id.exit_code == 0);
+    CHECK_THAT(with_id.err,
+               Catch::Contains("calibration for device 037003F8 loaded from " + calibration_file));
+    const auto without_id = replay({});
+    INFO(without_id.err);
+    CHECK(without_id.exit_code == 0);
+    CHECK_THAT(without_id.err, !Catch::Contains("loaded from"));
+    for (const std::string bad : {"0", "xyz", "-1", "12345678901234567"}) {
+        const auto refused = replay({"--device-id", bad});
+        CHECK(refused.exit_code == 2);
+        CHECK_THAT(refused.err, Catch::Contains("--device-id: '" + bad + "' is not a device id"));
+    }
 }
 
 TEST_CASE("SIGTERM and SIGINT stop the daemon with exit 0", "[magheadd]") {

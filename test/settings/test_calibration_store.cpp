@@ -98,3 +98,12 @@ TEST_CASE("saving over a broken file keeps the broken one aside", "[calibration-
     CHECK(findCalibration(path.string(), 0x03701234).record.has_value());
     std::filesystem::remove_all(folder);
 }
+
+TEST_CASE("a device id is read back as formatDeviceId writes it, and nothing else is one",
+          "[calibration-store]") {
+    for (const std::uint64_t id : {0x037003F8ull, 0x1ull, 0x0123456789ABCDEFull, 0xFFFFFFFFFFFFFFFFull})
+        CHECK(parseDeviceId(formatDeviceId(id)) == id);
+    CHECK(parseDeviceId("0x037003f8") == 0x037003F8ull);
+    for (const char* bad : {"", "0x", "-1", "+1", " 12", "12 ", "0x-1", "xyz", "12345678901234567", "1.5"})
+        CHECK_FALSE(parseDeviceId(bad).has_value());
+}

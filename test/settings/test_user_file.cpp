@@ -10,6 +10,7 @@
 #include <fstream>
 
 #include "calibration_store.hpp"
+#include "command_key.hpp"
 #include "config.hpp"
 #include "user_file.hpp"
 
@@ -164,4 +165,25 @@ TEST_CASE("a record without a vector it needs is a problem, not an exception (fo
         "fuzzed.yaml");
     CHECK(file.error == "fuzzed.yaml: device 037003F8: hard_iron: expected 3 finite numbers");
     CHECK(file.records.empty());
+}
+
+TEST_CASE("a command key file is a private file of at least 16 bytes in hex", "[user-file][command-key]") {
+    const std::filesystem::path folder = std::filesystem::temp_directory_path() / "maghead-command-key";
+    std::filesystem::remove_all(folder);
+    std::filesystem::create_directories(folder);
+    const std::string path = (folder / "command.key").string();
+    std::ofstream(path) << "00112233445566778899aabbccddeeff00112233445566778899aabbccddeeff\n";
+    namespace fs = std::filesystem;
+    fs::permissions(path, fs::perms::owner_read | fs::perms::owner_write | fs::perms::group_read);
+    const maghead::settings::CommandKeyFile good = maghead::settings::loadCommandKey(path);
+    CHECK(good.error.empty());
+    CHECK(good.key.size() == 32);
+    fs::permissions(path, fs::perms::others_read, fs::perm_options::add);
+    CHECK_THAT(maghead::settings::loadCommandKey(path).error, Catch::Contains("readable by every user"));
+    fs::permissions(path, fs::perms::owner_read | fs::perms::owner_write);
+    std::ofstream(path) << "secret\n";
+    CHECK_THAT(maghead::settings::loadCommandKey(path).error, Catch::Contains("not a key"));
+    CHECK_THAT(maghead::settings::loadCommandKey(folder.string()).error,
+               Catch::Contains("a directory, not a file"));
+    std::filesystem::remove_all(folder);
 }

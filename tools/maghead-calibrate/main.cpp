@@ -12,7 +12,10 @@
 #include <filesystem>
 #include <optional>
 #include <string>
+#include <vector>
 
+#include "command_auth.hpp"
+#include "command_key.hpp"
 #include "command_line.hpp"
 #include "common/angles.hpp"
 #include "lcm_wait.hpp"
@@ -38,6 +41,7 @@ constexpr const char* kUsage =
     "  --timeout S              give up (and abort the run) after S seconds (default 600, 0 = never)\n"
     "  --save FILE              when done, ask magheadd to save the result to FILE\n"
     "  --save-default           when done, ask magheadd to save to its configured calibration file\n"
+    "  --key-file FILE          sign the commands with this key (magheadd's lcm.command_key_file)\n"
     "  -h, --help               this text\n"
     "Exit codes: 0 done (and save requested), 1 failed, 2 bad command line, 3 aborted by the\n"
     "daemon or another client, 4 timeout, 130 interrupted by SIGINT/SIGTERM (abort sent).\n";
@@ -61,6 +65,8 @@ struct CalibrateOptions {
     double answer_timeout_s = 5.0;
     std::string save_path;
     bool save_default = false;
+    std::string key_file;
+    std::vector<std::uint8_t> key;  ///< from key_file; empty: commands unsigned
     bool help = false;
 };
 
@@ -258,20 +264,32 @@ public:
             return;
         }
         heard_ = true;
+        if (c->refused_command_utime != 0 && std::find(sent_utimes_.begin(), sent_utimes_.end(),
+                                                       c->refused_command_utime) != sent_utimes_.end()) {
+            refusal_ = c->message;
+            return;
+        }
         latest_ = *c;
         display_.show(*c);
     }
 
     bool sendCommand(std::int8_t command, const std::string& argument) {
         command_t message{};
-        message.utime = unixTimeUs();
+        // Strictly increasing: a signed command is taken only when newer than the last one.
+        message.utime = std::max(unixTimeUs(), last_utime_ + 1);
+        last_utime_ = message.utime;
+        sent_utimes_.push_back(message.utime);
         message.device_id = options_.device_id;
         message.command = command;
         message.argument = argument;
-        return lcm_.publish(options_.channel_prefix + "COMMAND", &message) == 0;
+        const std::string channel = options_.channel_prefix + "COMMAND";
+        if (!options_.key.empty()) maghead::wire::signCommand(message, channel, options_.key);
+        return lcm_.publish(channel, &message) == 0;
     }
 
     bool heard() const { return heard_; }
+    /// Why magheadd refused one of our commands; empty while none was.
+    const std::string& refusal() const { return refusal_; }
     const std::optional<calibration_t>& latest() const { return latest_; }
     Display& display() { return display_; }
 
@@ -283,6 +301,9 @@ private:
     bool warned_malformed_ = false;
     bool warned_foreign_ = false;
     std::optional<calibration_t> latest_;
+    std::int64_t last_utime_ = 0;
+    std::vector<std::int64_t> sent_utimes_;
+    std::string refusal_;
 };
 
 int run(int argc, const char* const* argv) {
@@ -296,6 +317,7 @@ int run(int argc, const char* const* argv) {
     command_line.number("--answer-timeout", &options.answer_timeout_s, 0.1, 1e9);
     command_line.text("--save", &options.save_path);
     command_line.flag("--save-default", &options.save_default);
+    command_line.text("--key-file", &options.key_file);
     command_line.flag("--help", &options.help);
     command_line.flag("-h", &options.help);
     if (!command_line.parse(argc, argv)) {
@@ -325,6 +347,15 @@ int run(int argc, const char* const* argv) {
             return kExitUsage;
         }
         options.save_path = absolute.lexically_normal().string();
+    }
+
+    if (!options.key_file.empty()) {
+        settings::CommandKeyFile key = settings::loadCommandKey(options.key_file);
+        if (!key.error.empty()) {
+            std::fprintf(stderr, "maghead-calibrate: --key-file: %s\n", key.error.c_str());
+            return kExitUsage;
+        }
+        options.key = std::move(key.key);
     }
 
     SignalWatch signals;  // before lcm::LCM: its threads must not take SIGINT/SIGTERM
@@ -393,6 +424,11 @@ int run(int argc, const char* const* argv) {
             calibrator.display().note("interrupted: sent abort to magheadd");
             return kExitInterrupted;
         }
+        if (!calibrator.refusal().empty()) {
+            std::printf("magheadd refused: %s\n", calibrator.refusal().c_str());
+            exit_code = kExitFailed;
+            break;
+        }
         if (woke == Wake::message && calibrator.latest() && isFinalState(calibrator.latest()->state)) {
             const calibration_t& c = *calibrator.latest();
             if (c.state == calibration_t::STATE_DONE) {
@@ -424,6 +460,11 @@ int run(int argc, const char* const* argv) {
                 std::chrono::milliseconds(1);
             const Wake woke = waitAndHandle(lcm, signals, wait);
             if (woke == Wake::signal) break;
+            if (!calibrator.refusal().empty()) {
+                std::printf("magheadd refused: %s\n", calibrator.refusal().c_str());
+                exit_code = kExitFailed;
+                break;
+            }
             if (woke == Wake::message && calibrator.latest()->message != done_message) break;
         }
     }
