@@ -19,6 +19,7 @@
 #include "lcm_collector.hpp"
 #include "maghead/heading_t.hpp"
 #include "maghead/status_t.hpp"
+#include "readme_recipe.hpp"
 
 using namespace std::chrono_literals;
 using maghead::test::binPath;
@@ -232,39 +233,68 @@ TEST_CASE("bit flips on the line cost only the corrupted frames", "[magheadd][si
     CHECK(status.frames + status.lost_samples >= packets - 10);
 }
 
-TEST_CASE("an LCM log of MAGHEAD_IMU replayed into magheadd gives the live run's headings",
+TEST_CASE("the README's record-and-replay recipe, run as written, gives the live run's headings",
           "[magheadd][sim][replay]") {
+    // Record with lcm-logger, replay into a second magheadd, then lcm-logplayer: the commands as
+    // README.md writes them, run in a folder of their own, beside a live magheadd that uses the
+    // shipped configuration as the recipe says.
+    const auto recipe = maghead::test::readmeRecipe(MAGHEAD_SOURCE_DIR, "### Record and replay");
+    REQUIRE(recipe.size() == 3);
+    const auto& record = recipe[0];
+    const auto& replay_daemon = recipe[1];
+    const auto& play = recipe[2];
+    REQUIRE(record.argv.front() == "/usr/bin/lcm-logger");
+    REQUIRE(replay_daemon.argv.front() == binPath("magheadd"));
+    REQUIRE(replay_daemon.background);
+    REQUIRE(play.argv.front() == "/usr/bin/lcm-logplayer");
+    const std::string shipped = std::string(MAGHEAD_SOURCE_DIR) + "/config/magheadd.yaml";
+    CHECK(std::find(replay_daemon.argv.begin(), replay_daemon.argv.end(), shipped) !=
+          replay_daemon.argv.end());
+
     const TestDirectory directory("lcmlog");
     const std::string& folder = directory.path;
-    const std::string log = folder + "/drive.lcmlog";
-    // The live run, recorded the way users record: lcm-logger on the IMU channel.
-    ChildProcess logger("/usr/bin/lcm-logger",
-                        {std::string("--lcm-url=") + kLcmUrl, "--channel=MAGHEAD_IMU", "-f", log});
+    ChildProcess::Options in_folder;
+    in_folder.cwd = folder;
+    ChildProcess logger(record.argv, in_folder);
     std::this_thread::sleep_for(300ms);
-    const Run live = runChain({"--scenario", "parked", "--hold", "5", "--speed", "2"}, "", {}, 40s);
+    Run live;
+    {
+        const std::string link = folder + "/mti";
+        ChildProcess sim(binPath("maghead-sim"), {"--scenario", "parked", "--hold", "5", "--speed", "2",
+                                                  "--pty", "--pty-link", link});
+        REQUIRE(maghead::test::waitForPath(link));
+        lcm::LCM lcm(kLcmUrl);
+        REQUIRE(lcm.good());
+        lcm.subscribe("MAGHEAD_HEADING", &Received::onHeading, &live.received);
+        ChildProcess daemon(binPath("magheadd"), {"-c", shipped, "--device", link});
+        const auto until = std::chrono::steady_clock::now() + 40s;
+        while (sim.running() && std::chrono::steady_clock::now() < until) lcm.handleTimeout(50);
+        for (int i = 0; i < 10; ++i) lcm.handleTimeout(50);
+        daemon.sendSignal(SIGTERM);
+        live.daemon_exit = daemon.waitExit(5s);
+        live.daemon_log = daemon.err();
+    }
     std::this_thread::sleep_for(300ms);
     logger.sendSignal(SIGINT);
     REQUIRE(logger.waitExit(5s).has_value());
     INFO(live.daemon_log);
     REQUIRE(live.received.headings.size() > 500);
+    REQUIRE(std::filesystem::exists(folder + "/drive.lcmlog"));
 
-    // The replay: lcm-logplayer into magheadd --device lcm:MAGHEAD_IMU, on another prefix.
     lcm::LCM lcm(kLcmUrl);
     Received replayed;
     lcm.subscribe("REPLAY_HEADING", &Received::onHeading, &replayed);
-    const std::string config = folder + "/magheadd.yaml";
-    std::ofstream(config) << "calibration:\n  file: " << folder << "/calibration.yaml\n";
-    ChildProcess daemon(binPath("magheadd"), {"-c", config, "--device", "lcm:MAGHEAD_IMU", "--channel-prefix",
-                                              "REPLAY_", "--lcm-url", kLcmUrl, "--exit-when-idle", "2"});
-    std::this_thread::sleep_for(500ms);  // subscribed before the first message
-    ChildProcess player("/usr/bin/lcm-logplayer", {"-l", kLcmUrl, "-s", "2", log});
+    ChildProcess daemon(replay_daemon.argv, in_folder);
+    std::this_thread::sleep_for(500ms);  // what the user's shell gives it: the time to type the next line
+    ChildProcess player(play.argv, in_folder);
     // The replaying daemon ends by itself once the log has played (no sample for 2 s).
-    const auto until = std::chrono::steady_clock::now() + 40s;
+    const auto until = std::chrono::steady_clock::now() + 60s;
     while (daemon.running() && std::chrono::steady_clock::now() < until) lcm.handleTimeout(50);
     for (int i = 0; i < 10; ++i) lcm.handleTimeout(50);
     INFO(daemon.err());
     CHECK(daemon.waitExit(5s) == 0);
     CHECK(daemon.err().find("the replay has ended") != std::string::npos);
+    CHECK(player.waitExit(5s) == 0);
 
     // UDP may lose a datagram on a busy machine (on the way to the logger, the replaying daemon or
     // us): compare what was received, matched by device time, and bound the loss. Without a loss
@@ -286,7 +316,6 @@ TEST_CASE("an LCM log of MAGHEAD_IMU replayed into magheadd gives the live run's
     CHECK(matched >= live.received.headings.size() * 98 / 100);
     CHECK(close == matched);
     if (replayed.headings.size() == live.received.headings.size()) CHECK(identical == matched);
-    std::filesystem::remove_all(folder);
 }
 
 TEST_CASE("a device gone silent is closed, reopened with backoff, set up again and counted",
