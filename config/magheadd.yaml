@@ -1,13 +1,13 @@
-#magheadd configuration.Every key is optional : what is left out keeps the default shown here.
-# `magheadd -- check - config - c FILE` validates a file and exits 0 when it is valid; an unknown key,
-#a wrong type or a value out of range is named with its line, and magheadd exits with code 2
-#before it opens anything.
+# magheadd configuration. Every key is optional: what is left out keeps the default shown here.
+# `magheadd --check-config -c FILE` validates a file and exits 0 when it is valid; an unknown key,
+# a wrong type or a value out of range is named with its line, and magheadd exits with code 2
+# before it opens anything.
 
 device:
-#Where the MTi is.A serial port(/ dev / ttyUSB0; opened with libserialport), tty : PATH or a pty
-#(/ dev / pts / N; opened with termios), tcp: //HOST:PORT (serial-to-Ethernet bridge),
-#file : CAPTURE(a raw Xbus capture), or lcm : CHANNEL(imu_sample_t messages, e.g.from
-#lcm - logplayer). `--device` overrides it.
+  # Where the MTi is. A serial port (/dev/ttyUSB0; opened with libserialport), tty:PATH or a pty
+  # (/dev/pts/N; opened with termios), tcp://HOST:PORT (serial-to-Ethernet bridge),
+  # file:CAPTURE (a raw Xbus capture), or lcm:CHANNEL (imu_sample_t messages, e.g. from
+  # lcm-logplayer). `--device` overrides it.
   path: /dev/ttyUSB0
   baud: 115200              # bit/s, 8N1, no flow control (the MTi-G710's default is 115200)
   read_only: false          # true: never write to the device (receive-only wiring); it must already stream
@@ -23,13 +23,13 @@ device:
   setup_retries: 4          # tries per setup command
 
 mounting:
-#R_bs : rotates sensor - frame vectors(the MTi's housing: x forward, y left, z up when flat) into
-#the vehicle body frame(x forward, y right, z down).This is an MTi lying flat, x forward.
+  # R_bs: rotates sensor-frame vectors (the MTi's housing: x forward, y left, z up when flat) into
+  # the vehicle body frame (x forward, y right, z down). This is an MTi lying flat, x forward.
   rotation_body_from_sensor: [[1, 0, 0], [0, -1, 0], [0, 0, -1]]
 
 geomagnetic:
-#The Earth's field where the vehicle is. wmm: the World Magnetic Model 2025 at the position
-#below, or at the MTi - G710's GNSS position once it reports one. fixed: the values below.
+  # The Earth's field where the vehicle is. wmm: the World Magnetic Model 2025 at the position
+  # below, or at the MTi-G710's GNSS position once it reports one. fixed: the values below.
   source: wmm
   latitude_deg: 45.75       # geodetic, deg (the paper's site, Harbin)
   longitude_deg: 126.63     # deg east
@@ -38,8 +38,8 @@ geomagnetic:
   use_device_position: true
   declination_deg: 0.0      # fixed: east positive, deg
   inclination_deg: 60.0     # fixed: positive down, deg
-#The reference intensity in magnetometer units.The Xsens unit is normalised to the field where
-#the device was last calibrated, so 0(the default)learns it from the data at the first rest.
+  # The reference intensity in magnetometer units. The Xsens unit is normalised to the field where
+  # the device was last calibrated, so 0 (the default) learns it from the data at the first rest.
   intensity_units: 0.0
   learn_rest_s: 1.0         # s of rest averaged to learn the field when it is not known
 
@@ -47,8 +47,8 @@ estimator:
   mode: vehicle             # vehicle: flat road, magnetometer only in motion; free: handheld, 3-D
   heading_decimation: 1     # publish every Nth estimate on <prefix>HEADING
 
-#Tuning.The values shown(commented out) are the estimator's defaults, set for the MTi-G710;
-#uncomment a key to change it.docs in core / estimation/*.hpp give each one's meaning.
+# Tuning. The values shown (commented out) are the estimator's defaults, set for the MTi-G710;
+# uncomment a key to change it. docs in core/estimation/*.hpp give each one's meaning.
 
 detector:
   # Static/moving: a sensor at rest has a quiet gyro and accelerometer over a short window.

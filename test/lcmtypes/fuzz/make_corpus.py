@@ -1,4 +1,4 @@
-#!/ usr / bin / env python3
+#!/usr/bin/env python3
 """Writes the seeds of fuzz_lcm into test/lcmtypes/fuzz/corpus: one well-formed message of each
 type (selector byte, then the encoding without its fingerprint, which the target puts back), and
 the 29-byte command_t that once killed magheadd. Run after a build, from the project root:
@@ -25,6 +25,6 @@ seeds = {"command": (0, command), "status": (1, status), "calibration": (2, cali
          "heading": (3, heading_t()), "imu_sample": (4, imu_sample_t())}
 for name, (selector, message) in seeds.items():
     (here / name).write_bytes(bytes([selector]) + message.encode()[8:])
-#utime, device_id, command, then a string length of 0 and nothing after it.
+# utime, device_id, command, then a string length of 0 and nothing after it.
 killer = struct.pack(">qqbi", 0, 0, command_t.CMD_SAVE_CALIBRATION, 0)
 (here / "command_length_zero").write_bytes(bytes([0]) + killer)
