@@ -110,9 +110,9 @@ TEST_CASE("wire::decode refuses a string length of 0, below 0 or past the end", 
         maghead::command_t command;
         CHECK_FALSE(maghead::wire::decode(bytes.data(), bytes.size(), command));
     }
-    // A length that covers the bytes but without the terminating NUL.
+    // A length that covers the bytes but without the terminating NUL (the MAC's 32 bytes follow).
     Bytes no_nul = encode(commandWith("abc"));
-    no_nul.back() = 'd';
+    no_nul[kCommandLengthAt + 4 + 3] = 'd';
     maghead::command_t command;
     CHECK_FALSE(maghead::wire::decode(no_nul.data(), no_nul.size(), command));
     // A length one short of the string leaves a byte over: not one message either.
@@ -156,9 +156,17 @@ TEST_CASE("wire::decode survives random bytes after a valid fingerprint, and wha
             Bytes bytes(template_bytes.begin(), template_bytes.begin() + 8);
             const std::size_t extra = random() % 200;
             for (std::size_t k = 0; k < extra; ++k) bytes.push_back(static_cast<std::uint8_t>(random()));
-            // Now and then a plausible small string length where the first string starts.
-            if (bytes.size() >= kCommandLengthAt + 4 && random() % 2 == 0)
-                putBigEndian32(bytes, kCommandLengthAt, static_cast<std::int32_t>(random() % 8) - 2);
+            // Now and then a plausible small string length where the first string starts, and
+            // half of those that fit with the size a command with it has (its NUL, then the MAC).
+            if (bytes.size() >= kCommandLengthAt + 4 && random() % 2 == 0) {
+                const auto length = static_cast<std::int32_t>(random() % 8) - 2;
+                putBigEndian32(bytes, kCommandLengthAt, length);
+                if (length >= 1 && random() % 2 == 0) {
+                    const std::size_t string_end = kCommandLengthAt + 4 + static_cast<std::size_t>(length);
+                    bytes.resize(string_end + 32);
+                    bytes[string_end - 1] = 0;
+                }
+            }
             if (!bytes.empty() && random() % 2 == 0) bytes.back() = 0;
             maghead::command_t command;
             maghead::status_t status;
@@ -173,6 +181,6 @@ TEST_CASE("wire::decode survives random bytes after a valid fingerprint, and wha
                 CHECK(static_cast<std::size_t>(calibration.getEncodedSize()) == bytes.size());
         }
     }
-    // Some random commands are well-formed (length 1 with a NUL at the end): the check above ran.
+    // Some random commands are well-formed (a length with its NUL and the MAC after): the check above ran.
     CHECK(accepted > 0);
 }
