@@ -17,8 +17,8 @@
 #include "xbus/frame.hpp"
 #include "xbus/messages.hpp"
 
+using maghead::test::JsonValue;
 using maghead::xbus::test::GoldenItem;
-using maghead::xbus::test::JsonValue;
 
 namespace {
 
@@ -158,7 +158,7 @@ TEST_CASE("maghead-dump reproduces every golden value of the real captures", "[x
             std::size_t checked = 0;
             for (std::size_t i = 0; i < golden.size(); ++i) {
                 INFO("message " << i << ": " << r.lines[i]);
-                const JsonValue line = maghead::xbus::test::parseJson(r.lines[i]);
+                const JsonValue line = maghead::test::parseJson(r.lines[i]);
                 // Every key of the line is accounted for by the golden message: nothing invented.
                 CHECK(checkMessage(golden[i], line, checked) == line.object.size());
             }
@@ -198,7 +198,7 @@ TEST_CASE("maghead-dump on a damaged stream: replies, junk and a bad frame", "[x
     REQUIRE(r.lines.size() == 2 + 99);
     CHECK(r.lines[0] == R"J({"mid":"0x42","message":"Error: period out of range (error 0x03)"})J");
     CHECK(r.lines[1] == R"J({"mid":"0x31","message":"GoToConfigAck"})J");
-    CHECK(maghead::xbus::test::parseJson(r.lines[2]).at("packet_counter").text == "43399");
+    CHECK(maghead::test::parseJson(r.lines[2]).at("packet_counter").text == "43399");
     CHECK(r.summary.find("101 frames, 99 MTData2 messages, 2 other messages, ") != std::string::npos);
     // 4 junk bytes and the 103 of the broken frame.
     CHECK(r.summary.find(" 1 checksum errors, 0 oversize, 107 bytes discarded,") != std::string::npos);

@@ -9,7 +9,7 @@
 #include <string>
 #include <vector>
 
-namespace maghead::xbus::test {
+namespace maghead::test {
 
 struct JsonValue {
     enum class Kind { Null, Bool, Number, String, Array, Object } kind = Kind::Null;
@@ -136,4 +136,4 @@ inline JsonValue parseJson(const std::string& text) {
     return JsonParser(text).parse();
 }
 
-}  // namespace maghead::xbus::test
+}  // namespace maghead::test
