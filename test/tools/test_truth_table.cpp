@@ -1,4 +1,5 @@
-// The truth table the monitor scores against: reading the simulator's CSV and interpolating it.
+// The truth table the monitor scores against (reading the simulator's CSV, interpolating it), the
+// named-columns reader the regression suite uses, and the error figures.
 #include <catch2/catch.hpp>
 
 #include <fstream>
@@ -73,11 +74,38 @@ TEST_CASE("truth interpolation takes the shorter arc through north and stays wit
     CHECK(*truth.headingAt(1.0) == Approx(10.0));
 }
 
-TEST_CASE("error figures: RMSE and max of absolute error", "[tools][truth]") {
+TEST_CASE("error figures: RMSE, mean and max of absolute error", "[tools][truth]") {
     ErrorStats stats;
     CHECK(std::isnan(stats.rmse()));
+    CHECK(std::isnan(stats.mean()));
     for (const double error : {3.0, -4.0, 0.0, 0.0}) stats.add(error);
     CHECK(stats.count == 4);
     CHECK(stats.rmse() == Approx(2.5));  // sqrt(25 / 4)
+    CHECK(stats.mean() == Approx(-0.25));
     CHECK(stats.max_abs == 4.0);
+}
+
+TEST_CASE("CSV columns: the asked-for columns the header has, numbers, nan and words", "[tools][csv]") {
+    TestDirectory directory("csv-columns");
+    const std::string path = directory.path + "/out.csv";
+    std::ofstream(path) << "# maghead-offline\n"
+                           "t_s,heading_deg,mag_status\n"
+                           "0.00,nan,learning_reference\n"
+                           "0.01,12.5,used\n";
+    const auto result =
+        maghead::tools::loadCsvColumns(path, {"t_s", "heading_deg", "roll_deg"}, {"mag_status"});
+    INFO(result.error);
+    REQUIRE(result.table.has_value());
+    const auto& table = *result.table;
+    CHECK(table.rows == 2);
+    CHECK(table.number("roll_deg") == nullptr);
+    REQUIRE(table.number("heading_deg") != nullptr);
+    CHECK(std::isnan((*table.number("heading_deg"))[0]));
+    CHECK((*table.number("heading_deg"))[1] == 12.5);
+    CHECK(*table.word("mag_status") == std::vector<std::string>{"learning_reference", "used"});
+
+    std::ofstream(path) << "t_s,heading_deg\n0,1\n0.1,used\n";
+    const auto bad = maghead::tools::loadCsvColumns(path, {"t_s", "heading_deg"});
+    CHECK_FALSE(bad.table.has_value());
+    CHECK(bad.error == path + ":3: 'heading_deg' is not a number: 'used'");
 }

@@ -117,6 +117,84 @@ std::optional<double> TruthInterpolator::headingAt(double t_s) {
     return wrapDeg360(h0 + fraction * wrapDeg180(h1 - h0));
 }
 
+CsvColumnsResult loadCsvColumns(const std::string& path, const std::vector<std::string>& numeric_columns,
+                                const std::vector<std::string>& word_columns) {
+    CsvColumnsResult result;
+    std::ifstream in(path);
+    if (!in) {
+        result.error = path + ": cannot open the CSV file";
+        return result;
+    }
+    CsvColumns table;
+    std::vector<std::size_t> numeric_index, word_index;  // field positions of the columns found
+    std::size_t field_count = 0;
+    std::string line;
+    int line_number = 0;
+    auto fail = [&](const std::string& what) {
+        result.error = path + ":" + std::to_string(line_number) + ": " + what;
+        return result;
+    };
+    while (std::getline(in, line)) {
+        ++line_number;
+        const std::string_view text = trim(line);
+        if (text.empty() || text.front() == '#') continue;
+        const std::vector<std::string_view> fields = splitFields(text);
+        if (field_count == 0) {  // the header
+            field_count = fields.size();
+            auto find = [&](const std::vector<std::string>& wanted, std::vector<std::string>& names,
+                            std::vector<std::size_t>& index) {
+                for (const std::string& name : wanted) {
+                    const auto at = std::find(fields.begin(), fields.end(), name);
+                    if (at == fields.end()) continue;
+                    names.push_back(name);
+                    index.push_back(static_cast<std::size_t>(at - fields.begin()));
+                }
+            };
+            find(numeric_columns, table.numeric_names, numeric_index);
+            find(word_columns, table.word_names, word_index);
+            table.numbers.resize(numeric_index.size());
+            table.words.resize(word_index.size());
+            continue;
+        }
+        if (fields.size() != field_count) {
+            return fail("expected " + std::to_string(field_count) + " fields as in the header, got " +
+                        std::to_string(fields.size()));
+        }
+        for (std::size_t k = 0; k < numeric_index.size(); ++k) {
+            const std::string_view field = fields[numeric_index[k]];
+            std::optional<double> value = parseNumber(field);
+            if (!value && (field == "nan" || field == "NaN"))
+                value = std::numeric_limits<double>::quiet_NaN();
+            if (!value)
+                return fail("'" + table.numeric_names[k] + "' is not a number: '" + std::string(field) + "'");
+            table.numbers[k].push_back(*value);
+        }
+        for (std::size_t k = 0; k < word_index.size(); ++k)
+            table.words[k].emplace_back(fields[word_index[k]]);
+        ++table.rows;
+    }
+    if (field_count == 0) return fail("no header line");
+    result.table = std::move(table);
+    return result;
+}
+
+const std::vector<double>* CsvColumns::number(std::string_view name) const {
+    for (std::size_t k = 0; k < numeric_names.size(); ++k)
+        if (numeric_names[k] == name) return &numbers[k];
+    return nullptr;
+}
+
+const std::vector<std::string>* CsvColumns::word(std::string_view name) const {
+    for (std::size_t k = 0; k < word_names.size(); ++k)
+        if (word_names[k] == name) return &words[k];
+    return nullptr;
+}
+
+double ErrorStats::mean() const {
+    if (count == 0) return std::numeric_limits<double>::quiet_NaN();
+    return sum / static_cast<double>(count);
+}
+
 double ErrorStats::rmse() const {
     if (count == 0) return std::numeric_limits<double>::quiet_NaN();
     return std::sqrt(sum_squares / static_cast<double>(count));

@@ -44,20 +44,47 @@ private:
     std::size_t segment_ = 0;  ///< index i of the segment [t_i, t_i+1] used last
 };
 
+/// Named columns of a CSV file in the same layout (lines that are empty or start with '#'
+/// skipped, then a header line naming the columns): the simulator's truth, the interchange format,
+/// maghead-offline's output. Numeric columns take numbers or "nan"; word columns any text.
+struct CsvColumns {
+    std::vector<std::string> numeric_names, word_names;  ///< the columns found, as asked for
+    std::vector<std::vector<double>> numbers;            ///< per numeric column found
+    std::vector<std::vector<std::string>> words;         ///< per word column found
+    std::size_t rows = 0;
+
+    /// The numeric column of that name, or nothing when the file has none.
+    const std::vector<double>* number(std::string_view name) const;
+    const std::vector<std::string>* word(std::string_view name) const;
+};
+
+struct CsvColumnsResult {
+    std::optional<CsvColumns> table;
+    std::string error;  ///< "FILE:LINE: what is wrong" when table is empty
+};
+
+/// Reads the asked-for columns that the header has; the others are left out, not an error.
+CsvColumnsResult loadCsvColumns(const std::string& path, const std::vector<std::string>& numeric_columns,
+                                const std::vector<std::string>& word_columns = {});
+
 /// Running heading-error figures without storing the errors.
 struct ErrorStats {
     std::size_t count = 0;
+    double sum = 0.0;
     double sum_squares = 0.0;
     double max_abs = 0.0;
 
     void add(double error_deg) {
         ++count;
+        sum += error_deg;
         sum_squares += error_deg * error_deg;
         const double magnitude = error_deg < 0.0 ? -error_deg : error_deg;
         if (magnitude > max_abs) max_abs = magnitude;
     }
     /// Root mean square, NaN without samples.
     double rmse() const;
+    /// The mean (the bias), NaN without samples.
+    double mean() const;
 };
 
 }  // namespace maghead::tools
