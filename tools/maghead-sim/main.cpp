@@ -5,6 +5,7 @@
 #include <termios.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <chrono>
 #include <cmath>
@@ -38,6 +39,7 @@ Output (one of; default stdout):
                         second pty is created and printed on the next line)
   --truth FILE          truth CSV (t_s, heading_deg, q_nb, roll, pitch, static, disturbed, ...)
   --csv FILE            the CSV interchange format of data/README.md (mag in uT)
+  --phases FILE         the scenario's phases: phase (the truth's index), name, start_s, end_s
   --fast                as fast as possible (default: real time). With --pty, the scenario
                         advances as fast as the reader takes the data while it is measuring
   --speed X             X times real time (default 1), paced: a fast-forward a host keeps up with
@@ -62,7 +64,8 @@ Misbehaviour (for tests of the host):
   --drop-rate P         lose each byte sent with probability P
   --flip-rate P         flip one bit of each byte sent with probability P
   --stall-at S --stall-for S     go silent at device time S for a while
-  --unplug-at S --unplug-for S   close the pty at S, reopen it (a new path) later
+  --unplug-at S --unplug-for S   close the pty at S, reopen it (a new path) later; to a
+                        file: nothing is written meanwhile, then the device powers up again
   --stream-during-config S       keep streaming S seconds after GoToConfig before the ack
   --refuse-config       answer SetOutputConfiguration with an error
   --help
@@ -93,7 +96,7 @@ Eigen::Vector3d parseVector(const std::string& option, const char* text) {
 struct Options {
     SimParams sim;
     DeviceParams device;
-    std::string out_path, out2_path, truth_path, csv_path, pty_link;
+    std::string out_path, out2_path, truth_path, csv_path, phases_path, pty_link;
     bool pty = false;
     bool fast = false;
     double speed = 1.0;  // device time per real time, when not fast
@@ -131,6 +134,8 @@ Options parse(int argc, char** argv) {
             o.truth_path = value();
         else if (arg == "--csv")
             o.csv_path = value();
+        else if (arg == "--phases")
+            o.phases_path = value();
         else if (arg == "--fast")
             o.fast = true;
         else if (arg == "--speed") {
@@ -204,7 +209,6 @@ Options parse(int argc, char** argv) {
         o.sim.device_orientation.yaw_std_rad = maghead::degToRad(*orientation_error_deg);
     if (o.pty && !o.out_path.empty()) die("--pty and --out exclude each other");
     if (!o.pty_link.empty() && !o.pty) die("--pty-link needs --pty");
-    if (o.device.misbehaviour.unplug_at_s >= 0.0 && !o.pty) die("--unplug-at needs --pty");
     const auto& m = o.device.misbehaviour;
     if (m.drop_byte_probability < 0 || m.drop_byte_probability > 1 || m.flip_bit_probability < 0 ||
         m.flip_bit_probability > 1)
@@ -360,6 +364,16 @@ int run(const Options& o) {
     }
     std::fflush(stdout);
 
+    if (!o.phases_path.empty()) {
+        CsvFile phases(o.phases_path, "phase,name,start_s,end_s");
+        char line[256];
+        for (std::size_t i = 0; i < sim.phases().size(); ++i) {
+            const Phase& phase = sim.phases()[i];
+            const int n = std::snprintf(line, sizeof line, "%zu,%s,%.6f,%.6f", i, phase.name.c_str(),
+                                        phase.start_s, phase.end_s);
+            phases.row({line, static_cast<std::size_t>(std::clamp(n, 0, static_cast<int>(sizeof line) - 1))});
+        }
+    }
     CsvFile truth(o.truth_path, truthCsvHeader(imu_count));
     std::string interchange_header = "# maghead-sim " + std::string(scenarioName(o.sim.scenario)) + " seed " +
                                      std::to_string(o.sim.seed) + "; mag in uT\n" + interchangeCsvHeader();
@@ -380,14 +394,16 @@ int run(const Options& o) {
                                           std::chrono::duration<double>(t / (o.fast ? 1.0 : o.speed)));
         if (m.unplug_at_s >= 0.0 && !unplugged && t >= m.unplug_at_s) {
             unplugged = true;
-            for (Port& port : ports) port.close();
+            for (Port& port : ports)
+                if (port.isPty()) port.close();
             std::fprintf(stderr, "maghead-sim: unplugged at %.2f s\n", t);
         }
         if (unplugged && !replugged && t >= m.unplug_at_s + m.unplug_s) {
             replugged = true;
             for (std::size_t i = 0; i < ports.size(); ++i) {
-                ports[i].reopen();
                 devices[i]->powerUp(t);
+                if (!ports[i].isPty()) continue;
+                ports[i].reopen();
                 std::printf("%s\n", ports[i].path().c_str());
             }
             std::fflush(stdout);
@@ -398,7 +414,9 @@ int run(const Options& o) {
             if (const std::size_t got = ports[i].read(input, sizeof input); got > 0)
                 device.receive({input, got});
             device.onSample(frame);
-            if (ports[i].open()) ports[i].write(device.output(), o.fast);
+            // A file records the line: nothing while the device is unplugged.
+            const bool line_down = unplugged && !replugged;
+            if (ports[i].open() && !line_down) ports[i].write(device.output(), o.fast);
             device.clearOutput();
         }
         if (truth.file) truth.row({row, formatTruthCsvRow(frame, row)});
