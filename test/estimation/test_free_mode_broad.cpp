@@ -1,6 +1,6 @@
 // Free mode on BROAD 15 (fast back-and-forth translation: specific force up to 5.5 g, rates up
 // to 7.6 rad/s, for 100 s), with the shipped defaults, as `maghead-offline --mode free` runs it.
-// The metric is shared/data/README.md's: e = q_est * inverse(q_ref); heading error = its rotation
+// The metric is data/README.md's: e = q_est * inverse(q_ref); heading error = its rotation
 // about the vertical, over the moving samples with a reference; inclination error = the angle
 // between the estimated and the reference vertical (e's swing), here over every sample with a
 // reference. Before the fix the tilt followed the motion (inclination error 17 deg, heading RMSE
@@ -13,6 +13,7 @@
 
 #include "broad_recording.hpp"
 #include "estimation/estimator.hpp"
+#include "heading_error.hpp"
 
 using namespace maghead;
 using namespace maghead::estimation;
@@ -49,8 +50,8 @@ Scores runFree(const std::vector<BroadRow>& rows) {
             s.inclination_max_t = r.t;
         }
         if (!r.moving) continue;
-        const double heading = std::remainder(2.0 * std::atan2(e.z(), e.w()), 2.0 * std::numbers::pi);
-        const double heading_deg = heading * 180.0 / std::numbers::pi;
+        const double heading_deg =
+            maghead::test::headingErrorDeg((q_enu_ned * out.q_ns_true).normalized(), r.q_ref);
         sum_sq += heading_deg * heading_deg;
         s.heading_max_deg = std::max(s.heading_max_deg, std::abs(heading_deg));
         ++s.scored;
@@ -70,7 +71,7 @@ TEST_CASE("free mode on BROAD 15: the tilt stays within 3 deg through 100 s of s
                          << s.inclination_max_t << " s");
     REQUIRE(s.scored > 10000);
     CHECK(s.inclination_max_deg <= 3.0);
-    // 1.5 x VQF's 2.26 deg (shared/data/README.md), and no excursion a wrong tilt would drive.
+    // 1.5 x VQF's 2.26 deg (make eval), and no excursion a wrong tilt would drive.
     CHECK(s.heading_rmse_deg <= 1.5 * 2.26);
     CHECK(s.heading_max_deg <= 2.0 * 3.79);  // VQF's max on 15: 3.79 deg (make eval)
 }

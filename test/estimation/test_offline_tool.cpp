@@ -13,6 +13,7 @@
 #include "child_process.hpp"
 #include "column_file.hpp"
 #include "common/angles.hpp"
+#include "heading_error.hpp"
 #include "sim/simulator.hpp"
 
 namespace {
@@ -91,9 +92,8 @@ HeadingError broadError(const std::string& input, const std::string& output) {
         const auto& r = in[i];
         const auto& o = out[i];
         if (r[14] != 1.0 || !std::isfinite(r[10]) || !std::isfinite(o[1])) continue;
-        const Eigen::Quaterniond ref(r[10], r[11], r[12], r[13]), est(o[1], o[2], o[3], o[4]);
-        const Eigen::Quaterniond d = est * ref.inverse();
-        const double angle = std::remainder(2.0 * std::atan2(d.z(), d.w()), 2.0 * M_PI) * 180.0 / M_PI;
+        const double angle = maghead::test::headingErrorDeg(Eigen::Quaterniond(o[1], o[2], o[3], o[4]),
+                                                            Eigen::Quaterniond(r[10], r[11], r[12], r[13]));
         sum += angle * angle;
         e.max = std::max(e.max, std::abs(angle));
         ++e.samples;
