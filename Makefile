@@ -5,7 +5,7 @@ JOBS       ?= $(shell nproc)
 TEST_VENV  := $(BUILD)/test-venv
 CMAKE_GEN  := -G Ninja
 
-.PHONY: all deps configure build test test-unit test-asan bench demo eval install format clean
+.PHONY: all deps configure build test test-unit test-asan regress regress-update bench demo eval install format clean
 
 all: build
 
@@ -48,6 +48,15 @@ test: $(TEST_VENV)/.made build
 	cmake --build $(BUILD) -j $(JOBS)
 	ctest --test-dir $(BUILD) --output-on-failure -j $(JOBS)
 	$(MAKE) --no-print-directory test-asan
+
+# The regression suite (README.md, "Regression suite"): every case of test/regress/cases against
+# its expected files, a diff for each difference. `make test` runs it too (label regress).
+regress: build
+	ctest --test-dir $(BUILD) -L regress --output-on-failure -j $(JOBS)
+
+# Rewrites the expected files from this build: read the diff, and say why in the commit.
+regress-update: build
+	$(BUILD)/bin/maghead-regress --update
 
 # Benchmarks print figures; they are not tests and never fail on speed.
 bench: build

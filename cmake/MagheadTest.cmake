@@ -1,4 +1,4 @@
-# maghead_add_test(<name> LABEL unit|integration|replay SOURCES ... [LIBS ...] [PROGRAMS ...])
+# maghead_add_test(<name> LABEL unit|integration|replay|regress SOURCES ... [LIBS ...] [PROGRAMS ...])
 # PROGRAMS: executables of ours the test runs as processes (built before it).
 # One Catch2 executable per test area; each TEST_CASE becomes a CTest test carrying the label.
 # Integration tests run inside a private network namespace (test/netns-run), so that LCM's UDP
@@ -11,8 +11,8 @@ target_link_libraries(maghead_catch_main PUBLIC Catch2::Catch2)
 
 function(maghead_add_test name)
   cmake_parse_arguments(T "" "LABEL" "SOURCES;LIBS;PROGRAMS" ${ARGN})
-  if(NOT T_LABEL MATCHES "^(unit|integration|replay)$")
-    message(FATAL_ERROR "maghead_add_test(${name}): LABEL must be unit, integration or replay")
+  if(NOT T_LABEL MATCHES "^(unit|integration|replay|regress)$")
+    message(FATAL_ERROR "maghead_add_test(${name}): LABEL must be unit, integration, replay or regress")
   endif()
   if(MAGHEAD_SANITIZE AND NOT T_LABEL STREQUAL "unit")
     return()
