@@ -10,6 +10,7 @@
 #include <map>
 #include <regex>
 #include <sstream>
+#include <string_view>
 
 #include "child_process.hpp"
 #include "column_file.hpp"
@@ -55,7 +56,8 @@ std::optional<InputKind> inputKindOf(const std::string& path) {
 }
 
 std::string stripSuffix(const std::string& file_name) {
-    if (endsWith(file_name, kCaseSuffix)) return file_name.substr(0, file_name.size() - 5);
+    if (endsWith(file_name, kCaseSuffix))
+        return file_name.substr(0, file_name.size() - std::string_view(kCaseSuffix).size());
     for (const auto& [suffix, kind] : kInputSuffixes)
         if (endsWith(file_name, suffix))
             return file_name.substr(0, file_name.size() - std::string(suffix).size());
