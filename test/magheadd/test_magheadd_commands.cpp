@@ -25,6 +25,7 @@
 #include "calibration_store.hpp"
 #include "child_process.hpp"
 #include "command_auth.hpp"
+#include "command_key.hpp"
 #include "lcm_collector.hpp"
 #include "loopback_listener.hpp"
 #include "maghead/calibration_t.hpp"
@@ -32,6 +33,7 @@
 #include "maghead/heading_t.hpp"
 #include "maghead/imu_sample_t.hpp"
 #include "maghead/status_t.hpp"
+#include "readme_recipe.hpp"
 
 using namespace std::chrono_literals;
 using maghead::test::binPath;
@@ -568,6 +570,30 @@ TEST_CASE(
     const std::size_t headings_before = headings.messages.size();
     CHECK(handleUntil(
         lcm, [&] { return headings.messages.size() > headings_before + 50; }, 5s));
+}
+
+TEST_CASE("the README's recipe for a command key makes a private key that magheadd takes",
+          "[magheadd][commands]") {
+    const auto recipe = maghead::test::readmeRecipe(MAGHEAD_SOURCE_DIR, "### LCM channels");
+    REQUIRE_FALSE(recipe.empty());
+    std::string line = recipe.front().line;
+    const std::string target = "/etc/magheadd/command.key";
+    REQUIRE(line.find(target) != std::string::npos);
+    const TestDirectory directory("key-recipe");
+    const std::string key_file = directory.path + "/command.key";
+    line.replace(line.find(target), target.size(), key_file);
+    const auto made = maghead::test::runToEnd("/bin/sh", {"-c", line});
+    INFO(line << "\n" << made.err);
+    REQUIRE(made.exit_code == 0);
+    const maghead::settings::CommandKeyFile key = maghead::settings::loadCommandKey(key_file);
+    CHECK(key.error.empty());
+    CHECK(key.key.size() == 32);
+    // Two runs of it give two keys (it is random, not a constant).
+    const std::string second = directory.path + "/second.key";
+    std::string again = recipe.front().line;
+    again.replace(again.find(target), target.size(), second);
+    REQUIRE(maghead::test::runToEnd("/bin/sh", {"-c", again}).exit_code == 0);
+    CHECK(maghead::settings::loadCommandKey(second).key != key.key);
 }
 
 TEST_CASE("a wrong lcm.command_key_file is named before the device is opened", "[magheadd][commands]") {

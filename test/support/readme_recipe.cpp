@@ -35,6 +35,7 @@ std::vector<std::string> splitWords(const std::string& line) {
 
 RecipeCommand commandOf(const std::string& line, const std::string& source_dir) {
     RecipeCommand command;
+    command.line = line;
     command.argv = splitWords(line);
     if (!command.argv.empty() && command.argv.back() == "&") {
         command.background = true;

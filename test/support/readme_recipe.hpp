@@ -12,6 +12,7 @@ namespace maghead::test {
 struct RecipeCommand {
     std::vector<std::string> argv;  ///< argv[0] resolved: build/bin/X into ours, others into /usr/bin
     bool background = false;        ///< the line ended in '&'
+    std::string line;               ///< the command as written (continuations joined), for sh -c
 };
 
 /// The commands of the first code block after the line `heading` in README.md (in `source_dir`):
