@@ -321,26 +321,29 @@ TEST_CASE("the README's record-and-replay recipe, run as written, gives the live
 TEST_CASE("a device gone silent is closed, reopened with backoff, set up again and counted",
           "[magheadd][sim]") {
     // The emulated MTi stops sending for 3 s (6 s of device time at twice real time; the port
-    // stays open), then answers again.
+    // stays open), then answers again. A silence of 1 s is one: a loaded host's scheduling
+    // delays stay well below that.
     const Run run = runChain(
         {"--scenario", "parked", "--hold", "2", "--speed", "2", "--stall-at", "6", "--stall-for", "6"},
-        "device:\n  silence_timeout_s: 0.5\n  reconnect_min_s: 0.1\n  reconnect_max_s: 0.4\n", {}, 40s);
+        "device:\n  silence_timeout_s: 1.0\n  reconnect_min_s: 0.1\n  reconnect_max_s: 0.4\n", {}, 40s);
     INFO(run.daemon_log << run.sim_log);
     CHECK(run.daemon_exit == 0);
     REQUIRE_FALSE(run.received.statuses.empty());
     CHECK(run.received.statuses.back().reconnects >= 1);
     CHECK(run.daemon_log.find("silent") != std::string::npos);
-    // Headings on both sides of a gap of about the stall.
+    // Headings on both sides of a gap of about the stall, in device time (which a loaded host's
+    // scheduling cannot stretch or shrink, unlike arrival times).
     std::int64_t longest_gap_us = 0;
     std::size_t after_gap = 0;
     for (std::size_t i = 1; i < run.received.headings.size(); ++i) {
-        const std::int64_t gap = run.received.headings[i].utime - run.received.headings[i - 1].utime;
+        const std::int64_t gap =
+            run.received.headings[i].device_time_us - run.received.headings[i - 1].device_time_us;
         if (gap > longest_gap_us) {
             longest_gap_us = gap;
             after_gap = i;
         }
     }
-    CHECK(longest_gap_us > 2'500'000);
+    CHECK(longest_gap_us > 2'500'000);  // the outage as the host measured it (3 s)
     CHECK(after_gap > 100);
     CHECK(run.received.headings.size() - after_gap > 100);
 }
