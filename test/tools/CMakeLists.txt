@@ -20,3 +20,12 @@ if(python_lcm_missing EQUAL 0)
 else()
   message(STATUS "Python example test: off (${MAGHEAD_PYTHON} cannot import lcm; pip install lcm to run it)")
 endif()
+
+# The README's first recipe: make demo's script as make runs it, the emulated drive through
+# magheadd and maghead-monitor. It must print the drive's heading error after calibration, under
+# 1 deg, and the calibration magheadd saved.
+add_test(NAME "make demo's drive ends with its heading error under 1 deg and the calibration saved"
+  COMMAND ${CMAKE_SOURCE_DIR}/tools/demo/run ${CMAKE_BINARY_DIR})
+set_tests_properties("make demo's drive ends with its heading error under 1 deg and the calibration saved"
+  PROPERTIES LABELS integration TIMEOUT 300
+  PASS_REGULAR_EXPRESSION "after 250\\.0 s +samples [1-9][0-9]*, rmse 0\\.[0-9]+ deg.*hard_iron")
