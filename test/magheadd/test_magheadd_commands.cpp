@@ -167,7 +167,7 @@ std::vector<std::string> linesStartingWith(const std::string& text, const std::s
 
 }  // namespace
 
-TEST_CASE("a person doing what maghead-calibrate says finishes the calibration on the first try",
+TEST_CASE("a person doing what maghead-calibrate says (the README's recipe) finishes on the first try",
           "[magheadd][commands][calibration]") {
     // The emulated MTi is the person: it lies with z up, takes each pose it is told (on its
     // stdin, a FIFO) and says on stderr when it holds one. The test reads maghead-calibrate's
@@ -188,8 +188,13 @@ TEST_CASE("a person doing what maghead-calibrate says finishes the calibration o
     std::ofstream(config) << "calibration:\n  file: " << configured
                           << "\n  save_on_success: false\n  hold_s: 8\n";
     ChildProcess daemon(binPath("magheadd"), {"-c", config, "--device", link, "--lcm-url", kLcmUrl});
-    ChildProcess calibrate(binPath("maghead-calibrate"),
-                           {"--lcm-url", kLcmUrl, "--save", configured, "--timeout", "150"});
+    // The README's recipe, as written, with a bound on its time.
+    const auto recipe = maghead::test::readmeRecipe(MAGHEAD_SOURCE_DIR, "### Calibration");
+    REQUIRE(recipe.size() == 1);
+    std::vector<std::string> calibrate_argv = recipe.front().argv;
+    REQUIRE(calibrate_argv.front() == binPath("maghead-calibrate"));
+    calibrate_argv.insert(calibrate_argv.end(), {"--timeout", "150"});
+    ChildProcess calibrate(calibrate_argv);
 
     std::vector<std::string> told;      // poses the person was told to take, in order
     std::vector<std::string> measured;  // poses the daemon measured, in order
