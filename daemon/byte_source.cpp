@@ -8,6 +8,7 @@
 #include <netinet/tcp.h>
 #include <poll.h>
 #include <sys/socket.h>
+#include <sys/stat.h>
 #include <termios.h>
 #include <unistd.h>
 
@@ -140,6 +141,22 @@ private:
     int baud_;
 };
 
+// Why libserialport found no port at `path`, in words that say what to do: the device may be
+// unplugged (nothing there), or the path is something else (a capture file, /dev/null).
+std::string whyNoSerialPort(const std::string& path) {
+    struct stat info {};
+    if (::stat(path.c_str(), &info) != 0)
+        return "no serial port " + path + " (is the device plugged in? `magheadd --list-ports` lists them)";
+    if (S_ISREG(info.st_mode))
+        return path + " is a regular file, not a serial port (a capture is read with --device file:" + path +
+               ")";
+    if (S_ISDIR(info.st_mode)) return path + " is a directory, not a serial port";
+    return path +
+           " is no serial port that libserialport knows (`magheadd --list-ports` lists them; any tty "
+           "is read with --device tty:" +
+           path + ")";
+}
+
 // A real serial port through libserialport; reads and writes go through its file descriptor.
 class SerialPortSource final : public FdSource {
 public:
@@ -151,8 +168,7 @@ public:
         release();
         if (sp_get_port_by_name(path_.c_str(), &port_) != SP_OK) {
             port_ = nullptr;
-            return "no serial port " + path_ +
-                   " (is the device plugged in? `magheadd --list-ports` lists them)";
+            return whyNoSerialPort(path_);
         }
         if (sp_open(port_, SP_MODE_READ_WRITE) != SP_OK) {
             std::string error = "cannot open " + path_ + ": " + lastPortError();

@@ -190,6 +190,30 @@ TEST_CASE("a file: capture names no device: --device-id finds its calibration re
     }
 }
 
+TEST_CASE("a --device that is a file or /dev/null is named for what it is, not as an unplugged port",
+          "[magheadd]") {
+    const TestDirectory directory("not-a-port");
+    const std::string config =
+        writeConfig(directory.path, "calibration:\n  file: " + directory.path + "/c.yaml\n");
+    const std::string capture = directory.path + "/capture.bin";
+    std::ofstream(capture) << "bytes";
+    for (const auto& [device, words] :
+         {std::pair{capture, capture +
+                                 " is a regular file, not a serial port (a capture is read with --device "
+                                 "file:" +
+                                 capture + ")"},
+          std::pair{std::string("/dev/null"),
+                    std::string("/dev/null is no serial port that libserialport knows")},
+          std::pair{directory.path + "/ttyUSB9", std::string("is the device plugged in?")}}) {
+        ChildProcess daemon(binPath("magheadd"), {"-c", config, "--device", device, "--lcm-url", kLcmUrl});
+        INFO(device);
+        CHECK(daemon.waitForOutput(words, 5s));
+        daemon.sendSignal(SIGTERM);
+        CHECK(daemon.waitExit(5s) == 0);
+        INFO(daemon.err());
+    }
+}
+
 TEST_CASE("SIGTERM and SIGINT stop the daemon with exit 0", "[magheadd]") {
     for (const int signal_number : {SIGTERM, SIGINT}) {
         Pty device;  // a device that never answers: the daemon keeps retrying its setup
