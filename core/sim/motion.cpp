@@ -174,36 +174,42 @@ void Motion::buildCalibration(const SimParams& params, double& t, Eigen::Quatern
     }
     if (up_axes.empty()) throw std::invalid_argument("calibration needs at least one pose");
 
-    const bool hand_held = cal.tremor_rad > 0.0 || cal.tremor_m > 0.0;
     Eigen::Quaterniond previous = Eigen::Quaterniond::Identity();
     for (std::size_t i = 0; i < up_axes.size(); ++i) {
         const Eigen::Quaterniond q_nb = poseAttitude(up_axes[i], rng);
-        if (i > 0) {
-            Leg move;
-            move.kind = PhaseKind::hand_move;
-            move.start_s = t;
-            move.duration_s = cal.move_s;
-            move.hand_held = true;
-            move.q_from = previous;
-            move.q_to = q_nb;
-            move.lift_m = cal.lift_m;
-            addLeg(move, "move to pose " + std::to_string(i + 1), -1, false);
-            t += move.duration_s;
-        }
-        Leg hold;
-        hold.kind = PhaseKind::hold;
-        hold.start_s = t;
-        hold.duration_s = cal.hold_s;
-        hold.hand_held = hand_held;
-        hold.q_from = hold.q_to = q_nb;
+        if (i > 0) t = addHandMove(t, previous, q_nb, "move to pose " + std::to_string(i + 1));
         const std::string name = holdName(up_axes[i]);
-        addLeg(hold,
-               cal.random_pose_count > 0 || name == "hold pose" ? "hold pose " + std::to_string(i + 1) : name,
-               -1, false);
-        t += hold.duration_s;
+        t = addHold(
+            t, q_nb,
+            cal.random_pose_count > 0 || name == "hold pose" ? "hold pose " + std::to_string(i + 1) : name);
         previous = q_nb;
     }
     q_nb_out = previous;
+}
+
+double Motion::addHandMove(double start_s, const Eigen::Quaterniond& from, const Eigen::Quaterniond& to,
+                           const std::string& name) {
+    Leg move;
+    move.kind = PhaseKind::hand_move;
+    move.start_s = start_s;
+    move.duration_s = calibration_.move_s;
+    move.hand_held = true;
+    move.q_from = from;
+    move.q_to = to;
+    move.lift_m = calibration_.lift_m;
+    addLeg(move, name, -1, false);
+    return start_s + move.duration_s;
+}
+
+double Motion::addHold(double start_s, const Eigen::Quaterniond& q_nb, const std::string& name) {
+    Leg hold;
+    hold.kind = PhaseKind::hold;
+    hold.start_s = start_s;
+    hold.duration_s = calibration_.hold_s;
+    hold.hand_held = calibration_.tremor_rad > 0.0 || calibration_.tremor_m > 0.0;
+    hold.q_from = hold.q_to = q_nb;
+    addLeg(hold, name, -1, false);
+    return start_s + hold.duration_s;
 }
 
 Eigen::Quaterniond Motion::poseAttitude(const Eigen::Vector3d& up_axis, Rng& rng) const {
@@ -236,24 +242,10 @@ double Motion::takePose(double now_s, const Eigen::Vector3d& up_axis) {
     cutLastHold(now_s);
     const Leg& last = legs_.back();
     const Eigen::Quaterniond from = last.kind == PhaseKind::hold ? last.q_from : last.q_to;
-    Leg move;
-    move.kind = PhaseKind::hand_move;
-    move.start_s = duration_s_;
-    move.duration_s = calibration_.move_s;
-    move.hand_held = true;
-    move.q_from = from;
-    move.q_to = poseAttitude(up_axis, follow_rng_);
-    move.lift_m = calibration_.lift_m;
-    addLeg(move, "move to " + holdName(up_axis).substr(5), -1, false);
-    Leg hold;
-    hold.kind = PhaseKind::hold;
-    hold.start_s = move.start_s + move.duration_s;
-    hold.duration_s = calibration_.hold_s;
-    hold.hand_held = calibration_.tremor_rad > 0.0 || calibration_.tremor_m > 0.0;
-    hold.q_from = hold.q_to = move.q_to;
-    addLeg(hold, holdName(up_axis), -1, false);
-    duration_s_ = hold.start_s + hold.duration_s;
-    return hold.start_s;
+    const Eigen::Quaterniond to = poseAttitude(up_axis, follow_rng_);
+    const double hold_start = addHandMove(duration_s_, from, to, "move to " + holdName(up_axis).substr(5));
+    duration_s_ = addHold(hold_start, to, holdName(up_axis));
+    return hold_start;
 }
 
 void Motion::end(double now_s) {

@@ -95,6 +95,10 @@ private:
     void buildCalibration(const SimParams& params, double& t, Eigen::Quaterniond& q_nb_out);
     /// q_nb with sensor axis `up_axis` pointing up, at a heading drawn from `rng`.
     Eigen::Quaterniond poseAttitude(const Eigen::Vector3d& up_axis, Rng& rng) const;
+    /// Calibration legs (of calibration_'s move_s, hold_s and tremor); each returns its end.
+    double addHandMove(double start_s, const Eigen::Quaterniond& from, const Eigen::Quaterniond& to,
+                       const std::string& name);
+    double addHold(double start_s, const Eigen::Quaterniond& q_nb, const std::string& name);
     /// Follow mode: drops a hold not yet begun at now_s, cuts the one under way at now_s.
     void cutLastHold(double now_s);
     void buildVehicle(const SimParams& params, double& t, const Eigen::Quaterniond* start_q_nb);
