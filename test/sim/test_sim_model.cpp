@@ -136,6 +136,42 @@ TEST_CASE("calibration holds point each sensor axis up in turn", "[sim]") {
     }
 }
 
+TEST_CASE("in follow mode the device lies z up until told a pose, turns there and holds it", "[sim]") {
+    SimParams params = idealParams(Scenario::calibration);
+    params.calibration.follow = true;
+    params.calibration.up_axes = {Eigen::Vector3d::UnitZ()};
+    params.calibration.hold_s = 30.0;
+    Simulator sim(params);
+    REQUIRE(sim.phases().size() == 1);
+    CHECK(sim.phases()[0].name == "hold z up");
+    Frame frame;
+    auto upNow = [&] { return frame.imu[0].sample.acc.normalized(); };
+    for (int i = 0; i < 500; ++i) REQUIRE(sim.next(frame));  // 5 s lying flat
+    CHECK(upNow().dot(Eigen::Vector3d::UnitZ()) == Approx(1.0).margin(1e-12));
+
+    // Told "x down" at 5 s: the hold ends, a move of move_s follows, then the new hold.
+    const double hold_start = sim.takePose(-Eigen::Vector3d::UnitX());
+    CHECK(hold_start == Approx(5.0 + params.calibration.move_s).margin(0.011));
+    REQUIRE(sim.phases().size() == 3);
+    CHECK(sim.phases()[1].kind == PhaseKind::hand_move);
+    CHECK(sim.phases()[2].name == "hold x down");
+    // Asked again during the turn: the next turn starts where this one ends.
+    REQUIRE(sim.next(frame));
+    CHECK_FALSE(frame.truth.is_static);
+    const double second_start = sim.takePose(Eigen::Vector3d::UnitY());
+    CHECK(second_start == Approx(hold_start + params.calibration.move_s).margin(1e-9));
+    REQUIRE(sim.phases().size() == 4);
+    CHECK(sim.phases()[3].name == "hold y up");
+    while (frame.truth.t_s < second_start + 1.0) REQUIRE(sim.next(frame));
+    CHECK(frame.truth.is_static);
+    CHECK(upNow().dot(Eigen::Vector3d::UnitY()) == Approx(1.0).margin(1e-12));
+    // Each hold lasts hold_s at most; endFollow ends the scenario with the next sample.
+    CHECK(sim.duration_s() == Approx(second_start + 30.0));
+    sim.endFollow();
+    REQUIRE(sim.next(frame));
+    CHECK_FALSE(sim.next(frame));
+}
+
 TEST_CASE("the vehicle drive has eight segments, stops, car-like speeds and two disturbed segments",
           "[sim]") {
     SimParams params;  // defaults: the vehicle drive
