@@ -1,5 +1,7 @@
 #include "device_link.hpp"
 
+#include "usb_latency.hpp"
+
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
@@ -118,6 +120,7 @@ struct DeviceLink::Impl {
     std::array<std::uint8_t, 4096> read_buffer{};
     long long arrival_steady_ns = 0;  // when the chunk holding the current frame arrived
     long long arrival_wall_us = 0;
+    std::string latency_note;  // what was said of the USB adapter's latency timer
 
     // Replay pacing: device time against the steady clock at the first sample.
     bool pacing_started = false;
@@ -156,6 +159,12 @@ std::string DeviceLink::Impl::run(const std::atomic<bool>& stop, const Deliver& 
         }
         framer.reset();
         stream.onReopen();
+        if (spec.kind == DeviceSpec::Kind::serial || spec.kind == DeviceSpec::Kind::tty) {
+            // Said once; after a reconnect only when it changes.
+            const std::string said = describe(lowerLatencyTimer(spec.path), config.device.device);
+            if (!said.empty() && said != latency_note) spdlog::info("{}", said);
+            latency_note = said;
+        }
         if (!replay && !config.device.read_only) {
             counters.link_state.store(maghead::status_t::LINK_CONFIGURING);
             if (std::string failure = setUp(stop, deliver); !failure.empty()) {
