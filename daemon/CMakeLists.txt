@@ -7,6 +7,7 @@ add_library(magheadd_lib STATIC
   lcm_channel_filter.cpp
   device_link.cpp
   usb_latency.cpp
+  lcm_codec.cpp
   estimator_pipeline.cpp)
 target_include_directories(magheadd_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(magheadd_lib PUBLIC maghead_core maghead_settings maghead_wire spdlog::spdlog yaml-cpp::yaml-cpp

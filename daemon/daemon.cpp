@@ -13,6 +13,7 @@
 #include "estimator_pipeline.hpp"
 #include "latency_stats.hpp"
 #include "lcm_channel_filter.hpp"
+#include "lcm_codec.hpp"
 #include "lcm_publisher.hpp"
 #include "maghead/calibration_t.hpp"
 #include "maghead/command_t.hpp"
@@ -45,85 +46,6 @@ bool sameFile(const std::string& a, const std::string& b) {
     if (error) return false;
     const auto absolute_b = std::filesystem::absolute(b, error).lexically_normal();
     return !error && absolute_a == absolute_b;
-}
-
-void fillImuMessage(const QueuedSample& sample, std::uint64_t device_id, maghead::imu_sample_t& msg) {
-    msg.utime = sample.host_utime;
-    msg.device_time_us = sample.imu.device_time_us;
-    msg.device_id = device_id;
-    msg.packet_counter = sample.packet_counter;
-    msg.lost_samples = sample.lost_samples;
-    msg.has_device_time = sample.has_device_time;
-    msg.has_acc = sample.imu.has_acc;
-    msg.has_gyr = sample.imu.has_gyr;
-    msg.has_mag = sample.imu.has_mag;
-    msg.has_status = sample.has_status;
-    msg.has_orientation = sample.has_orientation;
-    for (int i = 0; i < 3; ++i) {
-        msg.acc[i] = sample.imu.acc[i];
-        msg.gyr[i] = sample.imu.gyr[i];
-        msg.mag[i] = sample.imu.mag[i];
-    }
-    msg.status_word = sample.status_word;
-    for (int i = 0; i < 4; ++i) msg.device_q[i] = sample.device_q[static_cast<std::size_t>(i)];
-    msg.device_frame = sample.device_frame;
-    msg.has_position = sample.has_position;
-    msg.latitude_deg = sample.latitude_deg;
-    msg.longitude_deg = sample.longitude_deg;
-    msg.time_gap_us = sample.imu.time_gap_us;
-}
-
-QueuedSample sampleFromMessage(const maghead::imu_sample_t& msg) {
-    QueuedSample sample;
-    sample.host_utime = msg.utime;
-    sample.arrival_steady_ns = steadyTimeNs();
-    sample.imu.device_time_us = msg.device_time_us;
-    sample.packet_counter = msg.packet_counter;
-    sample.lost_samples = msg.lost_samples;
-    sample.has_device_time = msg.has_device_time;
-    sample.imu.has_acc = msg.has_acc;
-    sample.imu.has_gyr = msg.has_gyr;
-    sample.imu.has_mag = msg.has_mag;
-    sample.has_status = msg.has_status;
-    sample.has_orientation = msg.has_orientation;
-    for (int i = 0; i < 3; ++i) {
-        sample.imu.acc[i] = msg.acc[i];
-        sample.imu.gyr[i] = msg.gyr[i];
-        sample.imu.mag[i] = msg.mag[i];
-    }
-    sample.status_word = static_cast<std::uint32_t>(msg.status_word);
-    for (int i = 0; i < 4; ++i) sample.device_q[static_cast<std::size_t>(i)] = msg.device_q[i];
-    sample.device_frame = msg.device_frame;
-    sample.has_position = msg.has_position;
-    sample.latitude_deg = msg.latitude_deg;
-    sample.longitude_deg = msg.longitude_deg;
-    sample.imu.time_gap_us = msg.time_gap_us;
-    return sample;
-}
-
-// What an imu_sample_t from the bus must satisfy before it reaches the estimator: finite
-// values within far more than any IMU measures, and counts that cannot overflow the totals.
-bool plausibleSample(const maghead::imu_sample_t& msg) {
-    const auto within = [](const double(&v)[3], double limit) {
-        for (const double x : v)
-            if (!std::isfinite(x) || std::abs(x) > limit) return false;
-        return true;
-    };
-    constexpr double kMaxAcc = 2000.0;  // m/s^2, about 200 g
-    constexpr double kMaxGyr = 200.0;   // rad/s
-    constexpr double kMaxMag = 1e4;     // a.u. (the Earth's field is about 1)
-    if (msg.has_acc && !within(msg.acc, kMaxAcc)) return false;
-    if (msg.has_gyr && !within(msg.gyr, kMaxGyr)) return false;
-    if (msg.has_mag && !within(msg.mag, kMaxMag)) return false;
-    if (msg.has_orientation)
-        for (const double x : msg.device_q)
-            if (!std::isfinite(x) || std::abs(x) > 1.5) return false;
-    if (msg.has_position && !(std::abs(msg.latitude_deg) <= 90.0 && std::abs(msg.longitude_deg) <= 180.0))
-        return false;
-    constexpr std::int64_t kMaxLost = 1'000'000'000;
-    constexpr std::int64_t kMaxGapUs = 86'400'000'000;  // a day
-    return msg.lost_samples >= 0 && msg.lost_samples <= kMaxLost && msg.device_time_us >= 0 &&
-           msg.time_gap_us >= 0 && msg.time_gap_us <= kMaxGapUs;
 }
 
 }  // namespace
@@ -310,6 +232,8 @@ void Daemon::estimatorThread() {
         applyCalibrationLookup(device_id, lookup);
     };
 
+    HeadingReport heading_report;
+    CalibrationReport calibration_report;
     maghead::imu_sample_t imu_msg{};
     maghead::heading_t heading_msg{};
     maghead::calibration_t calibration_msg{};
@@ -421,21 +345,23 @@ void Daemon::estimatorThread() {
         }
 
         if (config_.lcm.publish_imu) {
-            fillImuMessage(sample, device_id, imu_msg);
+            toMessage(sample, device_id, imu_msg);
             publisher.publish(imu_channel, imu_msg);
         }
-        const EstimatorPipeline::Step step = pipeline_->process(sample, heading_msg, calibration_msg);
+        const EstimatorPipeline::Step step = pipeline_->process(sample, heading_report, calibration_report);
         if (step.heading) {
-            counters_.calibrated.store(heading_msg.calibrated, std::memory_order_relaxed);
+            counters_.calibrated.store(heading_report.calibrated, std::memory_order_relaxed);
             counters_.calibration_heading_std_deg.store(step.calibration_heading_std_deg,
                                                         std::memory_order_relaxed);
         }
         if (step.heading && sample_index % config_.estimator.heading_decimation == 0) {
+            toMessage(heading_report, heading_msg);
             heading_msg.device_id = device_id;
             publisher.publish(heading_channel, heading_msg);
         }
         ++sample_index;
         if (step.calibration) {
+            toMessage(calibration_report, calibration_msg);
             calibration_msg.device_id = device_id;
             publisher.publish(calibration_channel, calibration_msg);
         }
@@ -643,14 +569,14 @@ void Daemon::onCommand(const lcm::ReceiveBuffer* buffer, const std::string& chan
 
 void Daemon::onLcmSample(const lcm::ReceiveBuffer* buffer, const std::string& channel) {
     maghead::imu_sample_t msg;
-    if (!wire::decode(buffer->data, buffer->data_size, msg) || !plausibleSample(msg)) {
+    if (!wire::decode(buffer->data, buffer->data_size, msg) || !plausible(msg)) {
         noteMalformed(channel, buffer->data_size);
         return;
     }
     if (msg.device_id != 0) counters_.device_id.store(static_cast<std::uint64_t>(msg.device_id));
     counters_.lost_samples.fetch_add(msg.lost_samples, std::memory_order_relaxed);
     last_lcm_sample_ns_.store(steadyTimeNs(), std::memory_order_relaxed);
-    if (!queue_.tryPush(sampleFromMessage(msg)))
+    if (!queue_.tryPush(fromMessage(msg, steadyTimeNs())))
         counters_.queue_overruns.fetch_add(1, std::memory_order_relaxed);
 }
 

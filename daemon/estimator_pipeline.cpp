@@ -9,8 +9,6 @@
 
 #include "common/angles.hpp"
 #include "geomag/wmm.hpp"
-#include "maghead/calibration_t.hpp"
-#include "maghead/heading_t.hpp"
 
 namespace maghead::daemon {
 namespace {
@@ -30,57 +28,6 @@ double todayDecimalYear() {
     date.day = utc.tm_mday;
     date.hour = utc.tm_hour;
     return geomag::decimalYear(date).value_or(2025.0);
-}
-
-std::int8_t lcmMagStatus(estimation::MagStatus status) {
-    using estimation::MagStatus;
-    switch (status) {
-        case MagStatus::kUsed:
-            return maghead::heading_t::MAG_USED;
-        case MagStatus::kNoSample:
-            return maghead::heading_t::MAG_ABSENT;
-        case MagStatus::kRejectedNorm:
-            return maghead::heading_t::MAG_REJECTED_NORM;
-        case MagStatus::kRejectedDip:
-            return maghead::heading_t::MAG_REJECTED_DIP;
-        case MagStatus::kRejectedInnovation:
-            return maghead::heading_t::MAG_REJECTED_INNOVATION;
-        case MagStatus::kNotInitialized:
-            return maghead::heading_t::MAG_USED;  // it set the initial heading
-    }
-    return maghead::heading_t::MAG_ABSENT;
-}
-
-std::int8_t lcmStage(estimation::EstimatorPhase phase) {
-    switch (phase) {
-        case estimation::EstimatorPhase::kCalibrating:
-            return maghead::heading_t::STAGE_CALIBRATING;
-        case estimation::EstimatorPhase::kHeading:
-            return maghead::heading_t::STAGE_HEADING;
-        default:
-            return maghead::heading_t::STAGE_ALIGNING;
-    }
-}
-
-std::int8_t lcmCalibrationState(estimation::CalibrationStep step) {
-    using estimation::CalibrationStep;
-    switch (step) {
-        case CalibrationStep::kHoldStill:
-            return maghead::calibration_t::STATE_WAIT_STATIC;
-        case CalibrationStep::kHolding:
-            return maghead::calibration_t::STATE_HOLDING;
-        case CalibrationStep::kTurn:
-            return maghead::calibration_t::STATE_MOVE;
-        case CalibrationStep::kDone:
-            return maghead::calibration_t::STATE_DONE;
-        case CalibrationStep::kFailed:
-            return maghead::calibration_t::STATE_FAILED;
-    }
-    return maghead::calibration_t::STATE_IDLE;
-}
-
-void copyVector(const Eigen::Vector3d& from, double (&to)[3]) {
-    for (int i = 0; i < 3; ++i) to[i] = from[i];
 }
 
 }  // namespace
@@ -138,7 +85,7 @@ void EstimatorPipeline::applyCalibration(const CalibrationRecord& record) {
 
 void EstimatorPipeline::startCalibration() {
     estimator_.startCalibration();
-    last_reported_state_ = -1;
+    last_reported_step_.reset();
     rest_samples_ = 0.0;
     rest_mag_sum_.setZero();
     rest_mag_sq_sum_ = 0.0;
@@ -153,7 +100,7 @@ void EstimatorPipeline::resetFilter() {
 }
 
 bool EstimatorPipeline::fillCalibration(const QueuedSample& sample, const estimation::EstimatorOutput& out,
-                                        maghead::calibration_t& report) {
+                                        CalibrationReport& report) {
     const bool at_rest = out.is_static;
     // While the procedure runs, and once on the sample where it ends.
     if (estimator_.phase() != estimation::EstimatorPhase::kCalibrating && !out.calibration_finished)
@@ -164,9 +111,9 @@ bool EstimatorPipeline::fillCalibration(const QueuedSample& sample, const estima
         rest_mag_sum_ += sample.imu.mag;
         rest_mag_sq_sum_ += sample.imu.mag.squaredNorm();
     }
-    const int state = lcmCalibrationState(procedure.step());
-    const int axis = procedure.requestedAxis() + 1;
-    const bool changed = state != last_reported_state_ || axis != last_reported_axis_;
+    const estimation::CalibrationStep step = procedure.step();
+    const int pose = procedure.requestedAxis();
+    const bool changed = step != last_reported_step_ || pose != last_reported_pose_;
     if (!changed && !out.calibration_finished &&
         sample.imu.device_time_us - last_report_us_ < kCalibrationReportPeriodUs)
         return false;
@@ -175,19 +122,19 @@ bool EstimatorPipeline::fillCalibration(const QueuedSample& sample, const estima
     const estimation::Calibration result = procedure.result();
     const auto& filter = procedure.filter();
     const double intensity = filter.fieldIntensity();
-    const Eigen::Vector3d hard_iron_std = filter.hardIronStd();
     report.utime = sample.host_utime;
-    report.device_id = static_cast<std::int64_t>(device_id_);
-    report.state = static_cast<std::int8_t>(state);
-    report.axis_up = static_cast<std::int8_t>(axis);
+    report.device_id = device_id_;
+    report.step = step;
+    report.requested_pose = pose;
+    report.hard_iron_std = filter.hardIronStd();
     for (int i = 0; i < 3; ++i) {
         const double target = params_.procedure.good_enough_rel * intensity;
-        report.axis_progress[i] = hard_iron_std[i] > 0.0 ? std::min(1.0, target / hard_iron_std[i]) : 0.0;
+        report.axis_progress[i] =
+            report.hard_iron_std[i] > 0.0 ? std::min(1.0, target / report.hard_iron_std[i]) : 0.0;
     }
-    copyVector(result.hard_iron, report.hard_iron);
-    copyVector(hard_iron_std, report.hard_iron_std);
-    copyVector(result.acc_bias, report.accel_bias);
-    copyVector(result.gyr_bias, report.gyro_bias);
+    report.hard_iron = result.hard_iron;
+    report.acc_bias = result.acc_bias;
+    report.gyr_bias = result.gyr_bias;
     if (rest_samples_ > 0.0) {
         // RMS of |m| and of |m - b| over the samples at rest: exact from the running sums.
         const double mean_sq = rest_mag_sq_sum_ / rest_samples_;
@@ -197,19 +144,19 @@ bool EstimatorPipeline::fillCalibration(const QueuedSample& sample, const estima
             std::max(0.0, mean_sq - 2.0 * result.hard_iron.dot(mean) + result.hard_iron.squaredNorm()));
     }
     report.field_norm_reference = intensity;
-    report.poses_done = static_cast<std::int8_t>(std::min(procedure.posesCounted(), 127));
-    report.poses_required = static_cast<std::int8_t>(std::min(procedure.params().min_poses, 127));
+    report.poses_done = procedure.posesCounted();
+    report.poses_required = procedure.params().min_poses;
     report.hold_elapsed_s = procedure.holdTime();
     report.hold_required_s = procedure.params().hold_s;
     report.interrupted_holds = procedure.interruptedHolds();
     if (changed) report.message = procedure.instruction();  // allocates, but only on a change
-    last_reported_state_ = state;
-    last_reported_axis_ = axis;
+    last_reported_step_ = step;
+    last_reported_pose_ = pose;
     return true;
 }
 
-EstimatorPipeline::Step EstimatorPipeline::process(const QueuedSample& sample, maghead::heading_t& heading,
-                                                   maghead::calibration_t& calibration) {
+EstimatorPipeline::Step EstimatorPipeline::process(const QueuedSample& sample, HeadingReport& heading,
+                                                   CalibrationReport& calibration) {
     Step step;
     if (sample.has_position && config_.geomagnetic.source == "wmm" && config_.geomagnetic.use_device_position)
         updateDeclination(sample);
@@ -224,10 +171,9 @@ EstimatorPipeline::Step EstimatorPipeline::process(const QueuedSample& sample, m
     if (!out.valid) return step;
 
     const Eigen::Quaterniond to_true(Eigen::AngleAxisd(declination_rad_, Eigen::Vector3d::UnitZ()));
-    const Eigen::Quaterniond q_nb_true = (to_true * out.q_nb_true).normalized();
     heading.utime = sample.host_utime;
     heading.device_time_us = sample.imu.device_time_us;
-    heading.device_id = static_cast<std::int64_t>(device_id_);
+    heading.device_id = device_id_;
     heading.heading_magnetic_deg = wrapDeg360(radToDeg(out.heading_magnetic));
     heading.heading_true_deg = wrapDeg360(radToDeg(out.heading_magnetic + declination_rad_));
     heading.declination_deg = radToDeg(declination_rad_);
@@ -237,16 +183,13 @@ EstimatorPipeline::Step EstimatorPipeline::process(const QueuedSample& sample, m
     heading.pitch_deg = radToDeg(out.pitch);
     heading.roll_std_deg = radToDeg(out.roll_std);
     heading.pitch_std_deg = radToDeg(out.pitch_std);
-    heading.q_nb[0] = q_nb_true.w();
-    heading.q_nb[1] = q_nb_true.x();
-    heading.q_nb[2] = q_nb_true.y();
-    heading.q_nb[3] = q_nb_true.z();
-    copyVector(out.gyr_bias, heading.gyro_bias);
-    copyVector(out.hard_iron, heading.hard_iron);
+    heading.q_nb_true = (to_true * out.q_nb_true).normalized();
+    heading.gyr_bias = out.gyr_bias;
+    heading.hard_iron = out.hard_iron;
     heading.is_static = out.is_static;
     heading.calibrated = out.calibrated;
-    heading.stage = lcmStage(out.phase);
-    heading.mag_status = lcmMagStatus(out.mag_status);
+    heading.phase = out.phase;
+    heading.mag_status = out.mag_status;
     heading.mag_norm_ratio = out.mag_norm_ratio;
     heading.mag_dip_error_deg = radToDeg(out.mag_dip_error);
     heading.mag_nis = out.mag_nis;

@@ -1,9 +1,9 @@
 #pragma once
 
 // The estimator thread's work for one sample: the core's Estimator (detector, calibration
-// procedure, heading filter) fed from the configuration, and its output written into the LCM
-// messages the daemon publishes. The reference field follows the World Magnetic Model at the
-// device's position when it reports one.
+// procedure, heading filter) fed from the configuration, and its output as the reports the daemon
+// publishes (lcm_codec.hpp turns them into messages). The reference field follows the World
+// Magnetic Model at the device's position when it reports one.
 
 #include <cstdint>
 #include <optional>
@@ -14,15 +14,44 @@
 #include "estimation/estimator.hpp"
 #include "queued_sample.hpp"
 
-namespace maghead {
-class heading_t;
-class calibration_t;
-}  // namespace maghead
-
 namespace maghead::daemon {
 
 using settings::CalibrationRecord;
 using settings::Config;
+
+/// One estimate, as published: angles in degrees, true north from the declination in use.
+struct HeadingReport {
+    std::int64_t utime = 0;  ///< the sample's host time, us since the Unix epoch
+    std::int64_t device_time_us = 0;
+    std::uint64_t device_id = 0;
+    double heading_magnetic_deg = 0.0, heading_true_deg = 0.0, declination_deg = 0.0;
+    double heading_std_deg = 0.0;
+    double roll_deg = 0.0, pitch_deg = 0.0, roll_std_deg = 0.0, pitch_std_deg = 0.0;
+    Eigen::Quaterniond q_nb_true = Eigen::Quaterniond::Identity();
+    Eigen::Vector3d gyr_bias = Eigen::Vector3d::Zero();   ///< rad/s, sensor frame
+    Eigen::Vector3d hard_iron = Eigen::Vector3d::Zero();  ///< a.u., sensor frame
+    bool is_static = false;
+    bool calibrated = false;
+    estimation::EstimatorPhase phase = estimation::EstimatorPhase::kLearningReference;
+    estimation::MagStatus mag_status = estimation::MagStatus::kNoSample;
+    double mag_norm_ratio = 0.0, mag_dip_error_deg = 0.0, mag_nis = 0.0;
+};
+
+/// The calibration procedure's progress, as published while it runs and when it ends.
+struct CalibrationReport {
+    std::int64_t utime = 0;
+    std::uint64_t device_id = 0;
+    estimation::CalibrationStep step = estimation::CalibrationStep::kHoldStill;
+    int requested_pose = 0;  ///< estimation::upDirection's pose: 0-2 x, y, z up; 3-5 down
+    Eigen::Vector3d axis_progress = Eigen::Vector3d::Zero();  ///< 0..1 per hard-iron axis
+    Eigen::Vector3d hard_iron = Eigen::Vector3d::Zero(), hard_iron_std = Eigen::Vector3d::Zero();
+    Eigen::Vector3d acc_bias = Eigen::Vector3d::Zero(), gyr_bias = Eigen::Vector3d::Zero();
+    double field_norm_before = 0.0, field_norm_after = 0.0, field_norm_reference = 0.0;
+    int poses_done = 0, poses_required = 0;
+    double hold_elapsed_s = 0.0, hold_required_s = 0.0;
+    int interrupted_holds = 0;
+    std::string message;  ///< the instruction; rewritten only when the step or the pose changes
+};
 
 /// The estimator parameters a configuration asks for.
 estimation::EstimatorParams estimatorParams(const Config& config);
@@ -37,10 +66,9 @@ public:
         bool calibration_succeeded = false;        ///< the procedure finished well on this sample
         double calibration_heading_std_deg = 0.0;  ///< the calibration's part of the heading std
     };
-    /// One sample. Writes only fixed-size fields of the messages (no allocation) except the
-    /// calibration message's text, which changes only when the procedure's state does.
-    Step process(const QueuedSample& sample, maghead::heading_t& heading,
-                 maghead::calibration_t& calibration);
+    /// One sample. Writes only fixed-size fields of the reports (no allocation) except the
+    /// calibration report's text, which changes only when the procedure's state does.
+    Step process(const QueuedSample& sample, HeadingReport& heading, CalibrationReport& calibration);
 
     void setDeviceId(std::uint64_t device_id) { device_id_ = device_id; }
     void applyCalibration(const CalibrationRecord& record);
@@ -56,7 +84,7 @@ public:
 private:
     void updateDeclination(const QueuedSample& sample);
     bool fillCalibration(const QueuedSample& sample, const estimation::EstimatorOutput& out,
-                         maghead::calibration_t& calibration);
+                         CalibrationReport& calibration);
 
     Config config_;
     estimation::EstimatorParams params_;
@@ -68,8 +96,8 @@ private:
     double wmm_longitude_deg_ = 0.0;
 
     // The procedure as the person sees it.
-    int last_reported_state_ = -1;
-    int last_reported_axis_ = -1;
+    std::optional<estimation::CalibrationStep> last_reported_step_;
+    int last_reported_pose_ = -1;
     std::int64_t last_report_us_ = 0;
     // Field norm before and after, over the samples at rest during the procedure.
     double rest_samples_ = 0.0;
