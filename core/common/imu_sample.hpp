@@ -2,8 +2,14 @@
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <limits>
 
 namespace maghead {
+
+/// ImuSample::time_gap_us when the stream broke for a time nobody measured (a device restart in a
+/// file: no host clock, no UTC). Longer than any gap a filter bridges, so a consumer that only
+/// asks "> 0" still sees a break; never add it to a time.
+constexpr std::int64_t kUnknownTimeGapUs = std::numeric_limits<std::int64_t>::max();
 
 /// One inertial sample as the estimators take it: the hand-off between the protocol (or a file
 /// reader, or the simulator) and the filters. Vectors are in the sensor frame s, uncorrected.
@@ -16,7 +22,8 @@ struct ImuSample {
     bool has_gyr = false;
     bool has_mag = false;  ///< the magnetometer runs slower than the inertial sensors
     /// > 0: the stream broke for this long before this sample (an unplug, a device restart). The
-    /// filters grow their uncertainty by it instead of integrating across it.
+    /// filters grow their uncertainty by it instead of integrating across it. kUnknownTimeGapUs:
+    /// for an unknown time (the filters start again from the next readings).
     std::int64_t time_gap_us = 0;
 };
 

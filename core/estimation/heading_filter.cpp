@@ -402,7 +402,9 @@ MagStatus HeadingFilter::update(const ImuSample& sample, bool at_rest) {
     const Vec3 mag_b = R_bs * (sample.mag - calibration_.hard_iron);
 
     if (state_.initialized && sample.time_gap_us > 0) {
-        bridgeGap(static_cast<double>(sample.time_gap_us) * 1e-6);
+        // An unknown gap (a restart in a file) cannot be bridged: as one longer than any.
+        bridgeGap(sample.time_gap_us == kUnknownTimeGapUs ? std::numeric_limits<double>::infinity()
+                                                          : static_cast<double>(sample.time_gap_us) * 1e-6);
         state_.last_time_us = sample.device_time_us;  // nothing to integrate across the gap
     }
     if (!state_.initialized) {

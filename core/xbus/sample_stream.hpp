@@ -10,8 +10,12 @@
 //   that is known; otherwise it is dropped and counted.
 // - A discontinuity (the device restarted, the link was down: SampleTracker says so, or the
 //   caller reports a reopen) keeps the sample time monotonic and marks the sample with the gap's
-//   real length (from the caller's arrival clock when it has one), so that the filters grow their
-//   uncertainty by it.
+//   real length, so that the filters grow their uncertainty by it. The length comes from the
+//   caller's arrival clock when it has one, else from valid UtcTime on the samples either side,
+//   else from SampleTimeFine's own step when the device's clock ran on (a forward jump). A
+//   restart in a file (SampleTimeFine and PacketCounter from 0, no clock, no UTC) has no length:
+//   the sample says kUnknownTimeGapUs and the time moves on by one period. A restarted
+//   PacketCounter is not counted as lost messages.
 // No I/O and no clock of its own; no allocation per message.
 
 #include <array>
@@ -35,7 +39,7 @@ struct StreamSample {
     ImuSample imu;                   ///< device_time_us monotonic; time_gap_us > 0 after a discontinuity
     bool time_from_counter = false;  ///< no SampleTimeFine: the time is PacketCounter x nominal period
     std::optional<std::uint16_t> packet_counter;
-    std::uint32_t lost_before = 0;  ///< messages missing before this one (PacketCounter gap)
+    std::uint32_t lost_before = 0;  ///< messages missing before this one (PacketCounter gap; 0 at a restart)
     std::optional<std::uint32_t> status_word;
     std::optional<Reals<4>> quaternion;  ///< the device's own orientation, in its frame
     /// A GNSS position that arrived since the previous sample (lat, lon, deg).
@@ -50,8 +54,13 @@ struct SampleStreamCounters {
     std::uint64_t out_of_order = 0;
     std::uint64_t without_time = 0;  ///< inertial messages dropped for want of a time
     std::uint64_t discontinuities = 0;
-    std::uint64_t lost = 0;  ///< from PacketCounter gaps
+    std::uint64_t unknown_gaps = 0;  ///< discontinuities of unknown length (kUnknownTimeGapUs)
+    std::uint64_t lost = 0;          ///< from PacketCounter gaps
 };
+
+/// A valid UtcTime (flags bit 0x04) as microseconds since 1970-01-01 UTC; nullopt if absent,
+/// not valid, or out of range.
+std::optional<std::int64_t> utcMicroseconds(const std::optional<UtcTime>& utc);
 
 class SampleStream {
 public:
@@ -82,6 +91,8 @@ private:
     std::int64_t offset_us_ = 0;     ///< added to the tracker's time: keeps the output monotonic
     std::int64_t last_time_us_ = 0;  ///< the last sample's output time
     std::optional<std::int64_t> last_arrival_us_;
+    std::optional<std::int64_t> last_utc_us_;         ///< the newest sample's valid UTC, us since 1970
+    std::int64_t last_utc_output_us_ = 0;             ///< that sample's output time
     std::optional<std::uint32_t> counter_unwrapped_;  ///< for times from PacketCounter
     std::uint16_t last_counter_ = 0;
 };

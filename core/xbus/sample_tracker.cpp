@@ -62,6 +62,12 @@ TrackedSample SampleTracker::update(std::optional<std::uint16_t> packet_counter,
         // went backwards), so that it stays monotonic, and the caller is told.
         result.discontinuity = true;
         ++discontinuities_;
+        if (step < 0) {
+            // A restart: the counter began again too, and its step (taken for a wrap) is no loss.
+            result.restart = true;
+            lost_total_ -= result.lost_before;
+            result.lost_before = 0;
+        }
         last_ticks_unwrapped_ += step < 0 ? 1 : step;
     } else {
         last_ticks_unwrapped_ += step;

@@ -30,6 +30,9 @@ struct TrackedSample {
     bool duplicate = false;         ///< the same PacketCounter as the previous message
     bool out_of_order = false;      ///< older than the newest sample: do not feed it to a filter
     bool discontinuity = false;     ///< time jumped beyond the limits: restart what depends on it
+    /// SampleTimeFine went back beyond max_backstep_us: the device restarted. Its own step then says
+    /// nothing of how long it was away, and its PacketCounter restarted too (lost_before is 0).
+    bool restart = false;
 };
 
 class SampleTracker {

@@ -104,6 +104,76 @@ TEST_CASE(
     CHECK(step->imu.device_time_us == 20'100'000);
 }
 
+TEST_CASE("SampleStream takes a device restart in a file for a gap of unknown length, not a wrap",
+          "[xbus][stream]") {
+    // 100 s of streaming, then the device unplugged and powered up again: both counters from 0.
+    SampleStream file;  // no clock, no UtcTime
+    REQUIRE(file.onMtData2(inertial(9'999, 999'900).payload(), std::nullopt) != nullptr);
+    const StreamSample* last = file.onMtData2(inertial(10'000, 1'000'000).payload(), std::nullopt);
+    REQUIRE(last != nullptr);
+    const std::int64_t before = last->imu.device_time_us;
+    const StreamSample* restarted = file.onMtData2(inertial(0, 5'000).payload(), std::nullopt);
+    REQUIRE(restarted != nullptr);
+    CHECK(restarted->imu.time_gap_us == maghead::kUnknownTimeGapUs);
+    CHECK(restarted->lost_before == 0);
+    CHECK(restarted->imu.device_time_us == before + kUsPerTick);  // monotonic, no length made up
+    const StreamSample* next = file.onMtData2(inertial(1, 5'100).payload(), std::nullopt);
+    REQUIRE(next != nullptr);
+    CHECK(next->imu.time_gap_us == 0);
+    CHECK(next->imu.device_time_us == before + kUsPerTick + 10'000);
+    CHECK(file.counters().lost == 0);
+    CHECK(file.counters().discontinuities == 1);
+    CHECK(file.counters().unknown_gaps == 1);
+
+    // Timed from PacketCounter alone, a restart (or a step beyond the tracker's 10 s) is the same.
+    SampleStream counter_only({10'000, {}});
+    REQUIRE(counter_only.onMtData2(inertial(5'000, std::nullopt).payload(), std::nullopt) != nullptr);
+    const StreamSample* from_zero = counter_only.onMtData2(inertial(0, std::nullopt).payload(), std::nullopt);
+    REQUIRE(from_zero != nullptr);
+    CHECK(from_zero->imu.time_gap_us == maghead::kUnknownTimeGapUs);
+    CHECK(from_zero->lost_before == 0);
+    CHECK(counter_only.counters().lost == 0);
+}
+
+TEST_CASE("SampleStream measures a restart in a file by the device's UtcTime", "[xbus][stream]") {
+    auto at = [](std::uint16_t counter, std::uint32_t ticks, UtcTime utc) {
+        MtData2Builder builder = inertial(counter, ticks);
+        builder.addUtcTime(utc);
+        return builder;
+    };
+    // Over a new year: 23:59:59.990 to 00:00:05.000, 5.01 s.
+    SampleStream file;
+    REQUIRE(file.onMtData2(at(9'999, 999'900, {980'000'000, 2028, 12, 31, 23, 59, 59, 0x07}).payload(),
+                           std::nullopt) != nullptr);
+    const StreamSample* last = file.onMtData2(
+        at(10'000, 1'000'000, {990'000'000, 2028, 12, 31, 23, 59, 59, 0x07}).payload(), std::nullopt);
+    REQUIRE(last != nullptr);
+    const std::int64_t before = last->imu.device_time_us;
+    const StreamSample* restarted =
+        file.onMtData2(at(0, 5'000, {0, 2029, 1, 1, 0, 0, 5, 0x07}).payload(), std::nullopt);
+    REQUIRE(restarted != nullptr);
+    CHECK(restarted->imu.time_gap_us == 5'010'000);
+    CHECK(restarted->imu.device_time_us == before + 5'010'000);
+    CHECK(file.counters().unknown_gaps == 0);
+
+    // UTC not yet valid after the power-up (flags without 0x04): unknown again.
+    SampleStream no_fix;
+    REQUIRE(no_fix.onMtData2(at(10'000, 1'000'000, {0, 2026, 6, 1, 12, 0, 0, 0x07}).payload(),
+                             std::nullopt) != nullptr);
+    const StreamSample* invalid =
+        no_fix.onMtData2(at(0, 5'000, {0, 2026, 6, 1, 12, 0, 5, 0x03}).payload(), std::nullopt);
+    REQUIRE(invalid != nullptr);
+    CHECK(invalid->imu.time_gap_us == maghead::kUnknownTimeGapUs);
+}
+
+TEST_CASE("utcMicroseconds: valid UtcTime since 1970, else nothing", "[xbus][stream]") {
+    CHECK(utcMicroseconds(UtcTime{0, 1970, 1, 1, 0, 0, 0, 0x04}) == 0);
+    CHECK(utcMicroseconds(UtcTime{500'000'000, 2000, 3, 1, 0, 0, 1, 0x04}) == 951'868'801'500'000);
+    CHECK_FALSE(utcMicroseconds(UtcTime{0, 2000, 3, 1, 0, 0, 1, 0x03}));
+    CHECK_FALSE(utcMicroseconds(UtcTime{0, 2000, 13, 1, 0, 0, 1, 0x04}));
+    CHECK_FALSE(utcMicroseconds(std::nullopt));
+}
+
 TEST_CASE("SampleStream hands a GNSS position to the next sample, once", "[xbus][stream]") {
     SampleStream stream;
     MtData2Builder gnss;
