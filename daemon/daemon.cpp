@@ -123,7 +123,7 @@ bool plausibleSample(const maghead::imu_sample_t& msg) {
     constexpr std::int64_t kMaxLost = 1'000'000'000;
     constexpr std::int64_t kMaxGapUs = 86'400'000'000;  // a day
     return msg.lost_samples >= 0 && msg.lost_samples <= kMaxLost && msg.device_time_us >= 0 &&
-           msg.time_gap_us >= 0 && msg.time_gap_us <= kMaxGapUs;
+           msg.time_gap_us >= 0 && (msg.time_gap_us <= kMaxGapUs || msg.time_gap_us == kUnknownTimeGapUs);
 }
 
 }  // namespace

@@ -311,7 +311,11 @@ void DeviceLink::Impl::paceReplay(std::int64_t device_time_us, const std::atomic
 void DeviceLink::Impl::onFrame(const xbus::Frame& frame, const Deliver& deliver,
                                const std::atomic<bool>& stop) {
     if (frame.mid != xbus::mid::kMtData2) return;
-    const xbus::StreamSample* streamed = stream.onMtData2(frame.payload, arrival_steady_ns / 1000);
+    // A replayed capture's arrival times are the replay's (read at once, or paced by the device's
+    // own time), not the outage's: a file gives the stream no clock, as maghead-offline does.
+    const bool replay = spec.kind == DeviceSpec::Kind::file;
+    const xbus::StreamSample* streamed = stream.onMtData2(
+        frame.payload, replay ? std::nullopt : std::optional<std::int64_t>(arrival_steady_ns / 1000));
     counters.decode_errors.store(static_cast<std::int64_t>(stream.counters().decode_errors),
                                  std::memory_order_relaxed);
     if (streamed == nullptr) return;
