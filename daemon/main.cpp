@@ -47,7 +47,7 @@ int main(int argc, char** argv) {
         return 0;
     }
     if (options.version) {
-        std::cout << "magheadd " << maghead::version() << "\n";
+        std::cout << maghead::versionLine("magheadd") << "\n";
         return 0;
     }
     if (options.list_ports) {
@@ -77,7 +77,7 @@ int main(int argc, char** argv) {
     spdlog::set_default_logger(logger);
     spdlog::set_level(options.verbose ? spdlog::level::debug
                                       : spdlog::level::from_str(loaded.config.log_level));
-    spdlog::info("magheadd {} on {}", maghead::version(), loaded.config.device.device);
+    spdlog::info("{} on {}", maghead::versionLine("magheadd"), loaded.config.device.device);
 
     // Before any thread starts, so that only the main thread takes SIGINT, SIGTERM and SIGHUP.
     blockStopSignals();

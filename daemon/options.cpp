@@ -6,15 +6,16 @@
 namespace maghead::daemon {
 
 std::string usage() {
-    return "usage: magheadd [options]\n"
+    return "Usage: magheadd [options]\n"
            "Reads a Xsens MTi, estimates heading and publishes it over LCM.\n"
            "\n"
-           "  -c, --config FILE        configuration (YAML); see config/magheadd.yaml\n"
+           "  -c, --config FILE        configuration (YAML), e.g. /etc/magheadd/magheadd.yaml\n"
            "      --device DEV         device: /dev/ttyUSB0, tty:PATH, /dev/pts/N, tcp://HOST:PORT,\n"
            "                           file:CAPTURE or lcm:CHANNEL (overrides device.path)\n"
            "      --lcm-url URL        LCM provider (overrides lcm.url)\n"
            "      --channel-prefix P   LCM channel prefix (overrides lcm.channel_prefix)\n"
-           "      --calibration-file F calibration file (overrides calibration.file)\n"
+           "      --calibration-file FILE\n"
+           "                           calibration file (overrides calibration.file)\n"
            "      --calibrate          start the hard-iron calibration procedure at once\n"
            "      --fast               replay file: sources as fast as possible\n"
            "      --exit-when-idle S   with an lcm: input, exit once no sample came for S seconds (the\n"

@@ -15,6 +15,7 @@
 
 #include "command_line.hpp"
 #include "common/angles.hpp"
+#include "common/version.hpp"
 #include "lcm_wait.hpp"
 #include "maghead/calibration_t.hpp"
 #include "maghead/command_t.hpp"
@@ -27,7 +28,7 @@ namespace {
 using Clock = std::chrono::steady_clock;
 
 constexpr const char* kUsage =
-    "usage: maghead-calibrate [options]\n"
+    "Usage: maghead-calibrate [options]\n"
     "Runs magheadd's hard-iron calibration with a person holding the device.\n"
     "\n"
     "  --lcm-url URL            LCM provider (default udpm://239.255.76.67:7667?ttl=0)\n"
@@ -38,6 +39,7 @@ constexpr const char* kUsage =
     "  --timeout S              give up (and abort the run) after S seconds (default 600, 0 = never)\n"
     "  --save FILE              when done, ask magheadd to save the result to FILE\n"
     "  --save-default           when done, ask magheadd to save to its configured calibration file\n"
+    "  --version                print the version and exit\n"
     "  -h, --help               this text\n"
     "Exit codes: 0 done (and save requested), 1 failed, 2 bad command line, 3 aborted by the\n"
     "daemon or another client, 4 timeout, 130 interrupted by SIGINT/SIGTERM (abort sent).\n";
@@ -62,6 +64,7 @@ struct CalibrateOptions {
     std::string save_path;
     bool save_default = false;
     bool help = false;
+    bool version = false;
 };
 
 /// The pose named by axis_up: "X axis pointing up", "Y axis points down"; empty for none.
@@ -296,6 +299,7 @@ int run(int argc, const char* const* argv) {
     command_line.number("--answer-timeout", &options.answer_timeout_s, 0.1, 1e9);
     command_line.text("--save", &options.save_path);
     command_line.flag("--save-default", &options.save_default);
+    command_line.flag("--version", &options.version);
     command_line.flag("--help", &options.help);
     command_line.flag("-h", &options.help);
     if (!command_line.parse(argc, argv)) {
@@ -304,6 +308,10 @@ int run(int argc, const char* const* argv) {
     }
     if (options.help) {
         std::fputs(kUsage, stdout);
+        return 0;
+    }
+    if (options.version) {
+        std::puts(versionLine("maghead-calibrate").c_str());
         return 0;
     }
     if (options.procedure != "three-axis") {

@@ -7,6 +7,7 @@
 #include <string_view>
 #include <vector>
 
+#include "common/version.hpp"
 #include "json_lines.hpp"
 #include "xbus/framer.hpp"
 #include "xbus/mtdata2.hpp"
@@ -14,7 +15,8 @@
 namespace {
 
 constexpr const char* kUsage =
-    "usage: maghead-dump FILE|-\n"
+    "Usage: maghead-dump FILE|-\n"
+    "  or:  maghead-dump --version\n"
     "Decodes a raw Xsens Xbus byte stream (FILE, or - for standard input) into one JSON object per\n"
     "line: each MTData2 message with the items it carries (device units, device order, no frame\n"
     "conversion), any other message as {\"mid\", \"message\"}. A summary goes to standard error.\n"
@@ -23,6 +25,10 @@ constexpr const char* kUsage =
 }  // namespace
 
 int main(int argc, char** argv) {
+    if (argc == 2 && std::string_view(argv[1]) == "--version") {
+        std::puts(maghead::versionLine("maghead-dump").c_str());
+        return 0;
+    }
     if (argc != 2 || std::string_view(argv[1]) == "-h" || std::string_view(argv[1]) == "--help") {
         std::fputs(kUsage, argc == 2 ? stdout : stderr);
         return argc == 2 ? 0 : 2;

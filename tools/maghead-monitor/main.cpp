@@ -12,6 +12,7 @@
 
 #include "command_line.hpp"
 #include "common/angles.hpp"
+#include "common/version.hpp"
 #include "lcm_wait.hpp"
 #include "maghead/calibration_t.hpp"
 #include "maghead/heading_t.hpp"
@@ -26,7 +27,7 @@ namespace {
 using Clock = std::chrono::steady_clock;
 
 constexpr const char* kUsage =
-    "usage: maghead-monitor [options]\n"
+    "Usage: maghead-monitor [options]\n"
     "Live table of magheadd's heading and status; with --truth, the heading error and a summary.\n"
     "\n"
     "  --lcm-url URL              LCM provider (default udpm://239.255.76.67:7667?ttl=0)\n"
@@ -47,6 +48,7 @@ constexpr const char* kUsage =
     "  --idle S                   stop when no heading has come for S seconds (default: no limit)\n"
     "  --summary-only             no live table, only the summary at the end\n"
     "  --json                     the summary as one JSON line instead of text\n"
+    "  --version                  print the version and exit\n"
     "  -h, --help                 this text\n"
     "Ends on --duration, --idle, SIGINT or SIGTERM. Exit codes: 0 done, 1 no heading message\n"
     "received (or LCM failed), 2 bad command line or truth file. Ended by a signal: always 0.\n";
@@ -68,6 +70,7 @@ struct MonitorOptions {
     bool summary_only = false;
     bool json = false;
     bool help = false;
+    bool version = false;
 };
 
 std::string jsonNumber(double value) {
@@ -370,6 +373,7 @@ int run(int argc, const char* const* argv) {
     command_line.number("--idle", &options.idle_s, 0.0, 1e9);
     command_line.flag("--summary-only", &options.summary_only);
     command_line.flag("--json", &options.json);
+    command_line.flag("--version", &options.version);
     command_line.flag("--help", &options.help);
     command_line.flag("-h", &options.help);
     if (!command_line.parse(argc, argv)) {
@@ -378,6 +382,10 @@ int run(int argc, const char* const* argv) {
     }
     if (options.help) {
         std::fputs(kUsage, stdout);
+        return 0;
+    }
+    if (options.version) {
+        std::puts(versionLine("maghead-monitor").c_str());
         return 0;
     }
     if (options.compare != "true" && options.compare != "magnetic") {

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "common/angles.hpp"
+#include "common/version.hpp"
 #include "estimation/estimator.hpp"
 #include "geomag/wmm.hpp"
 #include "input.hpp"
@@ -22,7 +23,7 @@ using namespace maghead::offline;
 
 namespace {
 
-const char* kUsage = R"(usage: maghead-offline (--csv IN | --xbus CAPTURE) --out OUT.csv [options]
+const char* kUsage = R"(Usage: maghead-offline (--csv IN | --xbus CAPTURE) --out OUT.csv [options]
 
 input
   --csv IN                  interchange CSV (t_s,gyr_*,acc_*,mag_* by column name)
@@ -46,6 +47,8 @@ estimation
 reference field (default: learnt from the data: calibration, else the first rest)
   --declination-deg D  --inclination-deg I  --field-intensity F (magnetometer units)
   --lat DEG --lon DEG [--date YYYY-MM-DD|decimal-year]   World Magnetic Model 2025
+  --version                 print the version and exit
+  -h, --help                this text
 )";
 
 std::string needValue(int& i, int argc, char** argv) {
@@ -161,6 +164,9 @@ int main(int argc, char** argv) {
                 config.reference.date = needValue(i, argc, argv);
             else if (arg == "--help" || arg == "-h") {
                 std::cout << kUsage;
+                return 0;
+            } else if (arg == "--version") {
+                std::cout << versionLine("maghead-offline") << "\n";
                 return 0;
             } else
                 throw UsageError("unknown option " + arg);

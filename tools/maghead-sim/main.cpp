@@ -17,6 +17,7 @@
 #include <thread>
 #include <vector>
 
+#include "common/version.hpp"
 #include "sim/csv.hpp"
 #include "sim/device.hpp"
 #include "sim/simulator.hpp"
@@ -25,7 +26,7 @@ namespace {
 
 using namespace maghead::sim;
 
-const char kUsage[] = R"(usage: maghead-sim [options]
+const char kUsage[] = R"(Usage: maghead-sim [options]
 
 Simulates an Xsens MTi-G710 (and the truth) and streams Xbus MTData2 as the device does.
 
@@ -65,7 +66,8 @@ Misbehaviour (for tests of the host):
   --unplug-at S --unplug-for S   close the pty at S, reopen it (a new path) later
   --stream-during-config S       keep streaming S seconds after GoToConfig before the ack
   --refuse-config       answer SetOutputConfiguration with an error
-  --help
+  --version             print the version and exit
+  --help                this text
 )";
 
 [[noreturn]] void die(const std::string& message) {
@@ -118,6 +120,9 @@ Options parse(int argc, char** argv) {
         };
         if (arg == "--help" || arg == "-h") {
             std::fputs(kUsage, stdout);
+            std::exit(0);
+        } else if (arg == "--version") {
+            std::puts(maghead::versionLine("maghead-sim").c_str());
             std::exit(0);
         } else if (arg == "--out")
             o.out_path = value();
