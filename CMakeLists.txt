@@ -1,4 +1,5 @@
 cmake_minimum_required(VERSION 3.22)
+# The one version of every program (--version), the package and CHANGELOG.md.
 project(magheadd VERSION 0.1.0 DESCRIPTION "Real-time vehicle heading daemon for Xsens MTi" LANGUAGES C CXX)
 
 set(CMAKE_CXX_STANDARD 20)
@@ -30,6 +31,7 @@ add_subdirectory(daemon)
 if(NOT MAGHEAD_SANITIZE)
   add_subdirectory(tools)
   add_subdirectory(bench)
+  add_subdirectory(man)
 endif()
 
 enable_testing()
