@@ -5,7 +5,7 @@ JOBS       ?= $(shell nproc)
 TEST_VENV  := $(BUILD)/test-venv
 CMAKE_GEN  := -G Ninja
 
-.PHONY: all deps configure build test test-unit test-asan bench demo eval install format clean
+.PHONY: all deps configure build test test-unit test-asan test-package deb bench demo eval install format clean
 
 all: build
 
@@ -64,6 +64,17 @@ eval: build
 
 install: build
 	cmake --install $(BUILD)
+
+# The Debian packages, from the tested build: $(BUILD)/deb/magheadd_<version>_<arch>.deb and
+# python3-magheadd-lcmtypes_<version>_all.deb (scripts/build-deb).
+deb: build
+	scripts/build-deb $(BUILD) $(BUILD)/deb
+
+# Installs them into a fresh Debian 12 made by debootstrap (cached in $(BUILD)/package-test),
+# runs them there and purges them (test/package/run). Needs root and Debian's mirror, else it
+# says SKIP; CI runs it after `make test` with MAGHEAD_PACKAGE_TEST_REQUIRED=1.
+test-package: deb
+	test/package/run $(BUILD)
 
 format: deps
 	git ls-files '*.cpp' '*.hpp' | xargs clang-format -i
