@@ -13,6 +13,6 @@ target_link_libraries(magheadd_lib PUBLIC maghead_core maghead_settings maghead_
 maghead_set_warnings(magheadd_lib)
 
 add_executable(magheadd main.cpp)
-target_link_libraries(magheadd PRIVATE magheadd_lib)
+target_link_libraries(magheadd PRIVATE magheadd_lib maghead_revision)
 maghead_set_warnings(magheadd)
 install(TARGETS magheadd RUNTIME DESTINATION bin)

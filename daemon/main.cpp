@@ -6,7 +6,7 @@
 #include <iostream>
 
 #include "byte_source.hpp"
-#include "common/version.hpp"
+#include "common/revision.hpp"
 #include "config.hpp"
 #include "daemon.hpp"
 #include "options.hpp"

@@ -12,4 +12,10 @@ add_custom_target(maghead_git_revision
           -DOVERRIDE=${MAGHEAD_GIT_REVISION} -P ${CMAKE_SOURCE_DIR}/cmake/GitRevision.cmake
   BYPRODUCTS ${CMAKE_BINARY_DIR}/generated/common/git_revision.hpp
   VERBATIM)
-add_dependencies(maghead_core maghead_git_revision)
+# A library of its own, linked by the programs only: the revision changes with every commit, and
+# inside maghead_core it would relink every test executable after each one (10 minutes at -j1).
+add_library(maghead_revision STATIC ${CMAKE_CURRENT_SOURCE_DIR}/revision.cpp)
+target_include_directories(maghead_revision PRIVATE ${CMAKE_BINARY_DIR}/generated)
+target_link_libraries(maghead_revision PUBLIC maghead_core)
+add_dependencies(maghead_revision maghead_git_revision)
+maghead_set_warnings(maghead_revision)

@@ -1,17 +1,10 @@
 #pragma once
 
-#include <string>
 #include <string_view>
 
 namespace maghead {
 
 /// The project version, "major.minor.patch", as set by project() in the top-level CMakeLists.txt.
 std::string_view version();
-
-/// `git describe --always --dirty` of the tree this was built from, or "unknown" outside git.
-std::string_view gitRevision();
-
-/// What every program's --version prints: "magheadd 0.1.0 (git abc1234)".
-std::string versionLine(std::string_view program);
 
 }  // namespace maghead

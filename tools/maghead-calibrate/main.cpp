@@ -15,7 +15,7 @@
 
 #include "command_line.hpp"
 #include "common/angles.hpp"
-#include "common/version.hpp"
+#include "common/revision.hpp"
 #include "lcm_wait.hpp"
 #include "maghead/calibration_t.hpp"
 #include "maghead/command_t.hpp"

@@ -7,7 +7,7 @@
 #include <string_view>
 #include <vector>
 
-#include "common/version.hpp"
+#include "common/revision.hpp"
 #include "json_lines.hpp"
 #include "xbus/framer.hpp"
 #include "xbus/mtdata2.hpp"

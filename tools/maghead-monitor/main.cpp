@@ -12,7 +12,7 @@
 
 #include "command_line.hpp"
 #include "common/angles.hpp"
-#include "common/version.hpp"
+#include "common/revision.hpp"
 #include "lcm_wait.hpp"
 #include "maghead/calibration_t.hpp"
 #include "maghead/heading_t.hpp"

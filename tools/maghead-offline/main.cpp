@@ -12,7 +12,7 @@
 #include <vector>
 
 #include "common/angles.hpp"
-#include "common/version.hpp"
+#include "common/revision.hpp"
 #include "estimation/estimator.hpp"
 #include "geomag/wmm.hpp"
 #include "input.hpp"

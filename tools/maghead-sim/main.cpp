@@ -17,7 +17,7 @@
 #include <thread>
 #include <vector>
 
-#include "common/version.hpp"
+#include "common/revision.hpp"
 #include "sim/csv.hpp"
 #include "sim/device.hpp"
 #include "sim/simulator.hpp"
