@@ -15,6 +15,7 @@ endmacro()
 
 # Debian's LCM 1.3.1 ships no CMake package: use its pkg-config file (which needs glib's).
 maghead_require_pkgconfig(LCM lcm "liblcm-dev libglib2.0-dev")
+maghead_require_pkgconfig(GLIB glib-2.0 "libglib2.0-dev")  # GHmac: the commands' HMAC-SHA256
 maghead_require_pkgconfig(SERIALPORT libserialport "libserialport-dev")
 
 find_program(LCM_GEN_EXECUTABLE lcm-gen)

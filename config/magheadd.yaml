@@ -132,7 +132,13 @@ lcm:
   url: udpm://239.255.76.67:7667?ttl=0      # ttl=0 keeps traffic on this computer; `--lcm-url` overrides
   channel_prefix: MAGHEAD_  # <prefix>IMU, HEADING, CALIBRATION, STATUS, COMMAND; one prefix per IMU
   publish_imu: true         # publish every decoded sample (what lcm-logger records for replay)
-  commands_from: this_host  # this_host: the kernel drops COMMAND datagrams sent from other hosts | any
+  commands_from: this_host  # this_host: the kernel drops COMMAND datagrams sent from other hosts |
+                            # any: from every host (needs command_key_file)
+  # command_key_file: /etc/magheadd/command.key  # every command must be signed with this key:
+                            # hex, not readable by others, e.g. (umask 077; head -c 32 /dev/urandom |
+                            # od -An -tx1 | tr -d ' \n' > FILE); maghead-calibrate --key-file signs.
+                            # Default "": commands are not signed
+  # command_max_age_s: 30   # a signed command's utime at most this far from our clock, s
 
 realtime:
   priority: 0               # SCHED_FIFO priority for the I/O and estimator threads (1-99), 0 = off

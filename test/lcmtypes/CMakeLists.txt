@@ -1,4 +1,5 @@
-maghead_add_test(test_lcmtypes LABEL unit SOURCES test_lcm_roundtrip.cpp test_wire.cpp LIBS maghead_wire)
+maghead_add_test(test_lcmtypes LABEL unit SOURCES test_lcm_roundtrip.cpp test_wire.cpp test_command_auth.cpp
+  LIBS maghead_wire)
 maghead_add_test(test_lcm_udpm LABEL integration SOURCES test_lcm_udpm.cpp LIBS maghead_lcmtypes)
 
 # The fuzzer writes what it finds into the build tree; the seeds in fuzz/corpus stay as they are.

@@ -5,6 +5,7 @@
 #include <termios.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <chrono>
 #include <cmath>
@@ -39,6 +40,7 @@ Output (one of; default stdout):
                         second pty is created and printed on the next line)
   --truth FILE          truth CSV (t_s, heading_deg, q_nb, roll, pitch, static, disturbed, ...)
   --csv FILE            the CSV interchange format of data/README.md (mag in uT)
+  --phases FILE         the scenario's phases: phase (the truth's index), name, start_s, end_s
   --fast                as fast as possible (default: real time). With --pty, the scenario
                         advances as fast as the reader takes the data while it is measuring
   --speed X             X times real time (default 1), paced: a fast-forward a host keeps up with
@@ -49,6 +51,10 @@ Scenario:
   --mag-rate HZ         magnetometer rate, <= 100 (default 100)
   --hold S              calibration hold, and parked time at each heading (default 120)
   --random-poses N      calibration: N arbitrary static poses instead of x, y, z up
+  --follow              calibration: a person doing as told: lies with z up, then takes each
+                        pose named by a line on stdin ("x up", "y down", ...; "end" or EOF
+                        ends), turning there in 8 s and holding it (--hold s at most); says
+                        "maghead-sim: holding x up from T s" on stderr as each hold starts
   --tremor              calibration: hand tremor during holds and moves
   --with-calibration    vehicle/two-imu: the calibration holds first, then mount and drive
   --slopes              vehicle: road grades up to +-3 deg
@@ -63,7 +69,8 @@ Misbehaviour (for tests of the host):
   --drop-rate P         lose each byte sent with probability P
   --flip-rate P         flip one bit of each byte sent with probability P
   --stall-at S --stall-for S     go silent at device time S for a while
-  --unplug-at S --unplug-for S   close the pty at S, reopen it (a new path) later
+  --unplug-at S --unplug-for S   close the pty at S, reopen it (a new path) later; to a
+                        file: nothing is written meanwhile, then the device powers up again
   --stream-during-config S       keep streaming S seconds after GoToConfig before the ack
   --refuse-config       answer SetOutputConfiguration with an error
   --version             print the version and exit
@@ -95,7 +102,7 @@ Eigen::Vector3d parseVector(const std::string& option, const char* text) {
 struct Options {
     SimParams sim;
     DeviceParams device;
-    std::string out_path, out2_path, truth_path, csv_path, pty_link;
+    std::string out_path, out2_path, truth_path, csv_path, phases_path, pty_link;
     bool pty = false;
     bool fast = false;
     double speed = 1.0;  // device time per real time, when not fast
@@ -136,6 +143,8 @@ Options parse(int argc, char** argv) {
             o.truth_path = value();
         else if (arg == "--csv")
             o.csv_path = value();
+        else if (arg == "--phases")
+            o.phases_path = value();
         else if (arg == "--fast")
             o.fast = true;
         else if (arg == "--speed") {
@@ -157,6 +166,8 @@ Options parse(int argc, char** argv) {
             o.sim.calibration.hold_s = o.sim.parked.hold_s = number();
         else if (arg == "--random-poses")
             o.sim.calibration.random_pose_count = static_cast<int>(integer());
+        else if (arg == "--follow")
+            o.sim.calibration.follow = true;
         else if (arg == "--tremor")
             o.sim.calibration.withTremor();
         else if (arg == "--with-calibration")
@@ -203,13 +214,16 @@ Options parse(int argc, char** argv) {
             die("unknown option '" + arg + "' (see --help)");
     }
     if (ideal) o.sim.imu[0] = o.sim.imu[1] = ImuErrorParams::ideal();
+    if (o.sim.calibration.follow) {
+        if (o.sim.scenario != Scenario::calibration) die("--follow needs --scenario calibration");
+        o.sim.calibration.up_axes = {Eigen::Vector3d::UnitZ()};  // lying on the table
+    }
     for (int k = 0; k < 2; ++k)
         if (hard_iron[k]) o.sim.imu[k].hard_iron_nT = *hard_iron[k];
     if (orientation_error_deg)
         o.sim.device_orientation.yaw_std_rad = maghead::degToRad(*orientation_error_deg);
     if (o.pty && !o.out_path.empty()) die("--pty and --out exclude each other");
     if (!o.pty_link.empty() && !o.pty) die("--pty-link needs --pty");
-    if (o.device.misbehaviour.unplug_at_s >= 0.0 && !o.pty) die("--unplug-at needs --pty");
     const auto& m = o.device.misbehaviour;
     if (m.drop_byte_probability < 0 || m.drop_byte_probability > 1 || m.flip_bit_probability < 0 ||
         m.flip_bit_probability > 1)
@@ -325,6 +339,51 @@ private:
     std::string link_;
 };
 
+/// --follow: the poses a person is told, one a line on stdin, read without waiting.
+class PoseRequests {
+public:
+    enum class Kind { none, pose, end };
+    struct Request {
+        Kind kind = Kind::none;
+        Eigen::Vector3d up_axis = Eigen::Vector3d::Zero();
+    };
+
+    /// The next complete request, if one has come.
+    Request poll() {
+        if (!ended_) {
+            pollfd p{STDIN_FILENO, POLLIN, 0};
+            if (::poll(&p, 1, 0) > 0) {
+                char chunk[256];
+                const ssize_t got = ::read(STDIN_FILENO, chunk, sizeof chunk);
+                if (got > 0) pending_.append(chunk, static_cast<std::size_t>(got));
+                if (got == 0) ended_ = true;
+            }
+        }
+        const std::size_t newline = pending_.find('\n');
+        if (newline == std::string::npos) return {ended_ ? Kind::end : Kind::none, {}};
+        const std::string line = pending_.substr(0, newline);
+        pending_.erase(0, newline + 1);
+        return parse(line);
+    }
+
+private:
+    static Request parse(const std::string& line) {
+        if (line == "end") return {Kind::end, {}};
+        const char axes[] = {'x', 'y', 'z'};
+        for (int axis = 0; axis < 3; ++axis) {
+            const std::string name(1, axes[axis]);
+            if (line == name + " up") return {Kind::pose, Eigen::Vector3d::Unit(axis)};
+            if (line == name + " down") return {Kind::pose, -Eigen::Vector3d::Unit(axis)};
+        }
+        std::fprintf(stderr, "maghead-sim: --follow: '%s' is no pose (x|y|z up|down, or end)\n",
+                     line.c_str());
+        return {Kind::none, {}};
+    }
+
+    std::string pending_;
+    bool ended_ = false;
+};
+
 struct CsvFile {
     std::FILE* file = nullptr;
     explicit CsvFile(const std::string& path, const std::string& header) {
@@ -365,6 +424,16 @@ int run(const Options& o) {
     }
     std::fflush(stdout);
 
+    if (!o.phases_path.empty()) {
+        CsvFile phases(o.phases_path, "phase,name,start_s,end_s");
+        char line[256];
+        for (std::size_t i = 0; i < sim.phases().size(); ++i) {
+            const Phase& phase = sim.phases()[i];
+            const int n = std::snprintf(line, sizeof line, "%zu,%s,%.6f,%.6f", i, phase.name.c_str(),
+                                        phase.start_s, phase.end_s);
+            phases.row({line, static_cast<std::size_t>(std::clamp(n, 0, static_cast<int>(sizeof line) - 1))});
+        }
+    }
     CsvFile truth(o.truth_path, truthCsvHeader(imu_count));
     std::string interchange_header = "# maghead-sim " + std::string(scenarioName(o.sim.scenario)) + " seed " +
                                      std::to_string(o.sim.seed) + "; mag in uT\n" + interchangeCsvHeader();
@@ -377,22 +446,37 @@ int run(const Options& o) {
     Frame frame;
     char row[2048];
     std::uint8_t input[4096];
+    PoseRequests requests;
+    int reported_phase = -1;
     while (sim.next(frame)) {
         const double t = frame.truth.t_s;
+        if (o.sim.calibration.follow) {
+            const PoseRequests::Request request = requests.poll();
+            if (request.kind == PoseRequests::Kind::pose) sim.takePose(request.up_axis);
+            if (request.kind == PoseRequests::Kind::end) sim.endFollow();
+            const Phase& phase = sim.phases()[static_cast<std::size_t>(frame.truth.phase)];
+            if (frame.truth.phase != reported_phase && phase.kind == PhaseKind::hold) {
+                std::fprintf(stderr, "maghead-sim: holding %s from %.2f s\n", phase.name.substr(5).c_str(),
+                             t);
+                reported_phase = frame.truth.phase;
+            }
+        }
         const bool measuring = devices[0]->mode() == DeviceMode::measurement;
         if (!o.fast || (o.pty && !measuring))
             std::this_thread::sleep_until(start +
                                           std::chrono::duration<double>(t / (o.fast ? 1.0 : o.speed)));
         if (m.unplug_at_s >= 0.0 && !unplugged && t >= m.unplug_at_s) {
             unplugged = true;
-            for (Port& port : ports) port.close();
+            for (Port& port : ports)
+                if (port.isPty()) port.close();
             std::fprintf(stderr, "maghead-sim: unplugged at %.2f s\n", t);
         }
         if (unplugged && !replugged && t >= m.unplug_at_s + m.unplug_s) {
             replugged = true;
             for (std::size_t i = 0; i < ports.size(); ++i) {
-                ports[i].reopen();
                 devices[i]->powerUp(t);
+                if (!ports[i].isPty()) continue;
+                ports[i].reopen();
                 std::printf("%s\n", ports[i].path().c_str());
             }
             std::fflush(stdout);
@@ -403,7 +487,9 @@ int run(const Options& o) {
             if (const std::size_t got = ports[i].read(input, sizeof input); got > 0)
                 device.receive({input, got});
             device.onSample(frame);
-            if (ports[i].open()) ports[i].write(device.output(), o.fast);
+            // A file records the line: nothing while the device is unplugged.
+            const bool line_down = unplugged && !replugged;
+            if (ports[i].open() && !line_down) ports[i].write(device.output(), o.fast);
             device.clearOutput();
         }
         if (truth.file) truth.row({row, formatTruthCsvRow(frame, row)});

@@ -16,6 +16,7 @@ here.mkdir(exist_ok=True)
 command = command_t()
 command.command = command_t.CMD_SAVE_CALIBRATION
 command.argument = "/var/lib/magheadd/calibration.yaml"
+command.mac = bytes(32)  # lcm-gen starts a byte array as str, which encode() refuses
 status = status_t()
 status.product_code, status.firmware, status.device = "MTi-G-710-2A8G4", "1.8.2", "/dev/ttyUSB0"
 calibration = calibration_t()
