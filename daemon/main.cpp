@@ -7,7 +7,7 @@
 
 #include "byte_source.hpp"
 #include "command_key.hpp"
-#include "common/version.hpp"
+#include "common/revision.hpp"
 #include "config.hpp"
 #include "daemon.hpp"
 #include "options.hpp"
@@ -48,7 +48,7 @@ int main(int argc, char** argv) {
         return 0;
     }
     if (options.version) {
-        std::cout << "magheadd " << maghead::version() << "\n";
+        std::cout << maghead::versionLine("magheadd") << "\n";
         return 0;
     }
     if (options.list_ports) {
@@ -89,7 +89,7 @@ int main(int argc, char** argv) {
     spdlog::set_default_logger(logger);
     spdlog::set_level(options.verbose ? spdlog::level::debug
                                       : spdlog::level::from_str(loaded.config.log_level));
-    spdlog::info("magheadd {} on {}", maghead::version(), loaded.config.device.device);
+    spdlog::info("{} on {}", maghead::versionLine("magheadd"), loaded.config.device.device);
 
     // Before any thread starts, so that only the main thread takes SIGINT, SIGTERM and SIGHUP.
     blockStopSignals();

@@ -4,7 +4,7 @@
 
 namespace maghead {
 
-/// The project version, "major.minor.patch", as set in the top-level CMakeLists.txt.
+/// The project version, "major.minor.patch", as set by project() in the top-level CMakeLists.txt.
 std::string_view version();
 
 }  // namespace maghead
