@@ -225,6 +225,13 @@ void Daemon::estimatorThread() {
         calibrated_device = device_id;
         if (!config_.calibration.load_at_start) return;
         if (device_id == 0 && identifies_itself) return;  // its id comes with the identification
+        if (device_id == 0) {
+            // An lcm: replay names its device with its first message; a capture never does.
+            if (device_.kind != DeviceSpec::Kind::file) return;
+            spdlog::warn("{} names no device: running uncalibrated (--device-id says which device it is)",
+                         config_.device.device);
+            return;
+        }
         requestFileWork({FileWork::Kind::load, device_id, {}, {}});
     };
     auto applyLookup = [&](std::uint64_t device_id, const settings::CalibrationLookup& lookup) {

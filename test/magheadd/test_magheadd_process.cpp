@@ -183,6 +183,9 @@ TEST_CASE("a file: capture names no device: --device-id finds its calibration re
     INFO(without_id.err);
     CHECK(without_id.exit_code == 0);
     CHECK_THAT(without_id.err, !Catch::Contains("loaded from"));
+    CHECK_THAT(without_id.err,
+               Catch::Contains("names no device: running uncalibrated (--device-id says which"));
+    CHECK_THAT(without_id.err, !Catch::Contains("00000000"));
     for (const std::string bad : {"0", "xyz", "-1", "12345678901234567"}) {
         const auto refused = replay({"--device-id", bad});
         CHECK(refused.exit_code == 2);
