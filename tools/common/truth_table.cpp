@@ -4,6 +4,7 @@
 #include <charconv>
 #include <cmath>
 #include <fstream>
+#include <functional>
 #include <limits>
 
 #include "common/angles.hpp"
@@ -38,66 +39,85 @@ std::optional<double> parseNumber(std::string_view field) {
     return value;
 }
 
-}  // namespace
+using Fields = std::vector<std::string_view>;
+using FieldsCheck = std::function<std::string(const Fields&)>;
 
-TruthLoadResult loadTruthCsv(const std::string& path, std::string_view time_column,
-                             std::string_view heading_column, double time_scale) {
-    TruthLoadResult result;
+// Reads a CSV a line at a time: blank and '#' lines skipped, the first other line the header,
+// every later one with as many fields as it. `header`, `row` and `finish` (after the last line)
+// return what is wrong, empty to go on. Returns the first problem as "PATH:LINE: what".
+std::string readCsv(const std::string& path, std::string_view what, const FieldsCheck& header,
+                    const FieldsCheck& row, const std::function<std::string()>& finish) {
     std::ifstream in(path);
-    if (!in) {
-        result.error = path + ": cannot open the truth file";
-        return result;
-    }
-    TruthTable table;
-    std::optional<std::size_t> time_index, heading_index;
+    if (!in) return path + ": cannot open the " + std::string(what);
     std::size_t field_count = 0;
     std::string line;
     int line_number = 0;
-    auto fail = [&](const std::string& what) {
-        result.error = path + ":" + std::to_string(line_number) + ": " + what;
-        return result;
+    auto at = [&](const std::string& problem) {
+        return path + ":" + std::to_string(line_number) + ": " + problem;
     };
     while (std::getline(in, line)) {
         ++line_number;
         const std::string_view text = trim(line);
         if (text.empty() || text.front() == '#') continue;
-        const std::vector<std::string_view> fields = splitFields(text);
-        if (field_count == 0) {  // the header
+        const Fields fields = splitFields(text);
+        std::string problem;
+        if (field_count == 0) {
             field_count = fields.size();
+            problem = header(fields);
+        } else if (fields.size() != field_count) {
+            problem = "expected " + std::to_string(field_count) + " fields as in the header, got " +
+                      std::to_string(fields.size());
+        } else {
+            problem = row(fields);
+        }
+        if (!problem.empty()) return at(problem);
+    }
+    if (field_count == 0) return at("no header line");
+    const std::string problem = finish();
+    return problem.empty() ? std::string() : at(problem);
+}
+
+}  // namespace
+
+TruthLoadResult loadTruthCsv(const std::string& path, std::string_view time_column,
+                             std::string_view heading_column, double time_scale) {
+    TruthLoadResult result;
+    TruthTable table;
+    std::size_t time_index = 0, heading_index = 0;
+    const auto header = [&](const Fields& fields) -> std::string {
+        const auto time_at = std::find(fields.begin(), fields.end(), time_column);
+        const auto heading_at = std::find(fields.begin(), fields.end(), heading_column);
+        if (time_at == fields.end() || heading_at == fields.end()) {
             std::string names;
-            for (std::size_t i = 0; i < fields.size(); ++i) {
-                if (fields[i] == time_column) time_index = i;
-                if (fields[i] == heading_column) heading_index = i;
-                names += (i ? ", " : "") + std::string(fields[i]);
-            }
-            if (!time_index || !heading_index) {
-                return fail("the header needs columns '" + std::string(time_column) + "' and '" +
-                            std::string(heading_column) + "'; it has: " + names);
-            }
-            continue;
+            for (std::size_t i = 0; i < fields.size(); ++i) names += (i ? ", " : "") + std::string(fields[i]);
+            return "the header needs columns '" + std::string(time_column) + "' and '" +
+                   std::string(heading_column) + "'; it has: " + names;
         }
-        if (fields.size() != field_count) {
-            return fail("expected " + std::to_string(field_count) + " fields as in the header, got " +
-                        std::to_string(fields.size()));
-        }
-        auto t = parseNumber(fields[*time_index]);
+        time_index = static_cast<std::size_t>(time_at - fields.begin());
+        heading_index = static_cast<std::size_t>(heading_at - fields.begin());
+        return {};
+    };
+    const auto row = [&](const Fields& fields) -> std::string {
+        auto t = parseNumber(fields[time_index]);
         if (t) *t *= time_scale;
-        const auto heading = parseNumber(fields[*heading_index]);
+        const auto heading = parseNumber(fields[heading_index]);
         if (!t)
-            return fail("'" + std::string(time_column) + "' is not a finite number: '" +
-                        std::string(fields[*time_index]) + "'");
+            return "'" + std::string(time_column) + "' is not a finite number: '" +
+                   std::string(fields[time_index]) + "'";
         if (!heading)
-            return fail("'" + std::string(heading_column) + "' is not a finite number: '" +
-                        std::string(fields[*heading_index]) + "'");
-        if (!table.t_s.empty() && *t <= table.t_s.back()) {
-            return fail("time " + std::string(fields[*time_index]) + " does not increase");
-        }
+            return "'" + std::string(heading_column) + "' is not a finite number: '" +
+                   std::string(fields[heading_index]) + "'";
+        if (!table.t_s.empty() && *t <= table.t_s.back())
+            return "time " + std::string(fields[time_index]) + " does not increase";
         table.t_s.push_back(*t);
         table.heading_deg.push_back(*heading);
-    }
-    if (field_count == 0) return fail("no header line");
-    if (table.t_s.size() < 2) return fail("fewer than two data lines");
-    result.table = std::move(table);
+        return {};
+    };
+    const auto finish = [&]() -> std::string {
+        return table.t_s.size() < 2 ? "fewer than two data lines" : "";
+    };
+    result.error = readCsv(path, "truth file", header, row, finish);
+    if (result.error.empty()) result.table = std::move(table);
     return result;
 }
 
@@ -120,61 +140,41 @@ std::optional<double> TruthInterpolator::headingAt(double t_s) {
 CsvColumnsResult loadCsvColumns(const std::string& path, const std::vector<std::string>& numeric_columns,
                                 const std::vector<std::string>& word_columns) {
     CsvColumnsResult result;
-    std::ifstream in(path);
-    if (!in) {
-        result.error = path + ": cannot open the CSV file";
-        return result;
-    }
     CsvColumns table;
     std::vector<std::size_t> numeric_index, word_index;  // field positions of the columns found
-    std::size_t field_count = 0;
-    std::string line;
-    int line_number = 0;
-    auto fail = [&](const std::string& what) {
-        result.error = path + ":" + std::to_string(line_number) + ": " + what;
-        return result;
+    const auto header = [&](const Fields& fields) -> std::string {
+        auto find = [&](const std::vector<std::string>& wanted, std::vector<std::string>& names,
+                        std::vector<std::size_t>& index) {
+            for (const std::string& name : wanted) {
+                const auto at = std::find(fields.begin(), fields.end(), name);
+                if (at == fields.end()) continue;
+                names.push_back(name);
+                index.push_back(static_cast<std::size_t>(at - fields.begin()));
+            }
+        };
+        find(numeric_columns, table.numeric_names, numeric_index);
+        find(word_columns, table.word_names, word_index);
+        table.numbers.resize(numeric_index.size());
+        table.words.resize(word_index.size());
+        return {};
     };
-    while (std::getline(in, line)) {
-        ++line_number;
-        const std::string_view text = trim(line);
-        if (text.empty() || text.front() == '#') continue;
-        const std::vector<std::string_view> fields = splitFields(text);
-        if (field_count == 0) {  // the header
-            field_count = fields.size();
-            auto find = [&](const std::vector<std::string>& wanted, std::vector<std::string>& names,
-                            std::vector<std::size_t>& index) {
-                for (const std::string& name : wanted) {
-                    const auto at = std::find(fields.begin(), fields.end(), name);
-                    if (at == fields.end()) continue;
-                    names.push_back(name);
-                    index.push_back(static_cast<std::size_t>(at - fields.begin()));
-                }
-            };
-            find(numeric_columns, table.numeric_names, numeric_index);
-            find(word_columns, table.word_names, word_index);
-            table.numbers.resize(numeric_index.size());
-            table.words.resize(word_index.size());
-            continue;
-        }
-        if (fields.size() != field_count) {
-            return fail("expected " + std::to_string(field_count) + " fields as in the header, got " +
-                        std::to_string(fields.size()));
-        }
+    const auto row = [&](const Fields& fields) -> std::string {
         for (std::size_t k = 0; k < numeric_index.size(); ++k) {
             const std::string_view field = fields[numeric_index[k]];
             std::optional<double> value = parseNumber(field);
             if (!value && (field == "nan" || field == "NaN"))
                 value = std::numeric_limits<double>::quiet_NaN();
             if (!value)
-                return fail("'" + table.numeric_names[k] + "' is not a number: '" + std::string(field) + "'");
+                return "'" + table.numeric_names[k] + "' is not a number: '" + std::string(field) + "'";
             table.numbers[k].push_back(*value);
         }
         for (std::size_t k = 0; k < word_index.size(); ++k)
             table.words[k].emplace_back(fields[word_index[k]]);
         ++table.rows;
-    }
-    if (field_count == 0) return fail("no header line");
-    result.table = std::move(table);
+        return {};
+    };
+    result.error = readCsv(path, "CSV file", header, row, [] { return std::string(); });
+    if (result.error.empty()) result.table = std::move(table);
     return result;
 }
 
