@@ -267,9 +267,11 @@ public:
             return;
         }
         heard_ = true;
-        if (c->refused_command_utime != 0 && std::find(sent_utimes_.begin(), sent_utimes_.end(),
-                                                       c->refused_command_utime) != sent_utimes_.end()) {
-            refusal_ = c->message;
+        if (c->refused_command_utime != 0) {
+            // An answer to one command: ours ends the run; another client's is not ours to show.
+            if (std::find(sent_utimes_.begin(), sent_utimes_.end(), c->refused_command_utime) !=
+                sent_utimes_.end())
+                refusal_ = c->message;
             return;
         }
         latest_ = *c;
