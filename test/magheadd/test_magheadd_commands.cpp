@@ -478,11 +478,10 @@ TEST_CASE(
     const TestDirectory directory("signed-commands");
     const std::string key_hex = "00112233445566778899aabbccddeeff0123456789abcdef0123456789abcdef";
     const std::string key_file = writeKeyFile(directory.path + "/command.key", key_hex);
-    const std::string wrong_key_file = writeKeyFile(
-        directory.path + "/wrong.key", "ffeeddccbbaa99887766554433221100ffeeddccbbaa99887766554433221100");
+    const std::string wrong_key_hex = "ffeeddccbbaa99887766554433221100ffeeddccbbaa99887766554433221100";
+    const std::string wrong_key_file = writeKeyFile(directory.path + "/wrong.key", wrong_key_hex);
     const std::vector<std::uint8_t> key = *maghead::wire::parseCommandKey(key_hex);
-    const std::vector<std::uint8_t> wrong_key =
-        *maghead::wire::parseCommandKey("ffeeddccbbaa99887766554433221100ffeeddccbbaa99887766554433221100");
+    const std::vector<std::uint8_t> wrong_key = *maghead::wire::parseCommandKey(wrong_key_hex);
     // Commands from any host, as on a vehicle network: the key is then what keeps others out.
     LiveDaemon live(directory, {"--scenario", "parked", "--hold", "60", "--seed", "5"},
                     "calibration:\n  file: " + directory.path +
