@@ -53,18 +53,11 @@ std::int8_t lcmFrame(xbus::CoordinateFrame frame) {
     return maghead::imu_sample_t::FRAME_ENU;
 }
 
-xbus::Precision precisionFromConfig(const std::string& name) {
-    if (name == "fp1220") return xbus::Precision::Fp1220;
-    if (name == "fp1632") return xbus::Precision::Fp1632;
-    if (name == "float64") return xbus::Precision::Float64;
-    return xbus::Precision::Float32;
-}
-
 // What the estimator needs from the device, at the configured rates and precision. The device's
 // own orientation (the paper's reference) and its GNSS position (for the World Magnetic Model)
 // come along when the product has them; a device without a GNSS ignores those ids.
 xbus::OutputConfiguration outputConfiguration(const settings::DeviceConfig& device) {
-    const auto precision = static_cast<std::uint16_t>(precisionFromConfig(device.precision));
+    const auto precision = static_cast<std::uint16_t>(device.precision);
     const auto rate = static_cast<std::uint16_t>(device.sample_rate_hz);
     const auto mag_rate = static_cast<std::uint16_t>(device.mag_rate_hz);
     constexpr std::uint16_t kGnssRateHz = 4;

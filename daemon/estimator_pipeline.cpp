@@ -34,18 +34,18 @@ double todayDecimalYear() {
 
 estimation::EstimatorParams estimatorParams(const Config& config) {
     estimation::EstimatorParams params = config.estimation;
-    // The filter runs against magnetic north; the declination is added when publishing, so that a
-    // new GNSS position changes the true heading without touching the filter.
+    // The pipeline sets the declination (fixed, or the WMM's at the configured place and then at
+    // the device's position) with Estimator::setDeclination, which leaves the filter alone.
     params.reference.declination = 0.0;
     params.reference.intensity = config.geomagnetic.intensity_units;  // 0: learn it
-    if (config.geomagnetic.source == "fixed")
+    if (config.geomagnetic.source == settings::GeomagneticSource::kFixed)
         params.reference.inclination = degToRad(config.geomagnetic.inclination_deg);
     return params;
 }
 
 EstimatorPipeline::EstimatorPipeline(const Config& config)
     : config_(config), params_(estimatorParams(config)), estimator_(params_) {
-    if (config_.geomagnetic.source == "fixed") {
+    if (config_.geomagnetic.source == settings::GeomagneticSource::kFixed) {
         declination_rad_ = degToRad(config_.geomagnetic.declination_deg);
     } else {
         QueuedSample at_configured_place;
@@ -54,6 +54,7 @@ EstimatorPipeline::EstimatorPipeline(const Config& config)
         at_configured_place.longitude_deg = config_.geomagnetic.longitude_deg;
         updateDeclination(at_configured_place);
     }
+    estimator_.setDeclination(declination_rad_);
 }
 
 void EstimatorPipeline::updateDeclination(const QueuedSample& sample) {
@@ -74,6 +75,7 @@ void EstimatorPipeline::updateDeclination(const QueuedSample& sample) {
         return;
     }
     declination_rad_ = degToRad(field->declination_deg);
+    estimator_.setDeclination(declination_rad_);
     // Debug level: this runs on the estimator thread (once per km of travel at most).
     spdlog::debug("declination {:.2f} deg from WMM2025 at {:.4f}, {:.4f}", field->declination_deg,
                   sample.latitude_deg, sample.longitude_deg);
@@ -105,33 +107,27 @@ bool EstimatorPipeline::fillCalibration(const QueuedSample& sample, const estima
     // While the procedure runs, and once on the sample where it ends.
     if (estimator_.phase() != estimation::EstimatorPhase::kCalibrating && !out.calibration_finished)
         return false;
-    const auto& procedure = estimator_.procedure();
+    const estimation::CalibrationProgress& progress = out.calibration;
     if (at_rest && sample.imu.has_mag) {
         rest_samples_ += 1.0;
         rest_mag_sum_ += sample.imu.mag;
         rest_mag_sq_sum_ += sample.imu.mag.squaredNorm();
     }
-    const estimation::CalibrationStep step = procedure.step();
-    const int pose = procedure.requestedAxis();
+    const estimation::CalibrationStep step = progress.step;
+    const int pose = progress.requested_axis;
     const bool changed = step != last_reported_step_ || pose != last_reported_pose_;
     if (!changed && !out.calibration_finished &&
         sample.imu.device_time_us - last_report_us_ < kCalibrationReportPeriodUs)
         return false;
     last_report_us_ = sample.imu.device_time_us;
 
-    const estimation::Calibration result = procedure.result();
-    const auto& filter = procedure.filter();
-    const double intensity = filter.fieldIntensity();
+    const estimation::Calibration result = estimator_.calibrationResult();
     report.utime = sample.host_utime;
     report.device_id = device_id_;
     report.step = step;
     report.requested_pose = pose;
-    report.hard_iron_std = filter.hardIronStd();
-    for (int i = 0; i < 3; ++i) {
-        const double target = params_.procedure.good_enough_rel * intensity;
-        report.axis_progress[i] =
-            report.hard_iron_std[i] > 0.0 ? std::min(1.0, target / report.hard_iron_std[i]) : 0.0;
-    }
+    report.hard_iron_std = progress.hard_iron_std;
+    report.axis_progress = progress.axis_progress;
     report.hard_iron = result.hard_iron;
     report.acc_bias = result.acc_bias;
     report.gyr_bias = result.gyr_bias;
@@ -143,13 +139,13 @@ bool EstimatorPipeline::fillCalibration(const QueuedSample& sample, const estima
         report.field_norm_after = std::sqrt(
             std::max(0.0, mean_sq - 2.0 * result.hard_iron.dot(mean) + result.hard_iron.squaredNorm()));
     }
-    report.field_norm_reference = intensity;
-    report.poses_done = procedure.posesCounted();
-    report.poses_required = procedure.params().min_poses;
-    report.hold_elapsed_s = procedure.holdTime();
-    report.hold_required_s = procedure.params().hold_s;
-    report.interrupted_holds = procedure.interruptedHolds();
-    if (changed) report.message = procedure.instruction();  // allocates, but only on a change
+    report.field_norm_reference = progress.field_intensity;
+    report.poses_done = progress.poses_counted;
+    report.poses_required = progress.poses_required;
+    report.hold_elapsed_s = progress.hold_s;
+    report.hold_required_s = progress.hold_required_s;
+    report.interrupted_holds = progress.interrupted_holds;
+    if (changed) report.message = estimator_.calibrationInstruction();  // allocates, but only on a change
     last_reported_step_ = step;
     last_reported_pose_ = pose;
     return true;
@@ -158,24 +154,24 @@ bool EstimatorPipeline::fillCalibration(const QueuedSample& sample, const estima
 EstimatorPipeline::Step EstimatorPipeline::process(const QueuedSample& sample, HeadingReport& heading,
                                                    CalibrationReport& calibration) {
     Step step;
-    if (sample.has_position && config_.geomagnetic.source == "wmm" && config_.geomagnetic.use_device_position)
+    if (sample.has_position && config_.geomagnetic.source == settings::GeomagneticSource::kWmm &&
+        config_.geomagnetic.use_device_position)
         updateDeclination(sample);
 
     const estimation::EstimatorOutput& out = estimator_.update(sample.imu);
     step.calibration = fillCalibration(sample, out, calibration);
-    if (out.calibration_finished && out.calibration_step == estimation::CalibrationStep::kDone) {
+    if (out.calibration_finished && out.calibration.step == estimation::CalibrationStep::kDone) {
         step.calibration_succeeded = true;
         result_ = settings::toRecord(estimator_.storedCalibration(), device_id_,
                                      settings::isoUtc(sample.host_utime));
     }
     if (!out.valid) return step;
 
-    const Eigen::Quaterniond to_true(Eigen::AngleAxisd(declination_rad_, Eigen::Vector3d::UnitZ()));
     heading.utime = sample.host_utime;
     heading.device_time_us = sample.imu.device_time_us;
     heading.device_id = device_id_;
     heading.heading_magnetic_deg = wrapDeg360(radToDeg(out.heading_magnetic));
-    heading.heading_true_deg = wrapDeg360(radToDeg(out.heading_magnetic + declination_rad_));
+    heading.heading_true_deg = wrapDeg360(radToDeg(out.heading_true));
     heading.declination_deg = radToDeg(declination_rad_);
     heading.heading_std_deg = radToDeg(out.heading_std);
     step.calibration_heading_std_deg = radToDeg(out.calibration_heading_std);
@@ -183,7 +179,7 @@ EstimatorPipeline::Step EstimatorPipeline::process(const QueuedSample& sample, H
     heading.pitch_deg = radToDeg(out.pitch);
     heading.roll_std_deg = radToDeg(out.roll_std);
     heading.pitch_std_deg = radToDeg(out.pitch_std);
-    heading.q_nb_true = (to_true * out.q_nb_true).normalized();
+    heading.q_nb_true = out.q_nb_true;
     heading.gyr_bias = out.gyr_bias;
     heading.hard_iron = out.hard_iron;
     heading.is_static = out.is_static;

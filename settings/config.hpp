@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "estimation/estimator.hpp"
+#include "xbus/protocol.hpp"
 
 namespace maghead::settings {
 
@@ -22,7 +23,7 @@ struct DeviceConfig {
     bool configure_output = true;  ///< write the output configuration below at start
     int sample_rate_hz = 100;      ///< inertial outputs and time, Hz
     int mag_rate_hz = 100;         ///< magnetic field, Hz (the MTi-G710 gives at most 100)
-    std::string precision = "float32";  ///< float32 | fp1220 | fp1632 | float64
+    xbus::Precision precision = xbus::Precision::Float32;  ///< float32 | fp1220 | fp1632 | float64
     bool gnss_outputs = true;        ///< also ask for LatLon (4 Hz): the MTi-G710 GNSS position, for the WMM
     double silence_timeout_s = 1.0;  ///< no frame for this long: the device is gone, reopen
     double reconnect_min_s = 0.25;   ///< first backoff after a failure, s
@@ -31,10 +32,14 @@ struct DeviceConfig {
     int setup_retries = 4;           ///< tries per setup command
 };
 
+/// Where the reference field comes from.
+enum class GeomagneticSource : std::uint8_t {
+    kWmm = 0,    ///< "wmm": the World Magnetic Model at the configured (or the device's GNSS) position
+    kFixed = 1,  ///< "fixed": the declination, inclination and intensity configured
+};
+
 struct GeomagneticConfig {
-    /// "wmm": the World Magnetic Model at the position below (or the device's GNSS position);
-    /// "fixed": the declination, inclination and intensity below.
-    std::string source = "wmm";
+    GeomagneticSource source = GeomagneticSource::kWmm;
     double declination_deg = 0.0;     ///< fixed: east positive, deg
     double inclination_deg = 60.0;    ///< fixed: positive down, deg
     double latitude_deg = 45.75;      ///< wmm: geodetic latitude, deg (default: the paper's site)

@@ -140,6 +140,27 @@ Calibration CalibrationProcedure::result() const {
     return c;
 }
 
+CalibrationProgress CalibrationProcedure::progress() const {
+    CalibrationProgress p;
+    p.step = step_;
+    p.failure = failure_;
+    p.requested_axis = requested_axis_;
+    p.poses_counted = pose_count_;
+    p.poses_required = params_.min_poses;
+    p.hold_s = hold_time_;
+    p.hold_required_s = params_.hold_s;
+    p.interrupted_holds = interrupted_holds_;
+    p.elapsed_s = elapsed_;
+    if (filter_.initialized()) {
+        p.hard_iron_std = filter_.hardIronStd();
+        p.field_intensity = filter_.fieldIntensity();
+        const double target = params_.good_enough_rel * p.field_intensity;
+        for (int i = 0; i < 3; ++i)
+            p.axis_progress[i] = p.hard_iron_std[i] > 0.0 ? std::min(1.0, target / p.hard_iron_std[i]) : 0.0;
+    }
+    return p;
+}
+
 void CalibrationProcedure::checkResult() {
     const double F = filter_.fieldIntensity();
     if (filter_.hardIron().norm() > params_.max_hard_iron_rel * F) {

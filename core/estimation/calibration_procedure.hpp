@@ -33,6 +33,23 @@ const char* describe(CalibrationFailure failure);
 /// The up direction of a pose in the sensor frame: 0, 1, 2 for x, y, z up; 3, 4, 5 for them down.
 Vec3 upDirection(int pose);
 
+/// Where a procedure stands: what the person is asked to do and how far it got. A value, so the
+/// estimator can hand it out with every sample (no allocation).
+struct CalibrationProgress {
+    CalibrationStep step = CalibrationStep::kHoldStill;
+    CalibrationFailure failure = CalibrationFailure::kNone;
+    int requested_axis = 2;  ///< the pose to take next (upDirection())
+    int poses_counted = 0;
+    int poses_required = 0;             ///< CalibrationProcedureParams::min_poses
+    double hold_s = 0.0;                ///< time in the current hold
+    double hold_required_s = 0.0;       ///< CalibrationProcedureParams::hold_s
+    int interrupted_holds = 0;          ///< holds the device's motion started over
+    double elapsed_s = 0.0;             ///< since the procedure's first sample
+    Vec3 hard_iron_std = Vec3::Zero();  ///< stage 1's, mag units (zero before it starts)
+    Vec3 axis_progress = Vec3::Zero();  ///< per axis, good_enough_rel F / std, at most 1
+    double field_intensity = 0.0;       ///< stage 1's learnt F, mag units
+};
+
 /// The calibration procedure on top of stage 1: one explicit state machine (ArduPilot's
 /// lesson), one function (setStep / fail) that changes the status, each failure named.
 /// A pose counts when the device has been static for hold_s with its up direction at least
@@ -78,6 +95,7 @@ public:
     double elapsed() const { return elapsed_; }
     /// A sentence for the person (allocates: not for the per-sample path).
     std::string instruction() const;
+    CalibrationProgress progress() const;
 
     /// Valid once step() == kDone (and readable before, for progress displays).
     Calibration result() const;

@@ -26,6 +26,7 @@ Estimator::Estimator(const EstimatorParams& params)
       procedure_(params.procedure, params.stage1),
       heading_(params.stage2),
       online_hard_iron_(params.online_hard_iron.filter) {
+    calibration_progress_ = procedure_.progress();
     enterPhase(params_.calibrate_first ? EstimatorPhase::kCalibrating : EstimatorPhase::kLearningReference);
 }
 
@@ -98,6 +99,7 @@ void Estimator::enterPhase(EstimatorPhase next) {
     switch (next) {
         case EstimatorPhase::kCalibrating:
             procedure_.reset();
+            calibration_progress_ = procedure_.progress();
             break;
         case EstimatorPhase::kLearningReference:
             // From the start: the reference is learnt (or taken from the calibration) again, and
@@ -122,6 +124,7 @@ void Estimator::startCalibration() {
 bool Estimator::abortCalibration() {
     if (phase_ != EstimatorPhase::kCalibrating) return false;
     procedure_.reset();
+    calibration_progress_ = procedure_.progress();
     enterPhase(EstimatorPhase::kLearningReference);
     return true;
 }
@@ -133,6 +136,14 @@ void Estimator::setReference(const ReferenceParams& reference) {
     if (reference.intensity > 0.0) r.intensity = reference.intensity;
     if (std::isfinite(reference.inclination)) r.inclination = reference.inclination;
     r.declination = reference.declination;
+    heading_.setReference(r);
+}
+
+void Estimator::setDeclination(double declination) {
+    params_.reference.declination = declination;
+    if (phase_ != EstimatorPhase::kHeading) return;
+    HeadingReference r = heading_.reference();
+    r.declination = declination;
     heading_.setReference(r);
 }
 
@@ -178,12 +189,10 @@ bool Estimator::learnReference(const ImuSample& sample, bool at_rest, double dt)
 }
 
 const EstimatorOutput& Estimator::update(const ImuSample& sample) {
+    const bool procedure_ran = phase_ == EstimatorPhase::kCalibrating;
     output_ = computeOutput(sample);
-    output_.calibration_step = procedure_.step();
-    output_.calibration_failure = procedure_.failure();
-    output_.calibration_axis = procedure_.requestedAxis();
-    output_.calibration_poses = procedure_.posesCounted();
-    output_.calibration_hold_s = procedure_.holdTime();
+    if (procedure_ran) calibration_progress_ = procedure_.progress();
+    output_.calibration = calibration_progress_;
     return output_;
 }
 

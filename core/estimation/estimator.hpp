@@ -101,13 +101,9 @@ struct EstimatorOutput {
     double mag_norm_ratio = kNaN;   ///< |m - b| / F, NaN without a magnetometer reading in kHeading
     double mag_dip_error = kNaN;    ///< the field's dip in the filter's attitude minus I, rad
     double mag_nis = kNaN;          ///< NIS of the reading, NaN when not computed
-    // Calibration progress (meaningful in kCalibrating and after it).
-    CalibrationStep calibration_step = CalibrationStep::kHoldStill;
-    CalibrationFailure calibration_failure = CalibrationFailure::kNone;
-    int calibration_axis = 2;         ///< the pose to take next (CalibrationProcedure::requestedAxis())
-    int calibration_poses = 0;        ///< poses counted so far
-    double calibration_hold_s = 0.0;  ///< time in the current hold
-    /// The procedure ended on this sample (calibration_step says how: kDone or kFailed).
+    /// Where the calibration procedure stands (the last one run; unchanged outside kCalibrating).
+    CalibrationProgress calibration;
+    /// The procedure ended on this sample (calibration.step says how: kDone or kFailed).
     bool calibration_finished = false;
     /// The online hard-iron filter's state (kNotInitialized when it does not run).
     OnlineHardIronQuality online_hard_iron = OnlineHardIronQuality::kNotInitialized;
@@ -130,6 +126,9 @@ public:
     /// A new reference field (e.g. the WMM at a new GNSS position). Fields <= 0 / NaN keep
     /// learning from the data as in ReferenceParams.
     void setReference(const ReferenceParams& reference);
+    /// A new declination (rad): turns the true heading and attitude from the next sample on and
+    /// changes nothing else (the filter runs against magnetic north).
+    void setDeclination(double declination);
     /// Back to the state after construction, on the stored calibration (the last one given or
     /// produced by the procedure; an online hard-iron estimate is dropped). A running procedure
     /// is stopped.
@@ -140,20 +139,17 @@ public:
     const EstimatorOutput& output() const { return output_; }
     /// The procedure's result so far (valid once its step is kDone).
     Calibration calibrationResult() const { return procedure_.result(); }
+    /// What the procedure asks of the person now, in a sentence (allocates: on a change only).
+    std::string calibrationInstruction() const { return procedure_.instruction(); }
 
     EstimatorPhase phase() const { return phase_; }
     /// The calibration applied now (the stored one, or an online hard-iron estimate on top).
     const Calibration& calibration() const { return calibration_; }
     /// The last calibration given or produced by the procedure: what reset() returns to.
     const Calibration& storedCalibration() const { return stored_calibration_; }
-    const CalibrationProcedure& procedure() const { return procedure_; }
-    const HeadingFilter& headingFilter() const { return heading_; }
-    const StaticDetector& detector() const { return detector_; }
-    const OnlineHardIron& onlineHardIron() const { return online_hard_iron_; }
     bool onlineHardIronEnabled() const;
-    int onlineHardIronApplied() const {
-        return online_hard_iron_applied_;
-    }  ///< times it changed the calibration
+    /// Times the online hard-iron estimate changed the calibration.
+    int onlineHardIronApplied() const { return online_hard_iron_applied_; }
     /// The reference the heading filter runs against (valid in kHeading).
     const HeadingReference& reference() const { return heading_.reference(); }
 
@@ -172,6 +168,7 @@ private:
     EstimatorOutput output_;
     StaticDetector detector_;
     CalibrationProcedure procedure_;
+    CalibrationProgress calibration_progress_;  // the procedure's, as of its last sample
     HeadingFilter heading_;
     Calibration calibration_;
     Calibration stored_calibration_;

@@ -69,8 +69,8 @@ TEST_CASE("a calibration that fails leaves the heading running on the calibratio
         if (out.calibration_finished) {
             ++finished;
             finished_once = true;
-            CHECK(out.calibration_step == CalibrationStep::kFailed);
-            CHECK(out.calibration_failure == CalibrationFailure::kTimeout);
+            CHECK(out.calibration.step == CalibrationStep::kFailed);
+            CHECK(out.calibration.failure == CalibrationFailure::kTimeout);
         }
     }
     CHECK(finished_once);
@@ -81,7 +81,7 @@ TEST_CASE("a calibration that fails leaves the heading running on the calibratio
     CHECK(out.valid);
     CHECK(out.calibrated);
     CHECK((out.hard_iron - stored.hard_iron).norm() < 1e-12);
-    CHECK(estimator.procedure().step() == CalibrationStep::kFailed);  // kept for the report
+    CHECK(out.calibration.step == CalibrationStep::kFailed);  // kept for the report
 }
 
 TEST_CASE("abortCalibration stops a running procedure and only that", "[estimator][phases]") {
@@ -94,7 +94,7 @@ TEST_CASE("abortCalibration stops a running procedure and only that", "[estimato
     REQUIRE(estimator.phase() == EstimatorPhase::kHeading);
     CHECK_FALSE(estimator.abortCalibration());  // nothing to abort: the heading is untouched
     CHECK(estimator.phase() == EstimatorPhase::kHeading);
-    CHECK(estimator.headingFilter().initialized());
+    CHECK(estimator.output().valid);
 
     estimator.startCalibration();
     const std::size_t before = run.samples().size();
@@ -244,4 +244,34 @@ TEST_CASE("a break in the stream grows the uncertainty by its real length, or st
     const Quat truth = after.samples().back().q_ns;
     const double true_heading = maghead::headingOf(truth.toRotationMatrix());
     CHECK(std::abs(radToDeg(wrapRadPi(out.heading_magnetic - true_heading))) < 2.0);
+}
+
+TEST_CASE("setDeclination turns the true heading and attitude and nothing else", "[estimator][declination]") {
+    const Calibration stored = storedCalibration();
+    Estimator magnetic(EstimatorParams{});
+    Estimator turned(EstimatorParams{});
+    magnetic.setCalibration(stored);
+    turned.setCalibration(stored);
+    SyntheticRun run(sensorWith(stored), Quat::Identity(), 4);
+    run.hold(2.0);
+    run.turn(Vec3::UnitZ(), 1.0, 3.0);
+    const std::size_t half = run.samples().size();
+    run.turn(Vec3(0.2, 0.1, 1.0), -2.0, 4.0);
+    run.hold(1.0);
+    const double declination = 0.3;
+    int compared = 0;
+    for (std::size_t i = 0; i < run.samples().size(); ++i) {
+        if (i == half) turned.setDeclination(declination);
+        const EstimatorOutput a = magnetic.update(run.samples()[i].sample);
+        const EstimatorOutput& b = turned.update(run.samples()[i].sample);
+        REQUIRE(a.valid == b.valid);
+        REQUIRE(a.heading_magnetic == b.heading_magnetic);  // the filter is untouched
+        REQUIRE(a.heading_std == b.heading_std);
+        if (i < half || !b.valid) continue;
+        ++compared;
+        REQUIRE(std::abs(wrapRadPi(b.heading_true - a.heading_true - declination)) < 1e-12);
+        const Mat3 c = b.q_nb_true.toRotationMatrix();
+        REQUIRE(std::abs(wrapRadPi(std::atan2(c(1, 0), c(0, 0)) - b.heading_true)) < 1e-9);
+    }
+    CHECK(compared == 500);  // every sample after the change (5 s at 100 Hz)
 }

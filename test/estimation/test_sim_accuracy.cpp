@@ -385,8 +385,8 @@ TEST_CASE("Estimator: start, abort and finish a calibration, output carries the 
             estimator.startCalibration();
         }
         const EstimatorOutput& out = estimator.update(frame.imu[0].sample);
-        max_poses = std::max(max_poses, out.calibration_poses);
-        saw_turn = saw_turn || out.calibration_step == CalibrationStep::kTurn;
+        max_poses = std::max(max_poses, out.calibration.poses_counted);
+        saw_turn = saw_turn || out.calibration.step == CalibrationStep::kTurn;
         ++count;
     }
     CHECK(saw_turn);

@@ -211,10 +211,10 @@ TEST_CASE("BROAD 32 through the Estimator in free mode: the magnet's hard iron r
     for (const Row& r : rows) {
         const EstimatorOutput& out = estimator.update(r.sample);
         vehicle_quality = vehicle.update(r.sample).online_hard_iron;
-        if (r.t < 90.0) during = estimator.headingFilter().calibration().hard_iron;
+        if (r.t < 90.0) during = estimator.calibration().hard_iron;
         (void)out;
     }
-    const Vec3 after = estimator.headingFilter().calibration().hard_iron;
+    const Vec3 after = estimator.calibration().hard_iron;
     INFO("heading filter's hard iron at 90 s "
          << during.transpose() << " uT (optical fit " << magnet.transpose() << "), at the end "
          << after.transpose() << " (expected zero: "
@@ -223,5 +223,5 @@ TEST_CASE("BROAD 32 through the Estimator in free mode: the magnet's hard iron r
     CHECK(after.norm() == 0.0);  // the base (no calibration) restored exactly
     CHECK(estimator.onlineHardIronApplied() >= 2);
     CHECK(vehicle_quality == OnlineHardIronQuality::kNotInitialized);
-    CHECK(vehicle.headingFilter().calibration().hard_iron.norm() == 0.0);
+    CHECK(vehicle.calibration().hard_iron.norm() == 0.0);
 }

@@ -37,7 +37,7 @@ TEST_CASE("values given in the file replace the defaults", "[config]") {
     CHECK(result.config.device.device == "tcp://127.0.0.1:4001");
     CHECK(result.config.device.baud == 921600);
     CHECK(result.config.device.sample_rate_hz == 400);
-    CHECK(result.config.geomagnetic.source == "fixed");
+    CHECK(result.config.geomagnetic.source == maghead::settings::GeomagneticSource::kFixed);
     CHECK(result.config.geomagnetic.declination_deg == -10.5);
     CHECK(result.config.estimation.stage2.mounting(0, 1) == 1.0);
     CHECK(result.config.estimation.stage2.mounting(2, 2) == -1.0);

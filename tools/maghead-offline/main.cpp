@@ -263,18 +263,18 @@ int main(int argc, char** argv) {
 
         std::cerr << "maghead-offline: " << rec.description << "; " << ns << " ns/sample\n";
         if (opt.calibrate) {
-            const auto& procedure = estimator.procedure();
-            const auto c = procedure.result();
-            std::cerr << "calibration: " << estimation::toString(procedure.step());
-            if (procedure.step() == estimation::CalibrationStep::kFailed)
-                std::cerr << " (" << estimation::toString(procedure.failure()) << ")";
-            std::cerr << " after " << procedure.elapsed() << " s, " << procedure.posesCounted()
+            const estimation::CalibrationProgress& progress = estimator.output().calibration;
+            const auto c = estimator.calibrationResult();
+            std::cerr << "calibration: " << estimation::toString(progress.step);
+            if (progress.step == estimation::CalibrationStep::kFailed)
+                std::cerr << " (" << estimation::toString(progress.failure) << ")";
+            std::cerr << " after " << progress.elapsed_s << " s, " << progress.poses_counted
                       << " poses; hard iron [" << c.hard_iron.transpose() << "] std ["
                       << c.hard_iron_std.transpose() << "], field " << c.field_intensity << " dip "
                       << radToDeg(c.field_inclination) << " deg\n";
-            if (procedure.step() != estimation::CalibrationStep::kDone) {
-                std::cerr << "maghead-offline: calibration did not finish: " << procedure.instruction()
-                          << "\n";
+            if (progress.step != estimation::CalibrationStep::kDone) {
+                std::cerr << "maghead-offline: calibration did not finish: "
+                          << estimator.calibrationInstruction() << "\n";
                 return 1;
             }
             if (!opt.calibration_out.empty())

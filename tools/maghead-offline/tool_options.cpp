@@ -39,7 +39,7 @@ void loadConfigFile(const std::string& path, ToolConfig& config) {
     const auto given = [&](const char* key) { return loaded.given.count(key) > 0; };
     const settings::GeomagneticConfig& field = loaded.config.geomagnetic;
     auto& reference = config.reference;
-    if (field.source == "fixed") {
+    if (field.source == settings::GeomagneticSource::kFixed) {
         if (given("geomagnetic.declination_deg")) reference.declination_deg = field.declination_deg;
         if (given("geomagnetic.inclination_deg")) reference.inclination_deg = field.inclination_deg;
     } else if (given("geomagnetic.latitude_deg") && given("geomagnetic.longitude_deg")) {
