@@ -12,6 +12,10 @@ endif()
 
 option(MAGHEAD_WERROR "Treat compiler warnings as errors" OFF)
 option(MAGHEAD_SANITIZE "AddressSanitizer + UndefinedBehaviorSanitizer build of the core, unit tests and fuzzers" OFF)
+option(MAGHEAD_TSAN "ThreadSanitizer build of the daemon and its tests (unit and integration)" OFF)
+if(MAGHEAD_SANITIZE AND MAGHEAD_TSAN)
+  message(FATAL_ERROR "MAGHEAD_SANITIZE and MAGHEAD_TSAN exclude each other: use two build trees")
+endif()
 
 # Every executable, tests included, lands in build/bin.
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
@@ -29,7 +33,9 @@ add_subdirectory(core)
 add_subdirectory(settings)
 add_subdirectory(daemon)
 if(NOT MAGHEAD_SANITIZE)
-  add_subdirectory(tools)
+  add_subdirectory(tools)  # the TSan build's integration tests run the simulator and maghead-calibrate
+endif()
+if(NOT MAGHEAD_SANITIZE AND NOT MAGHEAD_TSAN)
   add_subdirectory(bench)
   add_subdirectory(man)
 endif()

@@ -1,11 +1,12 @@
 # The project's commands. `make test` is what CI runs; every target first installs what is missing.
 BUILD      ?= build
 BUILD_ASAN ?= build-asan
+BUILD_TSAN ?= build-tsan
 JOBS       ?= $(shell nproc)
 TEST_VENV  := $(BUILD)/test-venv
 CMAKE_GEN  := -G Ninja
 
-.PHONY: all deps configure build test test-unit test-asan test-package deb regress regress-update bench demo eval install format clean
+.PHONY: all deps configure build test test-unit test-asan test-tsan test-package deb regress regress-update bench demo eval install format clean
 
 all: build
 
@@ -32,6 +33,19 @@ test-asan: deps $(BUILD_ASAN)/build.ninja
 	cmake --build $(BUILD_ASAN) -j $(JOBS)
 	ctest --test-dir $(BUILD_ASAN) -L unit --output-on-failure -j $(JOBS)
 
+# The thread sanitizer build: clang, TSan, the daemon's tests only (its unit tests and magheadd as
+# a process beside the simulator). Only the test targets are built. setarch -R: a kernel with
+# more mmap randomisation than this TSan knows would otherwise refuse to start it.
+$(BUILD_TSAN)/build.ninja: deps CMakeLists.txt
+	CC=clang CXX=clang++ cmake -S . -B $(BUILD_TSAN) $(CMAKE_GEN) -DCMAKE_BUILD_TYPE=Debug \
+	    -DCMAKE_C_FLAGS_DEBUG="-O1 -g" -DCMAKE_CXX_FLAGS_DEBUG="-O1 -g" \
+	    -DMAGHEAD_WERROR=ON -DMAGHEAD_TSAN=ON
+
+test-tsan: deps $(BUILD_TSAN)/build.ninja
+	cmake --build $(BUILD_TSAN) -j $(JOBS) --target test_daemon_parts test_magheadd
+	TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 suppressions=$(abspath test/tsan.supp)" setarch $$(uname -m) -R \
+	    ctest --test-dir $(BUILD_TSAN) --output-on-failure -j $(JOBS)
+
 test-unit: build
 	ctest --test-dir $(BUILD) -L unit --output-on-failure -j $(JOBS)
 
@@ -48,6 +62,7 @@ test: $(TEST_VENV)/.made build
 	cmake --build $(BUILD) -j $(JOBS)
 	ctest --test-dir $(BUILD) --output-on-failure -j $(JOBS)
 	$(MAKE) --no-print-directory test-asan
+	$(MAKE) --no-print-directory test-tsan
 
 # The regression suite (README.md, "Regression suite"): every case of test/regress/cases against
 # its expected files, a diff for each difference. `make test` runs it too (label regress).
@@ -89,4 +104,4 @@ format: deps
 	git ls-files '*.cpp' '*.hpp' | xargs clang-format -i
 
 clean:
-	rm -rf $(BUILD) $(BUILD_ASAN)
+	rm -rf $(BUILD) $(BUILD_ASAN) $(BUILD_TSAN)

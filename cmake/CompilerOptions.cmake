@@ -1,4 +1,4 @@
-# Warnings for our own targets (maghead_set_warnings), sanitizers for the whole sanitize build.
+# Warnings for our own targets (maghead_set_warnings), sanitizers for the whole sanitizer builds.
 
 function(maghead_set_warnings target)
   target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Wshadow -Wconversion
@@ -13,6 +13,10 @@ if(MAGHEAD_SANITIZE)
   set(MAGHEAD_SANITIZER_FLAGS -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
   add_compile_options(${MAGHEAD_SANITIZER_FLAGS})
   add_link_options(${MAGHEAD_SANITIZER_FLAGS})
+endif()
+if(MAGHEAD_TSAN)
+  add_compile_options(-fsanitize=thread -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=thread)
 endif()
 
 # libFuzzer needs clang; fuzz targets are built only when the compiler can do it.

@@ -2,7 +2,8 @@
 # PROGRAMS: executables of ours the test runs as processes (built before it).
 # One Catch2 executable per test area; each TEST_CASE becomes a CTest test carrying the label.
 # Integration tests run inside a private network namespace (test/netns-run), so that LCM's UDP
-# multicast never leaves this machine. The sanitizer build keeps only the unit tests.
+# multicast never leaves this machine. The ASan build keeps only the unit tests, the TSan build
+# only the daemon's (test/CMakeLists.txt).
 
 include(Catch)
 
@@ -47,7 +48,7 @@ endfunction()
 # prints its figures; `make bench` runs every one of them. Not part of `make test`.
 function(maghead_add_benchmark name)
   cmake_parse_arguments(B "" "" "SOURCES;LIBS" ${ARGN})
-  if(MAGHEAD_SANITIZE)
+  if(MAGHEAD_SANITIZE OR MAGHEAD_TSAN)
     return()
   endif()
   add_executable(bench_${name} ${B_SOURCES})

@@ -262,7 +262,10 @@ TEST_CASE(
                     "calibration:\n  file: " + calibration_file + "\n  timeout_s: 10\n", {"--calibrate"});
     DaemonOutput output;
     REQUIRE(output.lcm.good());
-    auto& [lcm, headings, reports, statuses] = output;
+    // Plain references, not a structured binding: clang 14 does not let lambdas capture those.
+    lcm::LCM& lcm = output.lcm;
+    auto& headings = output.headings;
+    auto& reports = output.reports;
     INFO(live.daemon->err());
     auto failed = [&] {
         return !reports.messages.empty() &&
@@ -310,7 +313,11 @@ TEST_CASE("malformed and hostile messages on COMMAND are dropped or refused, and
                     "calibration:\n  file: " + configured + "\n");
     DaemonOutput output;
     REQUIRE(output.lcm.good());
-    auto& [lcm, headings, reports, statuses] = output;
+    // Plain references, not a structured binding: clang 14 does not let lambdas capture those.
+    lcm::LCM& lcm = output.lcm;
+    auto& headings = output.headings;
+    auto& reports = output.reports;
+    auto& statuses = output.statuses;
     INFO(live.daemon->err());
     REQUIRE(handleUntil(
         lcm, [&] { return headings.messages.size() > 10; }, 20s));
@@ -400,7 +407,10 @@ TEST_CASE(
                     "calibration:\n  file: " + calibration_file + "\n", {"--verbose"});
     DaemonOutput output;
     REQUIRE(output.lcm.good());
-    auto& [lcm, headings, reports, statuses] = output;
+    // Plain references, not a structured binding: clang 14 does not let lambdas capture those.
+    lcm::LCM& lcm = output.lcm;
+    auto& headings = output.headings;
+    auto& reports = output.reports;
     auto latest_heading_is = [&](bool calibrated) {
         return !headings.messages.empty() && headings.messages.back().calibrated == calibrated;
     };
@@ -490,7 +500,11 @@ TEST_CASE(
                         key_file + "\n  command_max_age_s: 10\n");
     DaemonOutput output;
     REQUIRE(output.lcm.good());
-    auto& [lcm, headings, reports, statuses] = output;
+    // Plain references, not a structured binding: clang 14 does not let lambdas capture those.
+    lcm::LCM& lcm = output.lcm;
+    auto& headings = output.headings;
+    auto& reports = output.reports;
+    auto& statuses = output.statuses;
     INFO(live.daemon->err());
     REQUIRE(handleUntil(
         lcm, [&] { return headings.messages.size() > 10; }, 20s));

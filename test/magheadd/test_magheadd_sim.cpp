@@ -28,6 +28,16 @@ using maghead::test::TestDirectory;
 
 namespace {
 
+#if defined(__has_feature)
+#if __has_feature(thread_sanitizer)
+constexpr bool kThreadSanitizer = true;
+#else
+constexpr bool kThreadSanitizer = false;
+#endif
+#else
+constexpr bool kThreadSanitizer = false;
+#endif
+
 using maghead::test::kLcmUrl;
 
 struct Received {
@@ -391,10 +401,10 @@ TEST_CASE("real-time priority and memory locking are applied, or refused with a 
     long locked_kb = 0;
     for (std::string line; std::getline(status, line);)
         if (line.rfind("VmLck:", 0) == 0) locked_kb = std::stol(line.substr(6));
-    if (log.find("realtime.lock_memory: the system refused") == std::string::npos)
-        CHECK(locked_kb > 1000);
-    else
+    if (log.find("realtime.lock_memory: the system refused") != std::string::npos)
         CHECK(locked_kb == 0);
+    else if (!kThreadSanitizer)  // TSan makes mlockall() a no-op (its shadow memory is terabytes)
+        CHECK(locked_kb > 1000);
     daemon.sendSignal(SIGTERM);
     CHECK(daemon.waitExit(5s) == 0);
 }

@@ -1,8 +1,8 @@
 # The regression suite (README.md, "Regression suite"): maghead-regress runs each case of cases/
 # and compares with the expected files beside it. One CTest test per case, labelled regress; a
 # file dropped into cases/ is picked up by the next build (the glob is re-checked).
-if(MAGHEAD_SANITIZE)
-  return()  # it runs the tools, which the sanitizer build leaves out
+if(MAGHEAD_SANITIZE OR MAGHEAD_TSAN)
+  return()  # it runs the tools, which the ASan build leaves out (and TSan has nothing to find here)
 endif()
 
 add_executable(maghead-regress main.cpp regress_case.cpp compare.cpp)
