@@ -4,7 +4,7 @@ maghead_add_test(test_estimation LABEL unit
   LIBS maghead_core)
 maghead_add_test(test_maghead_offline LABEL replay
   SOURCES test_offline_tool.cpp
-  LIBS maghead_core maghead_settings maghead_test_support)
+  LIBS maghead_core maghead_settings maghead_tools_common maghead_test_support)
 maghead_add_test(test_static_detector_broad LABEL replay
   SOURCES test_static_detector_broad.cpp test_free_mode_broad.cpp
   LIBS maghead_core maghead_test_support)

@@ -15,6 +15,7 @@
 #include "common/angles.hpp"
 #include "heading_error.hpp"
 #include "sim/simulator.hpp"
+#include "truth_table.hpp"
 
 namespace {
 
@@ -49,31 +50,26 @@ const std::string& lastLog() {
     return last_log;
 }
 
-std::vector<std::vector<double>> readRows(const std::string& path,
-                                          std::vector<std::string>* status = nullptr) {
-    std::ifstream file(path);
-    std::vector<std::vector<double>> rows;
-    std::string line;
-    bool header = false;
-    while (std::getline(file, line)) {
-        if (line.empty() || line[0] == '#') continue;
-        if (!header) {
-            header = true;
-            continue;
-        }
-        std::vector<double> row;
-        std::stringstream fields(line);
-        std::string field;
-        while (std::getline(fields, field, ',')) {
-            char* end = nullptr;
-            const double value = std::strtod(field.c_str(), &end);
-            if (end == field.c_str() && status) status->push_back(field);
-            row.push_back(value);
-        }
-        rows.push_back(row);
+// The named numeric columns of a CSV (the interchange format or maghead-offline's output), read by
+// the tools' own reader; a column the file lacks fails the test.
+struct Columns {
+    maghead::tools::CsvColumns table;
+    const std::vector<double>& operator[](const std::string& name) const {
+        const std::vector<double>* column = table.number(name);
+        if (column == nullptr) FAIL("no column " << name);
+        return *column;
     }
-    return rows;
+    std::size_t rows() const { return table.rows; }
+};
+
+Columns readColumns(const std::string& path, const std::vector<std::string>& names) {
+    auto loaded = maghead::tools::loadCsvColumns(path, names);
+    INFO(loaded.error);
+    REQUIRE(loaded.table);
+    return Columns{std::move(*loaded.table)};
 }
+
+const std::vector<std::string> kOutputColumns = {"t_s", "qw", "qx", "qy", "qz", "heading_deg"};
 
 struct HeadingError {
     double rmse = 0.0, max = 0.0;
@@ -83,17 +79,17 @@ struct HeadingError {
 // data/README.md: e = q_est * inverse(q_ref), heading error = its rotation about the
 // vertical (ENU z), over samples with moving = 1 and a valid reference.
 HeadingError broadError(const std::string& input, const std::string& output) {
-    const auto in = readRows(input);
-    const auto out = readRows(output);
-    REQUIRE(in.size() == out.size());
+    const Columns in = readColumns(input, {"ref_qw", "ref_qx", "ref_qy", "ref_qz", "moving"});
+    const Columns out = readColumns(output, kOutputColumns);
+    REQUIRE(in.rows() == out.rows());
     HeadingError e;
     double sum = 0.0;
-    for (std::size_t i = 0; i < in.size(); ++i) {
-        const auto& r = in[i];
-        const auto& o = out[i];
-        if (r[14] != 1.0 || !std::isfinite(r[10]) || !std::isfinite(o[1])) continue;
-        const double angle = maghead::test::headingErrorDeg(Eigen::Quaterniond(o[1], o[2], o[3], o[4]),
-                                                            Eigen::Quaterniond(r[10], r[11], r[12], r[13]));
+    for (std::size_t i = 0; i < in.rows(); ++i) {
+        if (in["moving"][i] != 1.0 || !std::isfinite(in["ref_qw"][i]) || !std::isfinite(out["qw"][i]))
+            continue;
+        const double angle = maghead::test::headingErrorDeg(
+            Eigen::Quaterniond(out["qw"][i], out["qx"][i], out["qy"][i], out["qz"][i]),
+            Eigen::Quaterniond(in["ref_qw"][i], in["ref_qx"][i], in["ref_qy"][i], in["ref_qz"][i]));
         sum += angle * angle;
         e.max = std::max(e.max, std::abs(angle));
         ++e.samples;
@@ -124,13 +120,19 @@ TEST_CASE("maghead-offline writes one row per Xbus message with inertial data", 
     const std::string output = kTmp + "einride-1.out.csv";
     REQUIRE(run("--xbus " + std::string(MAGHEAD_DATA_DIR) + "/xsens/einride-1/output.bin --out " + output) ==
             0);
-    std::vector<std::string> status;
-    const auto rows = readRows(output, &status);
-    INFO(lastLog());
-    // 100 frames: 96 carry inertial data (the others are GNSS-only messages).
-    CHECK(rows.size() == 96);
-    for (const auto& row : rows) REQUIRE(row.size() == 11);
-    CHECK(rows.back()[0] > rows.front()[0]);
+    const auto loaded =
+        maghead::tools::loadCsvColumns(output,
+                                       {"t_s", "qw", "qx", "qy", "qz", "heading_deg", "heading_std_deg",
+                                        "roll_deg", "pitch_deg", "is_static"},
+                                       {"mag_status"});
+    INFO(lastLog() << loaded.error);
+    REQUIRE(loaded.table);
+    // 100 frames: 96 carry inertial data (the others are GNSS-only messages); every column there.
+    CHECK(loaded.table->rows == 96);
+    CHECK(loaded.table->numeric_names.size() == 10);
+    CHECK(loaded.table->word_names.size() == 1);
+    const std::vector<double>& t = *loaded.table->number("t_s");
+    CHECK(t.back() > t.front());
 }
 
 TEST_CASE("maghead-offline rejects bad options and files with status 2", "[offline][errors]") {
@@ -172,14 +174,14 @@ TEST_CASE("maghead-offline uses the declination: true heading = magnetic + D", "
     const std::string input = broadCsv("05_undisturbed_slow_rotation_with_breaks_B");
     REQUIRE(run("--csv " + input + " --mode free --out " + kTmp + "d0.csv") == 0);
     REQUIRE(run("--csv " + input + " --mode free --declination-deg 10 --out " + kTmp + "d10.csv") == 0);
-    const auto a = readRows(kTmp + "d0.csv");
-    const auto b = readRows(kTmp + "d10.csv");
+    const auto a = readColumns(kTmp + "d0.csv", kOutputColumns)["heading_deg"];
+    const auto b = readColumns(kTmp + "d10.csv", kOutputColumns)["heading_deg"];
     REQUIRE(a.size() == b.size());
     long compared = 0;
     for (std::size_t i = 0; i < a.size(); i += 97) {
-        if (!std::isfinite(a[i][5])) continue;
-        const double difference = std::remainder(b[i][5] - a[i][5], 360.0);
-        INFO("row " << i << ": " << a[i][5] << " vs " << b[i][5]);
+        if (!std::isfinite(a[i])) continue;
+        const double difference = std::remainder(b[i] - a[i], 360.0);
+        INFO("row " << i << ": " << a[i] << " vs " << b[i]);
         CHECK(std::abs(difference - 10.0) < 1e-3);
         ++compared;
     }
@@ -253,14 +255,13 @@ TEST_CASE("maghead-offline --calibrate on a simulated session and drive, then --
     CHECK(lastLog().find("calibration: done") != std::string::npos);
 
     auto rmse = [&](const std::string& path) {
-        std::vector<std::string> status;
-        const auto rows = readRows(path, &status);
-        REQUIRE(rows.size() == truth_heading_deg.size());
+        const auto heading = readColumns(path, kOutputColumns)["heading_deg"];
+        REQUIRE(heading.size() == truth_heading_deg.size());
         double sum = 0.0;
         long n = 0;
-        for (std::size_t i = 0; i < rows.size(); ++i) {
-            if (!scored[i] || !std::isfinite(rows[i][5])) continue;
-            const double e = std::remainder(rows[i][5] - truth_heading_deg[i], 360.0);
+        for (std::size_t i = 0; i < heading.size(); ++i) {
+            if (!scored[i] || !std::isfinite(heading[i])) continue;
+            const double e = std::remainder(heading[i] - truth_heading_deg[i], 360.0);
             sum += e * e;
             ++n;
         }

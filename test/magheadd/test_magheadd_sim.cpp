@@ -20,6 +20,7 @@
 #include "maghead/heading_t.hpp"
 #include "maghead/status_t.hpp"
 #include "readme_recipe.hpp"
+#include "truth_table.hpp"
 
 using namespace std::chrono_literals;
 using maghead::test::binPath;
@@ -53,19 +54,16 @@ struct Received {
 
 // The truth heading by device time (us), from maghead-sim --truth.
 std::map<std::int64_t, double> readTruth(const std::string& path) {
+    const auto loaded = maghead::tools::loadCsvColumns(path, {"device_time_us", "heading_deg"});
+    INFO(loaded.error);
+    REQUIRE(loaded.table);
+    const std::vector<double>* device_time_us = loaded.table->number("device_time_us");
+    const std::vector<double>* heading_deg = loaded.table->number("heading_deg");
+    REQUIRE(device_time_us);
+    REQUIRE(heading_deg);
     std::map<std::int64_t, double> truth;
-    std::ifstream in(path);
-    std::string line;
-    std::getline(in, line);  // header: t_s,device_time_us,phase,heading_deg,...
-    while (std::getline(in, line)) {
-        std::istringstream fields(line);
-        std::string t_s, device_time_us, phase, heading_deg;
-        std::getline(fields, t_s, ',');
-        std::getline(fields, device_time_us, ',');
-        std::getline(fields, phase, ',');
-        std::getline(fields, heading_deg, ',');
-        truth[std::stoll(device_time_us)] = std::stod(heading_deg);
-    }
+    for (std::size_t i = 0; i < loaded.table->rows; ++i)
+        truth[std::llround((*device_time_us)[i])] = (*heading_deg)[i];
     return truth;
 }
 

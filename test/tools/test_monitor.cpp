@@ -16,6 +16,7 @@
 #include "maghead/calibration_t.hpp"
 #include "maghead/heading_t.hpp"
 #include "maghead/status_t.hpp"
+#include "truth_table.hpp"
 
 namespace {
 
@@ -195,28 +196,16 @@ TEST_CASE("monitor reads the truth maghead-sim writes, matched on its device_tim
     INFO(sim.transcript());
     REQUIRE(sim_exit == 0);
 
-    // Read the columns back as a user would, to know what the monitor should find.
-    std::ifstream in(truth_path);
-    std::string line;
-    std::vector<std::string> header;
+    // Read the columns back with the tools' own reader, to know what the monitor should find.
+    const auto loaded = maghead::tools::loadCsvColumns(truth_path, {"device_time_us", "heading_deg"});
+    INFO(loaded.error);
+    REQUIRE(loaded.table);
+    REQUIRE(loaded.table->number("device_time_us"));
+    REQUIRE(loaded.table->number("heading_deg"));
     std::vector<std::pair<std::int64_t, double>> rows;  // device_time_us, heading_deg
-    while (std::getline(in, line)) {
-        if (line.empty() || line[0] == '#') continue;
-        std::vector<std::string> fields;
-        std::size_t start = 0;
-        for (std::size_t comma; (comma = line.find(',', start)) != std::string::npos; start = comma + 1) {
-            fields.push_back(line.substr(start, comma - start));
-        }
-        fields.push_back(line.substr(start));
-        if (header.empty()) {
-            header = fields;
-            continue;
-        }
-        const auto column = [&](const char* name) {
-            return fields.at(std::find(header.begin(), header.end(), name) - header.begin());
-        };
-        rows.emplace_back(std::stoll(column("device_time_us")), std::stod(column("heading_deg")));
-    }
+    for (std::size_t i = 0; i < loaded.table->rows; ++i)
+        rows.emplace_back(std::llround((*loaded.table->number("device_time_us"))[i]),
+                          (*loaded.table->number("heading_deg"))[i]);
     REQUIRE(rows.size() > 200);
 
     ChildProcess monitor({kMonitor, "--lcm-url", kUrl, "--truth", truth_path, "--truth-time-column",

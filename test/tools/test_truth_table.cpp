@@ -1,11 +1,13 @@
 // The truth table the monitor scores against (reading the simulator's CSV, interpolating it), the
-// named-columns reader the regression suite uses, and the error figures.
+// named-columns reader the regression suite uses, the line reader under both, and the error figures.
 #include <catch2/catch.hpp>
 
+#include <cmath>
 #include <fstream>
 #include <string>
 
 #include "child_process.hpp"
+#include "csv.hpp"
 #include "truth_table.hpp"
 
 using maghead::test::TestDirectory;
@@ -108,4 +110,43 @@ TEST_CASE("CSV columns: the asked-for columns the header has, numbers, nan and w
     const auto bad = maghead::tools::loadCsvColumns(path, {"t_s", "heading_deg"});
     CHECK_FALSE(bad.table.has_value());
     CHECK(bad.error == path + ":3: 'heading_deg' is not a number: 'used'");
+}
+
+TEST_CASE("CSV lines: each check sees its line and a problem is named with the file and line",
+          "[tools][csv]") {
+    TestDirectory directory("csv-lines");
+    const std::string path = directory.path + "/a.csv";
+    std::ofstream(path) << "# comment\n"
+                           " t_s , x\n"
+                           "0.5, 1\n"
+                           "\n"
+                           "0.25,nan\n";
+    std::vector<std::string> header;
+    std::vector<double> t;
+    bool finished = false;
+    const auto keep_header = [&](const maghead::tools::CsvFields& fields) {
+        for (const auto field : fields) header.emplace_back(field);
+        return std::string();
+    };
+    const auto keep_time = [&](const maghead::tools::CsvFields& fields) {
+        t.push_back(maghead::tools::parseNumber(fields[0]).value_or(-1.0));
+        if (!maghead::tools::parseNumberOrNan(fields[1])) return std::string("x is not a number");
+        return t.size() == 2 && t[1] < t[0] ? std::string("t_s goes backwards") : std::string();
+    };
+    const std::string problem = maghead::tools::readCsvLines(path, "test file", keep_header, keep_time, [&] {
+        finished = true;
+        return std::string();
+    });
+    CHECK(header == std::vector<std::string>{"t_s", "x"});
+    CHECK(t == std::vector<double>{0.5, 0.25});
+    CHECK(problem == path + ":5: t_s goes backwards");
+    CHECK_FALSE(finished);  // the first problem ends the reading
+    CHECK(maghead::tools::columnIndex({"t_s", "x"}, "x") == 1u);
+    CHECK_FALSE(maghead::tools::columnIndex({"t_s", "x"}, "y"));
+    CHECK_FALSE(maghead::tools::parseNumber("nan"));
+    CHECK_FALSE(maghead::tools::parseNumber("1.5x"));
+    CHECK(std::isnan(*maghead::tools::parseNumberOrNan("NaN")));
+    CHECK(maghead::tools::readCsvLines(directory.path + "/none.csv", "test file", keep_header, keep_time, [] {
+              return std::string();
+          }) == directory.path + "/none.csv: cannot open the test file");
 }

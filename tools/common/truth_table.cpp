@@ -1,90 +1,20 @@
 #include "truth_table.hpp"
 
 #include <algorithm>
-#include <charconv>
 #include <cmath>
-#include <fstream>
-#include <functional>
 #include <limits>
 
 #include "common/angles.hpp"
+#include "csv.hpp"
 
 namespace maghead::tools {
-namespace {
-
-std::string_view trim(std::string_view text) {
-    const auto first = text.find_first_not_of(" \t\r");
-    if (first == std::string_view::npos) return {};
-    const auto last = text.find_last_not_of(" \t\r");
-    return text.substr(first, last - first + 1);
-}
-
-std::vector<std::string_view> splitFields(std::string_view line) {
-    std::vector<std::string_view> fields;
-    std::size_t start = 0;
-    while (true) {
-        const auto comma = line.find(',', start);
-        fields.push_back(trim(line.substr(start, comma == std::string_view::npos ? comma : comma - start)));
-        if (comma == std::string_view::npos) break;
-        start = comma + 1;
-    }
-    return fields;
-}
-
-std::optional<double> parseNumber(std::string_view field) {
-    double value = 0.0;
-    const char* end = field.data() + field.size();
-    const auto [ptr, ec] = std::from_chars(field.data(), end, value);
-    if (ec != std::errc() || ptr != end || !std::isfinite(value)) return std::nullopt;
-    return value;
-}
-
-using Fields = std::vector<std::string_view>;
-using FieldsCheck = std::function<std::string(const Fields&)>;
-
-// Reads a CSV a line at a time: blank and '#' lines skipped, the first other line the header,
-// every later one with as many fields as it. `header`, `row` and `finish` (after the last line)
-// return what is wrong, empty to go on. Returns the first problem as "PATH:LINE: what".
-std::string readCsv(const std::string& path, std::string_view what, const FieldsCheck& header,
-                    const FieldsCheck& row, const std::function<std::string()>& finish) {
-    std::ifstream in(path);
-    if (!in) return path + ": cannot open the " + std::string(what);
-    std::size_t field_count = 0;
-    std::string line;
-    int line_number = 0;
-    auto at = [&](const std::string& problem) {
-        return path + ":" + std::to_string(line_number) + ": " + problem;
-    };
-    while (std::getline(in, line)) {
-        ++line_number;
-        const std::string_view text = trim(line);
-        if (text.empty() || text.front() == '#') continue;
-        const Fields fields = splitFields(text);
-        std::string problem;
-        if (field_count == 0) {
-            field_count = fields.size();
-            problem = header(fields);
-        } else if (fields.size() != field_count) {
-            problem = "expected " + std::to_string(field_count) + " fields as in the header, got " +
-                      std::to_string(fields.size());
-        } else {
-            problem = row(fields);
-        }
-        if (!problem.empty()) return at(problem);
-    }
-    if (field_count == 0) return at("no header line");
-    const std::string problem = finish();
-    return problem.empty() ? std::string() : at(problem);
-}
-
-}  // namespace
 
 TruthLoadResult loadTruthCsv(const std::string& path, std::string_view time_column,
                              std::string_view heading_column, double time_scale) {
     TruthLoadResult result;
     TruthTable table;
     std::size_t time_index = 0, heading_index = 0;
-    const auto header = [&](const Fields& fields) -> std::string {
+    const auto header = [&](const CsvFields& fields) -> std::string {
         const auto time_at = std::find(fields.begin(), fields.end(), time_column);
         const auto heading_at = std::find(fields.begin(), fields.end(), heading_column);
         if (time_at == fields.end() || heading_at == fields.end()) {
@@ -97,7 +27,7 @@ TruthLoadResult loadTruthCsv(const std::string& path, std::string_view time_colu
         heading_index = static_cast<std::size_t>(heading_at - fields.begin());
         return {};
     };
-    const auto row = [&](const Fields& fields) -> std::string {
+    const auto row = [&](const CsvFields& fields) -> std::string {
         auto t = parseNumber(fields[time_index]);
         if (t) *t *= time_scale;
         const auto heading = parseNumber(fields[heading_index]);
@@ -116,7 +46,7 @@ TruthLoadResult loadTruthCsv(const std::string& path, std::string_view time_colu
     const auto finish = [&]() -> std::string {
         return table.t_s.size() < 2 ? "fewer than two data lines" : "";
     };
-    result.error = readCsv(path, "truth file", header, row, finish);
+    result.error = readCsvLines(path, "truth file", header, row, finish);
     if (result.error.empty()) result.table = std::move(table);
     return result;
 }
@@ -142,7 +72,7 @@ CsvColumnsResult loadCsvColumns(const std::string& path, const std::vector<std::
     CsvColumnsResult result;
     CsvColumns table;
     std::vector<std::size_t> numeric_index, word_index;  // field positions of the columns found
-    const auto header = [&](const Fields& fields) -> std::string {
+    const auto header = [&](const CsvFields& fields) -> std::string {
         auto find = [&](const std::vector<std::string>& wanted, std::vector<std::string>& names,
                         std::vector<std::size_t>& index) {
             for (const std::string& name : wanted) {
@@ -158,12 +88,10 @@ CsvColumnsResult loadCsvColumns(const std::string& path, const std::vector<std::
         table.words.resize(word_index.size());
         return {};
     };
-    const auto row = [&](const Fields& fields) -> std::string {
+    const auto row = [&](const CsvFields& fields) -> std::string {
         for (std::size_t k = 0; k < numeric_index.size(); ++k) {
             const std::string_view field = fields[numeric_index[k]];
-            std::optional<double> value = parseNumber(field);
-            if (!value && (field == "nan" || field == "NaN"))
-                value = std::numeric_limits<double>::quiet_NaN();
+            const std::optional<double> value = parseNumberOrNan(field);
             if (!value)
                 return "'" + table.numeric_names[k] + "' is not a number: '" + std::string(field) + "'";
             table.numbers[k].push_back(*value);
@@ -173,7 +101,7 @@ CsvColumnsResult loadCsvColumns(const std::string& path, const std::vector<std::
         ++table.rows;
         return {};
     };
-    result.error = readCsv(path, "CSV file", header, row, [] { return std::string(); });
+    result.error = readCsvLines(path, "CSV file", header, row, [] { return std::string(); });
     if (result.error.empty()) result.table = std::move(table);
     return result;
 }

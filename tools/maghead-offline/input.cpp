@@ -2,12 +2,11 @@
 
 #include <charconv>
 #include <cmath>
-#include <fstream>
-#include <iterator>
-#include <map>
+#include <limits>
+#include <optional>
 #include <span>
-#include <sstream>
 
+#include "csv.hpp"
 #include "tool_options.hpp"
 #include "user_file.hpp"
 #include "xbus/framer.hpp"
@@ -18,83 +17,40 @@
 
 namespace maghead::offline {
 
-namespace {
-
-std::vector<std::string> splitCsv(const std::string& line) {
-    std::vector<std::string> fields;
-    std::string field;
-    std::istringstream stream(line);
-    while (std::getline(stream, field, ',')) {
-        while (!field.empty() && (field.back() == '\r' || field.back() == ' ')) field.pop_back();
-        while (!field.empty() && field.front() == ' ') field.erase(field.begin());
-        fields.push_back(field);
-    }
-    if (!line.empty() && line.back() == ',') fields.emplace_back();
-    return fields;
-}
-
-double parseNumber(const std::string& text, bool& ok) {
-    if (text == "nan" || text == "NaN" || text == "NAN" || text.empty()) return std::nan("");
-    char* end = nullptr;
-    const double value = std::strtod(text.c_str(), &end);
-    ok = end != text.c_str() && *end == '\0';
-    return value;
-}
-
-}  // namespace
-
 InputRecording readCsv(const std::string& path) {
     if (const std::string problem = settings::checkUserFile(path); !problem.empty())
         throw UsageError("cannot read the CSV file " + problem);
-    std::ifstream file(path);
-    if (!file) throw UsageError("cannot read CSV file " + path);
     InputRecording rec;
-    static const char* kNeeded[] = {"t_s",   "gyr_x", "gyr_y", "gyr_z", "acc_x",
-                                    "acc_y", "acc_z", "mag_x", "mag_y", "mag_z"};
-    int column[10];
-    bool have_header = false;
-    std::size_t width = 0;
-    std::string line;
-    long line_number = 0;
-    while (std::getline(file, line)) {
-        ++line_number;
-        if (line.empty() || line[0] == '#' || line == "\r") continue;
-        const std::vector<std::string> fields = splitCsv(line);
-        if (!have_header) {
-            std::map<std::string, int> index;
-            for (std::size_t i = 0; i < fields.size(); ++i) index[fields[i]] = static_cast<int>(i);
-            std::string missing;
-            for (int k = 0; k < 10; ++k) {
-                const auto it = index.find(kNeeded[k]);
-                if (it == index.end())
-                    missing += std::string(missing.empty() ? "" : ",") + kNeeded[k];
-                else
-                    column[k] = it->second;
-            }
-            if (!missing.empty())
-                throw UsageError(path + ": the header lacks column(s) " + missing +
-                                 " (needs t_s,gyr_x,gyr_y,gyr_z,acc_x,acc_y,acc_z,mag_x,mag_y,mag_z)");
-            have_header = true;
-            width = fields.size();
-            continue;
+    static constexpr const char* kNeeded[] = {"t_s",   "gyr_x", "gyr_y", "gyr_z", "acc_x",
+                                              "acc_y", "acc_z", "mag_x", "mag_y", "mag_z"};
+    std::size_t column[10] = {};
+    const auto header = [&](const tools::CsvFields& fields) -> std::string {
+        std::string missing;
+        for (int k = 0; k < 10; ++k) {
+            const std::optional<std::size_t> index = tools::columnIndex(fields, kNeeded[k]);
+            if (index)
+                column[k] = *index;
+            else
+                missing += std::string(missing.empty() ? "" : ",") + kNeeded[k];
         }
-        if (fields.size() != width)
-            throw UsageError(path + ":" + std::to_string(line_number) + ": " + std::to_string(fields.size()) +
-                             " fields, the header has " + std::to_string(width));
+        if (missing.empty()) return {};
+        return "the header lacks column(s) " + missing +
+               " (needs t_s,gyr_x,gyr_y,gyr_z,acc_x,acc_y,acc_z,mag_x,mag_y,mag_z)";
+    };
+    const auto row = [&](const tools::CsvFields& fields) -> std::string {
         double v[10];
         for (int k = 0; k < 10; ++k) {
-            bool ok = true;
-            v[k] = parseNumber(fields[static_cast<std::size_t>(column[k])], ok);
-            if (!ok)
-                throw UsageError(path + ":" + std::to_string(line_number) + ": " + kNeeded[k] +
-                                 " is not a number ('" + fields[static_cast<std::size_t>(column[k])] + "')");
+            const std::string_view field = fields[column[k]];
+            const std::optional<double> value =
+                field.empty() ? std::numeric_limits<double>::quiet_NaN() : tools::parseNumberOrNan(field);
+            if (!value) return std::string(kNeeded[k]) + " is not a number ('" + std::string(field) + "')";
+            v[k] = *value;
         }
-        if (!std::isfinite(v[0]))
-            throw UsageError(path + ":" + std::to_string(line_number) + ": t_s is missing");
+        if (!std::isfinite(v[0])) return "t_s is missing";
         ImuSample s;
         s.device_time_us = std::llround(v[0] * 1e6);
         if (!rec.samples.empty() && s.device_time_us < rec.samples.back().device_time_us)
-            throw UsageError(path + ":" + std::to_string(line_number) + ": t_s goes backwards");
+            return "t_s goes backwards";
         s.gyr = {v[1], v[2], v[3]};
         s.acc = {v[4], v[5], v[6]};
         s.mag = {v[7], v[8], v[9]};
@@ -103,9 +59,12 @@ InputRecording readCsv(const std::string& path) {
         s.has_mag = s.mag.allFinite();
         rec.samples.push_back(s);
         rec.t_s.push_back(v[0]);
-    }
-    if (!have_header) throw UsageError(path + ": no header line (is it the interchange CSV?)");
-    if (rec.samples.empty()) throw UsageError(path + ": no samples");
+        return {};
+    };
+    const auto finish = [&]() -> std::string { return rec.samples.empty() ? "no samples" : ""; };
+    if (const std::string problem = tools::readCsvLines(path, "CSV file", header, row, finish);
+        !problem.empty())
+        throw UsageError(problem);
     rec.description = std::to_string(rec.samples.size()) + " samples from " + path;
     return rec;
 }
