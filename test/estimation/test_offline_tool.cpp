@@ -100,19 +100,30 @@ HeadingError broadError(const std::string& input, const std::string& output) {
 
 }  // namespace
 
-TEST_CASE("maghead-offline on the five BROAD recordings: heading RMSE under 5 deg", "[offline][broad]") {
-    const char* trials[] = {"05_undisturbed_slow_rotation_with_breaks_B", "07_undisturbed_fast_rotation_B",
-                            "14_undisturbed_slow_translation_with_breaks_B",
-                            "30_disturbed_stationary_magnet_C", "32_disturbed_attached_magnet_1cm"};
-    for (const char* trial : trials) {
+TEST_CASE("maghead-offline on every BROAD recording: heading RMSE at most 1.5 x VQF's", "[offline][broad]") {
+    // VQF 2.1.2 with its default parameters on the same recordings, scored the same way
+    // (data/README.md, "BROAD").
+    const std::pair<const char*, double> trials[] = {
+        {"03_undisturbed_slow_rotation_C", 1.88},
+        {"05_undisturbed_slow_rotation_with_breaks_B", 0.92},
+        {"07_undisturbed_fast_rotation_B", 1.43},
+        {"10_undisturbed_slow_translation_A", 1.78},
+        {"14_undisturbed_slow_translation_with_breaks_B", 0.61},
+        {"15_undisturbed_fast_translation_A", 2.26},
+        {"25_disturbed_tapping_B", 1.57},
+        {"30_disturbed_stationary_magnet_C", 2.25},
+        {"32_disturbed_attached_magnet_1cm", 7.65},
+        {"35_disturbed_attached_magnet_4cm", 0.86},
+    };
+    for (const auto& [trial, vqf_rmse] : trials) {
         const std::string input = broadCsv(trial);
         const std::string output = kTmp + trial + ".out.csv";
         REQUIRE(run("--csv " + input + " --mag-unit uT --frame enu --mode free --out " + output) == 0);
         const HeadingError e = broadError(input, output);
-        INFO(trial << ": heading RMSE " << e.rmse << " deg, max " << e.max << " deg over " << e.samples
-                   << " samples");
+        INFO(trial << ": heading RMSE " << e.rmse << " deg (VQF " << vqf_rmse << "), max " << e.max
+                   << " deg over " << e.samples << " samples");
         CHECK(e.samples > 20000);
-        CHECK(e.rmse < 5.0);
+        CHECK(e.rmse <= 1.5 * vqf_rmse);
     }
 }
 
