@@ -28,7 +28,7 @@ struct CalibrationRecord {
     double field_inclination_deg = 0.0;  ///< dip of the field seen during the procedure, deg
 };
 
-struct CalibrationFile {
+struct [[nodiscard]] CalibrationFile {
     std::map<std::uint64_t, CalibrationRecord> records;
     std::string error;  ///< empty when the file was read (or does not exist yet)
     bool exists = false;
@@ -46,7 +46,7 @@ CalibrationFile parseCalibrationFile(const std::string& text, const std::string&
 
 /// The record for one device, or the reason there is none ("no calibration for device 03701234
 /// in FILE", or the file's error).
-struct CalibrationLookup {
+struct [[nodiscard]] CalibrationLookup {
     std::optional<CalibrationRecord> record;
     std::string reason;
 };
@@ -55,7 +55,7 @@ CalibrationLookup findCalibration(const std::string& path, std::uint64_t device_
 /// Adds or replaces the device's record and writes the file atomically. Other devices' records
 /// are kept. A broken file found there is first kept aside as FILE.corrupt. Returns an error
 /// message, empty on success.
-std::string saveCalibration(const std::string& path, const CalibrationRecord& record);
+[[nodiscard]] std::string saveCalibration(const std::string& path, const CalibrationRecord& record);
 
 /// The record as the estimator takes it (a valid calibration), and a result as the file keeps it.
 estimation::Calibration toEstimatorCalibration(const CalibrationRecord& record);
@@ -68,6 +68,6 @@ std::string isoUtc(std::int64_t utime_us);
 /// "03701234" (16 digits for an 8-byte id): how Xsens writes device ids, in the file and in messages.
 std::string formatDeviceId(std::uint64_t device_id);
 /// A device id as formatDeviceId writes it (1 to 16 hexadecimal digits, 0x allowed); nothing else.
-std::optional<std::uint64_t> parseDeviceId(std::string_view text);
+[[nodiscard]] std::optional<std::uint64_t> parseDeviceId(std::string_view text);
 
 }  // namespace maghead::settings

@@ -9,7 +9,7 @@
 
 namespace maghead::settings {
 
-struct CommandKeyFile {
+struct [[nodiscard]] CommandKeyFile {
     std::vector<std::uint8_t> key;  ///< valid when `error` is empty
     std::string error;              ///< "PATH: " and what is wrong with it
 };

@@ -108,7 +108,7 @@ struct ConfigProblem {
     std::string toString() const;
 };
 
-struct ConfigResult {
+struct [[nodiscard]] ConfigResult {
     Config config;
     std::vector<ConfigProblem> problems;  ///< empty: the configuration is valid
     std::set<std::string> given;          ///< the keys the file set ("device.baud"), the rest are defaults

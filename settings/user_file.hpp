@@ -9,7 +9,7 @@
 
 namespace maghead::settings {
 
-struct UserFile {
+struct [[nodiscard]] UserFile {
     std::string text;      ///< the whole content when `error` is empty
     std::string problem;   ///< "a directory, not a file", "47.0 MB, more than the 1.0 MB ...", ...
     std::string error;     ///< "PATH: " and the problem; empty when the file was read
@@ -20,6 +20,6 @@ struct UserFile {
 UserFile readUserFile(const std::string& path, std::size_t max_bytes);
 
 /// "" when `path` is a regular file that can be opened for reading, else why not (as above).
-std::string checkUserFile(const std::string& path);
+[[nodiscard]] std::string checkUserFile(const std::string& path);
 
 }  // namespace maghead::settings

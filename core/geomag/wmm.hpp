@@ -60,7 +60,7 @@ enum class FieldError {
 std::string_view describe(FieldError error);
 
 /// The outcome of MagneticModel::field: the elements, or the reason there are none.
-struct FieldResult {
+struct [[nodiscard]] FieldResult {
     std::optional<MagneticElements> elements;
     FieldError error = FieldError::none;
 
@@ -109,7 +109,7 @@ private:
 };
 
 /// The outcome of parsing a coefficient file: the model, or a message naming the bad line.
-struct ParseResult {
+struct [[nodiscard]] ParseResult {
     std::optional<MagneticModel> model;
     std::string error;  ///< empty on success
 };

@@ -20,7 +20,7 @@ using CsvFieldsCheck = std::function<std::string(const CsvFields&)>;
 /// Reads `path` a line at a time: `header` sees the header, `row` every data line, `finish` runs
 /// after the last line. Returns the first problem as "PATH:LINE: what" (a file that cannot be
 /// opened or has no header is one), empty when all went well. `what` names the file in messages.
-std::string readCsvLines(const std::string& path, std::string_view what, const CsvFieldsCheck& header,
+[[nodiscard]] std::string readCsvLines(const std::string& path, std::string_view what, const CsvFieldsCheck& header,
                          const CsvFieldsCheck& row, const std::function<std::string()>& finish);
 
 /// A finite number taking the whole field, or nothing.

@@ -15,7 +15,7 @@ struct TruthTable {
     std::vector<double> heading_deg;  ///< deg, any range (wrapped when used)
 };
 
-struct TruthLoadResult {
+struct [[nodiscard]] TruthLoadResult {
     std::optional<TruthTable> table;
     std::string error;  ///< "FILE:LINE: what is wrong" when table is empty
 };
@@ -58,7 +58,7 @@ struct CsvColumns {
     const std::vector<std::string>* word(std::string_view name) const;
 };
 
-struct CsvColumnsResult {
+struct [[nodiscard]] CsvColumnsResult {
     std::optional<CsvColumns> table;
     std::string error;  ///< "FILE:LINE: what is wrong" when table is empty
 };

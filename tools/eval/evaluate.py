@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 import filters
+import leave_one_out
 import metrics
 import recordings
 
@@ -31,6 +32,8 @@ def parse_args():
     parser.add_argument("--data-dir", default=default_data, type=Path,
                         help="the project's data/ (default; MAGHEAD_DATA_DIR overrides): BROAD from DATA_DIR/broad")
     parser.add_argument("--no-fusion", action="store_true", help="skip x-io Fusion (its Python loop is the slow part)")
+    parser.add_argument("--no-leave-one-out", action="store_true",
+                        help="skip the leave-one-out evaluation (81 parameter sets on each BROAD recording)")
     return parser.parse_args()
 
 
@@ -104,6 +107,26 @@ def plot(rec, errors, scored, out_png):
     plt.close(fig)
 
 
+def print_leave_one_out(recs, offline, work_dir, vqf_rmse):
+    """The held-out figures beside the in-sample ones (leave_one_out.py says what each means)."""
+    print()
+    grid = ", ".join(f"{k} {'/'.join(f'{v:g}' for v in vs)}" for k, vs in leave_one_out.GRID.items())
+    print(f"Leave-one-out over the tuned free-mode parameters ({grid}):")
+    print("for each recording, the set with the lowest mean RMSE on the other nine, scored on it")
+    _, _, results = leave_one_out.evaluate(recs, offline, work_dir, progress=lambda line: print("  " + line))
+    header = f"  {'recording':<46} | {'in-sample':>9} | {'held-out':>8} | {'VQF':>5} | chosen on the others"
+    print(header)
+    print("  " + "-" * (len(header) - 2))
+    for rec, result in zip(recs, results):
+        vqf = vqf_rmse.get(rec.name, np.nan)
+        print(f"  {rec.title[:46]:<46} | {result['in_sample']:9.2f} | {result['held_out']:8.2f} | {vqf:5.2f} | "
+              f"{leave_one_out.describe(result['chosen'])}")
+    in_sample = np.mean([r["in_sample"] for r in results])
+    held_out = np.mean([r["held_out"] for r in results])
+    vqf_mean = np.mean([vqf_rmse[rec.name] for rec in recs]) if all(rec.name in vqf_rmse for rec in recs) else np.nan
+    print(f"  {'mean RMSE':<46} | {in_sample:9.2f} | {held_out:8.2f} | {vqf_mean:5.2f} |")
+
+
 def main():
     args = parse_args()
     metrics.self_check()
@@ -171,6 +194,10 @@ def main():
         if rec.name in consistency:
             share, median = consistency[rec.name]
             print(f"  {rec.title[:46]:<46} {100.0 * share:6.1f} % within 3 sigma, median sigma {median:6.2f} deg")
+
+    if offline.exists() and not args.no_leave_one_out:
+        print_leave_one_out([r[0] for r in broad_rows], offline, out_dir / "leave-one-out",
+                            {r[0].name: r[2]["VQF"][0] for r in broad_rows if "VQF" in r[2]})
 
     print()
     print("Cost per sample, measured in this run:")
