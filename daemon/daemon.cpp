@@ -183,6 +183,7 @@ void Daemon::startWorkers() {
     if (link_) threads_.emplace_back([this] { ioThread(); });
     threads_.emplace_back([this] { estimatorThread(); });
     threads_.emplace_back([this] { lcmThread(); });
+    threads_.emplace_back([this] { statusThread(); });
 }
 
 void Daemon::ioThread() {
@@ -392,7 +393,6 @@ void Daemon::lcmThread() {
     nameThisThread("maghead-lcm");
     LcmPublisher publisher(lcm_, config_.lcm.channel_prefix);
     publisher.countFailuresIn(counters_.publish_failures);
-    last_status_ns_ = steadyTimeNs();
     // Each message that reaches us is for us (a sample from lcm:, or a command through the
     // kernel filter): take each at once. Without the filter the socket also gets every message
     // this daemon publishes (LCM loops them back to local subscribers), and waking for each would
@@ -416,13 +416,18 @@ void Daemon::lcmThread() {
             stopConsumer();  // the estimator drains the ring and finishes; run() then returns 0
             break;
         }
-        if (now_ns - last_status_ns_ >= kNsPerSecond) {
-            publishStatus();
-            last_status_ns_ = now_ns;
-        }
     }
     serveFileWork(publisher);  // a save asked for at the end still happens
-    publishStatus();           // the final totals
+}
+
+void Daemon::statusThread() {
+    nameThisThread("maghead-status");
+    last_status_ns_ = steadyTimeNs();
+    while (!stop_.load() && !estimator_done_.load()) {
+        std::this_thread::sleep_for(kStatusPollInterval);
+        if (steadyTimeNs() - last_status_ns_ >= kNsPerSecond) publishStatus();
+    }
+    publishStatus();  // the final totals
 }
 
 void Daemon::requestFileWork(FileWork work) {
@@ -497,6 +502,7 @@ void Daemon::publishStatus() {
     status.sample_rate_hz =
         elapsed_s > 0.0 ? static_cast<double>(samples - last_status_samples_) / elapsed_s : 0.0;
     last_status_samples_ = samples;
+    last_status_ns_ = now_ns;
     status.frames = counters_.frames.load();
     status.checksum_errors = counters_.checksum_errors.load();
     status.bytes_discarded = counters_.bytes_discarded.load();

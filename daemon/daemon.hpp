@@ -7,7 +7,10 @@
 //   estimator thread  pops samples, runs the detector and both filter stages, publishes
 //                     <prefix>IMU, HEADING and CALIBRATION.
 //   LCM thread        handles <prefix>COMMAND (and, for lcm:CHANNEL, the incoming samples, then it
-//                     is the ring's producer instead of the I/O thread), publishes STATUS at 1 Hz.
+//                     is the ring's producer instead of the I/O thread), reads and writes the
+//                     calibration file for the estimator thread.
+//   status thread     publishes STATUS at 1 Hz from the counters, whatever the others are doing
+//                     (a save waiting for fsync on slow storage does not hold it up).
 //   main thread       waits for SIGINT/SIGTERM (stop) and SIGHUP (reload the calibration).
 
 #include <lcm/lcm-cpp.hpp>
@@ -88,10 +91,14 @@ private:
     // Without the kernel filter, how often the LCM thread takes the commands that arrived: at
     // 2 kHz about 40 of our own messages queue up meanwhile, well inside the receive buffer.
     static constexpr std::chrono::milliseconds kCommandPollInterval{10};
+    // How often the status thread looks at the clock and at stop_: it ends within this of SIGTERM.
+    static constexpr std::chrono::milliseconds kStatusPollInterval{50};
 
     void ioThread();
     void estimatorThread();
     void lcmThread();
+    void statusThread();
+    /// On the status thread (and once at the end): the counters as status_t on <prefix>STATUS.
     void publishStatus();
     void stopConsumer();
     void postCommand(PendingCommand command);
@@ -149,7 +156,7 @@ private:
     std::unique_ptr<EstimatorPipeline> pipeline_;
     std::unique_ptr<DeviceLink> link_;
     std::vector<std::thread> threads_;
-    long long last_status_ns_ = 0;
+    long long last_status_ns_ = 0;  // status thread only
     std::int64_t last_status_samples_ = 0;
 };
 
