@@ -14,7 +14,8 @@ set(man_pages
   "maghead-dump|1|decode a raw Xsens Xbus byte stream into JSON lines"
   "maghead-offline|1|run magheadd's estimator on a recorded file"
   "maghead-monitor|1|live table of magheadd's heading and status"
-  "maghead-calibrate|1|guide magheadd's hard-iron calibration")
+  "maghead-calibrate|1|guide magheadd's hard-iron calibration"
+  "maghead-report|1|a drive as one web page: figures and tables of its heading error")
 set(man_outputs)
 foreach(entry ${man_pages})
   string(REPLACE "|" ";" fields "${entry}")
@@ -25,6 +26,11 @@ foreach(entry ${man_pages})
     message(FATAL_ERROR "man/CMakeLists.txt names ${program}, which is not a target")
   endif()
   set(output ${CMAKE_CURRENT_BINARY_DIR}/${program}.${section})
+  # A script (a custom target) names its file in MAGHEAD_PROGRAM_PATH; an executable is its target file.
+  get_target_property(program_path ${program} MAGHEAD_PROGRAM_PATH)
+  if(NOT program_path)
+    set(program_path $<TARGET_FILE:${program}>)
+  endif()
   set(include_args --include=${CMAKE_CURRENT_SOURCE_DIR}/common.h2m)
   set(depends ${CMAKE_CURRENT_SOURCE_DIR}/common.h2m)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${program}.h2m)
@@ -33,7 +39,7 @@ foreach(entry ${man_pages})
   endif()
   add_custom_command(OUTPUT ${output}
     COMMAND ${HELP2MAN_EXECUTABLE} --no-info --section=${section} --name=${description}
-            ${include_args} --output=${output} $<TARGET_FILE:${program}>
+            ${include_args} --output=${output} ${program_path}
     DEPENDS ${program} ${depends}
     COMMENT "help2man: ${program}.${section}"
     VERBATIM)

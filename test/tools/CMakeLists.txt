@@ -5,6 +5,9 @@ endif()
 maghead_add_test(test_tools LABEL integration
   SOURCES test_monitor.cpp test_calibrate.cpp test_python_example.cpp
   LIBS maghead_test_support maghead_tools_common maghead_lcmtypes PROGRAMS maghead-monitor maghead-calibrate maghead-sim)
+# maghead-report (a Python script) on make demo's drive, rendered by headless Chromium where there is one.
+maghead_add_test(test_report LABEL integration SOURCES test_report.cpp
+  LIBS maghead_test_support PROGRAMS maghead-report maghead-offline maghead-sim)
 maghead_add_test(test_tools_parts LABEL unit SOURCES test_truth_table.cpp LIBS maghead_tools_common maghead_test_support)
 
 # The Python example runs only where LCM's Python binding is importable. MAGHEAD_PYTHON chooses the

@@ -9,8 +9,12 @@ foreach(tool_dir ${tool_dirs})
 endforeach()
 foreach(program ${programs})
   if(TARGET ${program})  # the sanitizer build has only the daemon
+    get_target_property(program_path ${program} MAGHEAD_PROGRAM_PATH)  # a script's file
+    if(NOT program_path)
+      set(program_path $<TARGET_FILE:${program}>)
+    endif()
     add_test(NAME version_${program}
-      COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check-version $<TARGET_FILE:${program}> ${program} ${PROJECT_VERSION})
+      COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check-version ${program_path} ${program} ${PROJECT_VERSION})
     set_tests_properties(version_${program} PROPERTIES LABELS unit TIMEOUT 60)
   endif()
 endforeach()
