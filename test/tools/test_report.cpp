@@ -1,6 +1,7 @@
-// maghead-report, the real script, on make demo's drive: simulated with its truth, estimated by
-// maghead-offline with and without the calibration procedure, reported; and its errors on bad
-// input. Where Chromium is installed the page is rendered headless and the screenshot checked.
+// maghead-report, the real script, on make demo's drive as the README's recipe makes it: simulated
+// with its truth, estimated by maghead-offline with and without the calibration procedure,
+// reported; and its errors on bad input. Where Chromium is installed the page is rendered headless and the
+// screenshot checked.
 #include <catch2/catch.hpp>
 
 #include <fstream>
@@ -10,9 +11,11 @@
 #include <vector>
 
 #include "child_process.hpp"
+#include "readme_recipe.hpp"
 
 namespace {
 
+using maghead::test::ChildProcess;
 using maghead::test::runToEnd;
 using maghead::test::TestDirectory;
 
@@ -56,30 +59,19 @@ TEST_CASE("maghead-report shows make demo's drive: five figures and the tables b
           "[tools][report]") {
     const TestDirectory directory("report");
     const std::string dir = directory.path + "/";
-    const auto sim =
-        runToEnd(kBin + "/maghead-sim",
-                 {"--scenario", "vehicle", "--with-calibration", "--hold", "45", "--seed", "1", "--fast",
-                  "--out", "/dev/null", "--csv", dir + "drive.csv", "--truth", dir + "truth.csv"},
-                 std::chrono::seconds(120));
-    REQUIRE(sim.exit_code == 0);
-    const std::vector<std::string> place = {"--lat", "45.75", "--lon", "126.63", "--date", "2026.0"};
-    std::vector<std::string> calibrated = {
-        "--csv", dir + "drive.csv",     "--calibrate", "--save-calibration", dir + "calibration.yaml",
-        "--out", dir + "calibrated.csv"};
-    std::vector<std::string> uncalibrated = {"--csv", dir + "drive.csv", "--out", dir + "uncalibrated.csv"};
-    calibrated.insert(calibrated.end(), place.begin(), place.end());
-    uncalibrated.insert(uncalibrated.end(), place.begin(), place.end());
-    REQUIRE(runToEnd(kBin + "/maghead-offline", calibrated, std::chrono::seconds(120)).exit_code == 0);
-    REQUIRE(runToEnd(kBin + "/maghead-offline", uncalibrated, std::chrono::seconds(120)).exit_code == 0);
-
-    const auto report = runToEnd(
-        kBin + "/maghead-report",
-        {"--offline", dir + "calibrated.csv", "--input", dir + "drive.csv", "--truth", dir + "truth.csv",
-         "--calibration", dir + "calibration.yaml", "--before", dir + "uncalibrated.csv", "--before-label",
-         "without calibration", "--skip-s", "250", "--out", dir + "report"},
-        std::chrono::seconds(120));
-    INFO(report.out << report.err);
-    REQUIRE(report.exit_code == 0);
+    // The README's recipe, run as written in the test's folder.
+    const auto recipe = maghead::test::readmeRecipe(MAGHEAD_SOURCE_DIR, "### Reports");
+    REQUIRE(recipe.size() == 4);
+    CHECK(recipe[0].argv.front() == kBin + "/maghead-sim");
+    CHECK(recipe[3].argv.front() == kBin + "/maghead-report");
+    ChildProcess::Options in_folder;
+    in_folder.cwd = directory.path;
+    for (const auto& command : recipe) {
+        REQUIRE_FALSE(command.background);
+        const auto result = runToEnd(command.argv, in_folder, std::chrono::seconds(120));
+        INFO(command.line << "\n" << result.out << result.err);
+        REQUIRE(result.exit_code == 0);
+    }
     const std::string page = slurp(dir + "report/index.html");
     // Self-contained: every figure is in the page, none is fetched. (No std::regex over the page:
     // libstdc++'s recursion overflows the stack on a quarter of a megabyte of base64.)
