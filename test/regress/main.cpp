@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "command_line.hpp"
 #include "compare.hpp"
 #include "regress_case.hpp"
 
@@ -112,21 +113,20 @@ int main(int argc, char** argv) {
     std::string cases_dir = std::string(MAGHEAD_SOURCE_DIR) + "/test/regress/cases";
     std::string work_root = MAGHEAD_REGRESS_WORK_DIR;
     std::vector<std::string> names;
-    for (int i = 1; i < argc; ++i) {
-        const std::string arg = argv[i];
-        if (arg == "--update") {
-            update = true;
-        } else if ((arg == "--cases" || arg == "--work") && i + 1 < argc) {
-            (arg == "--cases" ? cases_dir : work_root) = argv[++i];
-        } else if (arg == "--help" || arg == "-h") {
-            std::cout << kUsage;
-            return 0;
-        } else if (!arg.empty() && arg[0] == '-') {
-            std::cerr << "maghead-regress: unknown option " << arg << "\n" << kUsage;
-            return 2;
-        } else {
-            names.push_back(arg);
-        }
+    bool help = false;
+    maghead::tools::CommandLine options;
+    options.flag("--update", &update);
+    options.text("--cases", &cases_dir);
+    options.text("--work", &work_root);
+    options.flag("--help", &help);
+    options.positional(&names);
+    if (!options.parse(argc, argv)) {
+        std::cerr << "maghead-regress: " << options.error() << "\n" << kUsage;
+        return 2;
+    }
+    if (help) {
+        std::cout << kUsage;
+        return 0;
     }
     std::vector<std::string> specs;
     try {

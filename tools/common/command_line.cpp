@@ -14,8 +14,16 @@ void CommandLine::text(std::string_view name, std::string* target) {
 void CommandLine::number(std::string_view name, double* target, double min, double max) {
     options_.push_back({std::string(name), Kind::number, target, min, max});
 }
+void CommandLine::integer(std::string_view name, long* target, long min, long max) {
+    options_.push_back(
+        {std::string(name), Kind::integer, target, static_cast<double>(min), static_cast<double>(max)});
+}
 void CommandLine::hex(std::string_view name, std::int64_t* target) {
     options_.push_back({std::string(name), Kind::hex, target});
+}
+void CommandLine::positional(std::vector<std::string>* target, std::size_t max_count) {
+    positional_ = target;
+    max_positional_ = max_count;
 }
 
 bool CommandLine::assign(const Option& option, std::string_view value) {
@@ -41,6 +49,23 @@ bool CommandLine::assign(const Option& option, std::string_view value) {
             *static_cast<double*>(option.target) = parsed;
             return true;
         }
+        case Kind::integer: {
+            long parsed = 0;
+            const char* end = value.data() + value.size();
+            const auto [ptr, ec] = std::from_chars(value.data(), end, parsed);
+            if (value.empty() || ec != std::errc() || ptr != end) {
+                error_ = option.name + ": '" + std::string(value) + "' is not a whole number";
+                return false;
+            }
+            if (static_cast<double>(parsed) < option.min || static_cast<double>(parsed) > option.max) {
+                error_ = option.name + ": " + std::string(value) + " is outside [" +
+                         std::to_string(static_cast<long>(option.min)) + ", " +
+                         std::to_string(static_cast<long>(option.max)) + "]";
+                return false;
+            }
+            *static_cast<long*>(option.target) = parsed;
+            return true;
+        }
         case Kind::hex: {
             std::string_view digits = value;
             if (digits.starts_with("0x") || digits.starts_with("0X")) digits.remove_prefix(2);
@@ -61,6 +86,14 @@ bool CommandLine::assign(const Option& option, std::string_view value) {
 bool CommandLine::parse(int argc, const char* const* argv) {
     for (int i = 1; i < argc; ++i) {
         std::string_view arg = argv[i];
+        if (arg == "-" || !arg.starts_with("-")) {
+            if (positional_ == nullptr || positional_->size() >= max_positional_) {
+                error_ = "unexpected argument '" + std::string(arg) + "'";
+                return false;
+            }
+            positional_->emplace_back(arg);
+            continue;
+        }
         std::optional<std::string_view> inline_value;
         if (const auto equals = arg.find('='); arg.starts_with("--") && equals != std::string_view::npos) {
             inline_value = arg.substr(equals + 1);

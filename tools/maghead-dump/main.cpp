@@ -7,6 +7,7 @@
 #include <string_view>
 #include <vector>
 
+#include "command_line.hpp"
 #include "common/revision.hpp"
 #include "json_lines.hpp"
 #include "xbus/framer.hpp"
@@ -25,18 +26,29 @@ constexpr const char* kUsage =
 }  // namespace
 
 int main(int argc, char** argv) {
-    if (argc == 2 && std::string_view(argv[1]) == "--version") {
+    bool version = false, help = false;
+    std::vector<std::string> paths;
+    maghead::tools::CommandLine options;
+    options.flag("--version", &version);
+    options.flag("--help", &help);
+    options.flag("-h", &help);
+    options.positional(&paths, 1);
+    if (!options.parse(argc, argv)) {
+        std::fprintf(stderr, "maghead-dump: %s\n%s", options.error().c_str(), kUsage);
+        return 2;
+    }
+    if (version) {
         std::puts(maghead::versionLine("maghead-dump").c_str());
         return 0;
     }
-    if (argc != 2 || std::string_view(argv[1]) == "-h" || std::string_view(argv[1]) == "--help") {
-        std::fputs(kUsage, argc == 2 ? stdout : stderr);
-        return argc == 2 ? 0 : 2;
+    if (help || paths.empty()) {
+        std::fputs(kUsage, help ? stdout : stderr);
+        return help ? 0 : 2;
     }
-    const std::string_view path = argv[1];
-    FILE* input = path == "-" ? stdin : std::fopen(argv[1], "rb");
+    const std::string& path = paths.front();
+    FILE* input = path == "-" ? stdin : std::fopen(path.c_str(), "rb");
     if (!input) {
-        std::fprintf(stderr, "maghead-dump: cannot open %s: %s\n", argv[1], std::strerror(errno));
+        std::fprintf(stderr, "maghead-dump: cannot open %s: %s\n", path.c_str(), std::strerror(errno));
         return 1;
     }
 
@@ -89,7 +101,7 @@ int main(int argc, char** argv) {
         static_cast<unsigned long long>(s.bytes_discarded), static_cast<unsigned long long>(unknown_packets),
         static_cast<unsigned long long>(malformed_packets));
     if (read_error) {
-        std::fprintf(stderr, "maghead-dump: read error on %s: %s\n", argv[1], std::strerror(errno));
+        std::fprintf(stderr, "maghead-dump: read error on %s: %s\n", path.c_str(), std::strerror(errno));
         return 1;
     }
     return 0;
