@@ -257,6 +257,8 @@ void Motion::buildVehicle(const SimParams& params, double& t, const Eigen::Quate
     if (!(veh.max_accel_mps2 > 0.0) || !(veh.max_brake_mps2 > 0.0) || !(veh.turn_speed_mps > 0.0) ||
         !(veh.turn_radius_m > 0.0))
         throw std::invalid_argument("vehicle accelerations, turn speed and turn radius must be > 0");
+    if (veh.pothole_spacing_m < 0.0 || (veh.pothole_spacing_m > 0.0 && !(veh.pothole_duration_s > 0.0)))
+        throw std::invalid_argument("pothole spacing must be >= 0, and with potholes their duration > 0");
     std::vector<DriveSegment> segments = veh.segments;
     if (segments.empty()) {
         Rng rng(params.seed, kRouteStream);
@@ -266,7 +268,7 @@ void Motion::buildVehicle(const SimParams& params, double& t, const Eigen::Quate
             segment.cruise_speed_mps = rng.uniform(10.0, 16.7);
             const double turn = degToRad(rng.uniform(60.0, 120.0));
             segment.turn_after_rad = rng.uniform() < 0.5 ? -turn : turn;
-            const double slope = degToRad(rng.uniform(-3.0, 3.0));
+            const double slope = rng.uniform(-veh.max_slope_rad, veh.max_slope_rad);
             segment.slope_rad = veh.slopes ? slope : 0.0;
             segment.stop_after = i == 2 || i == 5;
             segment.disturbed = i == 0 || i == 4;  // the paper's segments 1 and 5
@@ -330,6 +332,11 @@ void Motion::buildVehicle(const SimParams& params, double& t, const Eigen::Quate
         const double cruise_s = std::max(2.0, (seg.length_m - accel_m - brake_m) / seg.cruise_speed_mps);
         add_drive(PhaseKind::drive, accel_s, seg.cruise_speed_mps, 0.0, seg.slope_rad, prefix + " speed up",
                   index, false);
+        if (veh.pothole_spacing_m > 0.0) {
+            const double every_s = veh.pothole_spacing_m / seg.cruise_speed_mps;
+            for (double at = t + 0.5 * every_s; at < t + cruise_s - veh.pothole_duration_s; at += every_s)
+                pothole_times_s_.push_back(at);
+        }
         add_drive(PhaseKind::drive, cruise_s, seg.cruise_speed_mps, 0.0, seg.slope_rad, prefix + " cruise",
                   index, seg.disturbed);
         add_drive(PhaseKind::drive, brake_s, end_speed, 0.0, seg.slope_rad, prefix + " brake", index, false);
@@ -451,8 +458,20 @@ Kinematics Motion::evaluate(double t_s) const {
             k.q_nb = (k.q_nb * quatFromRotationVector(factor * road_angle_.value(t_s))).normalized();
             k.extra_acc_b += factor * (road_accel_.value(t_s) + engine_accel_.value(t_s));
         }
+        addPothole(t_s, k);
     }
     return k;
+}
+
+void Motion::addPothole(double t_s, Kinematics& k) const {
+    if (pothole_times_s_.empty()) return;
+    const double half = 0.5 * vehicle_.pothole_duration_s;
+    const auto next = std::lower_bound(pothole_times_s_.begin(), pothole_times_s_.end(), t_s - half);
+    if (next == pothole_times_s_.end() || *next > t_s + half) return;
+    const double tau = (t_s - (*next - half)) / vehicle_.pothole_duration_s;   // 0..1 across it
+    k.extra_acc_b.z() += vehicle_.pothole_peak_mps2 * std::sin(kTwoPi * tau);  // one way, then back
+    const double pitch = vehicle_.pothole_pitch_rad * std::sin(kTwoPi * 0.5 * tau);
+    k.q_nb = (k.q_nb * quatFromRotationVector(Eigen::Vector3d(0.0, pitch, 0.0))).normalized();
 }
 
 Eigen::Vector3d Motion::disturbanceNed(double t_s, double envelope, double field_intensity) const {

@@ -105,6 +105,8 @@ private:
     void buildParked(const SimParams& params, double& t);
     void addLeg(const Leg& leg, const std::string& name, int segment, bool disturbed);
     Kinematics evaluateLeg(const Leg& leg, double t_s) const;
+    /// A pothole's shock and pitch, when t_s is in one (VehicleParams::pothole_spacing_m).
+    void addPothole(double t_s, Kinematics& k) const;
 
     CalibrationParams calibration_;
     Eigen::Quaterniond q_sb_ = Eigen::Quaterniond::Identity();  // sensor to body of the first IMU
@@ -119,6 +121,7 @@ private:
     SineBank disturbance_wobble_;
     Eigen::Vector3d disturbance_direction_ = Eigen::Vector3d::UnitX();
     double disturbance_strength_ = 0.0;
+    std::vector<double> pothole_times_s_;  // increasing: the middle of each pothole
 };
 
 }  // namespace maghead::sim

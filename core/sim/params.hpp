@@ -1,6 +1,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <cmath>
 #include <cstdint>
 #include <optional>
 #include <string>
@@ -99,7 +100,8 @@ struct VehicleParams {
     /// The route. Empty = eight segments drawn from the seed (250-500 m, 36-60 km/h, turns of
     /// 60-120 deg either way, stops after segments 3 and 6, disturbances on segments 1 and 5).
     std::vector<DriveSegment> segments;
-    bool slopes = false;  ///< with drawn segments: grades of up to +-3 deg
+    bool slopes = false;                   ///< with drawn segments: grades of up to +-max_slope_rad
+    double max_slope_rad = degToRad(3.0);  ///< rad, the steepest drawn grade. Default 3 deg (5 %)
     double initial_heading_rad = degToRad(30.0);
     double initial_stop_s = 30.0;                   ///< s, parked before the drive
     double stop_s = 20.0;                           ///< s, each stop during the drive
@@ -114,6 +116,20 @@ struct VehicleParams {
     double road_vibration_rad = degToRad(0.05);  ///< rad, angular amplitude, 1-15 Hz
     double road_vibration_mps2 = 0.3;            ///< m/s^2, mostly vertical, 1-15 Hz
     double engine_vibration_mps2 = 0.1;          ///< m/s^2, all axes, 25-40 Hz
+    // Potholes on the cruise legs: a full sine of vertical specific force (down, then up) and a
+    // half sine of pitch, every pothole_spacing_m of cruise.
+    double pothole_spacing_m = 0.0;            ///< m; 0: none. Default 0
+    double pothole_peak_mps2 = 3.0 * 9.80665;  ///< m/s^2, peak vertical shock. Default 3 g
+    double pothole_duration_s = 0.1;           ///< s
+    double pothole_pitch_rad = degToRad(1.0);  ///< rad, peak pitch of the body over it
+    /// A hard drive: braking and acceleration up to 0.8 g, grades up to 15 %, a 3 g pothole every
+    /// 100 m of cruise.
+    void withHarshDriving() {
+        max_accel_mps2 = max_brake_mps2 = 0.8 * 9.80665;
+        slopes = true;
+        max_slope_rad = std::atan(0.15);
+        pothole_spacing_m = 100.0;
+    }
     // Disturbance near power lines, in the middle 60 % of the cruise of a disturbed segment.
     double disturbance_strength = 0.25;  ///< peak |disturbance| as a fraction of the Earth's field
     bool with_calibration = false;       ///< the calibration holds first, then mount and drive

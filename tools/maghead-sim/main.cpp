@@ -58,6 +58,8 @@ Scenario:
   --tremor              calibration: hand tremor during holds and moves
   --with-calibration    vehicle/two-imu: the calibration holds first, then mount and drive
   --slopes              vehicle: road grades up to +-3 deg
+  --harsh               vehicle: braking and acceleration up to 0.8 g, grades up to 15 %,
+                        a 3 g pothole every 100 m of cruise
   --disturbance F       peak power-line disturbance as a fraction of the field (default 0.25)
   --hard-iron X,Y,Z     first IMU's hard iron in nT, sensor frame
   --hard-iron2 X,Y,Z    second IMU's hard iron in nT
@@ -174,6 +176,8 @@ Options parse(int argc, char** argv) {
             o.sim.vehicle.with_calibration = true;
         else if (arg == "--slopes")
             o.sim.vehicle.slopes = true;
+        else if (arg == "--harsh")
+            o.sim.vehicle.withHarshDriving();
         else if (arg == "--disturbance")
             o.sim.vehicle.disturbance_strength = number();
         else if (arg == "--hard-iron")
