@@ -94,7 +94,10 @@ Motion::Motion(const SimParams& params)
     : calibration_(params.calibration),
       q_sb_(quatFromMatrix(params.imu[0].R_bs).conjugate()),
       follow_rng_(params.seed, kFollowStream),
-      vehicle_(params.vehicle) {
+      vehicle_(params.vehicle),
+      circles_each_way_(params.scenario == Scenario::car_park
+                            ? (params.vehicle.circles_each_way > 0 ? params.vehicle.circles_each_way : 2)
+                            : params.vehicle.circles_each_way) {
     Rng vibration_rng(params.seed, kVibrationStream);
     const CalibrationParams& cal = params.calibration;
     if (cal.tremor_rad < 0.0 || cal.tremor_m < 0.0)
@@ -124,6 +127,7 @@ Motion::Motion(const SimParams& params)
             break;
         }
         case Scenario::vehicle:
+        case Scenario::car_park:
         case Scenario::two_imu: {
             is_drive_ = true;
             if (veh.with_calibration) {
@@ -317,6 +321,23 @@ void Motion::buildVehicle(const SimParams& params, double& t, const Eigen::Quate
     auto change_time = [](double dv, double peak) { return std::max(1.0, 2.0 * std::abs(dv) / peak); };
 
     add_drive(PhaseKind::stop, veh.initial_stop_s, 0.0, 0.0, 0.0, "initial stop", -1, false);
+    if (circles_each_way_ > 0) {
+        if (!(veh.circle_radius_m > 0.0) || !(veh.circle_speed_mps > 0.0) || !(veh.circles_stop_s > 0.0))
+            throw std::invalid_argument("circle radius, speed and the stop after them must be > 0");
+        const double v = veh.circle_speed_mps;
+        const double circle_s = kTwoPi * veh.circle_radius_m / v;
+        add_drive(PhaseKind::drive, change_time(v, veh.max_accel_mps2), v, 0.0, 0.0, "circles pull away", -1,
+                  false);
+        for (const double direction : {-1.0, 1.0})  // left (heading decreasing), then right
+            for (int i = 0; i < circles_each_way_; ++i)
+                add_drive(
+                    PhaseKind::drive, circle_s, v, direction * kTwoPi, 0.0,
+                    std::string("circle ") + (direction < 0 ? "left " : "right ") + std::to_string(i + 1), -1,
+                    false);
+        add_drive(PhaseKind::drive, change_time(v, veh.max_brake_mps2), 0.0, 0.0, 0.0, "circles brake", -1,
+                  false);
+        add_drive(PhaseKind::stop, veh.circles_stop_s, 0.0, 0.0, 0.0, "stop after circles", -1, false);
+    }
     for (std::size_t i = 0; i < segments.size(); ++i) {
         const DriveSegment& seg = segments[i];
         const int index = static_cast<int>(i);
@@ -417,6 +438,9 @@ Kinematics Motion::evaluateLeg(const Leg& leg, double t_s) const {
             k.q_nb = quatFromEuler(heading, pitch, roll);
             k.is_static = leg.kind == PhaseKind::stop && leg.speed0 == 0.0 && leg.speed1 == 0.0 &&
                           leg.heading_change == 0.0;
+            k.in_vehicle = true;
+            // Traction: acceleration plus a cruise load that grows with speed (about 0.4 at 16 m/s).
+            k.drive_current = long_accel / vehicle_.max_accel_mps2 + 0.025 * speed;
             if (leg.disturbed) {
                 constexpr double kZoneFrom = 0.2, kZoneTo = 0.8;
                 const double w = (u / leg.duration_s - kZoneFrom) / (kZoneTo - kZoneFrom);

@@ -39,6 +39,10 @@ struct Kinematics {
     bool is_static = false;
     /// 0..1: how strongly a disturbance acts now (0 outside a disturbed zone)
     double disturbance_envelope = 0.0;
+    /// The device is in the vehicle (stops and drives), where the car's iron acts on it.
+    bool in_vehicle = false;
+    /// The drive's current, about 1 at full acceleration, negative when braking (regeneration).
+    double drive_current = 0.0;
     int phase = 0;
 };
 
@@ -114,6 +118,7 @@ private:
     double duration_s_ = 0.0;
     bool is_drive_ = false;
     VehicleParams vehicle_;
+    int circles_each_way_ = 0;
     SineBank tremor_angle_, tremor_accel_;
     SineBank road_angle_, road_accel_, engine_accel_;
     SineBank disturbance_wobble_;

@@ -15,15 +15,18 @@ std::string_view scenarioName(Scenario scenario) {
             return "parked";
         case Scenario::two_imu:
             return "two-imu";
+        case Scenario::car_park:
+            return "car-park";
     }
     return "unknown";
 }
 
 Scenario parseScenario(std::string_view name) {
-    for (Scenario scenario : {Scenario::calibration, Scenario::vehicle, Scenario::parked, Scenario::two_imu})
+    for (Scenario scenario :
+         {Scenario::calibration, Scenario::vehicle, Scenario::parked, Scenario::two_imu, Scenario::car_park})
         if (name == scenarioName(scenario)) return scenario;
     throw std::invalid_argument("unknown scenario '" + std::string(name) +
-                                "' (expected calibration, vehicle, parked or two-imu)");
+                                "' (expected calibration, vehicle, parked, two-imu or car-park)");
 }
 
 ImuErrorParams ImuErrorParams::ideal() {

@@ -18,9 +18,11 @@ constexpr double kStandardGravity = 9.80665;
 constexpr double kMicroG = 1e-6 * kStandardGravity;
 
 /// What the motion is. `two_imu` is the vehicle motion seen by two IMUs mounted in parallel.
-enum class Scenario { calibration, vehicle, parked, two_imu };
+/// `car_park` is the vehicle drive after circles in a car park (VehicleParams::circles_each_way).
+enum class Scenario { calibration, vehicle, parked, two_imu, car_park };
 
-/// "calibration", "vehicle", "parked", "two-imu"; parseScenario throws std::invalid_argument.
+/// "calibration", "vehicle", "parked", "two-imu", "car-park"; parseScenario throws
+/// std::invalid_argument.
 std::string_view scenarioName(Scenario scenario);
 Scenario parseScenario(std::string_view name);
 
@@ -118,6 +120,29 @@ struct VehicleParams {
     double disturbance_strength = 0.25;  ///< peak |disturbance| as a fraction of the Earth's field
     bool with_calibration = false;       ///< the calibration holds first, then mount and drive
     double mount_s = 20.0;               ///< s, the move from the last hold into the vehicle
+    // Circles before the drive (the car_park scenario sets circles_each_way = 2): that many full
+    // circles to the left, then as many to the right, then a stop, then the route.
+    int circles_each_way = 0;
+    double circle_radius_m = 8.0;   ///< m
+    double circle_speed_mps = 3.0;  ///< m/s
+    double circles_stop_s = 10.0;   ///< s, the stop after the circles
+};
+
+/// The car's own iron (`--car-iron`): fixed in the vehicle (body frame), present only while the
+/// device is in the vehicle (stops and drives, not the calibration holds and hand moves). The
+/// field at the sensor is soft_iron * C_bn m_n + hard_iron + drive_field * current, before the
+/// sensor's own soft and hard iron. Empty fields are drawn from the seed.
+struct CarIronParams {
+    bool enabled = false;
+    /// Fraction of the field, body frame. Drawn: a random direction, |b| uniform in 0.05..0.2.
+    std::optional<Eigen::Vector3d> hard_iron_rel;
+    /// Dimensionless, body frame. Drawn: symmetric, its largest deviation from identity uniform
+    /// in 0..0.1 (a rotation part would be a mounting misalignment, not iron).
+    std::optional<Eigen::Matrix3d> soft_iron;
+    /// Fraction of the field per unit of drive current, body frame. Drawn: random direction,
+    /// |d| = drive_field_rel.
+    std::optional<Eigen::Vector3d> drive_field_rel;
+    double drive_field_rel_norm = 0.005;  ///< |d| when drawn. Default 0.005 (0.5 % of F at full current)
 };
 
 /// The `parked` motion: the vehicle static at two headings (the paper's static test).
@@ -159,6 +184,7 @@ struct SimParams {
 
     CalibrationParams calibration;
     VehicleParams vehicle;
+    CarIronParams car_iron;
     ParkedParams parked;
 
     // The device's counters at the first sample (set them near the top to test wraparound).

@@ -13,6 +13,7 @@ namespace {
 
 // Random streams (the motion uses 1-3). Each IMU gets a block of its own.
 constexpr std::uint64_t kGnssStream = 11;
+constexpr std::uint64_t kCarIronStream = 12;
 constexpr std::uint64_t kImuStreamBase = 100;
 constexpr std::uint64_t kImuStreamsPerImu = 10;
 
@@ -36,6 +37,35 @@ void gaussMarkovStep(Eigen::Vector3d& state, double sigma, double correlation_s,
     }
     const double decay = std::exp(-dt / correlation_s);
     state = decay * state + (sigma * std::sqrt(1.0 - decay * decay)) * normal3(rng);
+}
+
+Eigen::Vector3d randomDirection(Rng& rng) {
+    const Eigen::Vector3d v = normal3(rng);
+    return v.norm() > 0.0 ? Eigen::Vector3d(v.normalized()) : Eigen::Vector3d::UnitX();
+}
+
+/// The car's iron in device units (field_units: |m_n| in device units), drawn where not given.
+CarIron drawCarIron(const CarIronParams& p, std::uint64_t seed, double field_units) {
+    CarIron iron;
+    if (!p.enabled) return iron;
+    iron.enabled = true;
+    Rng rng(seed, kCarIronStream);
+    const Eigen::Vector3d hard_rel = p.hard_iron_rel.value_or(randomDirection(rng) * rng.uniform(0.05, 0.2));
+    iron.hard_iron = hard_rel * field_units;
+    if (p.soft_iron) {
+        iron.soft_iron = *p.soft_iron;
+    } else {
+        Eigen::Matrix3d deviation;
+        for (int r = 0; r < 3; ++r)
+            for (int c = 0; c < 3; ++c) deviation(r, c) = rng.uniform(-1.0, 1.0);
+        deviation = 0.5 * (deviation + deviation.transpose()).eval();
+        const double largest = deviation.cwiseAbs().maxCoeff();
+        const double wanted = rng.uniform(0.0, 0.1);
+        iron.soft_iron = Eigen::Matrix3d::Identity() + (largest > 0.0 ? wanted / largest : 0.0) * deviation;
+    }
+    iron.drive_field =
+        p.drive_field_rel.value_or(randomDirection(rng) * p.drive_field_rel_norm) * field_units;
+    return iron;
 }
 
 void validate(const SimParams& p) {
@@ -66,6 +96,9 @@ void validate(const SimParams& p) {
             fail("imu[" + std::to_string(i) + "] bias correlation times must be > 0");
     }
     if (!(p.device_orientation.correlation_s > 0.0)) fail("device_orientation.correlation_s must be > 0");
+    if (p.car_iron.drive_field_rel_norm < 0.0) fail("car_iron.drive_field_rel_norm must be >= 0");
+    if (p.car_iron.soft_iron && !(p.car_iron.soft_iron->determinant() > 0.0))
+        fail("car_iron.soft_iron must be invertible and keep the field's orientation (det > 0)");
 }
 
 }  // namespace
@@ -87,6 +120,7 @@ Simulator::Simulator(const SimParams& params)
         earth_field_nT_.declination_rad = degToRad(field->declination_deg);
     }
     earth_field_n_ = earth_field_nT_.fieldNedTrue() / params_.mag_unit_nT;
+    car_iron_ = drawCarIron(params_.car_iron, params_.seed, earth_field_n_.norm());
 
     const Kinematics start = motion_.evaluate(0.0);
     previous_q_nb_ = start.q_nb;
@@ -163,6 +197,7 @@ bool Simulator::next(Frame& frame) {
     truth.pitch_rad = pitchOf(k.q_nb);
     truth.is_static = k.is_static;
     truth.disturbed = k.disturbance_envelope > 0.0;
+    truth.in_vehicle = k.in_vehicle;
     truth.phase = k.phase;
     truth.omega_b = rotationVectorOf(previous_q_nb_.conjugate() * k.q_nb) / dt;
     if (index_ == 0) truth.omega_b.setZero();
@@ -187,6 +222,11 @@ bool Simulator::next(Frame& frame) {
     truth.earth_field_n = earth_field_n_;
     truth.disturbance_n = motion_.disturbanceNed(t, k.disturbance_envelope, earth_field_n_.norm());
     const Eigen::Vector3d field_n = earth_field_n_ + truth.disturbance_n;
+    // The field at the device in the body frame: the car's iron acts only while it is in the car.
+    Eigen::Vector3d field_b = c_bn * field_n;
+    if (car_iron_.enabled && k.in_vehicle)
+        field_b =
+            car_iron_.soft_iron * field_b + car_iron_.hard_iron + k.drive_current * car_iron_.drive_field;
 
     const DeviceOrientationErrorParams& o = params_.device_orientation;
     const Eigen::Vector3d orientation_sigma(o.roll_pitch_std_rad, o.roll_pitch_std_rad, o.yaw_std_rad);
@@ -200,7 +240,6 @@ bool Simulator::next(Frame& frame) {
         const ImuErrorParams& e = imu.params;
         ImuOutput& out = frame.imu[i];
         const Eigen::Quaterniond q_ns = (k.q_nb * imu.q_bs).normalized();
-        const Eigen::Matrix3d c_sn = q_ns.toRotationMatrix().transpose();
         const Eigen::Matrix3d r_sb = e.R_bs.transpose();
 
         if (index_ > 0) {
@@ -230,7 +269,7 @@ bool Simulator::next(Frame& frame) {
         sample.has_acc = true;
         sample.has_mag = has_mag;
         if (has_mag) {
-            sample.mag = e.soft_iron * (c_sn * field_n) + imu.hard_iron_units +
+            sample.mag = e.soft_iron * (r_sb * field_b) + imu.hard_iron_units +
                          (e.mag_noise_nT / params_.mag_unit_nT) * normal3(imu.mag_rng);
         } else {
             sample.mag.setZero();

@@ -20,8 +20,9 @@ struct Truth {
     double heading_rad = 0.0;  ///< atan2(C_nb[1,0], C_nb[0,0]), against true north, (-pi, pi]
     double roll_rad = 0.0;
     double pitch_rad = 0.0;
-    bool is_static = false;                             ///< no motion at all (tremor aside): a hold or a stop
-    bool disturbed = false;                             ///< a field disturbance acts on the magnetometers now
+    bool is_static = false;   ///< no motion at all (tremor aside): a hold or a stop
+    bool disturbed = false;   ///< a field disturbance acts on the magnetometers now
+    bool in_vehicle = false;  ///< the device is in the vehicle (the car's iron acts)
     Eigen::Vector3d omega_b = Eigen::Vector3d::Zero();  ///< rad/s, mean body rate since the last sample
     Eigen::Vector3d specific_force_b = Eigen::Vector3d::Zero();  ///< m/s^2, C_bn (a_n - g_n) + vibration
     Eigen::Vector3d pos_ned_m = Eigen::Vector3d::Zero();         ///< m from the start point
@@ -30,6 +31,15 @@ struct Truth {
     Eigen::Vector3d earth_field_n = Eigen::Vector3d::Zero();  ///< device units, NED, true north
     Eigen::Vector3d disturbance_n = Eigen::Vector3d::Zero();  ///< device units, NED
     int phase = 0;                                            ///< index into Simulator::phases()
+};
+
+/// The car's iron as the simulator applies it (CarIronParams, drawn or given), device units,
+/// body frame. Zero and identity without --car-iron.
+struct CarIron {
+    bool enabled = false;
+    Eigen::Vector3d hard_iron = Eigen::Vector3d::Zero();
+    Eigen::Matrix3d soft_iron = Eigen::Matrix3d::Identity();
+    Eigen::Vector3d drive_field = Eigen::Vector3d::Zero();  ///< per unit of drive current
 };
 
 /// What one IMU reports at one sample, with its own error truth.
@@ -87,6 +97,7 @@ public:
     const GeomagneticReference& earthField_nT() const { return earth_field_nT_; }
     /// The same field in device units, NED against true north.
     Eigen::Vector3d earthFieldNed() const { return earth_field_n_; }
+    const CarIron& carIron() const { return car_iron_; }
 
     /// The next frame; false (frame untouched) once the scenario has ended.
     bool next(Frame& frame);
@@ -125,6 +136,7 @@ private:
     Eigen::Vector3d previous_acc_ = Eigen::Vector3d::Zero();
     std::vector<ImuState> imus_;
     Rng gnss_rng_;
+    CarIron car_iron_;
 };
 
 }  // namespace maghead::sim

@@ -43,7 +43,8 @@ double allanDeviation(const std::vector<double>& rate, double dt, std::size_t m)
 
 }  // namespace
 
-TEST_CASE("parseScenario knows the four scenarios and rejects others", "[sim]") {
+TEST_CASE("parseScenario knows the five scenarios and rejects others", "[sim]") {
+    CHECK(parseScenario("car-park") == Scenario::car_park);
     CHECK(parseScenario("calibration") == Scenario::calibration);
     CHECK(parseScenario("vehicle") == Scenario::vehicle);
     CHECK(parseScenario("parked") == Scenario::parked);
@@ -388,4 +389,92 @@ TEST_CASE("slopes: the road's grade shows in pitch and in the vertical speed", "
         checked = true;
     }
     CHECK(checked);
+}
+
+TEST_CASE("car-park: two circles left and two right at circle speed then the drive", "[sim][car]") {
+    SimParams params = idealParams(Scenario::car_park);
+    Simulator sim(params);
+    std::vector<std::string> circles;
+    for (const Phase& phase : sim.phases())
+        if (phase.name.rfind("circle ", 0) == 0) circles.push_back(phase.name);
+    CHECK(circles ==
+          std::vector<std::string>{"circle left 1", "circle left 2", "circle right 1", "circle right 2"});
+    Frame frame;
+    double left_turned = 0.0, right_turned = 0.0, previous_heading = 0.0;
+    bool reached_route = false;
+    while (sim.next(frame)) {
+        const Phase& phase = sim.phases()[static_cast<std::size_t>(frame.truth.phase)];
+        const double step = maghead::wrapRadPi(frame.truth.heading_rad - previous_heading);
+        previous_heading = frame.truth.heading_rad;
+        if (phase.name.rfind("circle left", 0) == 0) left_turned += step;
+        if (phase.name.rfind("circle right", 0) == 0) {
+            right_turned += step;
+            REQUIRE(frame.truth.vel_ned_mps.norm() == Approx(params.vehicle.circle_speed_mps).margin(1e-9));
+        }
+        if (phase.segment == 0) reached_route = true;
+    }
+    // Left is a falling heading (+ = to the right), 720 deg each way.
+    CHECK(radToDeg(left_turned) == Approx(-720.0).margin(0.5));
+    CHECK(radToDeg(right_turned) == Approx(720.0).margin(0.5));
+    CHECK(reached_route);
+}
+
+TEST_CASE("car iron: drawn within its bounds and acting only in the vehicle", "[sim][car]") {
+    for (const std::uint64_t seed : {1, 2, 3, 4, 5}) {
+        SimParams params = idealParams(Scenario::vehicle);
+        params.seed = seed;
+        params.vehicle.with_calibration = true;
+        params.car_iron.enabled = true;
+        Simulator sim(params);
+        const CarIron& iron = sim.carIron();
+        const double field = sim.earthFieldNed().norm();
+        REQUIRE(iron.enabled);
+        CHECK(iron.hard_iron.norm() / field >= 0.05);
+        CHECK(iron.hard_iron.norm() / field <= 0.2);
+        CHECK((iron.soft_iron - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() <= 0.1 + 1e-12);
+        CHECK(iron.soft_iron.isApprox(iron.soft_iron.transpose()));
+        Frame frame;
+        int checked_off = 0, checked_in = 0;
+        while (sim.next(frame)) {
+            const Eigen::Matrix3d c_bn = frame.truth.q_nb.toRotationMatrix().transpose();
+            const Eigen::Matrix3d r_sb = params.imu[0].R_bs.transpose();
+            const Eigen::Vector3d earth_s = r_sb * c_bn * sim.earthFieldNed();
+            const Eigen::Vector3d mag = frame.imu[0].sample.mag;
+            if (!frame.truth.in_vehicle) {
+                REQUIRE((mag - earth_s).norm() < 1e-9);  // the calibration holds: off the car
+                ++checked_off;
+            } else if (frame.truth.is_static) {
+                // Parked: no drive current, the car's hard and soft iron only.
+                const Eigen::Vector3d car_s =
+                    r_sb * (iron.soft_iron * c_bn * sim.earthFieldNed() + iron.hard_iron);
+                REQUIRE((mag - car_s).norm() < 1e-9);
+                ++checked_in;
+            }
+        }
+        CHECK(checked_off > 0);
+        CHECK(checked_in > 0);
+    }
+}
+
+TEST_CASE("car iron: a field that follows the drive current", "[sim][car]") {
+    SimParams params = idealParams(Scenario::vehicle);
+    params.car_iron.enabled = true;
+    params.car_iron.hard_iron_rel = Eigen::Vector3d::Zero();
+    params.car_iron.soft_iron = Eigen::Matrix3d::Identity();
+    params.car_iron.drive_field_rel = Eigen::Vector3d(0.0, 0.01, 0.0);
+    params.vehicle.disturbance_strength = 0.0;
+    Simulator sim(params);
+    Frame frame;
+    double largest_current = 0.0;
+    while (sim.next(frame)) {
+        const Eigen::Matrix3d c_bn = frame.truth.q_nb.toRotationMatrix().transpose();
+        const Eigen::Vector3d earth_b = c_bn * sim.earthFieldNed();
+        const Eigen::Vector3d extra_b = params.imu[0].R_bs * frame.imu[0].sample.mag - earth_b;
+        // Only along the drive field's direction, in proportion to the current.
+        REQUIRE(std::abs(extra_b.x()) < 1e-9);
+        REQUIRE(std::abs(extra_b.z()) < 1e-9);
+        largest_current = std::max(largest_current, extra_b.y() / (0.01 * sim.earthFieldNed().norm()));
+    }
+    CHECK(largest_current > 0.5);  // speeding up at the peak acceleration: about 1 plus the cruise load
+    CHECK(largest_current < 1.6);
 }

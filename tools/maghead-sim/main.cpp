@@ -45,7 +45,8 @@ Output (one of; default stdout):
                         advances as fast as the reader takes the data while it is measuring
   --speed X             X times real time (default 1), paced: a fast-forward a host keeps up with
 Scenario:
-  --scenario NAME       calibration | vehicle | parked | two-imu (default vehicle)
+  --scenario NAME       calibration | vehicle | parked | two-imu | car-park (default vehicle);
+                        car-park: two circles to the left, two to the right, then the drive
   --seed N              (default 1)
   --rate HZ             inertial rate, 1..400, dividing 10000 (default 100)
   --mag-rate HZ         magnetometer rate, <= 100 (default 100)
@@ -58,6 +59,9 @@ Scenario:
   --tremor              calibration: hand tremor during holds and moves
   --with-calibration    vehicle/two-imu: the calibration holds first, then mount and drive
   --slopes              vehicle: road grades up to +-3 deg
+  --car-iron            the car's own iron, fixed in the vehicle and present only in it: a
+                        hard iron of 0.05 to 0.2 of the field, a soft iron up to 10 % off
+                        identity, and a field that follows the drive current (from the seed)
   --disturbance F       peak power-line disturbance as a fraction of the field (default 0.25)
   --hard-iron X,Y,Z     first IMU's hard iron in nT, sensor frame
   --hard-iron2 X,Y,Z    second IMU's hard iron in nT
@@ -174,6 +178,8 @@ Options parse(int argc, char** argv) {
             o.sim.vehicle.with_calibration = true;
         else if (arg == "--slopes")
             o.sim.vehicle.slopes = true;
+        else if (arg == "--car-iron")
+            o.sim.car_iron.enabled = true;
         else if (arg == "--disturbance")
             o.sim.vehicle.disturbance_strength = number();
         else if (arg == "--hard-iron")
