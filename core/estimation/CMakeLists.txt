@@ -4,7 +4,8 @@ target_sources(maghead_core PRIVATE
   heading_filter.cpp
   calibration_procedure.cpp
   estimator.cpp
-  online_hard_iron.cpp)
+  online_hard_iron.cpp
+  vehicle_calibration.cpp)
 if(NOT MAGHEAD_SANITIZE)
   # The per-sample path (bench_estimation, maghead-offline): at -O3 GCC unrolls the small
   # fixed-size Eigen products fully, about 20 % fewer instructions per sample than -O2.

@@ -74,6 +74,12 @@ double Estimator::calibrationHeadingStd() const {
     const HeadingReference& reference = heading_.reference();
     const double horizontal = reference.intensity * std::cos(reference.inclination);
     if (!(horizontal > 0.0)) return std::numbers::pi / 2.0;
+    if (vehicle_applied_) {
+        // The vehicle fit covers the car's iron and, without stage 1, all of it.
+        const double stage1 =
+            calibration_.valid ? std::atan2(calibration_.hard_iron_std.maxCoeff(), horizontal) : 0.0;
+        return std::hypot(stage1, calibration_.vehicle.predicted_heading_std);
+    }
     double sigma_b = calibration_.valid
                          ? calibration_.hard_iron_std.maxCoeff()
                          : params_.calibration_uncertainty.uncalibrated_hard_iron_rel * reference.intensity;
@@ -92,6 +98,10 @@ void Estimator::setCalibration(const Calibration& calibration) {
     // Also the online hard iron's base: an estimate near it restores it (updateOnlineHardIron).
     stored_calibration_ = calibration;
     heading_.setCalibration(calibration);
+    const VehicleCorrection& vehicle = calibration.vehicle;
+    vehicle_applied_ = vehicle.valid && vehicle.madeWith(params_.stage2.mounting);
+    vehicle_soft_iron_s_ = vehicle_applied_ ? vehicle.softIronSensor() : Mat3::Identity();
+    vehicle_offset_s_ = vehicle_applied_ ? vehicle.offsetSensor() : Vec3::Zero();
 }
 
 void Estimator::enterPhase(EstimatorPhase next) {
@@ -141,7 +151,7 @@ void Estimator::reset() {
     EstimatorParams params = params_;
     params.calibrate_first = false;  // a reset restarts the heading, never a procedure
     *this = Estimator(params);
-    if (kept.valid) setCalibration(kept);
+    if (kept.valid || kept.vehicle.valid) setCalibration(kept);
 }
 
 void Estimator::startHeading(const HeadingReference& reference, const ImuSample& sample,
@@ -178,7 +188,14 @@ bool Estimator::learnReference(const ImuSample& sample, bool at_rest, double dt)
 }
 
 const EstimatorOutput& Estimator::update(const ImuSample& sample) {
-    output_ = computeOutput(sample);
+    if (vehicle_applied_ && sample.has_mag && phase_ != EstimatorPhase::kCalibrating) {
+        ImuSample corrected = sample;
+        const Vec3& b = calibration_.hard_iron;
+        corrected.mag = vehicle_soft_iron_s_ * (sample.mag - b - vehicle_offset_s_) + b;
+        output_ = computeOutput(corrected);
+    } else {
+        output_ = computeOutput(sample);
+    }
     output_.calibration_step = procedure_.step();
     output_.calibration_failure = procedure_.failure();
     output_.calibration_axis = procedure_.requestedAxis();
@@ -272,7 +289,7 @@ EstimatorOutput Estimator::computeOutput(const ImuSample& sample) {
             reference.intensity = params_.reference.intensity;
             reference.inclination = params_.reference.inclination;
             startHeading(reference, sample, nullptr);
-        } else if (calibration_.valid && calibration_.field_intensity > 0.0) {
+        } else if (anyCalibration() && calibration_.field_intensity > 0.0) {
             reference.intensity = params_.reference.intensity > 0.0 ? params_.reference.intensity
                                                                     : calibration_.field_intensity;
             reference.inclination = std::isfinite(params_.reference.inclination)
@@ -315,7 +332,7 @@ EstimatorOutput Estimator::computeOutput(const ImuSample& sample) {
             }
         }
     }
-    out.calibrated = calibration_.valid;
+    out.calibrated = anyCalibration();
     out.hard_iron = calibration_.hard_iron;
     if (phase_ != EstimatorPhase::kHeading) out.gyr_bias = calibration_.gyr_bias;
     out.phase = phase_;

@@ -120,8 +120,11 @@ class Estimator {
 public:
     explicit Estimator(const EstimatorParams& params);
 
-    /// Use a stored calibration (instead of, or before, running the procedure).
+    /// Use a stored calibration (instead of, or before, running the procedure). Its vehicle
+    /// correction applies to every magnetometer sample before stage 2 when it was made with
+    /// stage2.mounting, and is dropped otherwise (vehicleCorrectionApplied() says which).
     void setCalibration(const Calibration& calibration);
+    bool vehicleCorrectionApplied() const { return vehicle_applied_; }
     /// Starts (or restarts) the calibration procedure; stage 2 resumes once it is done.
     void startCalibration();
     /// Stops a running procedure; the previous calibration stays; stage 2 restarts. False when no
@@ -167,6 +170,7 @@ private:
     void startHeading(const HeadingReference& reference, const ImuSample& sample, const Quat* q_ns_magnetic);
 
     EstimatorOutput computeOutput(const ImuSample& sample);
+    bool anyCalibration() const { return calibration_.valid || vehicle_applied_; }
 
     EstimatorParams params_;
     EstimatorOutput output_;
@@ -184,6 +188,11 @@ private:
     int learn_count_ = 0;
     double learn_rest_time_ = 0.0;
     double learn_elapsed_ = 0.0;
+    // The vehicle correction in the sensor frame: m <- K (m - b - o) + b (b: stage 1's hard iron,
+    // which the filters subtract themselves).
+    bool vehicle_applied_ = false;
+    Mat3 vehicle_soft_iron_s_ = Mat3::Identity();
+    Vec3 vehicle_offset_s_ = Vec3::Zero();
     // Online hard iron.
     OnlineHardIron online_hard_iron_;
     int online_hard_iron_applied_ = 0;
