@@ -299,8 +299,9 @@ void Motion::buildVehicle(const SimParams& params, double& t, const Eigen::Quate
     double speed = 0.0;
     double slope = 0.0;
     auto add_drive = [&](PhaseKind kind, double duration, double speed1, double heading_change, double slope1,
-                         const std::string& name, int segment, bool disturbed) {
+                         const std::string& name, int segment, bool disturbed, double turn_ramp_s = 0.0) {
         Leg leg;
+        leg.turn_ramp_s = turn_ramp_s;
         leg.kind = kind;
         leg.start_s = t;
         leg.duration_s = duration;
@@ -325,15 +326,14 @@ void Motion::buildVehicle(const SimParams& params, double& t, const Eigen::Quate
         if (!(veh.circle_radius_m > 0.0) || !(veh.circle_speed_mps > 0.0) || !(veh.circles_stop_s > 0.0))
             throw std::invalid_argument("circle radius, speed and the stop after them must be > 0");
         const double v = veh.circle_speed_mps;
-        const double circle_s = kTwoPi * veh.circle_radius_m / v;
+        const double circles_s = circles_each_way_ * kTwoPi * veh.circle_radius_m / v;
+        constexpr double kRampS = 3.0;
         add_drive(PhaseKind::drive, change_time(v, veh.max_accel_mps2), v, 0.0, 0.0, "circles pull away", -1,
                   false);
-        for (const double direction : {-1.0, 1.0})  // left (heading decreasing), then right
-            for (int i = 0; i < circles_each_way_; ++i)
-                add_drive(
-                    PhaseKind::drive, circle_s, v, direction * kTwoPi, 0.0,
-                    std::string("circle ") + (direction < 0 ? "left " : "right ") + std::to_string(i + 1), -1,
-                    false);
+        for (const double direction : {-1.0, 1.0}) {  // left (heading falling), then right
+            add_drive(PhaseKind::drive, circles_s + kRampS, v, direction * circles_each_way_ * kTwoPi, 0.0,
+                      direction < 0 ? "circles left" : "circles right", -1, false, kRampS);
+        }
         add_drive(PhaseKind::drive, change_time(v, veh.max_brake_mps2), 0.0, 0.0, 0.0, "circles brake", -1,
                   false);
         add_drive(PhaseKind::stop, veh.circles_stop_s, 0.0, 0.0, 0.0, "stop after circles", -1, false);
@@ -421,8 +421,30 @@ Kinematics Motion::evaluateLeg(const Leg& leg, double t_s) const {
             const double dv = leg.speed1 - leg.speed0;
             const double speed = leg.speed0 + dv * profile.s;
             const double long_accel = dv * profile.ds;
-            const double heading = leg.heading0 + leg.heading_change * profile.s;
-            const double yaw_rate = leg.heading_change * profile.ds;
+            double heading = leg.heading0 + leg.heading_change * profile.s;
+            double yaw_rate = leg.heading_change * profile.ds;
+            if (leg.turn_ramp_s > 0.0) {
+                // Rate w reached over the ramp as s(tau) = tau - sin(2 pi tau) / 2 pi, whose
+                // integral is tau^2 / 2 + (cos(2 pi tau) - 1) / 4 pi^2; the ramps turn by w ramp / 2
+                // each, so w = change / (T - ramp).
+                const double ramp = leg.turn_ramp_s;
+                const double w = leg.heading_change / (leg.duration_s - ramp);
+                auto ramp_rate = [](double tau) { return tau - std::sin(kTwoPi * tau) / kTwoPi; };
+                auto ramp_turn = [](double tau) {
+                    return 0.5 * tau * tau + (std::cos(kTwoPi * tau) - 1.0) / (kTwoPi * kTwoPi);
+                };
+                const double left = leg.duration_s - u;
+                if (u < ramp) {
+                    yaw_rate = w * ramp_rate(u / ramp);
+                    heading = leg.heading0 + w * ramp * ramp_turn(u / ramp);
+                } else if (left < ramp) {
+                    yaw_rate = w * ramp_rate(left / ramp);
+                    heading = leg.heading0 + leg.heading_change - w * ramp * ramp_turn(left / ramp);
+                } else {
+                    yaw_rate = w;
+                    heading = leg.heading0 + w * (0.5 * ramp + (u - ramp));
+                }
+            }
             const double slope = leg.slope0 + (leg.slope1 - leg.slope0) * profile.s;
             const double slope_rate = (leg.slope1 - leg.slope0) * profile.ds;
             const double ch = std::cos(heading), sh = std::sin(heading);

@@ -86,6 +86,9 @@ private:
         double speed0 = 0.0, speed1 = 0.0;
         double heading0 = 0.0, heading_change = 0.0;
         double slope0 = 0.0, slope1 = 0.0;
+        /// > 0: a steady turn, the rate ramping in and out over this many s (raised cosine)
+        /// instead of the heading following one raised cosine (whose rate peaks at twice the mean)
+        double turn_ramp_s = 0.0;
         bool disturbed = false;  // the middle of the leg passes high-voltage lines
     };
     struct SineBank {

@@ -396,18 +396,25 @@ TEST_CASE("car-park: two circles left and two right at circle speed then the dri
     Simulator sim(params);
     std::vector<std::string> circles;
     for (const Phase& phase : sim.phases())
-        if (phase.name.rfind("circle ", 0) == 0) circles.push_back(phase.name);
-    CHECK(circles ==
-          std::vector<std::string>{"circle left 1", "circle left 2", "circle right 1", "circle right 2"});
+        if (phase.name.rfind("circles l", 0) == 0 || phase.name.rfind("circles r", 0) == 0)
+            circles.push_back(phase.name);
+    CHECK(circles == std::vector<std::string>{"circles left", "circles right"});
     Frame frame;
-    double left_turned = 0.0, right_turned = 0.0, previous_heading = 0.0;
+    double left_turned = 0.0, right_turned = 0.0, previous_heading = 0.0, previous_rate = 0.0;
+    double largest_rate = 0.0, largest_rate_step = 0.0;
     bool reached_route = false;
     while (sim.next(frame)) {
         const Phase& phase = sim.phases()[static_cast<std::size_t>(frame.truth.phase)];
         const double step = maghead::wrapRadPi(frame.truth.heading_rad - previous_heading);
         previous_heading = frame.truth.heading_rad;
-        if (phase.name.rfind("circle left", 0) == 0) left_turned += step;
-        if (phase.name.rfind("circle right", 0) == 0) {
+        const double rate = step / sim.samplePeriod();
+        if (phase.name.rfind("circles", 0) == 0) {
+            largest_rate_step = std::max(largest_rate_step, std::abs(rate - previous_rate));
+            largest_rate = std::max(largest_rate, std::abs(rate));
+        }
+        previous_rate = rate;
+        if (phase.name == "circles left") left_turned += step;
+        if (phase.name == "circles right") {
             right_turned += step;
             REQUIRE(frame.truth.vel_ned_mps.norm() == Approx(params.vehicle.circle_speed_mps).margin(1e-9));
         }
@@ -417,6 +424,11 @@ TEST_CASE("car-park: two circles left and two right at circle speed then the dri
     CHECK(radToDeg(left_turned) == Approx(-720.0).margin(0.5));
     CHECK(radToDeg(right_turned) == Approx(720.0).margin(0.5));
     CHECK(reached_route);
+    // A steady turn at v / r (no peak at twice the mean), entered and left without a jump (road
+    // vibration adds up to about 0.05 rad/s).
+    const double steady = params.vehicle.circle_speed_mps / params.vehicle.circle_radius_m;
+    CHECK(largest_rate == Approx(steady).margin(0.06));
+    CHECK(largest_rate_step < 0.05);
 }
 
 TEST_CASE("car iron: drawn within its bounds and acting only in the vehicle", "[sim][car]") {
