@@ -22,16 +22,37 @@ namespace {
 
 constexpr const char* kFormat = "magheadd-calibration-1";
 
-std::optional<Eigen::Vector3d> readVector(const YAML::Node& node) {
-    if (!node || !node.IsSequence() || node.size() != 3) return std::nullopt;
-    Eigen::Vector3d vector;
-    for (std::size_t i = 0; i < 3; ++i) {
+/// N finite numbers (a vector, or a matrix row by row).
+template <int N>
+std::optional<Eigen::Matrix<double, N, 1>> readNumbers(const YAML::Node& node) {
+    if (!node || !node.IsSequence() || node.size() != N) return std::nullopt;
+    Eigen::Matrix<double, N, 1> numbers;
+    for (std::size_t i = 0; i < N; ++i) {
         double value = 0.0;
         if (!node[i].IsScalar() || !YAML::convert<double>::decode(node[i], value) || !std::isfinite(value))
             return std::nullopt;
-        vector[static_cast<Eigen::Index>(i)] = value;
+        numbers[static_cast<Eigen::Index>(i)] = value;
     }
-    return vector;
+    return numbers;
+}
+
+std::optional<Eigen::Vector3d> readVector(const YAML::Node& node) {
+    return readNumbers<3>(node);
+}
+
+std::optional<Eigen::Matrix3d> readMatrix(const YAML::Node& node) {
+    const auto numbers = readNumbers<9>(node);
+    if (!numbers) return std::nullopt;
+    return Eigen::Matrix3d(Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(numbers->data()));
+}
+
+std::string formatMatrix(const Eigen::Matrix3d& m) {
+    std::ostringstream text;
+    text << "[";
+    for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c) text << (r + c > 0 ? ", " : "") << m(r, c);
+    text << "]";
+    return text.str();
 }
 
 // What a calibration can be at all. The magnetometer's range bounds the hard iron (the MTi's is
@@ -40,6 +61,47 @@ std::optional<Eigen::Vector3d> readVector(const YAML::Node& node) {
 constexpr double kMaxFieldAu = 16.0;
 constexpr double kMaxAccelBias = 5.0;  // m/s^2
 constexpr double kMaxGyroBias = 0.5;   // rad/s
+
+// What a car's iron can be (wider than VehicleCalibrationParams' bounds, which decide a fit):
+// beyond these a record is broken or forged.
+constexpr double kMaxSoftIronEntry = 3.0;
+
+std::string readVehicle(const YAML::Node& node, estimation::VehicleCorrection& vehicle) {
+    if (!node.IsMap()) return "vehicle: expected a mapping";
+    const auto mounting = readMatrix(node["mounting"]);
+    if (!mounting) return "vehicle.mounting: expected 9 finite numbers";
+    if (!(*mounting * mounting->transpose()).isIdentity(1e-6) ||
+        std::abs(mounting->determinant() - 1.0) > 1e-6)
+        return "vehicle.mounting: not a rotation";
+    const auto soft_iron = readMatrix(node["soft_iron"]);
+    if (!soft_iron) return "vehicle.soft_iron: expected 9 finite numbers";
+    if (soft_iron->cwiseAbs().maxCoeff() > kMaxSoftIronEntry || !(soft_iron->determinant() > 0.0))
+        return "vehicle.soft_iron: not plausible (entries within +-3, determinant > 0)";
+    for (const auto& [key, target] :
+         {std::pair{"offset", &vehicle.offset_b}, std::pair{"offset_std", &vehicle.offset_std_b},
+          std::pair{"soft_iron_std", &vehicle.soft_iron_std}}) {
+        const auto vector = readVector(node[key]);
+        if (!vector) return std::string("vehicle.") + key + ": expected 3 finite numbers";
+        if (vector->cwiseAbs().maxCoeff() > kMaxFieldAu)
+            return std::string("vehicle.") + key + ": not plausible (at most 16 a.u.)";
+        *target = *vector;
+    }
+    if (vehicle.offset_std_b.minCoeff() < 0.0 || vehicle.soft_iron_std.minCoeff() < 0.0)
+        return "vehicle: a standard deviation is not negative";
+    double heading_std_deg = 0.0;
+    for (const auto& [key, target] : {std::pair{"residual_rel", &vehicle.residual_rel},
+                                      std::pair{"predicted_heading_std_deg", &heading_std_deg}}) {
+        if (!node[key] || !YAML::convert<double>::decode(node[key], *target) || !std::isfinite(*target) ||
+            *target < 0.0)
+            return std::string("vehicle.") + key + ": expected a finite number >= 0";
+    }
+    vehicle.predicted_heading_std = degToRad(heading_std_deg);
+    vehicle.vertical_from_reference = node["vertical_from_reference"].as<bool>(false);
+    vehicle.mounting = *mounting;
+    vehicle.soft_iron_b = *soft_iron;
+    vehicle.valid = true;
+    return {};
+}
 
 std::string readRecord(const YAML::Node& node, CalibrationRecord& record) {
     if (!node.IsMap()) return "expected a mapping";
@@ -73,6 +135,9 @@ std::string readRecord(const YAML::Node& node, CalibrationRecord& record) {
     if (record.field_intensity < 0.0 || record.field_intensity > kMaxFieldAu)
         return "field_intensity: not plausible (0 to 16 a.u.)";
     if (std::abs(record.field_inclination_deg) > 90.0) return "field_inclination_deg: not within -90 to 90";
+    if (node["sensor_calibrated"]) record.sensor_calibrated = node["sensor_calibrated"].as<bool>(true);
+    if (node["vehicle"]) return readVehicle(node["vehicle"], record.vehicle);
+    if (!record.sensor_calibrated) return "sensor_calibrated: false, but no vehicle calibration either";
     return {};
 }
 
@@ -99,6 +164,26 @@ std::string emit(const std::map<std::uint64_t, CalibrationRecord>& records) {
         vector("gyro_bias", record.gyro_bias);
         out << YAML::Key << "field_intensity" << YAML::Value << record.field_intensity;
         out << YAML::Key << "field_inclination_deg" << YAML::Value << record.field_inclination_deg;
+        if (!record.sensor_calibrated) out << YAML::Key << "sensor_calibrated" << YAML::Value << false;
+        if (const estimation::VehicleCorrection& v = record.vehicle; v.valid) {
+            auto matrix = [&](const char* key, const Eigen::Matrix3d& m) {
+                out << YAML::Key << key << YAML::Value << YAML::Flow << YAML::BeginSeq;
+                for (int r = 0; r < 3; ++r)
+                    for (int c = 0; c < 3; ++c) out << m(r, c);
+                out << YAML::EndSeq;
+            };
+            out << YAML::Key << "vehicle" << YAML::Value << YAML::BeginMap;
+            matrix("mounting", v.mounting);
+            matrix("soft_iron", v.soft_iron_b);
+            vector("offset", v.offset_b);
+            vector("offset_std", v.offset_std_b);
+            vector("soft_iron_std", v.soft_iron_std);
+            out << YAML::Key << "residual_rel" << YAML::Value << v.residual_rel;
+            out << YAML::Key << "predicted_heading_std_deg" << YAML::Value
+                << radToDeg(v.predicted_heading_std);
+            out << YAML::Key << "vertical_from_reference" << YAML::Value << v.vertical_from_reference;
+            out << YAML::EndMap;
+        }
         out << YAML::EndMap;
     }
     out << YAML::EndMap << YAML::EndMap;
@@ -194,7 +279,8 @@ void readDevices(const YAML::Node& devices, const std::string& path, Calibration
 
 estimation::Calibration toEstimatorCalibration(const CalibrationRecord& record) {
     estimation::Calibration calibration;
-    calibration.valid = true;
+    calibration.valid = record.sensor_calibrated;
+    calibration.vehicle = record.vehicle;
     calibration.hard_iron = record.hard_iron;
     calibration.hard_iron_std = record.hard_iron_std;
     calibration.gyr_bias = record.gyro_bias;
@@ -215,7 +301,16 @@ CalibrationRecord toRecord(const estimation::Calibration& calibration, std::uint
     record.gyro_bias = calibration.gyr_bias;
     record.field_intensity = calibration.field_intensity;
     record.field_inclination_deg = radToDeg(calibration.field_inclination);
+    record.sensor_calibrated = calibration.valid;
+    record.vehicle = calibration.vehicle;
     return record;
+}
+
+std::string checkVehicleMounting(const CalibrationRecord& record, const Eigen::Matrix3d& mounting) {
+    if (!record.vehicle.valid || record.vehicle.madeWith(mounting)) return {};
+    return "the vehicle calibration of device " + formatDeviceId(record.device_id) +
+           " was made with mounting " + formatMatrix(record.vehicle.mounting) + ", the configuration's is " +
+           formatMatrix(mounting) + ": it no longer applies (drive the circles again)";
 }
 
 std::string isoUtc(std::int64_t utime_us) {

@@ -26,6 +26,12 @@ struct CalibrationRecord {
     Eigen::Vector3d gyro_bias = Eigen::Vector3d::Zero();      ///< rad/s, sensor frame
     double field_intensity = 0.0;        ///< reference intensity seen during the procedure, a.u. (0: unknown)
     double field_inclination_deg = 0.0;  ///< dip of the field seen during the procedure, deg
+    /// false: the record holds only an in-vehicle calibration (made without the sensor's own, so
+    /// its offset holds all of the hard iron). Written as `sensor_calibrated: false`.
+    bool sensor_calibrated = true;
+    /// The in-vehicle calibration, under the key `vehicle` (soft_iron and mounting as 9 numbers,
+    /// row by row; offset in a.u. in the body frame). Valid only under the mounting it holds.
+    estimation::VehicleCorrection vehicle;
 };
 
 struct CalibrationFile {
@@ -61,6 +67,10 @@ std::string saveCalibration(const std::string& path, const CalibrationRecord& re
 estimation::Calibration toEstimatorCalibration(const CalibrationRecord& record);
 CalibrationRecord toRecord(const estimation::Calibration& calibration, std::uint64_t device_id,
                            std::string created_utc);
+
+/// Empty when the record's vehicle calibration (if any) was made with `mounting` (R_bs, the
+/// configured estimator.mounting); otherwise why it no longer applies, naming both mountings.
+std::string checkVehicleMounting(const CalibrationRecord& record, const Eigen::Matrix3d& mounting);
 
 /// "2026-12-13T17:10:29Z": a calibration's created_utc from a host time in us since the epoch.
 std::string isoUtc(std::int64_t utime_us);

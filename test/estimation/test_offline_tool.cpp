@@ -294,3 +294,128 @@ TEST_CASE("maghead-offline --calibrate on a simulated session and drive, then --
                 declination + " --out " + kTmp + "sim_chosen.csv") == 0);
     CHECK(slurp(kTmp + "sim_chosen.csv") == slurp(kTmp + "sim_stored.csv"));
 }
+
+namespace {
+
+/// A simulated recording as interchange CSV in device units, with its truth and phases.
+struct SimRecording {
+    std::vector<double> heading_deg;
+    std::vector<char> after_circles;  ///< past the stop after the circles, undisturbed
+};
+
+SimRecording writeSimCsv(const maghead::sim::SimParams& params, const std::string& csv) {
+    maghead::sim::Simulator simulator(params);
+    SimRecording recording;
+    double route_from_s = 0.0;
+    for (const auto& phase : simulator.phases())
+        if (phase.name == "stop after circles") route_from_s = phase.end_s;
+    std::ofstream out(csv);
+    out << "# simulated MTi-G710, core/sim seed " << params.seed << ", mag in device units\n";
+    out << "t_s,gyr_x,gyr_y,gyr_z,acc_x,acc_y,acc_z,mag_x,mag_y,mag_z\n";
+    maghead::sim::Frame frame;
+    char line[400];
+    while (simulator.next(frame)) {
+        const auto& s = frame.imu[0].sample;
+        std::snprintf(line, sizeof line, "%.6f,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g\n",
+                      static_cast<double>(s.device_time_us) * 1e-6, s.gyr.x(), s.gyr.y(), s.gyr.z(),
+                      s.acc.x(), s.acc.y(), s.acc.z(), s.mag.x(), s.mag.y(), s.mag.z());
+        out << line;
+        recording.heading_deg.push_back(maghead::radToDeg(frame.truth.heading_rad));
+        recording.after_circles.push_back(frame.truth.t_s >= route_from_s && !frame.truth.disturbed);
+    }
+    return recording;
+}
+
+struct CarScore {
+    double rmse = 0.0, max = 0.0, mag_used = 0.0;
+};
+
+CarScore scoreAfterCircles(const std::string& path, const SimRecording& truth) {
+    std::ifstream file(path);
+    std::string line;
+    std::getline(file, line);  // header
+    CarScore score;
+    double sum = 0.0;
+    long n = 0, mag = 0, used = 0;
+    for (std::size_t i = 0; std::getline(file, line); ++i) {
+        REQUIRE(i < truth.heading_deg.size());
+        if (!truth.after_circles[i]) continue;
+        const std::string status = line.substr(line.rfind(',') + 1);
+        if (status != "no_sample") {
+            ++mag;
+            used += status == "used";
+        }
+        std::vector<std::string> fields;
+        std::stringstream split(line);
+        for (std::string field; std::getline(split, field, ',');) fields.push_back(field);
+        const double h = std::strtod(fields[5].c_str(), nullptr);
+        if (!std::isfinite(h)) continue;
+        const double e = std::remainder(h - truth.heading_deg[i], 360.0);
+        sum += e * e;
+        score.max = std::max(score.max, std::abs(e));
+        ++n;
+    }
+    REQUIRE(n > 30000);
+    score.rmse = std::sqrt(sum / static_cast<double>(n));
+    score.mag_used = static_cast<double>(used) / static_cast<double>(std::max(1L, mag));
+    return score;
+}
+
+}  // namespace
+
+TEST_CASE("maghead-offline --calibrate-vehicle on a simulated car-park drive with the car's iron",
+          "[offline][vehicle_calibration]") {
+    // Parameters were chosen on seeds 1 and 2; this is another car (its iron is drawn from the seed).
+    maghead::sim::SimParams bench;
+    bench.seed = 3;
+    bench.scenario = maghead::sim::Scenario::calibration;  // on the bench: off the car
+    writeSimCsv(bench, kTmp + "car_bench.csv");
+    maghead::sim::SimParams car = bench;
+    car.scenario = maghead::sim::Scenario::car_park;
+    car.car_iron.enabled = true;
+    const SimRecording truth = writeSimCsv(car, kTmp + "car_drive.csv");
+    const std::string declination =
+        " --mag-unit au --declination-deg " +
+        std::to_string(maghead::radToDeg(maghead::sim::Simulator(car).earthField_nT().declination_rad));
+    const std::string sensor = kTmp + "car_sensor.yaml", both = kTmp + "car_both.yaml";
+    REQUIRE(run("--csv " + kTmp + "car_bench.csv --calibrate --save-calibration " + sensor + declination +
+                " --out " + kTmp + "x.csv") == 0);
+
+    // The sensor's calibration alone: the car's iron puts the field outside the norm gate.
+    REQUIRE(run("--csv " + kTmp + "car_drive.csv --calibration " + sensor + declination + " --out " + kTmp +
+                "car_sensor_only.csv") == 0);
+    const CarScore sensor_only = scoreAfterCircles(kTmp + "car_sensor_only.csv", truth);
+    INFO("sensor calibration only: RMSE " << sensor_only.rmse << " max " << sensor_only.max << " used "
+                                          << sensor_only.mag_used);
+    CHECK(sensor_only.mag_used < 0.9);
+    CHECK(sensor_only.rmse > 1.0);
+
+    REQUIRE(run("--csv " + kTmp + "car_drive.csv --calibration " + sensor + " --calibrate-vehicle" +
+                declination + " --save-calibration " + both + " --out " + kTmp + "car_vehicle.csv") == 0);
+    INFO(lastLog());
+    CHECK(lastLog().find("vehicle calibration: done") != std::string::npos);
+    const CarScore vehicle = scoreAfterCircles(kTmp + "car_vehicle.csv", truth);
+    INFO("after the vehicle calibration: RMSE " << vehicle.rmse << " max " << vehicle.max << " used "
+                                                << vehicle.mag_used);
+    CHECK(vehicle.rmse <= 1.0);
+    CHECK(vehicle.max <= 3.0);
+    CHECK(vehicle.mag_used >= 0.9);
+
+    // Stored with the sensor's calibration: loading both gives the same run.
+    const auto file = maghead::settings::readCalibrationFile(both);
+    REQUIRE(file.error.empty());
+    REQUIRE(file.records.count(0) == 1);
+    CHECK(file.records.at(0).vehicle.valid);
+    CHECK(file.records.at(0).sensor_calibrated);
+    REQUIRE(run("--csv " + kTmp + "car_drive.csv --calibration " + both + declination + " --out " + kTmp +
+                "car_stored.csv") == 0);
+    CHECK(slurp(kTmp + "car_stored.csv") == slurp(kTmp + "car_vehicle.csv"));
+
+    // Another mounting (the IMU turned over in the car): the vehicle part no longer applies, says so.
+    std::ofstream(kTmp + "turned.yaml")
+        << "mounting:\n  rotation_body_from_sensor: [[1, 0, 0], [0, 1, 0], [0, 0, 1]]\n";
+    REQUIRE(run("--csv " + kTmp + "car_drive.csv --config " + kTmp + "turned.yaml --calibration " + both +
+                declination + " --out " + kTmp + "x.csv") == 0);
+    CHECK(lastLog().find("was made with mounting [1, 0, 0, 0, -1, 0, 0, 0, -1]") != std::string::npos);
+    CHECK(lastLog().find("no longer applies") != std::string::npos);
+}

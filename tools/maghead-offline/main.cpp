@@ -14,6 +14,7 @@
 #include "common/angles.hpp"
 #include "common/revision.hpp"
 #include "estimation/estimator.hpp"
+#include "estimation/vehicle_calibration.hpp"
 #include "geomag/wmm.hpp"
 #include "input.hpp"
 #include "tool_options.hpp"
@@ -38,8 +39,13 @@ estimation
   --mode vehicle|free       vehicle (default): magnetometer only in motion, flat-road
                             pseudo-observation; free: accelerometer also in motion
   --calibrate               run the calibration procedure on the start of the file
-  --calibration FILE        use a stored calibration (magheadd's calibration file)
-  --save-calibration FILE   add the calibration found by --calibrate to such a file
+  --calibrate-vehicle       the in-vehicle calibration (circles, or any drive through every
+                            heading) on the start of the file, on top of --calibration's
+                            sensor calibration if given; then stage 2 on the whole file with it
+  --calibration FILE        use a stored calibration (magheadd's calibration file): the
+                            sensor's and, made with the same mounting, the vehicle's
+  --save-calibration FILE   add the calibration found by --calibrate or --calibrate-vehicle
+                            to such a file
   --device-id ID            its record for this device (hex; default: the capture's
                             DeviceId, else the file's only record)
   --config FILE             magheadd's YAML configuration (its estimation and
@@ -98,8 +104,61 @@ struct Options {
     std::string csv, xbus, out, calibration_in, calibration_out;
     std::optional<std::uint64_t> device_id;  ///< the record to use in a calibration file
     bool calibrate = false;
+    bool calibrate_vehicle = false;
     bool enu = false;
 };
+
+/// The in-vehicle calibration on the start of the recording, reported on stderr. Its result
+/// (vehicle.valid false when it failed).
+estimation::Calibration calibrateVehicle(const InputRecording& rec, const estimation::Calibration& stage1,
+                                         const estimation::EstimatorParams& params, MagUnit unit) {
+    estimation::VehicleCalibrationParams vehicle_params;
+    vehicle_params.nt_per_unit = nanoTeslaPerUnit(unit).value_or(0.0);
+    estimation::VehicleCalibration calibration(vehicle_params);
+    estimation::VehicleReference reference;
+    reference.intensity =
+        params.reference.intensity > 0.0 ? params.reference.intensity : stage1.field_intensity;
+    reference.inclination =
+        std::isfinite(params.reference.inclination) ? params.reference.inclination : stage1.field_inclination;
+    calibration.start(stage1, params.stage2.mounting, reference);
+    for (const ImuSample& sample : rec.samples) {
+        calibration.update(sample);
+        if (calibration.progress().step != estimation::VehicleCalibrationStep::kCollecting) break;
+    }
+    const auto& progress = calibration.progress();
+    const auto& quality = calibration.quality();
+    std::fprintf(stderr, "vehicle calibration: %s", estimation::toString(progress.step));
+    if (progress.step == estimation::VehicleCalibrationStep::kFailed)
+        std::fprintf(stderr, " (%s: %s)", estimation::toString(progress.failure),
+                     calibration.failureDetail());
+    std::fprintf(stderr, " after %.1f s, %d of 8 sectors, %d samples (per sector:", progress.elapsed_s,
+                 progress.sectors_covered, progress.samples);
+    for (const int samples : progress.sector_samples) std::fprintf(stderr, " %d", samples);
+    std::fprintf(stderr, "), %.0f %% tilted\n", 100.0 * progress.tilted_fraction);
+    if (progress.step == estimation::VehicleCalibrationStep::kCollecting) {
+        std::fprintf(stderr,
+                     "maghead-offline: the recording ends before the vehicle calibration's coverage "
+                     "(about %.0f deg more turning needed)\n",
+                     radToDeg(progress.remaining_turn_rad));
+        return {};
+    }
+    if (quality.used_samples > 0)
+        std::fprintf(stderr,
+                     "vehicle calibration: residual %.2f %% of the field (%.0f nT), %.1f %% outliers, "
+                     "predicted heading error %.2f deg\n",
+                     100.0 * quality.residual_rel, quality.residual_nT, 100.0 * quality.outlier_fraction,
+                     radToDeg(quality.predicted_heading_std));
+    if (progress.step != estimation::VehicleCalibrationStep::kDone) return {};
+    const estimation::VehicleCorrection& v = calibration.result().vehicle;
+    std::cerr << "vehicle calibration: offset (body) [" << v.offset_b.transpose() << "] std ["
+              << v.offset_std_b.transpose() << "], level soft iron [" << v.soft_iron_b(0, 0) << " "
+              << v.soft_iron_b(0, 1) << "; " << v.soft_iron_b(1, 0) << " " << v.soft_iron_b(1, 1)
+              << "], vertical offset "
+              << (v.vertical_from_reference ? "from the reference's vertical field"
+                                            : "not observable (no reference)")
+              << "\n";
+    return calibration.result();
+}
 
 }  // namespace
 
@@ -137,6 +196,8 @@ int main(int argc, char** argv) {
                     throw UsageError("--mode must be vehicle or free (got '" + *mode + "')");
             } else if (arg == "--calibrate")
                 opt.calibrate = true;
+            else if (arg == "--calibrate-vehicle")
+                opt.calibrate_vehicle = true;
             else if (arg == "--calibration")
                 opt.calibration_in = needValue(i, argc, argv);
             else if (arg == "--save-calibration")
@@ -173,8 +234,11 @@ int main(int argc, char** argv) {
         }
         if (opt.csv.empty() == opt.xbus.empty()) throw UsageError("give exactly one of --csv and --xbus");
         if (opt.out.empty()) throw UsageError("--out is required");
-        if (!opt.calibration_out.empty() && !opt.calibrate)
-            throw UsageError("--save-calibration needs --calibrate");
+        if (!opt.calibration_out.empty() && !opt.calibrate && !opt.calibrate_vehicle)
+            throw UsageError("--save-calibration needs --calibrate or --calibrate-vehicle");
+        if (opt.calibrate && opt.calibrate_vehicle)
+            throw UsageError(
+                "--calibrate and --calibrate-vehicle exclude each other (calibrate the sensor first)");
         if (opt.calibrate && !opt.calibration_in.empty())
             throw UsageError("--calibrate and --calibration exclude each other");
         if (config.reference.latitude_deg.has_value() != config.reference.longitude_deg.has_value())
@@ -222,9 +286,20 @@ int main(int argc, char** argv) {
         if (ref.inclination_deg) params.reference.inclination = degToRad(*ref.inclination_deg);
 
         estimation::Estimator estimator(params);
-        if (!opt.calibration_in.empty())
-            estimator.setCalibration(
-                loadCalibrationFile(opt.calibration_in, opt.device_id ? opt.device_id : rec.device_id));
+        const std::optional<std::uint64_t> device_id = opt.device_id ? opt.device_id : rec.device_id;
+        estimation::Calibration loaded;
+        if (!opt.calibration_in.empty()) {
+            std::string warning;
+            loaded = loadCalibrationFile(opt.calibration_in, device_id, params.stage2.mounting, warning);
+            if (!warning.empty()) std::cerr << "maghead-offline: " << warning << "\n";
+            estimator.setCalibration(loaded);
+        }
+        if (opt.calibrate_vehicle) {
+            const estimation::Calibration found = calibrateVehicle(rec, loaded, params, unit);
+            if (!found.vehicle.valid) return 1;
+            estimator.setCalibration(found);
+            if (!opt.calibration_out.empty()) saveCalibrationFile(opt.calibration_out, found, device_id);
+        }
 
         std::vector<estimation::EstimatorOutput> outputs(rec.samples.size());
         const auto start = std::chrono::steady_clock::now();
@@ -277,8 +352,7 @@ int main(int argc, char** argv) {
                           << "\n";
                 return 1;
             }
-            if (!opt.calibration_out.empty())
-                saveCalibrationFile(opt.calibration_out, c, opt.device_id ? opt.device_id : rec.device_id);
+            if (!opt.calibration_out.empty()) saveCalibrationFile(opt.calibration_out, c, device_id);
         }
     } catch (const UsageError& error) {
         std::cerr << "maghead-offline: " << error.what() << "\n";

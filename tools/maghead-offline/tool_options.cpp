@@ -51,24 +51,27 @@ void loadConfigFile(const std::string& path, ToolConfig& config) {
     if (field.intensity_units > 0.0) reference.field_intensity = field.intensity_units;
 }
 
-estimation::Calibration loadCalibrationFile(const std::string& path, std::optional<std::uint64_t> device_id) {
+estimation::Calibration loadCalibrationFile(const std::string& path, std::optional<std::uint64_t> device_id,
+                                            const Eigen::Matrix3d& mounting, std::string& warning) {
     const settings::CalibrationFile file = settings::readCalibrationFile(path);
     if (!file.error.empty()) throw UsageError(file.error);
     if (!file.exists) throw UsageError("cannot read calibration file " + path);
+    auto record = file.records.begin();
     if (device_id) {
-        const auto record = file.records.find(*device_id);
+        record = file.records.find(*device_id);
         if (record == file.records.end())
             throw UsageError("no calibration for device " + settings::formatDeviceId(*device_id) + " in " +
                              path);
-        return settings::toEstimatorCalibration(record->second);
-    }
-    if (file.records.size() != 1) {
+    } else if (file.records.size() != 1) {
         std::string ids;
-        for (const auto& [id, record] : file.records) ids += " " + settings::formatDeviceId(id);
+        for (const auto& [id, each] : file.records) ids += " " + settings::formatDeviceId(id);
         throw UsageError(path + " holds " + std::to_string(file.records.size()) + " calibrations (devices" +
                          ids + ") and the input names no device: give --device-id");
     }
-    return settings::toEstimatorCalibration(file.records.begin()->second);
+    estimation::Calibration calibration = settings::toEstimatorCalibration(record->second);
+    warning = settings::checkVehicleMounting(record->second, mounting);
+    if (!warning.empty()) calibration.vehicle = estimation::VehicleCorrection{};
+    return calibration;
 }
 
 void saveCalibrationFile(const std::string& path, const estimation::Calibration& calibration,

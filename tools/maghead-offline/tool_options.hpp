@@ -42,7 +42,10 @@ void loadConfigFile(const std::string& path, ToolConfig& config);
 
 /// The calibration of `device_id` in a magheadd calibration file; with no device id (a CSV
 /// input), the file's only record. UsageError when there is none or the choice is ambiguous.
-estimation::Calibration loadCalibrationFile(const std::string& path, std::optional<std::uint64_t> device_id);
+/// A vehicle calibration made with another mounting than `mounting` is dropped, and `warning`
+/// says why.
+estimation::Calibration loadCalibrationFile(const std::string& path, std::optional<std::uint64_t> device_id,
+                                            const Eigen::Matrix3d& mounting, std::string& warning);
 /// Adds or replaces the device's record (device id 0 when unknown), atomically.
 void saveCalibrationFile(const std::string& path, const estimation::Calibration& calibration,
                          std::optional<std::uint64_t> device_id);
