@@ -107,3 +107,100 @@ TEST_CASE("a device id is read back as formatDeviceId writes it, and nothing els
     for (const char* bad : {"", "0x", "-1", "+1", " 12", "12 ", "0x-1", "xyz", "12345678901234567", "1.5"})
         CHECK_FALSE(parseDeviceId(bad).has_value());
 }
+
+namespace {
+maghead::estimation::VehicleCorrection sampleVehicle() {
+    maghead::estimation::VehicleCorrection v;
+    v.valid = true;
+    v.mounting = Eigen::Vector3d(1.0, -1.0, -1.0).asDiagonal();
+    v.soft_iron_b << 0.93, 0.021, 0.0, 0.021, 0.95, 0.0, 0.008, 0.014, 1.0;
+    v.offset_b = {0.0037, 0.0508, 0.0957};
+    v.offset_std_b = {4e-4, 3.9e-4, 1.4e-4};
+    v.soft_iron_std = {8.6e-4, 7.1e-4, 8.7e-4};
+    v.residual_rel = 0.0063;
+    v.predicted_heading_std = 0.0143;
+    v.vertical_from_reference = true;
+    return v;
+}
+std::string vehicleFile(const std::string& vehicle_lines) {
+    return "format: magheadd-calibration-1\ndevices:\n  03701234:\n    hard_iron: [0, 0, 0]\n"
+           "    hard_iron_std: [0, 0, 0]\n    accel_bias: [0, 0, 0]\n    gyro_bias: [0, 0, 0]\n"
+           "    vehicle:\n" +
+           vehicle_lines;
+}
+}  // namespace
+
+TEST_CASE("a vehicle calibration reads back exactly with its mounting", "[calibration-store]") {
+    const auto folder = freshFolder("vehicle");
+    const std::string path = (folder / "calibration.yaml").string();
+    CalibrationRecord record = sampleRecord(0x03701234, 0.0);
+    record.vehicle = sampleVehicle();
+    CalibrationRecord vehicle_only = sampleRecord(0x0370ABCD, 0.0);
+    vehicle_only.sensor_calibrated = false;
+    vehicle_only.vehicle = sampleVehicle();
+    REQUIRE(saveCalibration(path, record).empty());
+    REQUIRE(saveCalibration(path, vehicle_only).empty());
+    const auto back = findCalibration(path, 0x03701234);
+    REQUIRE(back.record);
+    REQUIRE(back.record->vehicle.valid);
+    CHECK(back.record->sensor_calibrated);
+    CHECK(back.record->vehicle.soft_iron_b == record.vehicle.soft_iron_b);
+    CHECK(back.record->vehicle.offset_b == record.vehicle.offset_b);
+    CHECK(back.record->vehicle.mounting == record.vehicle.mounting);
+    CHECK(back.record->vehicle.predicted_heading_std == Approx(0.0143).epsilon(1e-12));
+    CHECK(back.record->vehicle.vertical_from_reference);
+    // Without a sensor calibration the estimator is given the vehicle's alone.
+    const auto only = findCalibration(path, 0x0370ABCD);
+    REQUIRE(only.record);
+    CHECK_FALSE(only.record->sensor_calibrated);
+    const auto calibration = toEstimatorCalibration(*only.record);
+    CHECK_FALSE(calibration.valid);
+    CHECK(calibration.vehicle.valid);
+    // The mounting it was made with, and another one.
+    CHECK(checkVehicleMounting(*back.record, record.vehicle.mounting).empty());
+    const std::string changed = checkVehicleMounting(*back.record, Eigen::Matrix3d::Identity());
+    CHECK(changed.find("device 03701234") != std::string::npos);
+    CHECK(changed.find("the configuration's is [1, 0, 0, 0, 1, 0, 0, 0, 1]") != std::string::npos);
+    std::filesystem::remove_all(folder);
+}
+
+TEST_CASE("an implausible vehicle calibration is named and not used", "[calibration-store]") {
+    const auto folder = freshFolder("vehicle-bad");
+    const auto path = folder / "calibration.yaml";
+    const std::string good_rest =
+        "      offset: [0, 0, 0]\n      offset_std: [0, 0, 0]\n      soft_iron_std: [0, 0, 0]\n"
+        "      residual_rel: 0.01\n      predicted_heading_std_deg: 0.5\n";
+    struct Case {
+        std::string lines, problem;
+    };
+    for (const Case& c : {
+             Case{"      mounting: [1, 0, 0, 0, 1, 0, 0, 0, 2]\n      soft_iron: [1, 0, 0, 0, 1, 0, 0, 0, "
+                  "1]\n" +
+                      good_rest,
+                  "vehicle.mounting: not a rotation"},
+             Case{"      mounting: [1, 0, 0, 0, 1, 0, 0, 0, 1]\n      soft_iron: [9, 0, 0, 0, 1, 0, 0, 0, "
+                  "1]\n" +
+                      good_rest,
+                  "vehicle.soft_iron: not plausible"},
+             Case{"      mounting: [1, 0, 0, 0, 1, 0, 0, 0, 1]\n      soft_iron: [1, 0, 0]\n" + good_rest,
+                  "vehicle.soft_iron: expected 9 finite numbers"},
+             Case{
+                 "      mounting: [1, 0, 0, 0, 1, 0, 0, 0, 1]\n      soft_iron: [1, 0, 0, 0, 1, 0, 0, 0, 1]\n"
+                 "      offset: [0, 40, 0]\n      offset_std: [0, 0, 0]\n      soft_iron_std: [0, 0, 0]\n"
+                 "      residual_rel: 0.01\n      predicted_heading_std_deg: 0.5\n",
+                 "vehicle.offset: not plausible"},
+         }) {
+        writeText(path, vehicleFile(c.lines));
+        const auto lookup = findCalibration(path.string(), 0x03701234);
+        CHECK_FALSE(lookup.record);
+        CHECK(lookup.reason.find("device 03701234: " + c.problem) != std::string::npos);
+    }
+    writeText(path,
+              "format: magheadd-calibration-1\ndevices:\n  03701234:\n    hard_iron: [0, 0, 0]\n"
+              "    hard_iron_std: [0, 0, 0]\n    accel_bias: [0, 0, 0]\n    gyro_bias: [0, 0, 0]\n"
+              "    sensor_calibrated: false\n");
+    const auto empty = findCalibration(path.string(), 0x03701234);
+    CHECK_FALSE(empty.record);
+    CHECK(empty.reason.find("no vehicle calibration either") != std::string::npos);
+    std::filesystem::remove_all(folder);
+}
