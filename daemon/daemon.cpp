@@ -433,8 +433,14 @@ void Daemon::requestFileWork(FileWork work) {
 void Daemon::applyCalibrationLookup(std::uint64_t device_id, const settings::CalibrationLookup& lookup) {
     if (lookup.record) {
         pipeline_->applyCalibration(*lookup.record);
-        spdlog::info("calibration for device {} loaded from {}", settings::formatDeviceId(device_id),
-                     config_.calibration.file);
+        spdlog::info("calibration for device {} loaded from {}{}", settings::formatDeviceId(device_id),
+                     config_.calibration.file,
+                     lookup.record->vehicle.valid ? " (with a vehicle calibration)" : "");
+        // The estimator drops a vehicle calibration made under another mounting; say why.
+        if (const std::string stale =
+                settings::checkVehicleMounting(*lookup.record, config_.estimation.stage2.mounting);
+            !stale.empty())
+            spdlog::warn("{}", stale);
     } else if (pipeline_->calibrated()) {
         spdlog::warn("{}: keeping the calibration in use", lookup.reason);
     } else {
