@@ -159,6 +159,8 @@ void Estimator::startHeading(const HeadingReference& reference, const ImuSample&
     heading_.setCalibration(calibration_);
     heading_.setReference(reference);
     heading_.reset();
+    last_mag_used_us_ = sample.device_time_us;
+    last_mag_rejection_ = MagStatus::kNoSample;
     if (q_ns_magnetic != nullptr) {
         const Quat q_bs(params_.stage2.mounting);
         heading_.initialize((*q_ns_magnetic * q_bs.conjugate()).normalized(), sample.device_time_us);
@@ -310,6 +312,23 @@ EstimatorOutput Estimator::computeOutput(const ImuSample& sample) {
 
     if (phase_ == EstimatorPhase::kHeading) {
         out.mag_status = heading_.update(sample, at_rest);
+        switch (out.mag_status) {
+            case MagStatus::kUsed:
+            case MagStatus::kNotInitialized:
+                last_mag_used_us_ = sample.device_time_us;
+                last_mag_rejection_ = MagStatus::kNoSample;
+                break;
+            case MagStatus::kNoSample:
+                break;
+            default:
+                last_mag_rejection_ = out.mag_status;
+        }
+        out.gyro_only = static_cast<double>(sample.device_time_us - last_mag_used_us_) * 1e-6 >
+                        params_.mag_health.gyro_only_after_s;
+        if (out.gyro_only) {
+            out.gyro_only_since_us = last_mag_used_us_;
+            out.gyro_only_reason = last_mag_rejection_;
+        }
         if (heading_.initialized()) {
             out.valid = true;
             out.q_nb_true = heading_.attitudeTrue();

@@ -51,6 +51,13 @@ struct CalibrationUncertaintyParams {
     double uncalibrated_hard_iron_rel = 0.5;
 };
 
+/// When the heading is said to come from the gyro alone.
+struct MagHealthParams {
+    /// s without a magnetometer reading used (all rejected, or none came) after which the heading
+    /// is labelled gyro-only. Default 3
+    double gyro_only_after_s = 3.0;
+};
+
 struct EstimatorParams {
     StaticDetectorParams detector;
     HardIronFilterParams stage1;
@@ -60,6 +67,7 @@ struct EstimatorParams {
     bool calibrate_first = false;  ///< run the calibration procedure until done, then stage 2
     OnlineHardIronWiring online_hard_iron;
     CalibrationUncertaintyParams calibration_uncertainty;
+    MagHealthParams mag_health;
 };
 
 /// The estimator's phases. Every change goes through Estimator::enterPhase():
@@ -101,6 +109,13 @@ struct EstimatorOutput {
     double mag_norm_ratio = kNaN;   ///< |m - b| / F, NaN without a magnetometer reading in kHeading
     double mag_dip_error = kNaN;    ///< the field's dip in the filter's attitude minus I, rad
     double mag_nis = kNaN;          ///< NIS of the reading, NaN when not computed
+    /// In kHeading: no magnetometer reading used for more than mag_health.gyro_only_after_s, so
+    /// the heading comes from the gyro alone since gyro_only_since_us (the device time of the
+    /// last reading used, or of the filter's start), for gyro_only_reason: the last rejection's
+    /// reason, kNoSample when no reading came.
+    bool gyro_only = false;
+    std::int64_t gyro_only_since_us = 0;
+    MagStatus gyro_only_reason = MagStatus::kNoSample;
     // Calibration progress (meaningful in kCalibrating and after it).
     CalibrationStep calibration_step = CalibrationStep::kHoldStill;
     CalibrationFailure calibration_failure = CalibrationFailure::kNone;
@@ -193,6 +208,9 @@ private:
     bool vehicle_applied_ = false;
     Mat3 vehicle_soft_iron_s_ = Mat3::Identity();
     Vec3 vehicle_offset_s_ = Vec3::Zero();
+    // The magnetometer's health in kHeading.
+    std::int64_t last_mag_used_us_ = 0;
+    MagStatus last_mag_rejection_ = MagStatus::kNoSample;
     // Online hard iron.
     OnlineHardIron online_hard_iron_;
     int online_hard_iron_applied_ = 0;

@@ -6,10 +6,13 @@
 #include <functional>
 #include <numbers>
 #include <random>
+#include <vector>
 
 #include "common/angles.hpp"
 #include "common/rotation.hpp"
+#include "estimation/estimator.hpp"
 #include "estimation/vehicle_calibration.hpp"
+#include "sim/simulator.hpp"
 
 using namespace maghead;
 using namespace maghead::estimation;
@@ -26,9 +29,9 @@ struct SyntheticCar {
     Mat3 soft_iron = Mat3::Identity();  // body frame
     Vec3 hard_iron = Vec3::Zero();      // body frame
     Vec3 sensor_hard_iron = Vec3::Zero();
-    double noise = 0.0025;       // mag units per axis (0.2 % of the field)
+    double noise = 0.0025;        // mag units per axis (0.2 % of the field)
     double roll_per_rate = 0.03;  // rad of roll per rad/s of turning (a car rolls out of a turn)
-    double tilt = 0.0;           // rad of constant roll
+    double tilt = 0.0;            // rad of constant roll
     /// A field not fixed to the car, while disturbed(t).
     std::function<bool(double)> disturbed = [](double) { return false; };
     Vec3 disturbance_n = Vec3(0.3, -0.2, 0.1);
@@ -227,4 +230,94 @@ TEST_CASE("vehicle calibration keeps sectors balanced between left and right tur
     CHECK(calibration.progress().step == VehicleCalibrationStep::kCollecting);
     for (const int samples : calibration.progress().sector_samples) CHECK(samples == 45);
     CHECK(calibration.progress().coverage == Approx(0.5));
+}
+
+namespace {
+
+/// Stage 2 on a simulated car-park drive with the car's iron, after the sensor's own calibration
+/// (its true values: stage 1 is tested elsewhere), with or without the vehicle calibration.
+struct CarRun {
+    double rmse_deg = 0.0, max_deg = 0.0;
+    double gyro_only_fraction = 0.0;  ///< of the undisturbed samples after the circles
+    bool reason_norm = true;          ///< every gyro-only sample names the norm gate
+    bool since_constant = true;       ///< and the same start
+};
+
+CarRun runCar(std::uint64_t seed, bool with_vehicle) {
+    sim::SimParams params;
+    params.scenario = sim::Scenario::car_park;
+    params.seed = seed;
+    params.car_iron.enabled = true;
+    sim::Simulator simulator(params);
+    sim::Frame frame;
+    std::vector<sim::Frame> frames;
+    while (simulator.next(frame)) frames.push_back(frame);
+    Calibration sensor;
+    sensor.valid = true;
+    sensor.hard_iron = frames[0].imu[0].hard_iron;
+    sensor.hard_iron_std = Vec3::Constant(0.001);
+    sensor.gyr_bias = frames[0].imu[0].gyro_bias;
+    sensor.acc_bias = frames[0].imu[0].accel_bias;
+    sensor.field_intensity = simulator.earthField_nT().intensity / params.mag_unit_nT;
+    sensor.field_inclination = simulator.earthField_nT().inclination_rad;
+    EstimatorParams estimator_params;
+    estimator_params.reference.declination = simulator.earthField_nT().declination_rad;
+    Calibration applied = sensor;
+    if (with_vehicle) {
+        VehicleCalibration calibration;
+        calibration.start(sensor, estimator_params.stage2.mounting,
+                          {sensor.field_intensity, sensor.field_inclination});
+        for (const sim::Frame& f : frames) {
+            calibration.update(f.imu[0].sample);
+            if (calibration.progress().step != VehicleCalibrationStep::kCollecting) break;
+        }
+        REQUIRE(calibration.progress().step == VehicleCalibrationStep::kDone);
+        applied = calibration.result();
+    }
+    Estimator estimator(estimator_params);
+    estimator.setCalibration(applied);
+    CHECK(estimator.vehicleCorrectionApplied() == with_vehicle);
+    double route_from_s = 0.0;
+    for (const auto& phase : simulator.phases())
+        if (phase.name == "stop after circles") route_from_s = phase.end_s;
+    CarRun run;
+    double sum = 0.0;
+    long n = 0, gyro_only = 0;
+    std::int64_t first_since = -1;
+    for (const sim::Frame& f : frames) {
+        const EstimatorOutput& out = estimator.update(f.imu[0].sample);
+        if (f.truth.t_s < route_from_s || f.truth.disturbed || !out.valid) continue;
+        const double e = radToDeg(wrapRadPi(out.heading_true - f.truth.heading_rad));
+        sum += e * e;
+        run.max_deg = std::max(run.max_deg, std::abs(e));
+        ++n;
+        if (!out.gyro_only) continue;
+        ++gyro_only;
+        run.reason_norm = run.reason_norm && out.gyro_only_reason == MagStatus::kRejectedNorm;
+        if (first_since < 0) first_since = out.gyro_only_since_us;
+        run.since_constant = run.since_constant && out.gyro_only_since_us == first_since;
+    }
+    run.rmse_deg = std::sqrt(sum / static_cast<double>(n));
+    run.gyro_only_fraction = static_cast<double>(gyro_only) / static_cast<double>(n);
+    return run;
+}
+
+}  // namespace
+
+TEST_CASE(
+    "stage 2 with the vehicle calibration on a car-park drive; without it the heading is labelled gyro-only",
+    "[vehicle_calibration][sim]") {
+    // Seed 1: the car whose iron the sensor calibration alone leaves entirely to the gyro.
+    const CarRun sensor_only = runCar(1, false);
+    INFO("sensor calibration only: " << sensor_only.rmse_deg << " deg RMSE, gyro-only "
+                                     << sensor_only.gyro_only_fraction);
+    CHECK(sensor_only.gyro_only_fraction > 0.99);
+    CHECK(sensor_only.reason_norm);
+    CHECK(sensor_only.since_constant);
+    const CarRun vehicle = runCar(1, true);
+    INFO("with the vehicle calibration: " << vehicle.rmse_deg << " / " << vehicle.max_deg
+                                          << " deg, gyro-only " << vehicle.gyro_only_fraction);
+    CHECK(vehicle.rmse_deg <= 1.0);
+    CHECK(vehicle.max_deg <= 3.0);
+    CHECK(vehicle.gyro_only_fraction < 0.01);
 }
