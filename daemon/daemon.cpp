@@ -360,6 +360,9 @@ void Daemon::estimatorThread() {
             counters_.calibrated.store(heading_report.calibrated, std::memory_order_relaxed);
             counters_.calibration_heading_std_deg.store(step.calibration_heading_std_deg,
                                                         std::memory_order_relaxed);
+            counters_.gyro_only_since_us.store(heading_report.gyro_only_since_us, std::memory_order_relaxed);
+            counters_.gyro_only_reason.store(heading_report.gyro_only_reason, std::memory_order_relaxed);
+            counters_.gyro_only.store(heading_report.gyro_only, std::memory_order_relaxed);
         }
         if (step.heading && sample_index % config_.estimator.heading_decimation == 0) {
             toMessage(heading_report, heading_msg);
@@ -518,6 +521,21 @@ void Daemon::publishStatus() {
     status.latency_max_us = counters_.latency_max_us.load();
     status.calibrated = counters_.calibrated.load();
     status.calibration_heading_std_deg = counters_.calibration_heading_std_deg.load();
+    status.gyro_only = counters_.gyro_only.load();
+    status.gyro_only_since_us = status.gyro_only ? counters_.gyro_only_since_us.load() : 0;
+    const estimation::MagStatus gyro_only_reason = counters_.gyro_only_reason.load();
+    status.gyro_only_reason = toLcm(gyro_only_reason);
+    // Said once per episode, here on the status thread rather than per sample.
+    if (status.gyro_only != logged_gyro_only_) {
+        logged_gyro_only_ = status.gyro_only;
+        if (status.gyro_only)
+            spdlog::warn(
+                "magnetometer unusable since device time {:.1f} s ({}): the heading is from the gyro alone",
+                static_cast<double>(status.gyro_only_since_us) * 1e-6,
+                estimation::toString(gyro_only_reason));
+        else
+            spdlog::info("magnetometer in use again");
+    }
     LcmPublisher publisher(lcm_, config_.lcm.channel_prefix);
     publisher.countFailuresIn(counters_.publish_failures);
     publisher.publish(publisher.channel("STATUS"), status);

@@ -151,6 +151,7 @@ private:
     std::vector<std::thread> threads_;
     long long last_status_ns_ = 0;
     std::int64_t last_status_samples_ = 0;
+    bool logged_gyro_only_ = false;  // the gyro-only episode publishStatus last logged
 };
 
 }  // namespace maghead::daemon

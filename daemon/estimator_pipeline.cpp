@@ -193,6 +193,9 @@ EstimatorPipeline::Step EstimatorPipeline::process(const QueuedSample& sample, H
     heading.mag_norm_ratio = out.mag_norm_ratio;
     heading.mag_dip_error_deg = radToDeg(out.mag_dip_error);
     heading.mag_nis = out.mag_nis;
+    heading.gyro_only = out.gyro_only;
+    heading.gyro_only_since_us = out.gyro_only_since_us;
+    heading.gyro_only_reason = out.gyro_only_reason;
     step.heading = true;
     return step;
 }

@@ -35,6 +35,9 @@ struct HeadingReport {
     estimation::EstimatorPhase phase = estimation::EstimatorPhase::kLearningReference;
     estimation::MagStatus mag_status = estimation::MagStatus::kNoSample;
     double mag_norm_ratio = 0.0, mag_dip_error_deg = 0.0, mag_nis = 0.0;
+    bool gyro_only = false;  ///< estimation::EstimatorOutput::gyro_only, since and why
+    std::int64_t gyro_only_since_us = 0;
+    estimation::MagStatus gyro_only_reason = estimation::MagStatus::kNoSample;
 };
 
 /// The calibration procedure's progress, as published while it runs and when it ends.

@@ -88,6 +88,9 @@ void toMessage(const HeadingReport& report, maghead::heading_t& msg) {
     msg.mag_norm_ratio = report.mag_norm_ratio;
     msg.mag_dip_error_deg = report.mag_dip_error_deg;
     msg.mag_nis = report.mag_nis;
+    msg.gyro_only = report.gyro_only;
+    msg.gyro_only_since_us = report.gyro_only_since_us;
+    msg.gyro_only_reason = toLcm(report.gyro_only_reason);
 }
 
 void toMessage(const CalibrationReport& report, maghead::calibration_t& msg) {

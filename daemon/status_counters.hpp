@@ -3,6 +3,8 @@
 #include <atomic>
 #include <cstdint>
 
+#include "estimation/heading_filter.hpp"
+
 namespace maghead::daemon {
 
 /// Totals the threads update and the status publisher reads. Relaxed atomics: each is a counter
@@ -28,6 +30,10 @@ struct StatusCounters {
     // The calibration in use, as the estimator saw it on its last sample.
     std::atomic<bool> calibrated{false};
     std::atomic<double> calibration_heading_std_deg{0.0};
+    // The magnetometer's health on the last estimate (heading_t.gyro_only and its since and why).
+    std::atomic<bool> gyro_only{false};
+    std::atomic<std::int64_t> gyro_only_since_us{0};
+    std::atomic<estimation::MagStatus> gyro_only_reason{estimation::MagStatus::kNoSample};
 };
 
 }  // namespace maghead::daemon

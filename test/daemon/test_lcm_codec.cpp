@@ -151,3 +151,52 @@ TEST_CASE("the pipeline reports a calibration run and then a calibrated heading,
     CHECK(headings_after > 0);
     CHECK(calibrated_after == headings_after);
 }
+
+TEST_CASE("a magnetometer the car's iron puts out of the gate: heading_t says gyro-only since when and why",
+          "[daemon][codec][pipeline]") {
+    maghead::sim::SimParams sim_params;
+    sim_params.scenario = maghead::sim::Scenario::car_park;
+    sim_params.car_iron.enabled = true;  // seed 1: no reading of the drive passes the norm gate
+    maghead::sim::Simulator sim(sim_params);
+    maghead::settings::Config config;
+    config.geomagnetic.latitude_deg = sim_params.latitude_deg;
+    config.geomagnetic.longitude_deg = sim_params.longitude_deg;
+    EstimatorPipeline pipeline(config);
+    maghead::sim::Frame frame;
+    REQUIRE(sim.next(frame));
+    // The sensor's own calibration, as the bench gave it (its true values): not the car's iron.
+    maghead::settings::CalibrationRecord record;
+    record.hard_iron = frame.imu[0].hard_iron;
+    record.gyro_bias = frame.imu[0].gyro_bias;
+    record.accel_bias = frame.imu[0].accel_bias;
+    record.field_intensity = sim.earthField_nT().intensity / sim_params.mag_unit_nT;
+    record.field_inclination_deg = maghead::radToDeg(sim.earthField_nT().inclination_rad);
+    pipeline.applyCalibration(record);
+
+    HeadingReport heading;
+    CalibrationReport calibration;
+    long headings = 0, gyro_only = 0;
+    std::int64_t first_heading_us = -1;
+    do {
+        QueuedSample sample;
+        sample.imu = frame.imu[0].sample;
+        if (!pipeline.process(sample, heading, calibration).heading) continue;
+        if (first_heading_us < 0) first_heading_us = heading.device_time_us;
+        ++headings;
+        maghead::heading_t msg{};
+        maghead::daemon::toMessage(heading, msg);
+        REQUIRE(msg.gyro_only == heading.gyro_only);
+        const bool settled = heading.device_time_us - first_heading_us > 4'000'000;
+        if (!heading.gyro_only) {
+            REQUIRE_FALSE(settled);  // only while the first seconds are not yet without a reading
+            continue;
+        }
+        ++gyro_only;
+        // The field's norm or dip is off the reference: the gates, not a missing reading.
+        REQUIRE((msg.gyro_only_reason == maghead::heading_t::MAG_REJECTED_NORM ||
+                 msg.gyro_only_reason == maghead::heading_t::MAG_REJECTED_DIP));
+        REQUIRE(msg.gyro_only_since_us == first_heading_us);
+    } while (sim.next(frame));
+    CHECK(headings > 50000);
+    CHECK(gyro_only > headings - 500);
+}

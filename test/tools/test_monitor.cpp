@@ -436,3 +436,34 @@ TEST_CASE("monitor refuses a bad truth file or option with one clear line and ex
         CHECK(monitor.err().find(c.expected_error) != std::string::npos);
     }
 }
+
+TEST_CASE("monitor shows a gyro-only heading in its table and since when and why in its summary",
+          "[tools][monitor]") {
+    ChildProcess monitor({kMonitor, "--lcm-url", kUrl, "--channel-prefix", "CAR3_", "--interval-ms", "20"});
+    REQUIRE(monitor.waitForOutput("listening on CAR3_HEADING", 5s));
+    lcm::LCM lcm(kUrl);
+    maghead::heading_t heading{};
+    heading.device_time_us = 40'000'000;
+    heading.calibrated = true;
+    heading.stage = maghead::heading_t::STAGE_HEADING;
+    heading.mag_status = maghead::heading_t::MAG_REJECTED_NORM;
+    heading.gyro_only = true;
+    heading.gyro_only_since_us = 31'500'000;
+    heading.gyro_only_reason = maghead::heading_t::MAG_REJECTED_NORM;
+    maghead::status_t status = makeStatus(4242);
+    status.gyro_only = true;
+    status.gyro_only_since_us = 31'500'000;
+    status.gyro_only_reason = maghead::heading_t::MAG_REJECTED_NORM;
+    bool seen = false;
+    for (int attempt = 0; attempt < 100 && !seen; ++attempt) {
+        REQUIRE(lcm.publish("CAR3_STATUS", &status) == 0);
+        REQUIRE(lcm.publish("CAR3_HEADING", &heading) == 0);
+        seen = monitor.waitForOutput("yes  heading     GYRO ONLY       |    99.5", 50ms);
+    }
+    INFO(monitor.transcript());
+    REQUIRE(seen);
+    monitor.sendSignal(SIGTERM);
+    REQUIRE(monitor.waitExit(5s).has_value());
+    CHECK(monitor.out().find("magnetometer       UNUSABLE since device time 31.500 s (rejected: norm): the "
+                             "heading is from the gyro alone") != std::string::npos);
+}

@@ -175,7 +175,7 @@ public:
         std::printf(" %9.2f %9.2f %6s %6s  %-11s %-15s |", h.roll_deg, h.pitch_deg,
                     h.is_static ? "yes" : "no", h.calibrated ? "yes" : "NO",
                     std::string(stageWords(h.stage)).c_str(),
-                    std::string(magStatusWords(h.mag_status)).c_str());
+                    h.gyro_only ? "GYRO ONLY" : std::string(magStatusWords(h.mag_status)).c_str());
         if (status_) {
             const status_t& s = *status_;
             std::printf(" %7.1f %9" PRId64 " %7" PRId64 " %6" PRId64 " %7" PRId64 " %6" PRId64 " %8.0f\n",
@@ -274,6 +274,14 @@ private:
             std::printf("  calibration        %s, its part of the heading std %.1f deg\n",
                         s.calibrated ? "in use" : "NONE: the heading may be far off",
                         s.calibration_heading_std_deg);
+            if (s.gyro_only)
+                std::printf(
+                    "  magnetometer       UNUSABLE since device time %.3f s (%s): the heading is from the "
+                    "gyro alone\n",
+                    static_cast<double>(s.gyro_only_since_us) * 1e-6,
+                    std::string(magStatusWords(s.gyro_only_reason)).c_str());
+            else
+                std::printf("  magnetometer       in use\n");
         }
         if (malformed_ > 0) std::printf("  malformed          %" PRId64 " messages (dropped)\n", malformed_);
     }
@@ -322,6 +330,11 @@ private:
             add("reconnects", count(s.reconnects));
             add("calibrated", s.calibrated ? "true" : "false");
             add("calibration_heading_std_deg", jsonNumber(s.calibration_heading_std_deg));
+            add("gyro_only", s.gyro_only ? "true" : "false");
+            add("gyro_only_since_s",
+                s.gyro_only ? jsonNumber(static_cast<double>(s.gyro_only_since_us) * 1e-6) : "null");
+            add("gyro_only_reason",
+                s.gyro_only ? jsonString(std::string(magStatusWords(s.gyro_only_reason))) : "null");
             add("latency_p50_us", jsonNumber(s.latency_p50_us));
             add("latency_p99_us", jsonNumber(s.latency_p99_us));
             add("latency_max_us", jsonNumber(s.latency_max_us));
