@@ -266,3 +266,36 @@ TEST_CASE(
         CHECK(run.err.find(words) != std::string::npos);
     }
 }
+
+TEST_CASE(
+    "the car's iron with only the sensor's calibration: magheadd says once that the heading is gyro-only",
+    "[magheadd][replay]") {
+    const TestDirectory directory("gyro-only");
+    const std::string capture = directory.path + "/car.bin";
+    const auto sim = runToEnd(binPath("maghead-sim"), {"--scenario", "car-park", "--car-iron", "--seed", "1",
+                                                       "--fast", "--out", capture});
+    REQUIRE(sim.exit_code == 0);
+    const std::string calibration_file = directory.path + "/calibration.yaml";
+    maghead::settings::CalibrationRecord record;
+    record.device_id = 0x037003F8;  // maghead-sim's
+    record.hard_iron = {0.36, -0.28, 0.52};
+    record.field_intensity = 1.11;
+    record.field_inclination_deg = 63.6;
+    // A vehicle calibration made with the MTi upside down: not this car's mounting.
+    record.vehicle.valid = true;
+    record.vehicle.mounting = Eigen::Vector3d(1.0, 1.0, 1.0).asDiagonal();
+    REQUIRE(maghead::settings::saveCalibration(calibration_file, record).empty());
+    const std::string config =
+        writeConfig(directory.path, "calibration:\n  file: " + calibration_file + "\n");
+    const auto run = runToEnd(binPath("magheadd"), {"-c", config, "--device", "file:" + capture, "--fast",
+                                                    "--device-id", "037003F8", "--lcm-url", kLcmUrl});
+    INFO(run.err);
+    CHECK(run.exit_code == 0);
+    CHECK_THAT(run.err, Catch::Contains("was made with mounting [1, 0, 0, 0, 1, 0, 0, 0, 1]") &&
+                            Catch::Contains("no longer applies"));
+    const std::string said = "magnetometer unusable since device time";
+    const auto first = run.err.find(said);
+    REQUIRE(first != std::string::npos);
+    CHECK(run.err.find(said, first + 1) == std::string::npos);
+    CHECK_THAT(run.err, Catch::Contains("the heading is from the gyro alone"));
+}
