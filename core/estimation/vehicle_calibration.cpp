@@ -307,6 +307,9 @@ bool VehicleCalibration::solve() {
     const double vertical_offset_var =
         vertical_sigma * vertical_sigma * vertical_normal.ldlt().solve(Vec3::UnitZ()).z();
 
+    result_ = stage1_;  // the sensor's calibration, its vehicle part cleared by start()
+    result_.field_intensity = reference_known ? reference_.intensity : stage1_.field_intensity;
+    result_.field_inclination = reference_known ? reference_.inclination : stage1_.field_inclination;
     VehicleCorrection& correction = result_.vehicle;
     correction.valid = true;
     correction.mounting = mounting_;
@@ -341,14 +344,6 @@ bool VehicleCalibration::solve() {
     }
     quality_.predicted_heading_std = std::sqrt(heading_var + std::pow(sigma / horizontal, 2));
     correction.predicted_heading_std = quality_.predicted_heading_std;
-
-    result_.hard_iron = stage1_.hard_iron;
-    result_.hard_iron_std = stage1_.hard_iron_std;
-    result_.gyr_bias = stage1_.gyr_bias;
-    result_.acc_bias = stage1_.acc_bias;
-    result_.valid = stage1_.valid;
-    result_.field_intensity = reference_known ? reference_.intensity : stage1_.field_intensity;
-    result_.field_inclination = reference_known ? reference_.inclination : stage1_.field_inclination;
 
     // 5. Bounds: what no car's iron does.
     const Vec2 scales = Eigen::SelfAdjointEigenSolver<Mat2>(level_soft_iron).eigenvalues();

@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
+#include <functional>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -100,6 +101,35 @@ HeadingError broadError(const std::string& input, const std::string& output) {
     }
     e.rmse = std::sqrt(sum / static_cast<double>(std::max(1L, e.samples)));
     return e;
+}
+
+/// A simulated recording written as interchange CSV in device units: the true heading of each row
+/// and whether `scored` says to score it.
+struct SimRecording {
+    std::vector<double> heading_deg;
+    std::vector<char> scored;
+};
+
+SimRecording writeSimCsv(
+    const maghead::sim::SimParams& params, const std::string& csv,
+    const std::function<bool(const maghead::sim::Simulator&, const maghead::sim::Truth&)>& scored) {
+    maghead::sim::Simulator simulator(params);
+    SimRecording recording;
+    std::ofstream out(csv);
+    out << "# simulated MTi-G710, core/sim seed " << params.seed << ", mag in device units\n";
+    out << "t_s,gyr_x,gyr_y,gyr_z,acc_x,acc_y,acc_z,mag_x,mag_y,mag_z\n";
+    maghead::sim::Frame frame;
+    char line[400];
+    while (simulator.next(frame)) {
+        const auto& s = frame.imu[0].sample;
+        std::snprintf(line, sizeof line, "%.6f,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g\n",
+                      static_cast<double>(s.device_time_us) * 1e-6, s.gyr.x(), s.gyr.y(), s.gyr.z(),
+                      s.acc.x(), s.acc.y(), s.acc.z(), s.mag.x(), s.mag.y(), s.mag.z());
+        out << line;
+        recording.heading_deg.push_back(maghead::radToDeg(frame.truth.heading_rad));
+        recording.scored.push_back(scored(simulator, frame.truth));
+    }
+    return recording;
 }
 
 }  // namespace
@@ -223,27 +253,15 @@ TEST_CASE("maghead-offline --calibrate on a simulated session and drive, then --
     params.vehicle.with_calibration = true;
     maghead::sim::Simulator simulator(params);
     const std::string csv = kTmp + "sim_drive.csv";
-    std::vector<double> truth_heading_deg;
-    std::vector<char> scored;
-    {
-        std::ofstream out(csv);
-        out << "# simulated MTi-G710, core/sim seed 1, mag in device units\n";
-        out << "t_s,gyr_x,gyr_y,gyr_z,acc_x,acc_y,acc_z,mag_x,mag_y,mag_z\n";
-        maghead::sim::Frame frame;
-        char line[400];
-        while (simulator.next(frame)) {
-            const auto& s = frame.imu[0].sample;
-            std::snprintf(line, sizeof line, "%.6f,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g\n",
-                          static_cast<double>(s.device_time_us) * 1e-6, s.gyr.x(), s.gyr.y(), s.gyr.z(),
-                          s.acc.x(), s.acc.y(), s.acc.z(), s.mag.x(), s.mag.y(), s.mag.z());
-            out << line;
-            truth_heading_deg.push_back(maghead::radToDeg(frame.truth.heading_rad));
-            const auto kind = simulator.phases()[static_cast<std::size_t>(frame.truth.phase)].kind;
-            scored.push_back(
-                (kind == maghead::sim::PhaseKind::drive || kind == maghead::sim::PhaseKind::stop) &&
-                !frame.truth.disturbed);
-        }
-    }
+    // The drive (stops included), not the calibration holds, and not where power lines pass.
+    const SimRecording recording =
+        writeSimCsv(params, csv, [](const maghead::sim::Simulator& sim, const maghead::sim::Truth& truth) {
+            const auto kind = sim.phases()[static_cast<std::size_t>(truth.phase)].kind;
+            return (kind == maghead::sim::PhaseKind::drive || kind == maghead::sim::PhaseKind::stop) &&
+                   !truth.disturbed;
+        });
+    const std::vector<double>& truth_heading_deg = recording.heading_deg;
+    const std::vector<char>& scored = recording.scored;
     const std::string declination =
         " --declination-deg " + std::to_string(maghead::radToDeg(simulator.earthField_nT().declination_rad));
     const std::string calibration = kTmp + "sim_calibration.yaml";
@@ -297,35 +315,6 @@ TEST_CASE("maghead-offline --calibrate on a simulated session and drive, then --
 
 namespace {
 
-/// A simulated recording as interchange CSV in device units, with its truth and phases.
-struct SimRecording {
-    std::vector<double> heading_deg;
-    std::vector<char> after_circles;  ///< past the stop after the circles, undisturbed
-};
-
-SimRecording writeSimCsv(const maghead::sim::SimParams& params, const std::string& csv) {
-    maghead::sim::Simulator simulator(params);
-    SimRecording recording;
-    double route_from_s = 0.0;
-    for (const auto& phase : simulator.phases())
-        if (phase.name == "stop after circles") route_from_s = phase.end_s;
-    std::ofstream out(csv);
-    out << "# simulated MTi-G710, core/sim seed " << params.seed << ", mag in device units\n";
-    out << "t_s,gyr_x,gyr_y,gyr_z,acc_x,acc_y,acc_z,mag_x,mag_y,mag_z\n";
-    maghead::sim::Frame frame;
-    char line[400];
-    while (simulator.next(frame)) {
-        const auto& s = frame.imu[0].sample;
-        std::snprintf(line, sizeof line, "%.6f,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g\n",
-                      static_cast<double>(s.device_time_us) * 1e-6, s.gyr.x(), s.gyr.y(), s.gyr.z(),
-                      s.acc.x(), s.acc.y(), s.acc.z(), s.mag.x(), s.mag.y(), s.mag.z());
-        out << line;
-        recording.heading_deg.push_back(maghead::radToDeg(frame.truth.heading_rad));
-        recording.after_circles.push_back(frame.truth.t_s >= route_from_s && !frame.truth.disturbed);
-    }
-    return recording;
-}
-
 struct CarScore {
     double rmse = 0.0, max = 0.0, mag_used = 0.0;
 };
@@ -339,7 +328,7 @@ CarScore scoreAfterCircles(const std::string& path, const SimRecording& truth) {
     long n = 0, mag = 0, used = 0;
     for (std::size_t i = 0; std::getline(file, line); ++i) {
         REQUIRE(i < truth.heading_deg.size());
-        if (!truth.after_circles[i]) continue;
+        if (!truth.scored[i]) continue;
         const std::string status = line.substr(line.rfind(',') + 1);
         if (status != "no_sample") {
             ++mag;
@@ -369,11 +358,18 @@ TEST_CASE("maghead-offline --calibrate-vehicle on a simulated car-park drive wit
     maghead::sim::SimParams bench;
     bench.seed = 3;
     bench.scenario = maghead::sim::Scenario::calibration;  // on the bench: off the car
-    writeSimCsv(bench, kTmp + "car_bench.csv");
+    writeSimCsv(bench, kTmp + "car_bench.csv", [](const auto&, const auto&) { return false; });
     maghead::sim::SimParams car = bench;
     car.scenario = maghead::sim::Scenario::car_park;
     car.car_iron.enabled = true;
-    const SimRecording truth = writeSimCsv(car, kTmp + "car_drive.csv");
+    // Scored: the route after the circles and the stop that follows them, away from power lines.
+    const SimRecording truth = writeSimCsv(
+        car, kTmp + "car_drive.csv", [](const maghead::sim::Simulator& sim, const maghead::sim::Truth& t) {
+            double route_from_s = 0.0;
+            for (const auto& phase : sim.phases())
+                if (phase.name == "stop after circles") route_from_s = phase.end_s;
+            return t.t_s >= route_from_s && !t.disturbed;
+        });
     const std::string declination =
         " --mag-unit au --declination-deg " +
         std::to_string(maghead::radToDeg(maghead::sim::Simulator(car).earthField_nT().declination_rad));

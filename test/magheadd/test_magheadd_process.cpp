@@ -34,6 +34,17 @@ std::string writeConfig(const std::string& folder, const std::string& text) {
     return path;
 }
 
+// The calibration of maghead-sim's device (its id, its default hard iron, the field at its default
+// place), as the bench procedure finds it.
+maghead::settings::CalibrationRecord simulatedSensorRecord() {
+    maghead::settings::CalibrationRecord record;
+    record.device_id = 0x037003F8;
+    record.hard_iron = {0.36, -0.28, 0.52};
+    record.field_intensity = 1.11;
+    record.field_inclination_deg = 63.6;
+    return record;
+}
+
 // A pseudo-terminal whose slave side stands for a device; we hold the master.
 struct Pty {
     Pty() {
@@ -159,11 +170,7 @@ TEST_CASE("a file: capture names no device: --device-id finds its calibration re
                                                        "--fast", "--out", capture});
     REQUIRE(sim.exit_code == 0);
     const std::string calibration_file = directory.path + "/calibration.yaml";
-    maghead::settings::CalibrationRecord record;
-    record.device_id = 0x037003F8;  // maghead-sim's
-    record.hard_iron = {0.36, -0.28, 0.52};
-    record.field_intensity = 1.11;
-    record.field_inclination_deg = 63.6;
+    maghead::settings::CalibrationRecord record = simulatedSensorRecord();
     REQUIRE(maghead::settings::saveCalibration(calibration_file, record).empty());
     const std::string config =
         writeConfig(directory.path, "calibration:\n  file: " + calibration_file + "\n");
@@ -276,11 +283,7 @@ TEST_CASE(
                                                        "--fast", "--out", capture});
     REQUIRE(sim.exit_code == 0);
     const std::string calibration_file = directory.path + "/calibration.yaml";
-    maghead::settings::CalibrationRecord record;
-    record.device_id = 0x037003F8;  // maghead-sim's
-    record.hard_iron = {0.36, -0.28, 0.52};
-    record.field_intensity = 1.11;
-    record.field_inclination_deg = 63.6;
+    maghead::settings::CalibrationRecord record = simulatedSensorRecord();
     // A vehicle calibration made with the MTi upside down: not this car's mounting.
     record.vehicle.valid = true;
     record.vehicle.mounting = Eigen::Vector3d(1.0, 1.0, 1.0).asDiagonal();
