@@ -28,6 +28,7 @@ namespace {
 
 constexpr long long kNsPerSecond = 1'000'000'000LL;
 constexpr const char* kThreeAxisProcedure = "three-axis";
+constexpr const char* kVehicleProcedure = "vehicle";
 
 // A command's argument as it may appear in a log line or a reply: printable ASCII, at most 80
 // characters, the rest elided.
@@ -294,11 +295,16 @@ void Daemon::estimatorThread() {
         while (has_commands_.load(std::memory_order_acquire) && takeCommand(command)) {
             switch (command.command) {
                 case maghead::command_t::CMD_START_CALIBRATION:
+                    if (command.argument == kVehicleProcedure) {
+                        spdlog::info("calibration started ({})", kVehicleProcedure);
+                        pipeline_->startVehicleCalibration();
+                        break;
+                    }
                     if (!command.argument.empty() && command.argument != kThreeAxisProcedure) {
                         refuse(device_id, command,
                                "CMD_START_CALIBRATION refused: unknown procedure '" +
                                    printable(command.argument) + "' (magheadd has \"" + kThreeAxisProcedure +
-                                   "\")");
+                                   "\" and \"" + kVehicleProcedure + "\")");
                         break;
                     }
                     spdlog::info("calibration started ({})", kThreeAxisProcedure);

@@ -83,7 +83,74 @@ void EstimatorPipeline::applyCalibration(const CalibrationRecord& record) {
     estimator_.setCalibration(settings::toEstimatorCalibration(record));
 }
 
+void EstimatorPipeline::startVehicleCalibration() {
+    const estimation::Calibration& sensor = estimator_.storedCalibration();
+    estimation::VehicleReference reference;
+    reference.intensity =
+        params_.reference.intensity > 0.0 ? params_.reference.intensity : sensor.field_intensity;
+    reference.inclination = std::isfinite(params_.reference.inclination) ? params_.reference.inclination
+                                                                         : sensor.field_inclination;
+    vehicle_calibration_.start(sensor, params_.stage2.mounting, reference);
+    last_reported_sectors_ = -1;
+    last_report_us_ = 0;
+}
+
+bool EstimatorPipeline::updateVehicleCalibration(const QueuedSample& sample, CalibrationReport& report,
+                                                 bool& succeeded) {
+    using estimation::VehicleCalibrationStep;
+    if (vehicle_calibration_.progress().step != VehicleCalibrationStep::kCollecting) return false;
+    vehicle_calibration_.update(sample.imu);
+    const estimation::VehicleCalibrationProgress& progress = vehicle_calibration_.progress();
+    const bool finished = progress.step != VehicleCalibrationStep::kCollecting;
+    const bool changed = finished || progress.sectors_covered != last_reported_sectors_;
+    if (!changed && sample.imu.device_time_us - last_report_us_ < kCalibrationReportPeriodUs) return false;
+    last_report_us_ = sample.imu.device_time_us;
+    report.utime = sample.host_utime;
+    report.device_id = device_id_;
+    report.procedure = Procedure::kVehicle;
+    report.vehicle = progress;
+    // At the rate of turning so far (the samples kept are store_step_rad apart).
+    const double turned = progress.samples * vehicle_calibration_.params().store_step_rad;
+    report.vehicle_remaining_s = turned > 0.0 ? progress.remaining_turn_rad * progress.elapsed_s / turned
+                                              : std::numeric_limits<double>::quiet_NaN();
+    report.residual_rel = vehicle_calibration_.quality().residual_rel;
+    report.predicted_heading_std_deg = radToDeg(vehicle_calibration_.quality().predicted_heading_std);
+    const estimation::Calibration& result = vehicle_calibration_.result();
+    report.hard_iron = result.hard_iron;
+    report.hard_iron_std = result.hard_iron_std;
+    char text[256];
+    if (progress.step == VehicleCalibrationStep::kDone) {
+        report.step = estimation::CalibrationStep::kDone;
+        estimator_.setCalibration(result);
+        result_ = settings::toRecord(result, device_id_, settings::isoUtc(sample.host_utime));
+        succeeded = true;
+        std::snprintf(
+            text, sizeof text,
+            "vehicle calibration done: residual %.2f %% of the field, predicted heading error %.2f deg",
+            100.0 * report.residual_rel, report.predicted_heading_std_deg);
+    } else if (progress.step == VehicleCalibrationStep::kFailed) {
+        report.step = estimation::CalibrationStep::kFailed;
+        std::snprintf(text, sizeof text, "vehicle calibration failed: %s (%s)",
+                      estimation::toString(progress.failure), vehicle_calibration_.failureDetail());
+    } else {
+        report.step = estimation::CalibrationStep::kTurn;
+        if (std::isfinite(report.vehicle_remaining_s))
+            std::snprintf(text, sizeof text,
+                          "keep turning, left and right: %d of 8 sectors, about %.0f s more",
+                          progress.sectors_covered, report.vehicle_remaining_s);
+        else
+            std::snprintf(text, sizeof text,
+                          "drive circles, two to the left and two to the right: %d of 8 sectors",
+                          progress.sectors_covered);
+    }
+    // Allocates, but only when the sectors covered or the step change.
+    if (changed) report.message = text;
+    last_reported_sectors_ = progress.sectors_covered;
+    return true;
+}
+
 void EstimatorPipeline::startCalibration() {
+    vehicle_calibration_.stop();
     estimator_.startCalibration();
     last_reported_step_.reset();
     rest_samples_ = 0.0;
@@ -92,7 +159,10 @@ void EstimatorPipeline::startCalibration() {
 }
 
 bool EstimatorPipeline::abortCalibration() {
-    return estimator_.abortCalibration();
+    const bool vehicle =
+        vehicle_calibration_.progress().step == estimation::VehicleCalibrationStep::kCollecting;
+    vehicle_calibration_.stop();
+    return estimator_.abortCalibration() || vehicle;
 }
 
 void EstimatorPipeline::resetFilter() {
@@ -124,6 +194,9 @@ bool EstimatorPipeline::fillCalibration(const QueuedSample& sample, const estima
     const double intensity = filter.fieldIntensity();
     report.utime = sample.host_utime;
     report.device_id = device_id_;
+    report.procedure = Procedure::kThreeAxis;
+    report.vehicle = {};
+    report.vehicle_remaining_s = report.residual_rel = report.predicted_heading_std_deg = 0.0;
     report.step = step;
     report.requested_pose = pose;
     report.hard_iron_std = filter.hardIronStd();
@@ -162,7 +235,8 @@ EstimatorPipeline::Step EstimatorPipeline::process(const QueuedSample& sample, H
         updateDeclination(sample);
 
     const estimation::EstimatorOutput& out = estimator_.update(sample.imu);
-    step.calibration = fillCalibration(sample, out, calibration);
+    step.calibration = fillCalibration(sample, out, calibration) ||
+                       updateVehicleCalibration(sample, calibration, step.calibration_succeeded);
     if (out.calibration_finished && out.calibration_step == estimation::CalibrationStep::kDone) {
         step.calibration_succeeded = true;
         result_ = settings::toRecord(estimator_.storedCalibration(), device_id_,

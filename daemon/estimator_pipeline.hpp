@@ -12,6 +12,7 @@
 #include "calibration_store.hpp"
 #include "config.hpp"
 #include "estimation/estimator.hpp"
+#include "estimation/vehicle_calibration.hpp"
 #include "queued_sample.hpp"
 
 namespace maghead::daemon {
@@ -40,10 +41,14 @@ struct HeadingReport {
     estimation::MagStatus gyro_only_reason = estimation::MagStatus::kNoSample;
 };
 
+enum class Procedure : std::uint8_t { kThreeAxis, kVehicle };
+
 /// The calibration procedure's progress, as published while it runs and when it ends.
 struct CalibrationReport {
     std::int64_t utime = 0;
     std::uint64_t device_id = 0;
+    Procedure procedure = Procedure::kThreeAxis;
+    /// Three-axis: the procedure's step. Vehicle: kTurn while collecting, kDone or kFailed.
     estimation::CalibrationStep step = estimation::CalibrationStep::kHoldStill;
     int requested_pose = 0;  ///< estimation::upDirection's pose: 0-2 x, y, z up; 3-5 down
     Eigen::Vector3d axis_progress = Eigen::Vector3d::Zero();  ///< 0..1 per hard-iron axis
@@ -54,6 +59,10 @@ struct CalibrationReport {
     double hold_elapsed_s = 0.0, hold_required_s = 0.0;
     int interrupted_holds = 0;
     std::string message;  ///< the instruction; rewritten only when the step or the pose changes
+    // Vehicle procedure only.
+    estimation::VehicleCalibrationProgress vehicle;
+    double vehicle_remaining_s = 0.0;  ///< NaN: no turning seen yet
+    double residual_rel = 0.0, predicted_heading_std_deg = 0.0;
 };
 
 /// The estimator parameters a configuration asks for.
@@ -78,6 +87,9 @@ public:
     /// A calibration (stored or from a procedure of this run) is in use.
     bool calibrated() const { return estimator_.calibration().valid; }
     void startCalibration();
+    /// The in-vehicle calibration, on top of the sensor's calibration in use; the heading goes on
+    /// meanwhile, and takes its result when it is done.
+    void startVehicleCalibration();
     /// False when no procedure was running.
     bool abortCalibration();
     void resetFilter();
@@ -88,6 +100,9 @@ private:
     void updateDeclination(const QueuedSample& sample);
     bool fillCalibration(const QueuedSample& sample, const estimation::EstimatorOutput& out,
                          CalibrationReport& calibration);
+    /// The vehicle procedure's sample; true when `calibration` holds a report to publish.
+    bool updateVehicleCalibration(const QueuedSample& sample, CalibrationReport& calibration,
+                                  bool& succeeded);
 
     Config config_;
     estimation::EstimatorParams params_;
@@ -107,6 +122,8 @@ private:
     Eigen::Vector3d rest_mag_sum_ = Eigen::Vector3d::Zero();
     double rest_mag_sq_sum_ = 0.0;
     std::optional<CalibrationRecord> result_;
+    estimation::VehicleCalibration vehicle_calibration_;
+    int last_reported_sectors_ = -1;
 };
 
 }  // namespace maghead::daemon

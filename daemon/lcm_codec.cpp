@@ -113,6 +113,16 @@ void toMessage(const CalibrationReport& report, maghead::calibration_t& msg) {
     msg.interrupted_holds = report.interrupted_holds;
     msg.refused_command_utime = 0;
     msg.message = report.message;  // within the capacity it had: no allocation once it has grown
+    msg.procedure = report.procedure == Procedure::kVehicle ? maghead::calibration_t::PROCEDURE_VEHICLE
+                                                            : maghead::calibration_t::PROCEDURE_THREE_AXIS;
+    msg.sectors_covered = clampInt8(report.vehicle.sectors_covered);
+    for (int i = 0; i < 8; ++i)
+        msg.sector_samples[i] = static_cast<std::int16_t>(
+            std::clamp(report.vehicle.sector_samples[static_cast<std::size_t>(i)], 0, 32767));
+    msg.coverage = report.vehicle.coverage;
+    msg.remaining_s = report.vehicle_remaining_s;
+    msg.residual_rel = report.residual_rel;
+    msg.predicted_heading_std_deg = report.predicted_heading_std_deg;
 }
 
 void toMessage(const QueuedSample& sample, std::uint64_t device_id, maghead::imu_sample_t& msg) {

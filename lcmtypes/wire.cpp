@@ -19,8 +19,10 @@ constexpr std::array kCommandLayout{8 + 8 + 1, kString, 32};  // utime, device_i
 constexpr std::array kStatusLayout{8 + 8, kString, kString, kString,
                                    1 + 8 + 10 * 8 + 3 * 8 + 1 + 8 + 1 + 8 + 1};
 // utime, device_id, state, axis_up, 5 x double[3], 3 norms, poses done and required, hold elapsed
-// and required, interrupted holds, refused command's utime | message
-constexpr std::array kCalibrationLayout{8 + 8 + 1 + 1 + 5 * 3 * 8 + 3 * 8 + 1 + 1 + 8 + 8 + 4 + 8, kString};
+// and required, interrupted holds, refused command's utime | message | procedure, sectors covered,
+// 8 sector counts, coverage, remaining s, residual, predicted heading std
+constexpr std::array kCalibrationLayout{8 + 8 + 1 + 1 + 5 * 3 * 8 + 3 * 8 + 1 + 1 + 8 + 8 + 4 + 8, kString,
+                                        1 + 1 + 8 * 2 + 4 * 8};
 
 std::uint64_t bigEndian(const std::uint8_t* p, int bytes) {
     std::uint64_t value = 0;

@@ -120,6 +120,7 @@ public:
     /// One raw sample (sensor frame, as from the device).
     void update(const ImuSample& sample);
 
+    const VehicleCalibrationParams& params() const { return params_; }
     const VehicleCalibrationProgress& progress() const { return progress_; }
     const VehicleFitQuality& quality() const { return quality_; }
     /// The result: stage1 with the vehicle correction (valid once step is kDone).

@@ -15,6 +15,7 @@
 #include <thread>
 #include <vector>
 
+#include "calibration_store.hpp"
 #include "child_process.hpp"
 #include "lcm_collector.hpp"
 #include "maghead/heading_t.hpp"
@@ -437,4 +438,44 @@ TEST_CASE("two IMUs, two daemons side by side: each on its own channels with its
                       [](const maghead::heading_t& h) { return h.device_id == 0x037003F8; }));
     CHECK(std::all_of(back.headings.begin(), back.headings.end(),
                       [](const maghead::heading_t& h) { return h.device_id == 0x037003F9; }));
+}
+
+TEST_CASE(
+    "maghead-calibrate --vehicle guides the circles on a car with its own iron and magheadd saves the result",
+    "[magheadd][sim]") {
+    const TestDirectory directory("vehicle");
+    const std::string link = directory.path + "/mti";
+    // Ten times real time: the circles end about 10 s after the start.
+    ChildProcess sim(binPath("maghead-sim"), {"--scenario", "car-park", "--car-iron", "--seed", "3",
+                                              "--speed", "10", "--pty", "--pty-link", link});
+    REQUIRE(maghead::test::waitForPath(link));
+    // The sensor's own calibration from the bench (maghead-sim's device, its hard iron, the field).
+    const std::string calibration_file = directory.path + "/calibration.yaml";
+    maghead::settings::CalibrationRecord record;
+    record.device_id = 0x037003F8;
+    record.hard_iron = {0.36, -0.28, 0.52};
+    record.field_intensity = 1.11;
+    record.field_inclination_deg = 63.6;
+    REQUIRE(maghead::settings::saveCalibration(calibration_file, record).empty());
+    const std::string config = directory.path + "/magheadd.yaml";
+    std::ofstream(config) << "calibration:\n  file: " << calibration_file << "\n";
+    ChildProcess daemon(binPath("magheadd"), {"-c", config, "--device", link, "--lcm-url", kLcmUrl});
+
+    const auto calibrate = maghead::test::runToEnd(
+        binPath("maghead-calibrate"),
+        {"--vehicle", "--save-default", "--lcm-url", kLcmUrl, "--timeout", "60"}, std::chrono::seconds(90));
+    daemon.sendSignal(SIGTERM);
+    CHECK(daemon.waitExit(5s) == 0);
+    INFO(calibrate.out << calibrate.err << daemon.err());
+    CHECK(calibrate.exit_code == 0);
+    CHECK_THAT(calibrate.out, Catch::Contains("starting the vehicle calibration"));
+    CHECK_THAT(calibrate.out, Catch::Contains("keep turning: "));
+    CHECK_THAT(calibrate.out, Catch::Contains("sectors of 45 deg covered 8 of 8"));
+    CHECK_THAT(calibrate.out, Catch::Contains("the car's iron: residual"));
+    CHECK_THAT(daemon.err(), Catch::Contains("calibration started (vehicle)"));
+    const auto saved = maghead::settings::findCalibration(calibration_file, 0x037003F8);
+    REQUIRE(saved.record);
+    CHECK(saved.record->vehicle.valid);
+    CHECK(saved.record->sensor_calibrated);
+    CHECK(saved.record->hard_iron == record.hard_iron);  // the sensor's part kept
 }

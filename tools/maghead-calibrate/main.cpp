@@ -32,11 +32,14 @@ using Clock = std::chrono::steady_clock;
 
 constexpr const char* kUsage =
     "Usage: maghead-calibrate [options]\n"
-    "Runs magheadd's hard-iron calibration with a person holding the device.\n"
+    "Runs magheadd's hard-iron calibration with a person holding the device, or (--vehicle) the\n"
+    "in-vehicle calibration of the car's iron with a driver driving circles.\n"
     "\n"
     "  --lcm-url URL            LCM provider (default udpm://239.255.76.67:7667?ttl=0)\n"
     "  --channel-prefix P       channel prefix of the daemon (default MAGHEAD_)\n"
-    "  --procedure NAME         three-axis (the default, and the only one magheadd has)\n"
+    "  --procedure NAME         three-axis (the default) or vehicle\n"
+    "  --vehicle                the same as --procedure vehicle: drive two circles to the left and\n"
+    "                           two to the right (or any drive through every heading both ways)\n"
     "  --answer-timeout S       give up when no magheadd answers within S seconds (default 5)\n"
     "  --device-id HEX          the device to calibrate (default 0: whichever magheadd has)\n"
     "  --timeout S              give up (and abort the run) after S seconds (default 600, 0 = never)\n"
@@ -69,9 +72,14 @@ struct CalibrateOptions {
     bool save_default = false;
     std::string key_file;
     std::vector<std::uint8_t> key;  ///< from key_file; empty: commands unsigned
+    bool vehicle = false;
     bool help = false;
     bool version = false;
 };
+
+bool isVehicle(const calibration_t& c) {
+    return c.procedure == calibration_t::PROCEDURE_VEHICLE;
+}
 
 /// The pose named by axis_up: "X axis pointing up", "Y axis points down"; empty for none.
 std::string poseWords(std::int8_t axis_up, bool present = true) {
@@ -88,6 +96,15 @@ bool isFinalState(std::int8_t state) {
 
 /// The instruction for the person, in plain words.
 std::string instruction(const calibration_t& c) {
+    if (isVehicle(c) && c.state == calibration_t::STATE_MOVE) {
+        char text[128];
+        if (std::isfinite(c.remaining_s))
+            std::snprintf(text, sizeof text, "keep turning: %d of 8 sectors, about %.0f s more",
+                          c.sectors_covered, c.remaining_s);
+        else
+            std::snprintf(text, sizeof text, "drive circles, two to the left and two to the right");
+        return text;
+    }
     const std::string pose = poseWords(c.axis_up);
     switch (c.state) {
         case calibration_t::STATE_IDLE:
@@ -119,6 +136,17 @@ int barCells(double progress) {
 }
 
 std::string progressLine(const calibration_t& c) {
+    if (isVehicle(c)) {
+        const int cells = barCells(c.coverage);
+        char text[160];
+        std::snprintf(text, sizeof text,
+                      "  coverage [%s%s] %3.0f%%  samples per sector:", std::string(cells, '#').c_str(),
+                      std::string(kBarCells - cells, '-').c_str(),
+                      100.0 * std::clamp(std::isfinite(c.coverage) ? c.coverage : 0.0, 0.0, 1.0));
+        std::string line = text;
+        for (const std::int16_t samples : c.sector_samples) line += " " + std::to_string(samples);
+        return line;
+    }
     std::string line = "  progress";
     const char* names[3] = {"X", "Y", "Z"};
     for (int axis = 0; axis < 3; ++axis) {
@@ -136,6 +164,10 @@ std::string progressLine(const calibration_t& c) {
 /// Where the person is in the procedure: poses held, and the hold's count in whole seconds.
 std::string poseLine(const calibration_t& c) {
     char text[160];
+    if (isVehicle(c)) {
+        std::snprintf(text, sizeof text, "  sectors of 45 deg covered %d of 8", c.sectors_covered);
+        return text;
+    }
     const int required = std::max<int>(c.poses_required, 1);
     if (c.state == calibration_t::STATE_HOLDING && c.hold_required_s > 0.0) {
         const int held = static_cast<int>(std::clamp(c.hold_elapsed_s, 0.0, c.hold_required_s));
@@ -154,6 +186,7 @@ std::string poseLine(const calibration_t& c) {
 
 std::string estimateLines(const calibration_t& c) {
     char text[512];
+    if (isVehicle(c)) return {};
     std::snprintf(text, sizeof text,
                   "  hard iron x %.4f +- %.4f   y %.4f +- %.4f   z %.4f +- %.4f a.u.\n"
                   "  field |m| before %.4f, after %.4f, reference %.4f a.u. (after/reference %.4f)\n",
@@ -173,7 +206,7 @@ public:
         const bool step_changed = !last_ || last_->state != c.state || last_->axis_up != c.axis_up;
         const bool message_changed = !last_ || last_->message != c.message;
         int cells[3];
-        bool progress_changed = !last_;
+        bool progress_changed = !last_ || (isVehicle(c) && last_->sectors_covered != c.sectors_covered);
         for (int axis = 0; axis < 3; ++axis) {
             cells[axis] = barCells(c.axis_progress[axis]);
             progress_changed = progress_changed || cells[axis] != last_cells_[axis];
@@ -190,7 +223,7 @@ public:
                 std::printf("   magheadd: %s\n", c.message.c_str());
             std::fputs(block.c_str(), stdout);
             last_block_ = std::move(block);
-            block_lines_ = 4;
+            block_lines_ = static_cast<int>(std::count(last_block_.begin(), last_block_.end(), '\n'));
         } else {
             if (step_changed && c.state != calibration_t::STATE_FAILED)
                 std::printf(">> %s\n", instruction(c).c_str());
@@ -200,6 +233,7 @@ public:
             const bool hold_counted = c.state == calibration_t::STATE_HOLDING && held_s != last_held_s_;
             last_held_s_ = held_s;
             if (step_changed || progress_changed || hold_counted) {
+                if (isVehicle(c) && !step_changed) std::printf(">> %s\n", instruction(c).c_str());
                 std::printf("%s\n%s\n%s", poseLine(c).c_str(), progressLine(c).c_str(),
                             estimateLines(c).c_str());
             }
@@ -230,6 +264,11 @@ private:
 
 void printResult(const calibration_t& c) {
     std::printf("result for device %08" PRIX64 ":\n", static_cast<std::uint64_t>(c.device_id));
+    if (isVehicle(c)) {
+        std::printf("  the car's iron: residual %.2f %% of the field, predicted heading error %.2f deg\n",
+                    100.0 * c.residual_rel, c.predicted_heading_std_deg);
+        return;
+    }
     std::printf("  hard iron   x %.4f +- %.4f   y %.4f +- %.4f   z %.4f +- %.4f a.u. (sensor frame)\n",
                 c.hard_iron[0], c.hard_iron_std[0], c.hard_iron[1], c.hard_iron_std[1], c.hard_iron[2],
                 c.hard_iron_std[2]);
@@ -317,6 +356,7 @@ int run(int argc, const char* const* argv) {
     command_line.text("--lcm-url", &options.lcm_url);
     command_line.text("--channel-prefix", &options.channel_prefix);
     command_line.text("--procedure", &options.procedure);
+    command_line.flag("--vehicle", &options.vehicle);
     command_line.hex("--device-id", &options.device_id);
     command_line.number("--timeout", &options.timeout_s, 0.0, 1e9);
     command_line.number("--answer-timeout", &options.answer_timeout_s, 0.1, 1e9);
@@ -338,8 +378,10 @@ int run(int argc, const char* const* argv) {
         std::puts(versionLine("maghead-calibrate").c_str());
         return 0;
     }
-    if (options.procedure != "three-axis") {
-        std::fprintf(stderr, "maghead-calibrate: --procedure: '%s': magheadd has only 'three-axis'\n",
+    if (options.vehicle) options.procedure = "vehicle";
+    if (options.procedure != "three-axis" && options.procedure != "vehicle") {
+        std::fprintf(stderr,
+                     "maghead-calibrate: --procedure: '%s': magheadd has 'three-axis' and 'vehicle'\n",
                      options.procedure.c_str());
         return kExitUsage;
     }
