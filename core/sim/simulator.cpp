@@ -223,8 +223,9 @@ bool Simulator::next(Frame& frame) {
     truth.disturbance_n = motion_.disturbanceNed(t, k.disturbance_envelope, earth_field_n_.norm());
     const Eigen::Vector3d field_n = earth_field_n_ + truth.disturbance_n;
     // The field at the device in the body frame: the car's iron acts only while it is in the car.
+    const bool car_iron_acts = car_iron_.enabled && k.in_vehicle;
     Eigen::Vector3d field_b = c_bn * field_n;
-    if (car_iron_.enabled && k.in_vehicle)
+    if (car_iron_acts)
         field_b =
             car_iron_.soft_iron * field_b + car_iron_.hard_iron + k.drive_current * car_iron_.drive_field;
 
@@ -241,6 +242,7 @@ bool Simulator::next(Frame& frame) {
         ImuOutput& out = frame.imu[i];
         const Eigen::Quaterniond q_ns = (k.q_nb * imu.q_bs).normalized();
         const Eigen::Matrix3d r_sb = e.R_bs.transpose();
+        const Eigen::Matrix3d c_sn = q_ns.toRotationMatrix().transpose();
 
         if (index_ > 0) {
             gaussMarkovStep(imu.gyro_bias_walk, e.gyro_bias_instability, e.gyro_bias_correlation_s, dt,
@@ -269,7 +271,10 @@ bool Simulator::next(Frame& frame) {
         sample.has_acc = true;
         sample.has_mag = has_mag;
         if (has_mag) {
-            sample.mag = e.soft_iron * (r_sb * field_b) + imu.hard_iron_units +
+            // Without the car's iron, exactly as before it existed (recorded expectations hold).
+            const Eigen::Vector3d field_s =
+                car_iron_acts ? Eigen::Vector3d(r_sb * field_b) : Eigen::Vector3d(c_sn * field_n);
+            sample.mag = e.soft_iron * field_s + imu.hard_iron_units +
                          (e.mag_noise_nT / params_.mag_unit_nT) * normal3(imu.mag_rng);
         } else {
             sample.mag.setZero();
