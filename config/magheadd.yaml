@@ -119,6 +119,21 @@ heading:
                             # until the field has passed both gates this long, s
   # mag_disturbance_inflation: 10.0  # vehicle mode: magnetometer noise grows with the field's
                             # departure from the reference (a fading disturbance weighs less)
+  # gyro_only_after_s: 3.0  # no magnetometer reading used this long: heading_t.gyro_only, s
+
+vehicle_calibration:
+  # The car's iron from circles driven (maghead-calibrate --vehicle, maghead-offline
+  # --calibrate-vehicle): each of 8 heading sectors of 45 deg needs samples_per_sector, half from
+  # left turns and half from right; a fit outside these bounds fails by name.
+  # samples_per_sector: 90     # one sample per degree turned: 90 is a full circle each way
+  # timeout_s: 600             # s without full coverage: too little coverage
+  # max_tilt_deg: 12           # apparent tilt above which a sample is left out, deg
+  # max_tilted_fraction: 0.3   # more samples tilted than this: too much tilt
+  # outlier_rel: 0.05          # a sample this far off the ellipse (fraction of the field) is an outlier
+  # max_outlier_fraction: 0.1  # more outliers than this: a disturbance in the data
+  # max_residual_rel: 0.02     # residual RMS above this fraction of the field: out of bounds
+  # max_offset_rel: 2.0        # offset above this fraction of the field: out of bounds
+  # max_axis_ratio: 1.5        # an ellipse flatter than this: out of bounds
 
 online_hard_iron:
   # The hard iron estimated while the sensor turns (a magnet fixed to the board, found without a

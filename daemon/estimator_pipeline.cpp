@@ -44,7 +44,10 @@ estimation::EstimatorParams estimatorParams(const Config& config) {
 }
 
 EstimatorPipeline::EstimatorPipeline(const Config& config)
-    : config_(config), params_(estimatorParams(config)), estimator_(params_) {
+    : config_(config),
+      params_(estimatorParams(config)),
+      estimator_(params_),
+      vehicle_calibration_(params_.vehicle_calibration) {
     if (config_.geomagnetic.source == "fixed") {
         declination_rad_ = degToRad(config_.geomagnetic.declination_deg);
     } else {

@@ -286,6 +286,29 @@ const std::vector<KeySpec>& schema() {
         realKey("heading.mag_disturbance_inflation",
                 CONFIG_FIELD(estimation.stage2.mag_disturbance_inflation), 0.0, 1000.0),
 
+        realKey("heading.gyro_only_after_s", CONFIG_FIELD(estimation.mag_health.gyro_only_after_s), 0.1,
+                600.0),
+
+        // The in-vehicle calibration (vehicle_calibration.hpp): coverage, and the bounds of a fit.
+        intKey("vehicle_calibration.samples_per_sector",
+               CONFIG_FIELD(estimation.vehicle_calibration.samples_per_sector), 8, 500),
+        realKey("vehicle_calibration.timeout_s", CONFIG_FIELD(estimation.vehicle_calibration.timeout_s), 10.0,
+                86400.0),
+        degreesKey("vehicle_calibration.max_tilt_deg",
+                   CONFIG_FIELD(estimation.vehicle_calibration.max_tilt_rad), 1.0, 45.0),
+        realKey("vehicle_calibration.max_tilted_fraction",
+                CONFIG_FIELD(estimation.vehicle_calibration.max_tilted_fraction), 0.0, 1.0),
+        realKey("vehicle_calibration.outlier_rel", CONFIG_FIELD(estimation.vehicle_calibration.outlier_rel),
+                1e-3, 1.0),
+        realKey("vehicle_calibration.max_outlier_fraction",
+                CONFIG_FIELD(estimation.vehicle_calibration.max_outlier_fraction), 0.0, 1.0),
+        realKey("vehicle_calibration.max_residual_rel",
+                CONFIG_FIELD(estimation.vehicle_calibration.max_residual_rel), 1e-4, 1.0),
+        realKey("vehicle_calibration.max_offset_rel",
+                CONFIG_FIELD(estimation.vehicle_calibration.max_offset_rel), 0.0, 20.0),
+        realKey("vehicle_calibration.max_axis_ratio",
+                CONFIG_FIELD(estimation.vehicle_calibration.max_axis_ratio), 1.0, 10.0),
+
         // The online hard-iron estimate (online_hard_iron.hpp) and when it replaces the calibration.
         enumKey("online_hard_iron.use", CONFIG_FIELD(estimation.online_hard_iron.use),
                 std::vector<std::pair<std::string, OnlineHardIronUse>>{

@@ -9,6 +9,7 @@
 #include "estimation/heading_filter.hpp"
 #include "estimation/online_hard_iron.hpp"
 #include "estimation/static_detector.hpp"
+#include "estimation/vehicle_calibration.hpp"
 
 namespace maghead::estimation {
 
@@ -68,6 +69,7 @@ struct EstimatorParams {
     OnlineHardIronWiring online_hard_iron;
     CalibrationUncertaintyParams calibration_uncertainty;
     MagHealthParams mag_health;
+    VehicleCalibrationParams vehicle_calibration;  ///< the in-vehicle procedure (run beside the estimator)
 };
 
 /// The estimator's phases. Every change goes through Estimator::enterPhase():

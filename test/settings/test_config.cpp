@@ -164,3 +164,22 @@ TEST_CASE("the shipped configuration documents every key", "[config]") {
         CHECK((block.find(" " + name) != std::string::npos || block.find("# " + name) != std::string::npos));
     }
 }
+
+TEST_CASE("the vehicle calibration's and the gyro-only keys reach the estimator and are checked", "[config]") {
+    const auto result = parseConfig(
+        "heading:\n  gyro_only_after_s: 5\n"
+        "vehicle_calibration:\n  samples_per_sector: 120\n  max_tilt_deg: 8\n  max_axis_ratio: 1.3\n",
+        "car.yaml");
+    for (const auto& problem : result.problems) UNSCOPED_INFO(problem.toString());
+    REQUIRE(result.ok());
+    const maghead::estimation::EstimatorParams& params = result.config.estimation;
+    CHECK(params.mag_health.gyro_only_after_s == 5.0);
+    CHECK(params.vehicle_calibration.samples_per_sector == 120);
+    CHECK(params.vehicle_calibration.max_tilt_rad == Approx(8.0 * M_PI / 180.0));
+    CHECK(params.vehicle_calibration.max_axis_ratio == 1.3);
+    CHECK(params.vehicle_calibration.timeout_s == maghead::estimation::VehicleCalibrationParams{}.timeout_s);
+    CHECK(firstProblem("vehicle_calibration:\n  max_tilt_deg: 60\n") ==
+          "test.yaml:2: vehicle_calibration.max_tilt_deg: must be between 1 and 45, got 60");
+    CHECK(firstProblem("vehicle_calibration:\n  samples_per_sector: 2\n") ==
+          "test.yaml:2: vehicle_calibration.samples_per_sector: must be between 8 and 500, got 2");
+}

@@ -112,7 +112,7 @@ struct Options {
 /// (vehicle.valid false when it failed).
 estimation::Calibration calibrateVehicle(const InputRecording& rec, const estimation::Calibration& stage1,
                                          const estimation::EstimatorParams& params, MagUnit unit) {
-    estimation::VehicleCalibrationParams vehicle_params;
+    estimation::VehicleCalibrationParams vehicle_params = params.vehicle_calibration;
     vehicle_params.nt_per_unit = nanoTeslaPerUnit(unit).value_or(0.0);
     estimation::VehicleCalibration calibration(vehicle_params);
     estimation::VehicleReference reference;
