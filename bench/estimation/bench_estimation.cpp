@@ -11,6 +11,7 @@
 #include "estimation/hard_iron_filter.hpp"
 #include "estimation/heading_filter.hpp"
 #include "estimation/static_detector.hpp"
+#include "estimation/vehicle_calibration.hpp"
 #include "sim/simulator.hpp"
 #include "support/allocation_counter.hpp"
 
@@ -112,6 +113,42 @@ int main() {
         Estimator estimator(p);
         measure("whole chain, free mode (detector+online HI+stage2)", n,
                 [&](std::size_t i) { sink = sink + estimator.update(rec.samples[i]).heading_true; });
+    }
+    {
+        // The in-vehicle calibration on a car-park drive with the car's iron (seed 1), the solve
+        // included (it runs on the sample that completes the coverage), then stage 2 with its result.
+        sim::SimParams car;
+        car.scenario = sim::Scenario::car_park;
+        car.car_iron.enabled = true;
+        sim::Simulator car_sim(car);
+        std::vector<ImuSample> drive;
+        drive.reserve(static_cast<std::size_t>(car_sim.sampleCount()));
+        while (car_sim.next(frame)) drive.push_back(frame.imu[0].sample);
+        Calibration sensor;
+        sensor.valid = true;
+        sensor.hard_iron = car.imu[0].hard_iron_nT / car.mag_unit_nT;
+        sensor.field_intensity = car_sim.earthFieldNed().norm();
+        sensor.field_inclination = car_sim.earthField_nT().inclination_rad;
+        const Mat3 mounting = EstimatorParams{}.stage2.mounting;
+        const VehicleReference reference{sensor.field_intensity, sensor.field_inclination};
+        std::size_t needed = 0;  // the samples until done, from a first run
+        {
+            VehicleCalibration first;
+            first.start(sensor, mounting, reference);
+            while (needed < drive.size() && first.progress().step == VehicleCalibrationStep::kCollecting)
+                first.update(drive[needed++]);
+        }
+        VehicleCalibration calibration;
+        calibration.start(sensor, mounting, reference);
+        measure("vehicle calibration until done (solve included)", needed,
+                [&](std::size_t i) { calibration.update(drive[i]); });
+        std::printf("  (%s after %zu samples)\n", toString(calibration.progress().step), needed);
+        EstimatorParams p;
+        p.reference.declination = car_sim.earthField_nT().declination_rad;
+        Estimator estimator(p);
+        estimator.setCalibration(calibration.result());
+        measure("whole chain with the vehicle correction", drive.size(),
+                [&](std::size_t i) { sink = sink + estimator.update(drive[i]).heading_true; });
     }
     return sink == 12345.0 ? 1 : 0;
 }
