@@ -398,6 +398,10 @@ std::string saveCalibration(const std::string& path, const CalibrationRecord& re
     // ours to move or replace.
     if (const std::string problem = checkUserFile(path); !problem.empty() && std::filesystem::exists(path))
         return problem;
+    // What could not be read back is not written (a field in uT where the file holds a.u.).
+    if (const CalibrationFile check = parseCalibrationFile(emit({{record.device_id, record}}), path);
+        !check.error.empty())
+        return "not saved: " + check.error;
     removeStaleTemporaries(path);
     CalibrationFile file = readCalibrationFile(path);
     if (!file.error.empty()) {

@@ -204,3 +204,14 @@ TEST_CASE("an implausible vehicle calibration is named and not used", "[calibrat
     CHECK(empty.reason.find("no vehicle calibration either") != std::string::npos);
     std::filesystem::remove_all(folder);
 }
+
+TEST_CASE("a record that could not be read back is not saved", "[calibration-store]") {
+    const auto folder = freshFolder("unreadable");
+    const std::string path = (folder / "calibration.yaml").string();
+    CalibrationRecord record = sampleRecord(0x03701234, 0.0);
+    record.field_intensity = 55.6;  // uT, where the file holds a.u.
+    const std::string error = saveCalibration(path, record);
+    CHECK(error.find("not saved: " + path + ": device 03701234: field_intensity: not plausible") == 0);
+    CHECK_FALSE(std::filesystem::exists(path));
+    std::filesystem::remove_all(folder);
+}
