@@ -28,6 +28,7 @@ namespace {
 
 constexpr long long kNsPerSecond = 1'000'000'000LL;
 constexpr const char* kThreeAxisProcedure = "three-axis";
+constexpr const char* kVehicleProcedure = "vehicle";
 
 // A command's argument as it may appear in a log line or a reply: printable ASCII, at most 80
 // characters, the rest elided.
@@ -295,11 +296,16 @@ void Daemon::estimatorThread() {
         while (has_commands_.load(std::memory_order_acquire) && takeCommand(command)) {
             switch (command.command) {
                 case maghead::command_t::CMD_START_CALIBRATION:
+                    if (command.argument == kVehicleProcedure) {
+                        spdlog::info("calibration started ({})", kVehicleProcedure);
+                        pipeline_->startVehicleCalibration();
+                        break;
+                    }
                     if (!command.argument.empty() && command.argument != kThreeAxisProcedure) {
                         refuse(device_id, command,
                                "CMD_START_CALIBRATION refused: unknown procedure '" +
                                    printable(command.argument) + "' (magheadd has \"" + kThreeAxisProcedure +
-                                   "\")");
+                                   "\" and \"" + kVehicleProcedure + "\")");
                         break;
                     }
                     spdlog::info("calibration started ({})", kThreeAxisProcedure);
@@ -361,6 +367,9 @@ void Daemon::estimatorThread() {
             counters_.calibrated.store(heading_report.calibrated, std::memory_order_relaxed);
             counters_.calibration_heading_std_deg.store(step.calibration_heading_std_deg,
                                                         std::memory_order_relaxed);
+            counters_.gyro_only_since_us.store(heading_report.gyro_only_since_us, std::memory_order_relaxed);
+            counters_.gyro_only_reason.store(heading_report.gyro_only_reason, std::memory_order_relaxed);
+            counters_.gyro_only.store(heading_report.gyro_only, std::memory_order_relaxed);
         }
         if (step.heading && sample_index % config_.estimator.heading_decimation == 0) {
             toMessage(heading_report, heading_msg);
@@ -438,8 +447,14 @@ void Daemon::requestFileWork(FileWork work) {
 void Daemon::applyCalibrationLookup(std::uint64_t device_id, const settings::CalibrationLookup& lookup) {
     if (lookup.record) {
         pipeline_->applyCalibration(*lookup.record);
-        spdlog::info("calibration for device {} loaded from {}", settings::formatDeviceId(device_id),
-                     config_.calibration.file);
+        spdlog::info("calibration for device {} loaded from {}{}", settings::formatDeviceId(device_id),
+                     config_.calibration.file,
+                     lookup.record->vehicle.valid ? " (with a vehicle calibration)" : "");
+        // The estimator drops a vehicle calibration made under another mounting; say why.
+        if (const std::string stale =
+                settings::checkVehicleMounting(*lookup.record, config_.estimation.stage2.mounting);
+            !stale.empty())
+            spdlog::warn("{}", stale);
     } else if (pipeline_->calibrated()) {
         spdlog::warn("{}: keeping the calibration in use", lookup.reason);
     } else {
@@ -518,6 +533,21 @@ void Daemon::publishStatus() {
     status.latency_max_us = counters_.latency_max_us.load();
     status.calibrated = counters_.calibrated.load();
     status.calibration_heading_std_deg = counters_.calibration_heading_std_deg.load();
+    status.gyro_only = counters_.gyro_only.load();
+    status.gyro_only_since_us = status.gyro_only ? counters_.gyro_only_since_us.load() : 0;
+    const estimation::MagStatus gyro_only_reason = counters_.gyro_only_reason.load();
+    status.gyro_only_reason = toLcm(gyro_only_reason);
+    // Said once per episode, here on the status thread rather than per sample.
+    if (status.gyro_only != logged_gyro_only_) {
+        logged_gyro_only_ = status.gyro_only;
+        if (status.gyro_only)
+            spdlog::warn(
+                "magnetometer unusable since device time {:.1f} s ({}): the heading is from the gyro alone",
+                static_cast<double>(status.gyro_only_since_us) * 1e-6,
+                estimation::toString(gyro_only_reason));
+        else
+            spdlog::info("magnetometer in use again");
+    }
     LcmPublisher publisher(lcm_, config_.lcm.channel_prefix);
     publisher.countFailuresIn(counters_.publish_failures);
     publisher.publish(publisher.channel("STATUS"), status);

@@ -75,6 +75,12 @@ double Estimator::calibrationHeadingStd() const {
     const HeadingReference& reference = heading_.reference();
     const double horizontal = reference.intensity * std::cos(reference.inclination);
     if (!(horizontal > 0.0)) return std::numbers::pi / 2.0;
+    if (vehicle_applied_) {
+        // The vehicle fit covers the car's iron and, without stage 1, all of it.
+        const double stage1 =
+            calibration_.valid ? std::atan2(calibration_.hard_iron_std.maxCoeff(), horizontal) : 0.0;
+        return std::hypot(stage1, calibration_.vehicle.predicted_heading_std);
+    }
     double sigma_b = calibration_.valid
                          ? calibration_.hard_iron_std.maxCoeff()
                          : params_.calibration_uncertainty.uncalibrated_hard_iron_rel * reference.intensity;
@@ -93,6 +99,10 @@ void Estimator::setCalibration(const Calibration& calibration) {
     // Also the online hard iron's base: an estimate near it restores it (updateOnlineHardIron).
     stored_calibration_ = calibration;
     heading_.setCalibration(calibration);
+    const VehicleCorrection& vehicle = calibration.vehicle;
+    vehicle_applied_ = vehicle.valid && vehicle.madeWith(params_.stage2.mounting);
+    vehicle_soft_iron_s_ = vehicle_applied_ ? vehicle.softIronSensor() : Mat3::Identity();
+    vehicle_offset_s_ = vehicle_applied_ ? vehicle.offsetSensor() : Vec3::Zero();
 }
 
 void Estimator::enterPhase(EstimatorPhase next) {
@@ -152,7 +162,7 @@ void Estimator::reset() {
     EstimatorParams params = params_;
     params.calibrate_first = false;  // a reset restarts the heading, never a procedure
     *this = Estimator(params);
-    if (kept.valid) setCalibration(kept);
+    if (kept.valid || kept.vehicle.valid) setCalibration(kept);
 }
 
 void Estimator::startHeading(const HeadingReference& reference, const ImuSample& sample,
@@ -160,6 +170,8 @@ void Estimator::startHeading(const HeadingReference& reference, const ImuSample&
     heading_.setCalibration(calibration_);
     heading_.setReference(reference);
     heading_.reset();
+    last_mag_used_us_ = sample.device_time_us;
+    last_mag_rejection_ = MagStatus::kNoSample;
     if (q_ns_magnetic != nullptr) {
         const Quat q_bs(params_.stage2.mounting);
         heading_.initialize((*q_ns_magnetic * q_bs.conjugate()).normalized(), sample.device_time_us);
@@ -190,7 +202,14 @@ bool Estimator::learnReference(const ImuSample& sample, bool at_rest, double dt)
 
 const EstimatorOutput& Estimator::update(const ImuSample& sample) {
     const bool procedure_ran = phase_ == EstimatorPhase::kCalibrating;
-    output_ = computeOutput(sample);
+    if (vehicle_applied_ && sample.has_mag && phase_ != EstimatorPhase::kCalibrating) {
+        ImuSample corrected = sample;
+        const Vec3& b = calibration_.hard_iron;
+        corrected.mag = vehicle_soft_iron_s_ * (sample.mag - b - vehicle_offset_s_) + b;
+        output_ = computeOutput(corrected);
+    } else {
+        output_ = computeOutput(sample);
+    }
     if (procedure_ran) calibration_progress_ = procedure_.progress();
     output_.calibration = calibration_progress_;
     return output_;
@@ -281,7 +300,7 @@ EstimatorOutput Estimator::computeOutput(const ImuSample& sample) {
             reference.intensity = params_.reference.intensity;
             reference.inclination = params_.reference.inclination;
             startHeading(reference, sample, nullptr);
-        } else if (calibration_.valid && calibration_.field_intensity > 0.0) {
+        } else if (anyCalibration() && calibration_.field_intensity > 0.0) {
             reference.intensity = params_.reference.intensity > 0.0 ? params_.reference.intensity
                                                                     : calibration_.field_intensity;
             reference.inclination = std::isfinite(params_.reference.inclination)
@@ -302,6 +321,23 @@ EstimatorOutput Estimator::computeOutput(const ImuSample& sample) {
 
     if (phase_ == EstimatorPhase::kHeading) {
         out.mag_status = heading_.update(sample, at_rest);
+        switch (out.mag_status) {
+            case MagStatus::kUsed:
+            case MagStatus::kNotInitialized:
+                last_mag_used_us_ = sample.device_time_us;
+                last_mag_rejection_ = MagStatus::kNoSample;
+                break;
+            case MagStatus::kNoSample:
+                break;
+            default:
+                last_mag_rejection_ = out.mag_status;
+        }
+        out.gyro_only = static_cast<double>(sample.device_time_us - last_mag_used_us_) * 1e-6 >
+                        params_.mag_health.gyro_only_after_s;
+        if (out.gyro_only) {
+            out.gyro_only_since_us = last_mag_used_us_;
+            out.gyro_only_reason = last_mag_rejection_;
+        }
         if (heading_.initialized()) {
             out.valid = true;
             out.q_nb_true = heading_.attitudeTrue();
@@ -324,7 +360,7 @@ EstimatorOutput Estimator::computeOutput(const ImuSample& sample) {
             }
         }
     }
-    out.calibrated = calibration_.valid;
+    out.calibrated = anyCalibration();
     out.hard_iron = calibration_.hard_iron;
     if (phase_ != EstimatorPhase::kHeading) out.gyr_bias = calibration_.gyr_bias;
     out.phase = phase_;

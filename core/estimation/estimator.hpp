@@ -9,6 +9,7 @@
 #include "estimation/heading_filter.hpp"
 #include "estimation/online_hard_iron.hpp"
 #include "estimation/static_detector.hpp"
+#include "estimation/vehicle_calibration.hpp"
 
 namespace maghead::estimation {
 
@@ -51,6 +52,13 @@ struct CalibrationUncertaintyParams {
     double uncalibrated_hard_iron_rel = 0.5;
 };
 
+/// When the heading is said to come from the gyro alone.
+struct MagHealthParams {
+    /// s without a magnetometer reading used (all rejected, or none came) after which the heading
+    /// is labelled gyro-only. Default 3
+    double gyro_only_after_s = 3.0;
+};
+
 struct EstimatorParams {
     StaticDetectorParams detector;
     HardIronFilterParams stage1;
@@ -60,6 +68,8 @@ struct EstimatorParams {
     bool calibrate_first = false;  ///< run the calibration procedure until done, then stage 2
     OnlineHardIronWiring online_hard_iron;
     CalibrationUncertaintyParams calibration_uncertainty;
+    MagHealthParams mag_health;
+    VehicleCalibrationParams vehicle_calibration;  ///< the in-vehicle procedure (run beside the estimator)
 };
 
 /// The estimator's phases. Every change goes through Estimator::enterPhase():
@@ -101,6 +111,13 @@ struct EstimatorOutput {
     double mag_norm_ratio = kNaN;   ///< |m - b| / F, NaN without a magnetometer reading in kHeading
     double mag_dip_error = kNaN;    ///< the field's dip in the filter's attitude minus I, rad
     double mag_nis = kNaN;          ///< NIS of the reading, NaN when not computed
+    /// In kHeading: no magnetometer reading used for more than mag_health.gyro_only_after_s, so
+    /// the heading comes from the gyro alone since gyro_only_since_us (the device time of the
+    /// last reading used, or of the filter's start), for gyro_only_reason: the last rejection's
+    /// reason, kNoSample when no reading came.
+    bool gyro_only = false;
+    std::int64_t gyro_only_since_us = 0;
+    MagStatus gyro_only_reason = MagStatus::kNoSample;
     /// Where the calibration procedure stands (the last one run; unchanged outside kCalibrating).
     CalibrationProgress calibration;
     /// The procedure ended on this sample (calibration.step says how: kDone or kFailed).
@@ -116,8 +133,11 @@ class Estimator {
 public:
     explicit Estimator(const EstimatorParams& params);
 
-    /// Use a stored calibration (instead of, or before, running the procedure).
+    /// Use a stored calibration (instead of, or before, running the procedure). Its vehicle
+    /// correction applies to every magnetometer sample before stage 2 when it was made with
+    /// stage2.mounting, and is dropped otherwise (vehicleCorrectionApplied() says which).
     void setCalibration(const Calibration& calibration);
+    bool vehicleCorrectionApplied() const { return vehicle_applied_; }
     /// Starts (or restarts) the calibration procedure; stage 2 resumes once it is done.
     void startCalibration();
     /// Stops a running procedure; the previous calibration stays; stage 2 restarts. False when no
@@ -163,6 +183,7 @@ private:
     void startHeading(const HeadingReference& reference, const ImuSample& sample, const Quat* q_ns_magnetic);
 
     EstimatorOutput computeOutput(const ImuSample& sample);
+    bool anyCalibration() const { return calibration_.valid || vehicle_applied_; }
 
     EstimatorParams params_;
     EstimatorOutput output_;
@@ -181,6 +202,14 @@ private:
     int learn_count_ = 0;
     double learn_rest_time_ = 0.0;
     double learn_elapsed_ = 0.0;
+    // The vehicle correction in the sensor frame: m <- K (m - b - o) + b (b: stage 1's hard iron,
+    // which the filters subtract themselves).
+    bool vehicle_applied_ = false;
+    Mat3 vehicle_soft_iron_s_ = Mat3::Identity();
+    Vec3 vehicle_offset_s_ = Vec3::Zero();
+    // The magnetometer's health in kHeading.
+    std::int64_t last_mag_used_us_ = 0;
+    MagStatus last_mag_rejection_ = MagStatus::kNoSample;
     // Online hard iron.
     OnlineHardIron online_hard_iron_;
     int online_hard_iron_applied_ = 0;

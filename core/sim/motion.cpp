@@ -94,7 +94,10 @@ Motion::Motion(const SimParams& params)
     : calibration_(params.calibration),
       q_sb_(quatFromMatrix(params.imu[0].R_bs).conjugate()),
       follow_rng_(params.seed, kFollowStream),
-      vehicle_(params.vehicle) {
+      vehicle_(params.vehicle),
+      circles_each_way_(params.scenario == Scenario::car_park
+                            ? (params.vehicle.circles_each_way > 0 ? params.vehicle.circles_each_way : 2)
+                            : params.vehicle.circles_each_way) {
     Rng vibration_rng(params.seed, kVibrationStream);
     const CalibrationParams& cal = params.calibration;
     if (cal.tremor_rad < 0.0 || cal.tremor_m < 0.0)
@@ -124,6 +127,7 @@ Motion::Motion(const SimParams& params)
             break;
         }
         case Scenario::vehicle:
+        case Scenario::car_park:
         case Scenario::two_imu: {
             is_drive_ = true;
             if (veh.with_calibration) {
@@ -297,8 +301,9 @@ void Motion::buildVehicle(const SimParams& params, double& t, const Eigen::Quate
     double speed = 0.0;
     double slope = 0.0;
     auto add_drive = [&](PhaseKind kind, double duration, double speed1, double heading_change, double slope1,
-                         const std::string& name, int segment, bool disturbed) {
+                         const std::string& name, int segment, bool disturbed, double turn_ramp_s = 0.0) {
         Leg leg;
+        leg.turn_ramp_s = turn_ramp_s;
         leg.kind = kind;
         leg.start_s = t;
         leg.duration_s = duration;
@@ -319,6 +324,22 @@ void Motion::buildVehicle(const SimParams& params, double& t, const Eigen::Quate
     auto change_time = [](double dv, double peak) { return std::max(1.0, 2.0 * std::abs(dv) / peak); };
 
     add_drive(PhaseKind::stop, veh.initial_stop_s, 0.0, 0.0, 0.0, "initial stop", -1, false);
+    if (circles_each_way_ > 0) {
+        if (!(veh.circle_radius_m > 0.0) || !(veh.circle_speed_mps > 0.0) || !(veh.circles_stop_s > 0.0))
+            throw std::invalid_argument("circle radius, speed and the stop after them must be > 0");
+        const double v = veh.circle_speed_mps;
+        const double circles_s = circles_each_way_ * kTwoPi * veh.circle_radius_m / v;
+        constexpr double kRampS = 3.0;
+        add_drive(PhaseKind::drive, change_time(v, veh.max_accel_mps2), v, 0.0, 0.0, "circles pull away", -1,
+                  false);
+        for (const double direction : {-1.0, 1.0}) {  // left (heading falling), then right
+            add_drive(PhaseKind::drive, circles_s + kRampS, v, direction * circles_each_way_ * kTwoPi, 0.0,
+                      direction < 0 ? "circles left" : "circles right", -1, false, kRampS);
+        }
+        add_drive(PhaseKind::drive, change_time(v, veh.max_brake_mps2), 0.0, 0.0, 0.0, "circles brake", -1,
+                  false);
+        add_drive(PhaseKind::stop, veh.circles_stop_s, 0.0, 0.0, 0.0, "stop after circles", -1, false);
+    }
     for (std::size_t i = 0; i < segments.size(); ++i) {
         const DriveSegment& seg = segments[i];
         const int index = static_cast<int>(i);
@@ -407,8 +428,30 @@ Kinematics Motion::evaluateLeg(const Leg& leg, double t_s) const {
             const double dv = leg.speed1 - leg.speed0;
             const double speed = leg.speed0 + dv * profile.s;
             const double long_accel = dv * profile.ds;
-            const double heading = leg.heading0 + leg.heading_change * profile.s;
-            const double yaw_rate = leg.heading_change * profile.ds;
+            double heading = leg.heading0 + leg.heading_change * profile.s;
+            double yaw_rate = leg.heading_change * profile.ds;
+            if (leg.turn_ramp_s > 0.0) {
+                // Rate w reached over the ramp as s(tau) = tau - sin(2 pi tau) / 2 pi, whose
+                // integral is tau^2 / 2 + (cos(2 pi tau) - 1) / 4 pi^2; the ramps turn by w ramp / 2
+                // each, so w = change / (T - ramp).
+                const double ramp = leg.turn_ramp_s;
+                const double w = leg.heading_change / (leg.duration_s - ramp);
+                auto ramp_rate = [](double tau) { return tau - std::sin(kTwoPi * tau) / kTwoPi; };
+                auto ramp_turn = [](double tau) {
+                    return 0.5 * tau * tau + (std::cos(kTwoPi * tau) - 1.0) / (kTwoPi * kTwoPi);
+                };
+                const double left = leg.duration_s - u;
+                if (u < ramp) {
+                    yaw_rate = w * ramp_rate(u / ramp);
+                    heading = leg.heading0 + w * ramp * ramp_turn(u / ramp);
+                } else if (left < ramp) {
+                    yaw_rate = w * ramp_rate(left / ramp);
+                    heading = leg.heading0 + leg.heading_change - w * ramp * ramp_turn(left / ramp);
+                } else {
+                    yaw_rate = w;
+                    heading = leg.heading0 + w * (0.5 * ramp + (u - ramp));
+                }
+            }
             const double slope = leg.slope0 + (leg.slope1 - leg.slope0) * profile.s;
             const double slope_rate = (leg.slope1 - leg.slope0) * profile.ds;
             const double ch = std::cos(heading), sh = std::sin(heading);
@@ -424,6 +467,9 @@ Kinematics Motion::evaluateLeg(const Leg& leg, double t_s) const {
             k.q_nb = quatFromEuler(heading, pitch, roll);
             k.is_static = leg.kind == PhaseKind::stop && leg.speed0 == 0.0 && leg.speed1 == 0.0 &&
                           leg.heading_change == 0.0;
+            k.in_vehicle = true;
+            // Traction: acceleration plus a cruise load that grows with speed (about 0.4 at 16 m/s).
+            k.drive_current = long_accel / vehicle_.max_accel_mps2 + 0.025 * speed;
             if (leg.disturbed) {
                 constexpr double kZoneFrom = 0.2, kZoneTo = 0.8;
                 const double w = (u / leg.duration_s - kZoneFrom) / (kZoneTo - kZoneFrom);
