@@ -97,6 +97,7 @@ heading:
   # mag_noise_rel: 0.02     # magnetometer noise per sample, fraction of the field
   # mag_tilt_noise_rel: 0.05  # free mode: the same in the two directions that see only the tilt
   # level_std_deg: 5.73     # vehicle mode: flat-road pseudo-observation, deg
+  # level_interval_s: 10.0  # vehicle mode: taken once per this much motion (a grade lasts)
   # free_acc_interval_s: 0.5  # free mode: the accel in motion, averaged in the navigation frame
                             # over this window into one tilt update, s (0 = every sample) ...
   # free_acc_std: 0.03      # ... whose std is this floor, m/s^2, ...

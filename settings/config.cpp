@@ -269,6 +269,7 @@ const std::vector<KeySpec>& schema() {
         realKey("heading.acc_rest_std", CONFIG_FIELD(estimation.stage2.acc_rest_std), 1e-3, 10.0),
         realKey("heading.mag_noise_rel", CONFIG_FIELD(estimation.stage2.mag_noise_rel), 1e-4, 1.0),
         degreesKey("heading.level_std_deg", CONFIG_FIELD(estimation.stage2.level_std), 0.01, 90.0),
+        realKey("heading.level_interval_s", CONFIG_FIELD(estimation.stage2.level_interval_s), 0.0, 600.0),
         realKey("heading.free_acc_std", CONFIG_FIELD(estimation.stage2.free_acc_std), 1e-3, 10.0),
         realKey("heading.free_acc_correlation_s", CONFIG_FIELD(estimation.stage2.free_acc_correlation_s),
                 1e-4, 10.0),

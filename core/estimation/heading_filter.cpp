@@ -409,7 +409,17 @@ MagStatus HeadingFilter::update(const ImuSample& sample, bool at_rest) {
     }
     if (!state_.initialized) {
         if (sample.has_acc && sample.has_mag) {
-            initialize(attitudeFromAccMag(acc_b, mag_b), sample.device_time_us);
+            // A vehicle in motion: its acceleration is in the accelerometer, the flat road is the
+            // better guess of the tilt (within level_std), the one the level observation makes.
+            // Only for a body the accelerometer sees upright: upside down, level means nothing.
+            const bool level_start = params_.mode == MotionMode::kVehicle && !at_rest && acc_b.z() < 0.0;
+            initialize(attitudeFromAccMag(level_start ? Vec3(0.0, 0.0, -params_.gravity) : acc_b, mag_b),
+                       sample.device_time_us);
+            if (level_start) {
+                const double level2 = params_.level_std * params_.level_std;
+                state_.P(0, 0) = std::max(state_.P(0, 0), level2);
+                state_.P(1, 1) = std::max(state_.P(1, 1), level2);
+            }
             if (reacquire_) {
                 state_.residual_gyr_bias = reacquire_->bias;
                 state_.P.block<3, 3>(kBias, kBias) = reacquire_->P_bias;
@@ -443,10 +453,14 @@ MagStatus HeadingFilter::update(const ImuSample& sample, bool at_rest) {
             state_.P.middleCols<2>(kVel).setZero();
         }
     } else if (params_.mode == MotionMode::kVehicle) {
-        const Eigen::Matrix2d R = Eigen::Matrix2d::Identity() * (params_.level_std * params_.level_std);
-        const Eigen::Vector2d z = -predictLevel();
-        const Eigen::Matrix<double, 2, 3> H = (-skew(c_nb_.col(2))).topRows<2>();
-        applyUpdate<2>(innovation<kStates, 2, 3>(state_.P, kPhi, H, R, z));
+        state_.level_time += dt;
+        if (state_.level_time >= params_.level_interval_s) {
+            state_.level_time = 0.0;
+            const Eigen::Matrix2d R = Eigen::Matrix2d::Identity() * (params_.level_std * params_.level_std);
+            const Eigen::Vector2d z = -predictLevel();
+            const Eigen::Matrix<double, 2, 3> H = (-skew(c_nb_.col(2))).topRows<2>();
+            applyUpdate<2>(innovation<kStates, 2, 3>(state_.P, kPhi, H, R, z));
+        }
     } else if (sample.has_acc) {
         const bool near_gravity = std::abs(acc_b.norm() - params_.gravity) < params_.free_acc_norm_tolerance;
         const bool slow = (gyr_b - state_.residual_gyr_bias).norm() < params_.free_max_rate;

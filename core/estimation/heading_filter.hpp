@@ -43,7 +43,8 @@ enum class MotionMode : std::uint8_t {
 ///   static       zero rate  z = w_b - b_r           = db_r + n
 ///                accel      z = f_b - C^T (-g_n)    = C^T [(-g_n) x] phi + n
 ///   always       mag        z = m_b - C^T m_n       = C^T [m_n x] phi + n   (when the gate passes)
-///   moving       vehicle: level  z = -(C e3)_xy     = -[(C e3) x]_xy phi + n (flat road, std level_std)
+///   moving       vehicle: level  z = -(C e3)_xy     = -[(C e3) x]_xy phi + n (flat road, std level_std,
+///                                once per level_interval_s)
 ///                free:    accel: the mean of (C f)_xy over a window of free_acc_interval_s,
 ///                         R from the window's own scatter (see free_acc_interval_s);
 ///                         velocity: z = 0 - v = dv + v_true at the end of each window, R =
@@ -90,7 +91,15 @@ struct HeadingFilterParams {
     /// the only heading there is. Set from the online hard iron's error (0.05 F), not fitted.
     /// Vehicle mode: isotropic mag_noise_rel. Default 0.05
     double mag_tilt_noise_rel = 0.05;
-    double level_std = 0.1;  ///< rad, flat-road pseudo-observation per sample (vehicle mode). Default 0.1
+    /// Vehicle mode in motion: the flat-road pseudo-observation, roll and pitch 0 with this std
+    /// (a road's grade and camber: 0.1 rad is 10 %). Default 0.1
+    double level_std = 0.1;
+    /// It is taken once per level_interval_s of motion, not per sample: a road's grade holds for
+    /// hundreds of metres, so 100 observations a second of the same grade are one observation,
+    /// and taken as independent they pin the pitch to 0 on a ramp (BROAD has no ramps; the
+    /// simulator's 15 % grades: heading RMSE 3.2 deg, 21 % within 3 sigma). The interval is the
+    /// grade's correlation time at town speed (about 150 m at 15 m/s). 0: every sample. Default 10
+    double level_interval_s = 10.0;
     /// Free mode, the accelerometer in motion. Over a window of free_acc_interval_s the level
     /// part of the specific force in n, (C f)_xy, is averaged: what the motion adds to gravity
     /// there (a hand's back and forth, a turn's centripetal pull, which turns in n as the
@@ -195,6 +204,7 @@ public:
         /// Free mode: accel samples not yet used (free_acc_interval_s), (C f)_xy in m/s^2.
         ObservationBatch<2> free_acc;
         bool free_acc_gross = false;  ///< the window holds a gross sample: it is not used
+        double level_time = 0.0;      ///< vehicle mode: s of motion since the last level update
         /// Magnetometer samples accepted, not yet used (mag_interval_s): C m - m_n.
         ObservationBatch<3> mag;
     };

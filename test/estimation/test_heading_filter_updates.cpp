@@ -41,6 +41,7 @@ HeadingFilter filterWithPrior(MotionMode mode, double free_acc_interval_s = 0.0,
     if (!velocity) params.free_velocity_std = 0.0;
     params.free_acc_interval_s = free_acc_interval_s;
     params.mag_interval_s = mag_interval_s;
+    params.level_interval_s = 0.0;  // vehicle mode: the level observation on every sample
     params.gate_nis = false;
     HeadingFilter filter(params);
     HeadingReference reference;
@@ -410,6 +411,33 @@ TEST_CASE("stage 2 level pseudo-observation (vehicle mode) equals the textbook u
     const Eigen::Vector2d z = -ref.predictLevel();
     textbookUpdate<2>(ref, ref.levelJacobian(), ref.params().level_std, z);
     requireSameState(fast, ref);
+}
+
+TEST_CASE("the level pseudo-observation is taken once per level_interval_s of motion",
+          "[estimation][stage2]") {
+    HeadingFilterParams params;
+    params.mode = MotionMode::kVehicle;
+    params.level_interval_s = 10.0;
+    HeadingFilter filter(params);
+    HeadingReference reference;
+    reference.intensity = 1.0;
+    reference.inclination = degToRad(62.0);
+    filter.setReference(reference);
+    filter.initialize(quatFromRotationVector(Vec3(0.05, -0.03, 1.0)), 1000000);
+    // 25 s of motion at 100 Hz with the gyro only: the tilt variance grows, except where the
+    // flat-road observation is taken.
+    int shrinks = 0;
+    double tilt_variance = filter.state().P(0, 0) + filter.state().P(1, 1);
+    for (int k = 1; k <= 2500; ++k) {
+        ImuSample sample = sampleAt(1000000 + 10000 * k);
+        sample.gyr = Vec3(0.01, -0.02, 0.1);
+        sample.has_gyr = true;
+        filter.update(sample, false);
+        const double now = filter.state().P(0, 0) + filter.state().P(1, 1);
+        shrinks += now < tilt_variance;
+        tilt_variance = now;
+    }
+    CHECK(shrinks == 2);  // at 10 s and at 20 s
 }
 
 TEST_CASE("quatFromRotationVector: the small-angle series agrees with Eigen's angle-axis",

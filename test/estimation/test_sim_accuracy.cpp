@@ -333,6 +333,27 @@ TEST_CASE("stage 2 on a simulated drive after calibration, and without", "[estim
     CHECK(raw.median_std_deg > raw.rmse_deg / 3.0);
 }
 
+TEST_CASE("vehicle mode on hard drives: 0.8 g braking and acceleration, 3 g potholes, 15 % grades",
+          "[estimation][stage2][sim][harsh]") {
+    // Seeds 1 and 2 draw two routes; nothing was chosen on them.
+    for (const std::uint64_t seed : {1u, 2u}) {
+        sim::SimParams params = driveWithCalibration(seed);
+        params.vehicle.withHarshDriving();
+        const HeadingScore score = scoreDrive(params, true);
+        INFO("seed " << seed << ": RMSE " << score.rmse_deg << " deg, max " << score.max_deg << " deg over "
+                     << score.samples << " samples, " << 100.0 * score.within_3_sigma
+                     << " % within 3 sigma (median sigma " << score.median_std_deg
+                     << " deg), max in disturbances " << score.disturbed_max_deg << " deg");
+        REQUIRE(score.calibrated);
+        REQUIRE(score.samples > 20000);
+        CHECK(score.rmse_deg <= 1.0);
+        CHECK(score.max_deg <= 3.0);
+        CHECK(score.disturbed_max_deg <= 5.0);
+        CHECK(score.within_3_sigma >= 0.99);
+        CHECK(score.median_std_deg < 1.5);
+    }
+}
+
 TEST_CASE("two parallel IMUs agree when parked after calibration", "[estimation][stage2][sim]") {
     sim::SimParams params = driveWithCalibration(2);
     params.scenario = sim::Scenario::two_imu;
