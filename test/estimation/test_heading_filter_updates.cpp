@@ -32,6 +32,17 @@ Covariance correlatedPrior() {
     return scale.asDiagonal() * P * scale.asDiagonal();
 }
 
+/// A filter against a unit field of 62 deg dip, started at q_nb.
+HeadingFilter startedFilter(const HeadingFilterParams& params, const Quat& q_nb) {
+    HeadingFilter filter(params);
+    HeadingReference reference;
+    reference.intensity = 1.0;
+    reference.inclination = degToRad(62.0);
+    filter.setReference(reference);
+    filter.initialize(q_nb, 1000000);
+    return filter;
+}
+
 /// velocity: free mode's velocity bound on (free_velocity_std); off, the window and magnetometer
 /// updates are tested alone (the velocity update has its own test).
 HeadingFilter filterWithPrior(MotionMode mode, double free_acc_interval_s = 0.0, double mag_interval_s = 0.0,
@@ -43,12 +54,7 @@ HeadingFilter filterWithPrior(MotionMode mode, double free_acc_interval_s = 0.0,
     params.mag_interval_s = mag_interval_s;
     params.level_interval_s = 0.0;  // vehicle mode: the level observation on every sample
     params.gate_nis = false;
-    HeadingFilter filter(params);
-    HeadingReference reference;
-    reference.intensity = 1.0;
-    reference.inclination = degToRad(62.0);
-    filter.setReference(reference);
-    filter.initialize(quatFromRotationVector(Vec3(0.2, -0.3, 2.1)), 1000000);
+    HeadingFilter filter = startedFilter(params, quatFromRotationVector(Vec3(0.2, -0.3, 2.1)));
     HeadingFilter::State s = filter.state();
     s.residual_gyr_bias = Vec3(1e-3, -2e-3, 5e-4);
     s.velocity = Eigen::Vector2d(0.3, -0.2);
@@ -418,12 +424,7 @@ TEST_CASE("the level pseudo-observation is taken once per level_interval_s of mo
     HeadingFilterParams params;
     params.mode = MotionMode::kVehicle;
     params.level_interval_s = 10.0;
-    HeadingFilter filter(params);
-    HeadingReference reference;
-    reference.intensity = 1.0;
-    reference.inclination = degToRad(62.0);
-    filter.setReference(reference);
-    filter.initialize(quatFromRotationVector(Vec3(0.05, -0.03, 1.0)), 1000000);
+    HeadingFilter filter = startedFilter(params, quatFromRotationVector(Vec3(0.05, -0.03, 1.0)));
     // 25 s of motion at 100 Hz with the gyro only: the tilt variance grows, except where the
     // flat-road observation is taken.
     int shrinks = 0;
