@@ -147,6 +147,8 @@ lcm:
   url: udpm://239.255.76.67:7667?ttl=0      # ttl=0 keeps traffic on this computer; `--lcm-url` overrides
   channel_prefix: MAGHEAD_  # <prefix>IMU, HEADING, CALIBRATION, STATUS, COMMAND; one prefix per IMU
   publish_imu: true         # publish every decoded sample (what lcm-logger records for replay)
+  # publish_raw: false      # publish the device's bytes as read on <prefix>RAW (what maghead-log
+                            # records for maghead-replay); command_t.CMD_PUBLISH_RAW switches it
   commands_from: this_host  # this_host: the kernel drops COMMAND datagrams sent from other hosts |
                             # any: from every host (needs command_key_file)
   # command_key_file: /etc/magheadd/command.key  # every command must be signed with this key:

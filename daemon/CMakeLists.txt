@@ -8,7 +8,10 @@ add_library(magheadd_lib STATIC
   device_link.cpp
   usb_latency.cpp
   lcm_codec.cpp
-  estimator_pipeline.cpp)
+  estimator_pipeline.cpp
+  raw_publisher.cpp
+  raw_replay.cpp
+  stream_sample.cpp)
 target_include_directories(magheadd_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(magheadd_lib PUBLIC maghead_core maghead_settings maghead_wire spdlog::spdlog yaml-cpp::yaml-cpp
   PkgConfig::SERIALPORT Threads::Threads)

@@ -20,6 +20,7 @@
 #include "maghead/heading_t.hpp"
 #include "maghead/imu_sample_t.hpp"
 #include "maghead/status_t.hpp"
+#include "raw_publisher.hpp"
 #include "system.hpp"
 #include "wire.hpp"
 
@@ -82,6 +83,7 @@ Daemon::Daemon(Config config, RunOptions run_options)
         authenticator_.emplace(run_options_.command_key, config_.lcm.channel_prefix + "COMMAND",
                                static_cast<std::int64_t>(config_.lcm.command_max_age_s * 1e6));
     if (run_options_.calibrate_at_start) postCommand({maghead::command_t::CMD_START_CALIBRATION, {}});
+    publish_raw_.store(config_.lcm.publish_raw);
 }
 
 Daemon::~Daemon() {
@@ -193,6 +195,11 @@ void Daemon::ioThread() {
         if (const std::string refused = setRealtimePriority(config_.realtime.priority); !refused.empty())
             spdlog::warn("realtime.priority: the system refused SCHED_FIFO for the I/O thread: {}", refused);
     }
+    RawPublisher raw_publisher(lcm_, config_.lcm.channel_prefix + "RAW", config_.device.device);
+    raw_publisher.countFailuresIn(counters_.publish_failures);
+    link_->tapBytes([&](std::span<const std::uint8_t> bytes, const RawContext& context) {
+        if (publish_raw_.load(std::memory_order_relaxed)) (void)raw_publisher.publish(bytes, context);
+    });
     std::string failure =
         link_->run(stop_, [this](const QueuedSample& sample) { return queue_.tryPush(sample); });
     if (!failure.empty()) {
@@ -340,6 +347,22 @@ void Daemon::estimatorThread() {
                     break;
                 case maghead::command_t::CMD_RELOAD_CONFIG:
                     requestCalibration(device_id);
+                    break;
+                case maghead::command_t::CMD_PUBLISH_RAW:
+                    if (command.argument != "on" && command.argument != "off") {
+                        refuse(device_id, command,
+                               "CMD_PUBLISH_RAW refused: the argument is \"on\" or \"off\", not '" +
+                                   printable(command.argument) + "'");
+                        break;
+                    }
+                    if (!link_) {
+                        refuse(device_id, command,
+                               "CMD_PUBLISH_RAW refused: an lcm: input has no bytes to publish");
+                        break;
+                    }
+                    publish_raw_.store(command.argument == "on");
+                    spdlog::info("{}RAW: the device's bytes {}", config_.lcm.channel_prefix,
+                                 command.argument == "on" ? "published" : "no longer published");
                     break;
                 case kApplyCalibration:
                     applyLookup(command.device_id, command.lookup);

@@ -127,6 +127,7 @@ private:
     std::atomic<bool> stop_{false};           // SIGINT/SIGTERM: everyone stops
     std::atomic<bool> consumer_stop_{false};  // no more samples will come: drain the ring, then stop
     std::atomic<bool> estimator_done_{false};
+    std::atomic<bool> publish_raw_{false};           // <prefix>RAW: lcm.publish_raw, then CMD_PUBLISH_RAW
     std::atomic<long long> last_lcm_sample_ns_{0};   // lcm: input, for RunOptions::exit_when_idle_s
     bool commands_filtered_ = false;                 // the kernel passes only commands to our LCM socket
     std::optional<std::uint64_t> preloaded_device_;  // whose calibration the constructor applied

@@ -10,7 +10,9 @@
 #include <thread>
 
 #include "maghead/imu_sample_t.hpp"
+#include "maghead/raw_t.hpp"
 #include "maghead/status_t.hpp"
+#include "stream_sample.hpp"
 #include "system.hpp"
 #include "xbus/framer.hpp"
 #include "xbus/imu_sample.hpp"
@@ -23,15 +25,6 @@
 namespace maghead::daemon {
 namespace {
 
-// The device's period when magheadd set its output (then a message without SampleTimeFine can
-// take its time from PacketCounter); unknown otherwise.
-xbus::SampleStreamOptions streamOptions(const Config& config) {
-    xbus::SampleStreamOptions options;
-    if (config.device.configure_output && config.device.sample_rate_hz > 0)
-        options.nominal_period_us = 1'000'000 / config.device.sample_rate_hz;
-    return options;
-}
-
 constexpr int kReadTimeoutMs = 100;  // how long a read waits: bounds the reaction to a stop
 
 // Sleeps up to `seconds`, waking early when stopped.
@@ -39,18 +32,6 @@ void sleepUnlessStopped(double seconds, const std::atomic<bool>& stop) {
     const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
     while (!stop.load() && std::chrono::steady_clock::now() < until)
         std::this_thread::sleep_for(std::chrono::milliseconds(20));
-}
-
-std::int8_t lcmFrame(xbus::CoordinateFrame frame) {
-    switch (frame) {
-        case xbus::CoordinateFrame::Enu:
-            return maghead::imu_sample_t::FRAME_ENU;
-        case xbus::CoordinateFrame::Ned:
-            return maghead::imu_sample_t::FRAME_NED;
-        case xbus::CoordinateFrame::Nwu:
-            return maghead::imu_sample_t::FRAME_NWU;
-    }
-    return maghead::imu_sample_t::FRAME_ENU;
 }
 
 // What the estimator needs from the device, at the configured rates and precision. The device's
@@ -100,6 +81,11 @@ struct DeviceLink::Impl {
     void onFrame(const xbus::Frame& frame, const Deliver& deliver, const std::atomic<bool>& stop);
     void publishFramerStats();
     void paceReplay(std::int64_t device_time_us, const std::atomic<bool>& stop);
+    void tap(std::size_t bytes, std::int8_t phase) {
+        if (on_bytes)
+            on_bytes(std::span<const std::uint8_t>(read_buffer.data(), bytes),
+                     RawContext{arrival_wall_us, arrival_steady_ns / 1000, link_opens, phase});
+    }
 
     const Config& config;
     DeviceSpec spec;
@@ -114,6 +100,8 @@ struct DeviceLink::Impl {
     long long arrival_steady_ns = 0;  // when the chunk holding the current frame arrived
     long long arrival_wall_us = 0;
     std::string latency_note;  // what was said of the USB adapter's latency timer
+    OnBytes on_bytes;
+    std::int32_t link_opens = 0;  // successful opens so far: a raw_t's link_opens
 
     // Replay pacing: device time against the steady clock at the first sample.
     bool pacing_started = false;
@@ -130,6 +118,10 @@ DeviceLink::~DeviceLink() = default;
 
 std::string DeviceLink::run(const std::atomic<bool>& stop, const Deliver& deliver) {
     return impl_->run(stop, deliver);
+}
+
+void DeviceLink::tapBytes(OnBytes on_bytes) {
+    impl_->on_bytes = std::move(on_bytes);
 }
 
 std::string DeviceLink::Impl::run(const std::atomic<bool>& stop, const Deliver& deliver) {
@@ -150,6 +142,7 @@ std::string DeviceLink::Impl::run(const std::atomic<bool>& stop, const Deliver& 
             backoff_s = std::min(2.0 * backoff_s, config.device.reconnect_max_s);
             continue;
         }
+        ++link_opens;
         framer.reset();
         stream.onReopen();
         if (spec.kind == DeviceSpec::Kind::serial || spec.kind == DeviceSpec::Kind::tty) {
@@ -222,6 +215,7 @@ std::string DeviceLink::Impl::setUp(const std::atomic<bool>& stop, const Deliver
         arrival_wall_us = wallTimeUs();
         if (outcome.kind == ReadOutcome::Kind::gone) return "the device went away: " + source->lastError();
         if (outcome.kind == ReadOutcome::Kind::data) {
+            tap(outcome.bytes, maghead::raw_t::PHASE_SETUP);
             framer.feed(std::span<const std::uint8_t>(read_buffer.data(), outcome.bytes),
                         [&](const xbus::Frame& frame) {
                             // Samples right behind the GoToMeasurement ack are already measurements.
@@ -258,6 +252,7 @@ DeviceLink::Impl::MeasureEnd DeviceLink::Impl::measure(const std::atomic<bool>& 
         arrival_wall_us = wallTimeUs();
         switch (outcome.kind) {
             case ReadOutcome::Kind::data: {
+                tap(outcome.bytes, maghead::raw_t::PHASE_MEASURING);
                 const std::uint64_t frames_before = framer.stats().frames;
                 framer.feed(std::span<const std::uint8_t>(read_buffer.data(), outcome.bytes),
                             [&](const xbus::Frame& frame) { onFrame(frame, deliver, stop); });
@@ -322,27 +317,7 @@ void DeviceLink::Impl::onFrame(const xbus::Frame& frame, const Deliver& deliver,
                                  std::memory_order_relaxed);
     if (streamed == nullptr) return;
 
-    QueuedSample sample;
-    sample.imu = streamed->imu;
-    sample.host_utime = arrival_wall_us;
-    sample.arrival_steady_ns = arrival_steady_ns;
-    sample.has_device_time = !streamed->time_from_counter;
-    sample.lost_samples = streamed->lost_before;
-    if (streamed->packet_counter) sample.packet_counter = *streamed->packet_counter;
-    if (streamed->status_word) {
-        sample.has_status = true;
-        sample.status_word = *streamed->status_word;
-    }
-    if (streamed->quaternion) {
-        sample.has_orientation = true;
-        for (std::size_t i = 0; i < 4; ++i) sample.device_q[i] = (*streamed->quaternion)[i];
-        sample.device_frame = lcmFrame(streamed->quaternion->frame);
-    }
-    if (streamed->position) {
-        sample.has_position = true;
-        sample.latitude_deg = (*streamed->position)[0];
-        sample.longitude_deg = (*streamed->position)[1];
-    }
+    const QueuedSample sample = toQueuedSample(*streamed, arrival_wall_us, arrival_steady_ns);
     counters.lost_samples.fetch_add(sample.lost_samples, std::memory_order_relaxed);
 
     if (spec.kind == DeviceSpec::Kind::file) {

@@ -7,11 +7,13 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <span>
 #include <string>
 
 #include "byte_source.hpp"
 #include "config.hpp"
 #include "queued_sample.hpp"
+#include "raw_publisher.hpp"
 #include "status_counters.hpp"
 
 namespace maghead::daemon {
@@ -26,6 +28,9 @@ public:
     /// Hands one sample on; returns false when the consumer's ring is full (an overrun).
     using Deliver = std::function<bool(const QueuedSample&)>;
 
+    /// Sees every chunk read from the device, on the I/O thread, before it is framed.
+    using OnBytes = std::function<void(std::span<const std::uint8_t> bytes, const RawContext& context)>;
+
     DeviceLink(const Config& config, DeviceSpec spec, bool fast_replay, StatusCounters& counters,
                OnIdentified on_identified);
     ~DeviceLink();
@@ -33,6 +38,8 @@ public:
     /// Runs until `stop`, or until a replayed file ends.
     /// Returns why a capture (file:) could not be replayed, empty otherwise.
     std::string run(const std::atomic<bool>& stop, const Deliver& deliver);
+    /// Set before run().
+    void tapBytes(OnBytes on_bytes);
 
 private:
     struct Impl;

@@ -10,6 +10,9 @@ namespace {
 // A type's encoding after its 8-byte fingerprint, as lcm-gen writes it: runs of fixed-size
 // fields (their byte count) and strings (int32 length including the NUL, bytes, NUL).
 constexpr int kString = -1;
+// An int32 length and that many bytes (a byte array sized by the field before it), at most the
+// type's maximum (raw_t::MAX_CHUNK).
+constexpr int kBytes = -2;
 // decode() takes an int; no message of ours comes near this.
 constexpr std::size_t kMaxMessageSize = 1 << 24;
 
@@ -18,6 +21,8 @@ constexpr std::array kCommandLayout{8 + 8 + 1, kString, 32};  // utime, device_i
 // 3 latencies, calibrated, calibration_heading_std_deg, gyro_only, its since and reason
 constexpr std::array kStatusLayout{8 + 8, kString, kString, kString,
                                    1 + 8 + 10 * 8 + 3 * 8 + 1 + 8 + 1 + 8 + 1};
+// utime, arrival_steady_us, sequence, link_opens, phase | device | length, data
+constexpr std::array kRawLayout{8 + 8 + 8 + 4 + 1, kString, kBytes};
 // utime, device_id, state, axis_up, 5 x double[3], 3 norms, poses done and required, hold elapsed
 // and required, interrupted holds, refused command's utime | message | procedure, sectors covered,
 // 8 sector counts, coverage, remaining s, residual, predicted heading std
@@ -30,14 +35,14 @@ std::uint64_t bigEndian(const std::uint8_t* p, int bytes) {
     return value;
 }
 
-bool matchesLayout(const void* data, std::size_t size, std::int64_t fingerprint,
-                   std::span<const int> layout) {
+bool matchesLayout(const void* data, std::size_t size, std::int64_t fingerprint, std::span<const int> layout,
+                   std::int32_t max_bytes = 0) {
     if (data == nullptr || size < 8 || size > kMaxMessageSize) return false;
     const auto* bytes = static_cast<const std::uint8_t*>(data);
     if (static_cast<std::int64_t>(bigEndian(bytes, 8)) != fingerprint) return false;
     std::size_t pos = 8;
     for (const int part : layout) {
-        if (part != kString) {
+        if (part >= 0) {
             if (size - pos < static_cast<std::size_t>(part)) return false;
             pos += static_cast<std::size_t>(part);
             continue;
@@ -45,6 +50,12 @@ bool matchesLayout(const void* data, std::size_t size, std::int64_t fingerprint,
         if (size - pos < 4) return false;
         const auto length = static_cast<std::int32_t>(static_cast<std::uint32_t>(bigEndian(bytes + pos, 4)));
         pos += 4;
+        if (part == kBytes) {
+            if (length < 0 || length > max_bytes || static_cast<std::size_t>(length) > size - pos)
+                return false;
+            pos += static_cast<std::size_t>(length);
+            continue;
+        }
         if (length < 1 || static_cast<std::size_t>(length) > size - pos) return false;
         if (bytes[pos + static_cast<std::size_t>(length) - 1] != 0) return false;
         pos += static_cast<std::size_t>(length);
@@ -82,6 +93,10 @@ bool wellFormed<calibration_t>(const void* data, std::size_t size) {
     return matchesLayout(data, size, calibration_t::getHash(), kCalibrationLayout);
 }
 template <>
+bool wellFormed<raw_t>(const void* data, std::size_t size) {
+    return matchesLayout(data, size, raw_t::getHash(), kRawLayout, raw_t::MAX_CHUNK);
+}
+template <>
 bool wellFormed<heading_t>(const void* data, std::size_t size) {
     return matchesFixedSize<heading_t>(data, size);
 }
@@ -103,6 +118,9 @@ bool decode(const void* data, std::size_t size, heading_t& msg) {
     return decodeChecked(data, size, msg);
 }
 bool decode(const void* data, std::size_t size, imu_sample_t& msg) {
+    return decodeChecked(data, size, msg);
+}
+bool decode(const void* data, std::size_t size, raw_t& msg) {
     return decodeChecked(data, size, msg);
 }
 

@@ -10,6 +10,7 @@
 #include "maghead/command_t.hpp"
 #include "maghead/heading_t.hpp"
 #include "maghead/imu_sample_t.hpp"
+#include "maghead/raw_t.hpp"
 #include "maghead/status_t.hpp"
 
 namespace maghead::wire {
@@ -21,6 +22,8 @@ namespace maghead::wire {
 [[nodiscard]] bool decode(const void* data, std::size_t size, calibration_t& msg);
 [[nodiscard]] bool decode(const void* data, std::size_t size, heading_t& msg);
 [[nodiscard]] bool decode(const void* data, std::size_t size, imu_sample_t& msg);
+/// A raw_t also needs 0 <= length <= raw_t::MAX_CHUNK.
+[[nodiscard]] bool decode(const void* data, std::size_t size, raw_t& msg);
 
 /// The same checks without decoding: whether the bytes are one well-formed message of type T.
 template <typename T>

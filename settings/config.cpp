@@ -329,6 +329,7 @@ const std::vector<KeySpec>& schema() {
         stringKey("lcm.url", CONFIG_FIELD(lcm.url), true),
         stringKey("lcm.channel_prefix", CONFIG_FIELD(lcm.channel_prefix), true),
         boolKey("lcm.publish_imu", CONFIG_FIELD(lcm.publish_imu)),
+        boolKey("lcm.publish_raw", CONFIG_FIELD(lcm.publish_raw)),
         enumKey("lcm.commands_from", CONFIG_FIELD(lcm.commands_from),
                 std::vector<std::pair<std::string, CommandSenders>>{{"this_host", CommandSenders::kThisHost},
                                                                     {"any", CommandSenders::kAny}}),

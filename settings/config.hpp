@@ -73,6 +73,8 @@ struct LcmConfig {
     std::string channel_prefix =
         "MAGHEAD_";           ///< channels are <prefix>IMU, HEADING, CALIBRATION, STATUS, COMMAND
     bool publish_imu = true;  ///< publish every decoded sample on <prefix>IMU
+    /// Publish the device's bytes as read on <prefix>RAW (raw_t); CMD_PUBLISH_RAW switches it.
+    bool publish_raw = false;
     CommandSenders commands_from = CommandSenders::kThisHost;
     /// A file holding the key (hex) that every command must be signed with; empty: none. Needed
     /// for commands_from: any.

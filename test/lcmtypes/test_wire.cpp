@@ -184,3 +184,35 @@ TEST_CASE("wire::decode survives random bytes after a valid fingerprint, and wha
     // Some random commands are well-formed (a length with its NUL and the MAC after): the check above ran.
     CHECK(accepted > 0);
 }
+
+TEST_CASE("wire::decode takes a raw_t of up to MAX_CHUNK bytes and refuses a length that lies",
+          "[lcmtypes][wire]") {
+    maghead::raw_t raw{};
+    raw.sequence = 41;
+    raw.device = "/dev/pts/3";
+    for (const std::int32_t length : {0, 1, 100, std::int32_t{maghead::raw_t::MAX_CHUNK}}) {
+        INFO("data length " << length);
+        raw.length = length;
+        raw.data.assign(static_cast<std::size_t>(length), 0xFA);
+        const Bytes bytes = encode(raw);
+        maghead::raw_t got;
+        REQUIRE(maghead::wire::decode(bytes.data(), bytes.size(), got));
+        CHECK(got.data == raw.data);
+        CHECK(got.sequence == 41);
+        CHECK(got.device == "/dev/pts/3");
+        // The length field is the last 4 bytes before the data.
+        const std::size_t length_at = bytes.size() - static_cast<std::size_t>(length) - 4;
+        for (const std::int32_t lie : {length + 1, length - 1, -1, INT_MIN, INT_MAX}) {
+            INFO("length field " << lie);
+            Bytes lying = bytes;
+            putBigEndian32(lying, length_at, lie);
+            CHECK_FALSE(maghead::wire::decode(lying.data(), lying.size(), got));
+        }
+    }
+    // One byte past MAX_CHUNK is refused even when the bytes are all there.
+    raw.length = maghead::raw_t::MAX_CHUNK + 1;
+    raw.data.assign(static_cast<std::size_t>(raw.length), 0);
+    const Bytes too_long = encode(raw);
+    maghead::raw_t got;
+    CHECK_FALSE(maghead::wire::decode(too_long.data(), too_long.size(), got));
+}

@@ -3,6 +3,7 @@
 if(TARGET magheadd)
   maghead_add_test(test_magheadd LABEL integration
     SOURCES test_magheadd_process.cpp test_magheadd_sim.cpp test_magheadd_commands.cpp
-    LIBS maghead_test_support maghead_tools_common maghead_settings maghead_wire maghead_lcmtypes
+    test_magheadd_raw.cpp
+    LIBS magheadd_lib maghead_test_support maghead_tools_common maghead_settings maghead_wire maghead_lcmtypes
     PROGRAMS magheadd maghead-sim maghead-calibrate)
 endif()

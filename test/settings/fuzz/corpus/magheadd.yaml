@@ -129,6 +129,8 @@ lcm:
   url: udpm://239.255.76.67:7667?ttl=0      # ttl=0 keeps traffic on this computer; `--lcm-url` overrides
   channel_prefix: MAGHEAD_  # <prefix>IMU, HEADING, CALIBRATION, STATUS, COMMAND; one prefix per IMU
   publish_imu: true         # publish every decoded sample (what lcm-logger records for replay)
+  # publish_raw: false      # publish the device's bytes as read on <prefix>RAW (what maghead-log
+                            # records for maghead-replay); command_t.CMD_PUBLISH_RAW switches it
 
 realtime:
   priority: 0               # SCHED_FIFO priority for the I/O and estimator threads (1-99), 0 = off
