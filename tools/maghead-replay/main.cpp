@@ -1,0 +1,364 @@
+// maghead-replay: runs a recorded session through the daemon's own estimator and compares with
+// the headings the daemon published during it. The RAW bytes go through the daemon's framer and
+// sample stream (daemon/raw_replay.hpp), or, in a log without RAW, the IMU messages through the
+// conversion an lcm: input uses; then EstimatorPipeline and lcm_codec, as on the estimator thread.
+#include <yaml-cpp/yaml.h>
+#include <lcm/lcm-cpp.hpp>
+
+#include <algorithm>
+#include <cinttypes>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <limits>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "calibration_store.hpp"
+#include "command_line.hpp"
+#include "common/revision.hpp"
+#include "config.hpp"
+#include "estimator_pipeline.hpp"
+#include "lcm_codec.hpp"
+#include "maghead/heading_t.hpp"
+#include "maghead/imu_sample_t.hpp"
+#include "maghead/raw_t.hpp"
+#include "maghead/status_t.hpp"
+#include "raw_replay.hpp"
+#include "session_files.hpp"
+#include "user_file.hpp"
+#include "wire.hpp"
+
+namespace maghead::tools {
+namespace {
+
+namespace fs = std::filesystem;
+
+constexpr const char* kUsage =
+    "Usage: maghead-replay SESSION [options]\n"
+    "Runs a session (a folder maghead-log wrote, or one .lcmlog file) through magheadd's estimator\n"
+    "and compares with the headings recorded in it, matched by device time: prints the largest\n"
+    "difference and where. The session's RAW bytes are replayed when it has them, its IMU messages\n"
+    "otherwise.\n"
+    "\n"
+    "  --config FILE          magheadd configuration (default: the session's magheadd.yaml)\n"
+    "  --calibration FILE     calibration file (default: the session's calibration.yaml)\n"
+    "  --tolerance-deg D      largest difference accepted (default 1e-9)\n"
+    "  --channel-prefix P     channel prefix (default: the session's, or MAGHEAD_)\n"
+    "  --imu                  replay the IMU messages even when RAW is there\n"
+    "  --version              print the version and exit\n"
+    "  -h, --help             this text\n"
+    "Exit codes: 0 every recorded heading reproduced within the tolerance, 1 a difference past it\n"
+    "(or a recorded heading with no replayed one), 2 bad command line, session or configuration.\n";
+
+struct ReplayOptions {
+    std::string config_path;
+    std::string calibration_path;
+    double tolerance_deg = 1e-9;
+    std::string channel_prefix;
+    bool imu = false;
+    bool help = false;
+    bool version = false;
+};
+
+struct Recording {
+    std::vector<raw_t> raws;
+    std::vector<imu_sample_t> imus;
+    std::map<std::int64_t, heading_t> headings;  // by device time
+    std::optional<status_t> last_status;
+    std::int64_t malformed = 0;
+    std::vector<std::string> damage;  // what could not be read, one line per file
+};
+
+// Reads every event of one log; a damaged or truncated tail is said, what came before it is kept.
+void readLog(const fs::path& path, const std::string& prefix, Recording& recording) {
+    lcm::LogFile log(path.string(), "r");
+    if (!log.good()) {
+        recording.damage.push_back(path.string() + ": cannot be opened");
+        return;
+    }
+    std::error_code error;
+    const auto size = static_cast<long>(fs::file_size(path, error));
+    long good_end = 0;
+    std::int64_t events = 0;
+    while (const lcm::LogEvent* event = log.readNextEvent()) {
+        good_end = std::ftell(log.getFilePtr());
+        ++events;
+        if (event->channel.rfind(prefix, 0) != 0) continue;
+        const std::string name = event->channel.substr(prefix.size());
+        const auto bytes = static_cast<std::size_t>(event->datalen);
+        bool decoded = true;
+        if (name == "RAW") {
+            raw_t raw;
+            decoded = wire::decode(event->data, bytes, raw);
+            if (decoded) recording.raws.push_back(std::move(raw));
+        } else if (name == "IMU") {
+            imu_sample_t imu{};
+            decoded = wire::decode(event->data, bytes, imu) && daemon::plausible(imu);
+            if (decoded) recording.imus.push_back(imu);
+        } else if (name == "HEADING") {
+            heading_t heading{};
+            decoded = wire::decode(event->data, bytes, heading);
+            if (decoded) recording.headings[heading.device_time_us] = heading;
+        } else if (name == "STATUS") {
+            status_t status;
+            decoded = wire::decode(event->data, bytes, status);
+            if (decoded) recording.last_status = std::move(status);
+        }
+        if (!decoded) ++recording.malformed;
+    }
+    if (!error && good_end < size)
+        recording.damage.push_back(path.string() + ": damaged or truncated after byte " +
+                                   std::to_string(good_end) + " of " + std::to_string(size) + "; the " +
+                                   std::to_string(events) + " events before it are used");
+}
+
+// The log files of a session folder in order (log-000.lcmlog, ...), or the one file given.
+std::vector<fs::path> sessionLogs(const fs::path& session, std::string& problem) {
+    std::vector<fs::path> logs;
+    std::error_code error;
+    if (fs::is_regular_file(session, error)) return {session};
+    if (!fs::is_directory(session, error)) {
+        problem = session.string() +
+                  (fs::exists(session, error) ? ": neither a folder nor a file" : ": does not exist");
+        return {};
+    }
+    for (int index = 0;; ++index) {
+        const fs::path log = session / session::logName(index);
+        const fs::path partial = log.string() + session::kPartialSuffix;
+        if (fs::is_regular_file(log, error))
+            logs.push_back(log);
+        else if (fs::is_regular_file(partial, error))
+            logs.push_back(partial);  // a recording that did not end cleanly: read what is there
+        else
+            break;
+    }
+    if (logs.empty())
+        problem =
+            session.string() + ": no " + session::logName(0) + " (is it a session folder of maghead-log?)";
+    return logs;
+}
+
+int run(int argc, char** argv) {
+    ReplayOptions options;
+    CommandLine command_line;
+    std::vector<std::string> positionals;
+    command_line.positional(&positionals);
+    command_line.text("--config", &options.config_path);
+    command_line.text("--calibration", &options.calibration_path);
+    command_line.number("--tolerance-deg", &options.tolerance_deg, 0.0, 360.0);
+    command_line.text("--channel-prefix", &options.channel_prefix);
+    command_line.flag("--imu", &options.imu);
+    command_line.flag("--version", &options.version);
+    command_line.flag("--help", &options.help);
+    command_line.flag("-h", &options.help);
+    if (!command_line.parse(argc, argv)) {
+        std::fprintf(stderr, "maghead-replay: %s\n%s", command_line.error().c_str(), kUsage);
+        return 2;
+    }
+    if (options.help) {
+        std::fputs(kUsage, stdout);
+        return 0;
+    }
+    if (options.version) {
+        std::printf("%s\n", versionLine("maghead-replay").c_str());
+        return 0;
+    }
+    if (positionals.size() != 1) {
+        std::fprintf(stderr, "maghead-replay: name one session (%zu given)\n%s", positionals.size(), kUsage);
+        return 2;
+    }
+    const fs::path session = positionals.front();
+    std::string problem;
+    const std::vector<fs::path> logs = sessionLogs(session, problem);
+    if (logs.empty()) {
+        std::fprintf(stderr, "maghead-replay: %s\n", problem.c_str());
+        return 2;
+    }
+    const bool is_folder = fs::is_directory(session);
+    std::error_code error;
+    std::string prefix = options.channel_prefix;
+    if (is_folder) {
+        const fs::path session_file = session / session::kSessionFile;
+        if (!fs::is_regular_file(session_file, error)) {
+            std::fprintf(
+                stderr,
+                "maghead-replay: %s: no %s: the recording did not end cleanly; replaying what is there\n",
+                session.c_str(), session::kSessionFile);
+        } else if (prefix.empty()) {
+            try {
+                const YAML::Node node = YAML::LoadFile(session_file.string());
+                if (node["channel_prefix"]) prefix = node["channel_prefix"].as<std::string>();
+            } catch (const YAML::Exception& exception) {
+                std::fprintf(stderr, "maghead-replay: %s: %s\n", session_file.c_str(), exception.what());
+                return 2;
+            }
+        }
+    }
+    if (prefix.empty()) prefix = kDefaultChannelPrefix;
+
+    // The configuration: given, the session's copy, or the defaults (said).
+    std::string config_path = options.config_path;
+    if (config_path.empty() && is_folder && fs::exists(session / session::kConfigCopy, error))
+        config_path = (session / session::kConfigCopy).string();
+    settings::Config config;
+    if (!config_path.empty()) {
+        settings::ConfigResult loaded = settings::loadConfig(config_path);
+        if (!loaded.ok()) {
+            for (const auto& p : loaded.problems)
+                std::fprintf(stderr, "maghead-replay: %s\n", p.toString().c_str());
+            return 2;
+        }
+        config = std::move(loaded.config);
+    } else {
+        std::fprintf(
+            stderr, "maghead-replay: no configuration in the session and no --config: magheadd's defaults\n");
+    }
+    std::string calibration_path = options.calibration_path;
+    if (calibration_path.empty() && is_folder && fs::exists(session / session::kCalibrationCopy, error))
+        calibration_path = (session / session::kCalibrationCopy).string();
+
+    Recording recording;
+    for (const fs::path& log : logs) readLog(log, prefix, recording);
+    for (const std::string& line : recording.damage)
+        std::fprintf(stderr, "maghead-replay: %s\n", line.c_str());
+    if (recording.malformed > 0)
+        std::fprintf(stderr, "maghead-replay: %" PRId64 " malformed messages skipped\n", recording.malformed);
+    if (recording.headings.empty()) {
+        std::fprintf(stderr, "maghead-replay: no %sHEADING message in %s: nothing to compare with\n",
+                     prefix.c_str(), session.c_str());
+        return 2;
+    }
+    const bool use_raw = !recording.raws.empty() && !options.imu;
+    if (!use_raw && recording.imus.empty()) {
+        std::fprintf(stderr, "maghead-replay: no %sRAW nor %sIMU message in %s: nothing to replay\n",
+                     prefix.c_str(), prefix.c_str(), session.c_str());
+        return 2;
+    }
+    // Messages arrive in their order on one host; the sequence restores it if UDP did not.
+    std::stable_sort(recording.raws.begin(), recording.raws.end(),
+                     [](const raw_t& a, const raw_t& b) { return a.sequence < b.sequence; });
+
+    if (use_raw && recording.raws.front().sequence != 0)
+        std::fprintf(stderr,
+                     "maghead-replay: the log starts at RAW message %" PRId64
+                     ", not at magheadd's start "
+                     "(start maghead-log first): the estimator starts from another state\n",
+                     recording.raws.front().sequence);
+    std::uint64_t device_id = 0;
+    if (recording.last_status) device_id = static_cast<std::uint64_t>(recording.last_status->device_id);
+    if (device_id == 0) device_id = static_cast<std::uint64_t>(recording.headings.begin()->second.device_id);
+
+    // The live daemon applied its calibration once the file was read on its LCM thread, a few
+    // samples into the run: here it is applied where the recorded headings say it was.
+    std::optional<settings::CalibrationRecord> calibration;
+    std::optional<std::int64_t> calibrated_from_us;
+    for (const auto& [device_time_us, heading] : recording.headings)
+        if (heading.calibrated) {
+            calibrated_from_us = device_time_us;
+            break;
+        }
+    if (calibrated_from_us) {
+        if (calibration_path.empty()) {
+            std::fprintf(stderr,
+                         "maghead-replay: the recorded headings are calibrated, but the session has no "
+                         "calibration file and --calibration names none: running uncalibrated\n");
+        } else {
+            settings::CalibrationLookup lookup = settings::findCalibration(calibration_path, device_id);
+            if (!lookup.record)
+                std::fprintf(stderr, "maghead-replay: %s; running uncalibrated\n", lookup.reason.c_str());
+            calibration = std::move(lookup.record);
+        }
+    }
+
+    daemon::EstimatorPipeline pipeline(config);
+    pipeline.setDeviceId(device_id);
+    daemon::HeadingReport heading_report;
+    daemon::CalibrationReport calibration_report;
+    heading_t replayed{};
+    std::int64_t compared = 0, replayed_estimates = 0;
+    double largest_deg = -1.0;
+    std::int64_t largest_at_us = 0;
+    std::int64_t past_tolerance = 0;
+    std::optional<std::int64_t> first_past_us;
+    const std::int64_t first_device_us = recording.headings.begin()->first;
+    auto onSample = [&](const daemon::QueuedSample& sample) {
+        if (calibration && calibrated_from_us && sample.imu.device_time_us >= *calibrated_from_us) {
+            std::printf("calibration for device %s applied from device time %.6f s, as in the recording\n",
+                        settings::formatDeviceId(device_id).c_str(),
+                        static_cast<double>(*calibrated_from_us) / 1e6);
+            pipeline.applyCalibration(*calibration);
+            calibration.reset();
+        }
+        const auto step = pipeline.process(sample, heading_report, calibration_report);
+        if (!step.heading) return;
+        ++replayed_estimates;
+        daemon::toMessage(heading_report, replayed);
+        const auto found = recording.headings.find(replayed.device_time_us);
+        if (found == recording.headings.end()) return;  // decimated, or lost on the bus
+        ++compared;
+        const double true_deg =
+            std::remainder(replayed.heading_true_deg - found->second.heading_true_deg, 360.0);
+        const double magnetic_deg =
+            std::remainder(replayed.heading_magnetic_deg - found->second.heading_magnetic_deg, 360.0);
+        // NaN compares false: a NaN on either side is the largest difference there is.
+        double difference = std::max(std::abs(true_deg), std::abs(magnetic_deg));
+        if (std::isnan(true_deg) || std::isnan(magnetic_deg))
+            difference = std::numeric_limits<double>::infinity();
+        if (difference > options.tolerance_deg) {
+            ++past_tolerance;
+            if (!first_past_us) first_past_us = replayed.device_time_us;
+        }
+        if (difference > largest_deg) {
+            largest_deg = difference;
+            largest_at_us = replayed.device_time_us;
+        }
+    };
+    std::int64_t missing_raw = 0;
+    if (use_raw) {
+        daemon::RawReplay raw_replay(config);
+        for (const raw_t& raw : recording.raws) raw_replay.feed(raw, onSample);
+        missing_raw = raw_replay.missingMessages();
+        if (missing_raw > 0)
+            std::fprintf(stderr,
+                         "maghead-replay: %" PRId64
+                         " RAW messages are missing from the log: the replay "
+                         "differs after the first gap\n",
+                         missing_raw);
+    } else {
+        for (const imu_sample_t& imu : recording.imus) onSample(daemon::fromMessage(imu, 0));
+    }
+    const auto recorded = static_cast<std::int64_t>(recording.headings.size());
+    std::printf("maghead-replay: %s replayed (%zu %s messages) with %s: %" PRId64 " estimates, %" PRId64
+                " of %" PRId64 " recorded headings compared\n",
+                session.c_str(), use_raw ? recording.raws.size() : recording.imus.size(),
+                use_raw ? "RAW" : "IMU",
+                config_path.empty() ? "the default configuration" : config_path.c_str(), replayed_estimates,
+                compared, recorded);
+    if (compared > 0)
+        std::printf("largest difference %.3g deg at device time %.6f s (%.3f s into the session)\n",
+                    largest_deg, static_cast<double>(largest_at_us) / 1e6,
+                    static_cast<double>(largest_at_us - first_device_us) / 1e6);
+    if (compared < recorded) {
+        std::printf("%" PRId64 " recorded headings have no replayed estimate at their device time\n",
+                    recorded - compared);
+        return 1;
+    }
+    if (largest_deg > options.tolerance_deg) {
+        std::printf("not reproduced: past the tolerance of %g deg from device time %.6f s on (%" PRId64
+                    " headings)\n",
+                    options.tolerance_deg, static_cast<double>(*first_past_us) / 1e6, past_tolerance);
+        return 1;
+    }
+    std::printf("reproduced within %g deg\n", options.tolerance_deg);
+    return 0;
+}
+
+}  // namespace
+}  // namespace maghead::tools
+
+int main(int argc, char** argv) {
+    return maghead::tools::run(argc, argv);
+}
