@@ -351,22 +351,20 @@ int run(int argc, char** argv) {
         return 2;
     }
     const fs::path dir = options.session_dir;
-    std::string config_copy, calibration_copy;
-    if (!options.config_path.empty()) {
-        if (const std::string error = copyInto(dir, options.config_path, session::kConfigCopy);
-            !error.empty()) {
+    std::string config_copy, calibration_copy;  // their names in the session, empty when none given
+    const struct {
+        const std::string& source;
+        const char* name;
+        std::string& copy;
+    } copies[] = {{options.config_path, session::kConfigCopy, config_copy},
+                  {options.calibration_path, session::kCalibrationCopy, calibration_copy}};
+    for (const auto& file : copies) {
+        if (file.source.empty()) continue;
+        if (const std::string error = copyInto(dir, file.source, file.name); !error.empty()) {
             std::fprintf(stderr, "maghead-log: %s\n", error.c_str());
             return 1;
         }
-        config_copy = session::kConfigCopy;
-    }
-    if (!options.calibration_path.empty()) {
-        if (const std::string error = copyInto(dir, options.calibration_path, session::kCalibrationCopy);
-            !error.empty()) {
-            std::fprintf(stderr, "maghead-log: %s\n", error.c_str());
-            return 1;
-        }
-        calibration_copy = session::kCalibrationCopy;
+        file.copy = file.name;
     }
 
     SignalWatch signals;  // before lcm::LCM: its threads must not take SIGINT/SIGTERM
