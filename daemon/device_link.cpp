@@ -215,7 +215,6 @@ std::string DeviceLink::Impl::setUp(const std::atomic<bool>& stop, const Deliver
         arrival_wall_us = wallTimeUs();
         if (outcome.kind == ReadOutcome::Kind::gone) return "the device went away: " + source->lastError();
         if (outcome.kind == ReadOutcome::Kind::data) {
-            tap(outcome.bytes, maghead::raw_t::PHASE_SETUP);
             framer.feed(std::span<const std::uint8_t>(read_buffer.data(), outcome.bytes),
                         [&](const xbus::Frame& frame) {
                             // Samples right behind the GoToMeasurement ack are already measurements.
@@ -224,6 +223,7 @@ std::string DeviceLink::Impl::setUp(const std::atomic<bool>& stop, const Deliver
                             else
                                 session.onFrame(frame, nowUs());
                         });
+            tap(outcome.bytes, maghead::raw_t::PHASE_SETUP);
             publishFramerStats();
         }
         session.onTime(nowUs());
@@ -252,10 +252,11 @@ DeviceLink::Impl::MeasureEnd DeviceLink::Impl::measure(const std::atomic<bool>& 
         arrival_wall_us = wallTimeUs();
         switch (outcome.kind) {
             case ReadOutcome::Kind::data: {
-                tap(outcome.bytes, maghead::raw_t::PHASE_MEASURING);
                 const std::uint64_t frames_before = framer.stats().frames;
                 framer.feed(std::span<const std::uint8_t>(read_buffer.data(), outcome.bytes),
                             [&](const xbus::Frame& frame) { onFrame(frame, deliver, stop); });
+                // After the samples are on their way: the RAW message costs them no latency.
+                tap(outcome.bytes, maghead::raw_t::PHASE_MEASURING);
                 if (framer.stats().frames != frames_before) last_frame_ns = arrival_steady_ns;
                 publishFramerStats();
                 if (arrival_steady_ns - last_frame_ns > silence_ns) {

@@ -92,7 +92,7 @@ double percentile(std::vector<double> values, double fraction) {
 
 enum class Target { kMagheadd, kFloorRelay };
 
-void runRate(int rate_hz, bool publish_imu, Target target) {
+void runRate(int rate_hz, bool publish_imu, bool publish_raw, Target target) {
     const int master = ::posix_openpt(O_RDWR | O_NOCTTY);
     ::grantpt(master);
     ::unlockpt(master);
@@ -102,6 +102,7 @@ void runRate(int rate_hz, bool publish_imu, Target target) {
     const std::string config = folder + "/magheadd.yaml";
     std::ofstream(config) << "device:\n  read_only: true\n  silence_timeout_s: 5\n"
                           << "lcm:\n  publish_imu: " << (publish_imu ? "true" : "false") << "\n"
+                          << "  publish_raw: " << (publish_raw ? "true" : "false") << "\n"
                           << "calibration:\n  file: " << folder << "/calibration.yaml\n";
     const bool magheadd = target == Target::kMagheadd;
     maghead::test::ChildProcess daemon(
@@ -197,23 +198,26 @@ int main(int argc, char** argv) {
         std::perror("netns-run");
         return 1;
     }
-    // `bench_magheadd_latency [--no-imu] [--no-floor] [RATE_HZ ...]`: the rates to run (default
-    // 100, 400 and 2000); --no-imu: the daemon publishes HEADING only (lcm.publish_imu: false);
-    // --no-floor: magheadd only.
+    // `bench_magheadd_latency [--no-imu] [--raw] [--no-floor] [RATE_HZ ...]`: the rates to run
+    // (default 100, 400 and 2000); --no-imu: the daemon publishes HEADING only (lcm.publish_imu:
+    // false); --raw: and the bytes on RAW (lcm.publish_raw: true); --no-floor: magheadd only.
     std::vector<int> rates;
     bool publish_imu = true;
+    bool publish_raw = false;
     bool floor = true;
     for (int i = 1; i < argc; ++i) {
         if (std::string(argv[i]) == "--no-imu")
             publish_imu = false;
+        else if (std::string(argv[i]) == "--raw")
+            publish_raw = true;
         else if (std::string(argv[i]) == "--no-floor")
             floor = false;
         else
             rates.push_back(std::atoi(argv[i]));
     }
     std::printf(
-        "magheadd latency: last byte written to the pty -> MAGHEAD_HEADING received (%g s per rate%s)\n",
-        kSecondsPerRate, publish_imu ? "" : ", IMU messages off");
+        "magheadd latency: last byte written to the pty -> MAGHEAD_HEADING received (%g s per rate%s%s)\n",
+        kSecondsPerRate, publish_imu ? "" : ", IMU messages off", publish_raw ? ", RAW on" : "");
 
     if (rates.empty()) rates = {100, 400, 2000};
     for (const int rate : rates) {
@@ -222,8 +226,8 @@ int main(int argc, char** argv) {
                          rate);
             return 2;
         }
-        runRate(rate, publish_imu, Target::kMagheadd);
-        if (floor) runRate(rate, publish_imu, Target::kFloorRelay);
+        runRate(rate, publish_imu, publish_raw, Target::kMagheadd);
+        if (floor) runRate(rate, publish_imu, publish_raw, Target::kFloorRelay);
     }
     return 0;
 }
