@@ -139,7 +139,10 @@ TEST_CASE("maghead-log records a live session that maghead-replay reproduces to 
         runToEnd("maghead-replay", {cut, "--config", config_path, "--calibration", calibration_path});
     INFO(truncated.transcript);
     CHECK(truncated.transcript.find("truncated after byte") != std::string::npos);
-    CHECK(truncated.exit_code == 0);  // the headings read are reproduced
+    if (raw_complete)
+        CHECK(truncated.exit_code == 0);  // the headings read are reproduced
+    else
+        CHECK(truncated.transcript.find("RAW messages are missing") != std::string::npos);
 }
 
 TEST_CASE("maghead-log and maghead-replay refuse a wrong folder with a clear error", "[tools][session]") {
