@@ -21,6 +21,14 @@ device:
   reconnect_max_s: 8.0      # ... up to this, s
   setup_timeout_s: 0.5      # wait for each reply during setup, s
   setup_retries: 4          # tries per setup command
+  # Every message's utime is the host time at which the sample was taken: the clock model maps
+  # the device's clock to the host's from the earliest arrivals (on a serial port less the
+  # frame's own transmission time at `baud`), then takes this off: the device's delay from the
+  # physical sample to the first byte of its frame, us (0..100000). Xsens documents it per
+  # series: the MTi 10/100-series (MTi-G-710) user manual (MT0605P) says "far below 2 ms" and
+  # gives no figure; the older MTi/MTx manual (MT0100P) gives 0.31 ms for calibrated data
+  # (2.55 ms worst case for orientation). Measure yours (e.g. against a PPS) and set it here.
+  output_delay_us: 0
 
 mounting:
   # R_bs: rotates sensor-frame vectors (the MTi's housing: x forward, y left, z up when flat) into

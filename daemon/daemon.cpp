@@ -512,6 +512,9 @@ void Daemon::publishStatus() {
     status.latency_max_us = counters_.latency_max_us.load();
     status.calibrated = counters_.calibrated.load();
     status.calibration_heading_std_deg = counters_.calibration_heading_std_deg.load();
+    status.clock_offset_us = counters_.clock_offset_us.load();
+    status.clock_drift_ppm = counters_.clock_drift_ppm.load();
+    status.clock_residual_us = counters_.clock_residual_us.load();
     LcmPublisher publisher(lcm_, config_.lcm.channel_prefix);
     publisher.countFailuresIn(counters_.publish_failures);
     publisher.publish(publisher.channel("STATUS"), status);

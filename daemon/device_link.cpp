@@ -12,6 +12,7 @@
 #include "maghead/imu_sample_t.hpp"
 #include "maghead/status_t.hpp"
 #include "system.hpp"
+#include "timing/clock_model.hpp"
 #include "xbus/framer.hpp"
 #include "xbus/imu_sample.hpp"
 #include "xbus/messages.hpp"
@@ -107,6 +108,7 @@ struct DeviceLink::Impl {
     void onFrame(const xbus::Frame& frame, const Deliver& deliver, const std::atomic<bool>& stop);
     void publishFramerStats();
     void paceReplay(std::int64_t device_time_us, const std::atomic<bool>& stop);
+    std::int64_t sampleTimeUs(const xbus::StreamSample& streamed, std::size_t wire_size);
 
     const Config& config;
     DeviceSpec spec;
@@ -117,6 +119,7 @@ struct DeviceLink::Impl {
 
     xbus::Framer framer;
     xbus::SampleStream stream;  // one policy for duplicates, time-less samples, discontinuities
+    timing::ClockModel clock;   // device time to the steady clock, from the arrivals
     std::array<std::uint8_t, 4096> read_buffer{};
     long long arrival_steady_ns = 0;  // when the chunk holding the current frame arrived
     long long arrival_wall_us = 0;
@@ -317,6 +320,23 @@ void DeviceLink::Impl::paceReplay(std::int64_t device_time_us, const std::atomic
     }
 }
 
+// The host time at which the sample was taken. The model runs on the steady clock, so that a step
+// of the wall clock is not taken for a jump of the device's; its answer is moved onto the wall
+// clock by the two clocks' difference at this arrival.
+std::int64_t DeviceLink::Impl::sampleTimeUs(const xbus::StreamSample& streamed, std::size_t wire_size) {
+    std::int64_t arrival_us = arrival_steady_ns / 1000;
+    // On a UART the last byte comes a frame's length after the first (a pty or a bridge: at once).
+    if (spec.kind == DeviceSpec::Kind::serial && config.device.baud > 0)
+        arrival_us -= static_cast<std::int64_t>(wire_size) * 10 * 1'000'000 / config.device.baud;
+    const timing::ClockEstimate estimate =
+        clock.update(streamed.imu.device_time_us, arrival_us, streamed.imu.time_gap_us != 0);
+    const std::int64_t wall_minus_steady_us = arrival_wall_us - arrival_steady_ns / 1000;
+    counters.clock_offset_us.store(clock.offsetUs() + wall_minus_steady_us, std::memory_order_relaxed);
+    counters.clock_drift_ppm.store(clock.driftPpm(), std::memory_order_relaxed);
+    counters.clock_residual_us.store(clock.envelopeResidualUs(), std::memory_order_relaxed);
+    return estimate.host_us + wall_minus_steady_us - config.device.output_delay_us;
+}
+
 void DeviceLink::Impl::onFrame(const xbus::Frame& frame, const Deliver& deliver,
                                const std::atomic<bool>& stop) {
     if (frame.mid != xbus::mid::kMtData2) return;
@@ -331,7 +351,8 @@ void DeviceLink::Impl::onFrame(const xbus::Frame& frame, const Deliver& deliver,
 
     QueuedSample sample;
     sample.imu = streamed->imu;
-    sample.host_utime = arrival_wall_us;
+    sample.arrival_utime = arrival_wall_us;
+    sample.host_utime = replay ? arrival_wall_us : sampleTimeUs(*streamed, frame.wire_size);
     sample.arrival_steady_ns = arrival_steady_ns;
     sample.has_device_time = !streamed->time_from_counter;
     sample.lost_samples = streamed->lost_before;

@@ -136,6 +136,7 @@ void toMessage(const QueuedSample& sample, std::uint64_t device_id, maghead::imu
     msg.latitude_deg = sample.latitude_deg;
     msg.longitude_deg = sample.longitude_deg;
     msg.time_gap_us = sample.imu.time_gap_us;
+    msg.arrival_utime = sample.arrival_utime;
 }
 
 QueuedSample fromMessage(const maghead::imu_sample_t& msg, long long arrival_steady_ns) {
@@ -163,6 +164,7 @@ QueuedSample fromMessage(const maghead::imu_sample_t& msg, long long arrival_ste
     sample.latitude_deg = msg.latitude_deg;
     sample.longitude_deg = msg.longitude_deg;
     sample.imu.time_gap_us = msg.time_gap_us;
+    sample.arrival_utime = msg.arrival_utime;
     return sample;
 }
 

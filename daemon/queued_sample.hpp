@@ -12,7 +12,8 @@ namespace maghead::daemon {
 /// ring: no allocation.
 struct QueuedSample {
     ImuSample imu;                       ///< sensor frame, device time unwrapped
-    std::int64_t host_utime = 0;         ///< arrival of the frame's last byte, us since the Unix epoch
+    std::int64_t host_utime = 0;         ///< when the sample was taken, us since the Unix epoch
+    std::int64_t arrival_utime = 0;      ///< arrival of the frame's last byte, us since the Unix epoch
     std::int64_t arrival_steady_ns = 0;  ///< the same on the steady clock, for latency figures
     std::int32_t packet_counter = -1;    ///< as sent, -1 when absent
     std::int64_t lost_samples = 0;       ///< counter gap before this sample

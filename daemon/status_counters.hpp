@@ -28,6 +28,10 @@ struct StatusCounters {
     // The calibration in use, as the estimator saw it on its last sample.
     std::atomic<bool> calibrated{false};
     std::atomic<double> calibration_heading_std_deg{0.0};
+    // The clock model, as the I/O thread left it after its newest sample.
+    std::atomic<std::int64_t> clock_offset_us{0};
+    std::atomic<double> clock_drift_ppm{0.0};
+    std::atomic<double> clock_residual_us{0.0};
 };
 
 }  // namespace maghead::daemon

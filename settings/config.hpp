@@ -29,6 +29,9 @@ struct DeviceConfig {
     double reconnect_max_s = 8.0;    ///< backoff cap, s
     double setup_timeout_s = 0.5;    ///< wait for each reply during setup, s
     int setup_retries = 4;           ///< tries per setup command
+    /// From the physical sample to the first byte of its frame on the wire, us: subtracted from
+    /// the clock model's host time (config/magheadd.yaml says what Xsens documents per model).
+    int output_delay_us = 0;
 };
 
 struct GeomagneticConfig {

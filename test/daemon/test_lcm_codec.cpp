@@ -27,6 +27,7 @@ QueuedSample someSample() {
     sample.imu.gyr = {0.01, 0.02, -0.03};
     sample.imu.mag = {0.3, -0.4, 0.9};
     sample.host_utime = 1'765'000'000'123'456;
+    sample.arrival_utime = 1'765'000'000'131'002;
     sample.packet_counter = 4321;
     sample.lost_samples = 2;
     sample.has_device_time = true;
@@ -52,6 +53,8 @@ TEST_CASE("an IMU sample goes to imu_sample_t and back unchanged", "[daemon][cod
     const QueuedSample got = maghead::daemon::fromMessage(msg, 77);
     CHECK(got.arrival_steady_ns == 77);
     CHECK(got.host_utime == sent.host_utime);
+    CHECK(msg.arrival_utime == sent.arrival_utime);
+    CHECK(got.arrival_utime == sent.arrival_utime);
     CHECK(got.imu.device_time_us == sent.imu.device_time_us);
     CHECK(got.imu.time_gap_us == sent.imu.time_gap_us);
     CHECK(got.imu.acc == sent.imu.acc);

@@ -28,7 +28,8 @@ TEST_CASE("an empty configuration gives the defaults", "[config]") {
 
 TEST_CASE("values given in the file replace the defaults", "[config]") {
     const auto result = parseConfig(
-        "device:\n  path: tcp://127.0.0.1:4001\n  baud: 921600\n  sample_rate_hz: 400\n"
+        "device:\n  path: tcp://127.0.0.1:4001\n  baud: 921600\n  sample_rate_hz: 400\n  output_delay_us: "
+        "1500\n"
         "geomagnetic:\n  source: fixed\n  declination_deg: -10.5\n"
         "mounting:\n  rotation_body_from_sensor: [[0, 1, 0], [1, 0, 0], [0, 0, -1]]\n"
         "lcm:\n  channel_prefix: IMU2_\n",
@@ -37,6 +38,7 @@ TEST_CASE("values given in the file replace the defaults", "[config]") {
     CHECK(result.config.device.device == "tcp://127.0.0.1:4001");
     CHECK(result.config.device.baud == 921600);
     CHECK(result.config.device.sample_rate_hz == 400);
+    CHECK(result.config.device.output_delay_us == 1500);
     CHECK(result.config.geomagnetic.source == "fixed");
     CHECK(result.config.geomagnetic.declination_deg == -10.5);
     CHECK(result.config.estimation.stage2.mounting(0, 1) == 1.0);
@@ -66,6 +68,8 @@ TEST_CASE("a value out of range is named with its bounds", "[config]") {
           "921600, 2000000, 4000000, got 12345");
     CHECK(firstProblem("geomagnetic:\n  latitude_deg: 91\n") ==
           "test.yaml:2: geomagnetic.latitude_deg: must be between -90 and 90, got 91");
+    CHECK(firstProblem("device:\n  output_delay_us: -5\n") ==
+          "test.yaml:2: device.output_delay_us: must be between 0 and 100000, got -5");
     CHECK(firstProblem("estimator:\n  mode: boat\n") ==
           "test.yaml:2: estimator.mode: must be one of vehicle, free, got 'boat'");
     CHECK(
