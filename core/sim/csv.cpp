@@ -37,7 +37,8 @@ private:
 
 std::string truthCsvHeader(int imu_count) {
     std::string header =
-        "t_s,device_time_us,phase,heading_deg,qw,qx,qy,qz,roll_deg,pitch_deg,static,disturbed,lat_deg,lon_"
+        "t_s,device_time_us,host_time_us,phase,heading_deg,qw,qx,qy,qz,roll_deg,pitch_deg,static,disturbed,"
+        "lat_deg,lon_"
         "deg,"
         "vel_n,vel_e,vel_d";
     for (int i = 0; i < imu_count; ++i) {
@@ -50,14 +51,14 @@ std::string truthCsvHeader(int imu_count) {
     return header;
 }
 
-std::size_t formatTruthCsvRow(const Frame& frame, std::span<char> out) {
+std::size_t formatTruthCsvRow(const Frame& frame, std::int64_t host_time_us, std::span<char> out) {
     const Truth& t = frame.truth;
     Appender row(out);
-    row.add("%.6f,%lld,%d,%.9f,%.12f,%.12f,%.12f,%.12f,%.9f,%.9f,%d,%d,%.9f,%.9f,%.6f,%.6f,%.6f", t.t_s,
-            static_cast<long long>(frame.imu[0].sample.device_time_us), t.phase, radToDeg(t.heading_rad),
-            t.q_nb.w(), t.q_nb.x(), t.q_nb.y(), t.q_nb.z(), radToDeg(t.roll_rad), radToDeg(t.pitch_rad),
-            t.is_static ? 1 : 0, t.disturbed ? 1 : 0, t.latitude_deg, t.longitude_deg, t.vel_ned_mps.x(),
-            t.vel_ned_mps.y(), t.vel_ned_mps.z());
+    row.add("%.6f,%lld,%lld,%d,%.9f,%.12f,%.12f,%.12f,%.12f,%.9f,%.9f,%d,%d,%.9f,%.9f,%.6f,%.6f,%.6f", t.t_s,
+            static_cast<long long>(frame.imu[0].sample.device_time_us), static_cast<long long>(host_time_us),
+            t.phase, radToDeg(t.heading_rad), t.q_nb.w(), t.q_nb.x(), t.q_nb.y(), t.q_nb.z(),
+            radToDeg(t.roll_rad), radToDeg(t.pitch_rad), t.is_static ? 1 : 0, t.disturbed ? 1 : 0,
+            t.latitude_deg, t.longitude_deg, t.vel_ned_mps.x(), t.vel_ned_mps.y(), t.vel_ned_mps.z());
     for (int i = 0; i < frame.imu_count; ++i) {
         const ImuOutput& imu = frame.imu[i];
         row.add(",%u,%.9f,%.9f,%.9f,%.9e,%.9e,%.9e,%.9e,%.9e,%.9e", static_cast<unsigned>(imu.packet_counter),

@@ -5,6 +5,7 @@
 //   offline tools read simulated and recorded data the same way.
 
 #include <cstddef>
+#include <cstdint>
 #include <span>
 #include <string>
 
@@ -14,15 +15,15 @@ namespace maghead::sim {
 
 /// The truth CSV's column names, comma separated, no newline. For two IMUs the per-IMU columns
 /// (packet counter, biases, hard iron) come once per IMU, the second with the suffix "_2".
-///   t_s, device_time_us, phase, heading_deg, qw, qx, qy, qz (q_nb), roll_deg, pitch_deg,
-///   static, disturbed, lat_deg, lon_deg, vel_n, vel_e, vel_d,
-///   packet_counter, hard_iron_x/y/z (device units, sensor frame), gyro_bias_x/y/z (rad/s),
-///   accel_bias_x/y/z (m/s^2)
+///   t_s, device_time_us, host_time_us (host clock, us since the Unix epoch, when the sample was
+///   taken: the caller's, since the simulator has no clock), phase, heading_deg, qw, qx, qy, qz (q_nb),
+///   roll_deg, pitch_deg, static, disturbed, lat_deg, lon_deg, vel_n, vel_e, vel_d, packet_counter,
+///   hard_iron_x/y/z (device units, sensor frame), gyro_bias_x/y/z (rad/s), accel_bias_x/y/z (m/s^2)
 std::string truthCsvHeader(int imu_count);
 
 /// One row of it (no newline). Returns the length written, or 0 if `out` is too small
 /// (1024 bytes are always enough).
-std::size_t formatTruthCsvRow(const Frame& frame, std::span<char> out);
+std::size_t formatTruthCsvRow(const Frame& frame, std::int64_t host_time_us, std::span<char> out);
 
 /// "t_s,gyr_x,gyr_y,gyr_z,acc_x,acc_y,acc_z,mag_x,mag_y,mag_z,ref_qw,ref_qx,ref_qy,ref_qz,moving"
 std::string interchangeCsvHeader();

@@ -46,12 +46,13 @@ std::map<std::int64_t, double> readTruth(const std::string& path) {
     std::map<std::int64_t, double> truth;
     std::ifstream in(path);
     std::string line;
-    std::getline(in, line);  // header: t_s,device_time_us,phase,heading_deg,...
+    std::getline(in, line);  // header: t_s,device_time_us,host_time_us,phase,heading_deg,...
     while (std::getline(in, line)) {
         std::istringstream fields(line);
-        std::string t_s, device_time_us, phase, heading_deg;
+        std::string t_s, device_time_us, host_time_us, phase, heading_deg;
         std::getline(fields, t_s, ',');
         std::getline(fields, device_time_us, ',');
+        std::getline(fields, host_time_us, ',');
         std::getline(fields, phase, ',');
         std::getline(fields, heading_deg, ',');
         truth[std::stoll(device_time_us)] = std::stod(heading_deg);

@@ -137,7 +137,7 @@ TEST_CASE("the truth CSV row carries the frame's truth", "[sim][csv]") {
     Frame frame;
     for (int i = 0; i < 3000; ++i) REQUIRE(sim.next(frame));
     char buffer[1024];
-    const std::size_t length = formatTruthCsvRow(frame, buffer);
+    const std::size_t length = formatTruthCsvRow(frame, 1'765'000'012'345'678, buffer);
     REQUIRE(length > 0);
     std::vector<std::string> header, row;
     {
@@ -153,6 +153,8 @@ TEST_CASE("the truth CSV row carries the frame's truth", "[sim][csv]") {
         return 0.0;
     };
     CHECK(column("t_s") == Approx(frame.truth.t_s));
+    CHECK(row[2] == "1765000012345678");  // host_time_us, beside device_time_us
+    CHECK(header[2] == "host_time_us");
     CHECK(column("heading_deg") == Approx(radToDeg(frame.truth.heading_rad)).margin(1e-8));
     CHECK(column("qz") == Approx(frame.truth.q_nb.z()).margin(1e-11));
     CHECK(column("static") == (frame.truth.is_static ? 1.0 : 0.0));
@@ -160,7 +162,7 @@ TEST_CASE("the truth CSV row carries the frame's truth", "[sim][csv]") {
     CHECK(column("hard_iron_x_2") == Approx(frame.imu[1].hard_iron.x()));
     CHECK(column("gyro_bias_z_2") == Approx(frame.imu[1].gyro_bias.z()).epsilon(1e-8));
     CHECK(column("packet_counter") == frame.imu[0].packet_counter);
-    CHECK(formatTruthCsvRow(frame, std::span<char>(buffer, 40)) == 0);  // too small: nothing half-written
+    CHECK(formatTruthCsvRow(frame, 0, std::span<char>(buffer, 40)) == 0);  // too small: nothing half-written
 }
 
 TEST_CASE("the interchange CSV reads as the BROAD recordings do", "[sim][csv]") {

@@ -38,7 +38,7 @@ Output (one of; default stdout):
   --pty-link PATH       with --pty: also keep a symlink PATH to it (follows an unplug)
   --out2 FILE           two-imu: the second IMU's stream (default FILE.imu2; with --pty a
                         second pty is created and printed on the next line)
-  --truth FILE          truth CSV (t_s, heading_deg, q_nb, roll, pitch, static, disturbed, ...)
+  --truth FILE          truth CSV (t_s, device_time_us, host_time_us, heading_deg, q_nb, ...)
   --csv FILE            the CSV interchange format of data/README.md (mag in uT)
   --phases FILE         the scenario's phases: phase (the truth's index), name, start_s, end_s
   --fast                as fast as possible (default: real time). With --pty, the scenario
@@ -73,6 +73,10 @@ Misbehaviour (for tests of the host):
                         file: nothing is written meanwhile, then the device powers up again
   --stream-during-config S       keep streaming S seconds after GoToConfig before the ack
   --refuse-config       answer SetOutputConfiguration with an error
+Transport and clock:
+  --usb-latency-ms N    with --pty, real time: hold the bytes and deliver them all at once
+                        every N ms of host time, as a USB-serial adapter's latency timer does
+  --clock-drift-ppm P   the device's clock runs P ppm fast (< 0: slow) against the host's
   --version             print the version and exit
   --help                this text
 )";
@@ -106,6 +110,8 @@ struct Options {
     bool pty = false;
     bool fast = false;
     double speed = 1.0;  // device time per real time, when not fast
+    double usb_latency_ms = 0.0;
+    double clock_drift_ppm = 0.0;
 };
 
 Options parse(int argc, char** argv) {
@@ -210,7 +216,14 @@ Options parse(int argc, char** argv) {
             o.device.misbehaviour.stream_during_config_s = number();
         else if (arg == "--refuse-config")
             o.device.misbehaviour.refuse_output_configuration = true;
-        else
+        else if (arg == "--usb-latency-ms") {
+            o.usb_latency_ms = number();
+            if (!(o.usb_latency_ms > 0.0 && o.usb_latency_ms <= 1000.0))
+                die("--usb-latency-ms takes a time between 0 and 1000 ms");
+        } else if (arg == "--clock-drift-ppm") {
+            o.clock_drift_ppm = number();
+            if (!(std::abs(o.clock_drift_ppm) <= 10'000.0)) die("--clock-drift-ppm takes -10000 to 10000");
+        } else
             die("unknown option '" + arg + "' (see --help)");
     }
     if (ideal) o.sim.imu[0] = o.sim.imu[1] = ImuErrorParams::ideal();
@@ -224,6 +237,8 @@ Options parse(int argc, char** argv) {
         o.sim.device_orientation.yaw_std_rad = maghead::degToRad(*orientation_error_deg);
     if (o.pty && !o.out_path.empty()) die("--pty and --out exclude each other");
     if (!o.pty_link.empty() && !o.pty) die("--pty-link needs --pty");
+    if (o.usb_latency_ms > 0.0 && (!o.pty || o.fast))
+        die("--usb-latency-ms needs --pty in real time (no --fast)");
     const auto& m = o.device.misbehaviour;
     if (m.drop_byte_probability < 0 || m.drop_byte_probability > 1 || m.flip_bit_probability < 0 ||
         m.flip_bit_probability > 1)
@@ -441,6 +456,28 @@ int run(const Options& o) {
     const double declination = sim.earthField_nT().declination_rad;
 
     const auto start = std::chrono::steady_clock::now();
+    const auto start_wall = std::chrono::system_clock::now();
+    // The host time at which a sample of device time t is taken: the device's clock runs
+    // clock_drift_ppm fast, and --speed (not --fast) runs both clocks faster.
+    auto due = [&](double t) {
+        const double host_s = t / (1.0 + o.clock_drift_ppm * 1e-6) / (o.fast ? 1.0 : o.speed);
+        return start + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                           std::chrono::duration<double>(host_s));
+    };
+    auto wallUs = [](std::chrono::system_clock::time_point at) {
+        return std::chrono::duration_cast<std::chrono::microseconds>(at.time_since_epoch()).count();
+    };
+    // --usb-latency-ms: what the device sent waits for the adapter's next delivery.
+    const auto usb_period = std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+        std::chrono::duration<double, std::milli>(o.usb_latency_ms));
+    auto next_delivery = start + usb_period;
+    std::vector<std::vector<std::uint8_t>> held(ports.size());
+    auto deliverHeld = [&] {
+        for (std::size_t i = 0; i < ports.size(); ++i) {
+            if (ports[i].open() && !held[i].empty()) ports[i].write(held[i], false);
+            held[i].clear();
+        }
+    };
     const Misbehaviour& m = o.device.misbehaviour;
     bool unplugged = false, replugged = false;
     Frame frame;
@@ -462,9 +499,19 @@ int run(const Options& o) {
             }
         }
         const bool measuring = devices[0]->mode() == DeviceMode::measurement;
-        if (!o.fast || (o.pty && !measuring))
-            std::this_thread::sleep_until(start +
-                                          std::chrono::duration<double>(t / (o.fast ? 1.0 : o.speed)));
+        const bool paced = !o.fast || (o.pty && !measuring);
+        const auto taken_at = due(t);
+        if (o.usb_latency_ms > 0.0) {
+            for (; next_delivery <= taken_at; next_delivery += usb_period) {
+                std::this_thread::sleep_until(next_delivery);
+                deliverHeld();
+            }
+        }
+        if (paced) std::this_thread::sleep_until(taken_at);
+        const std::int64_t host_time_us =
+            paced ? wallUs(start_wall) +
+                        std::chrono::duration_cast<std::chrono::microseconds>(taken_at - start).count()
+                  : wallUs(std::chrono::system_clock::now());
         if (m.unplug_at_s >= 0.0 && !unplugged && t >= m.unplug_at_s) {
             unplugged = true;
             for (Port& port : ports)
@@ -489,10 +536,15 @@ int run(const Options& o) {
             device.onSample(frame);
             // A file records the line: nothing while the device is unplugged.
             const bool line_down = unplugged && !replugged;
-            if (ports[i].open() && !line_down) ports[i].write(device.output(), o.fast);
+            if (ports[i].open() && !line_down) {
+                if (o.usb_latency_ms > 0.0)
+                    held[i].insert(held[i].end(), device.output().begin(), device.output().end());
+                else
+                    ports[i].write(device.output(), o.fast);
+            }
             device.clearOutput();
         }
-        if (truth.file) truth.row({row, formatTruthCsvRow(frame, row)});
+        if (truth.file) truth.row({row, formatTruthCsvRow(frame, host_time_us, row)});
         if (interchange.file)
             interchange.row({row, formatInterchangeCsvRow(frame, 0, o.sim.mag_unit_nT, declination, row)});
     }
