@@ -28,6 +28,7 @@
 #include "lcm_collector.hpp"
 #include "maghead/heading_t.hpp"
 #include "maghead/status_t.hpp"
+#include "netns.hpp"
 #include "xbus/mtdata2_builder.hpp"
 
 namespace {
@@ -188,15 +189,7 @@ void runRate(int rate_hz, bool publish_imu, Target target) {
 }  // namespace
 
 int main(int argc, char** argv) {
-    if (!std::getenv("MAGHEAD_IN_NETNS")) {
-        // Multicast must stay on loopback: run again inside a private network namespace.
-        std::vector<char*> args{const_cast<char*>(MAGHEAD_NETNS_RUN)};
-        for (int i = 0; i < argc; ++i) args.push_back(argv[i]);
-        args.push_back(nullptr);
-        ::execv(MAGHEAD_NETNS_RUN, args.data());
-        std::perror("netns-run");
-        return 1;
-    }
+    if (!maghead::test::runInPrivateNetns(argc, argv, MAGHEAD_NETNS_RUN)) return 1;
     // `bench_magheadd_latency [--no-imu] [--no-floor] [RATE_HZ ...]`: the rates to run (default
     // 100, 400 and 2000); --no-imu: the daemon publishes HEADING only (lcm.publish_imu: false);
     // --no-floor: magheadd only.

@@ -2,6 +2,7 @@
 // core/sim (I/O-free); this file does the files, the pseudo-terminals and the timing.
 #include <fcntl.h>
 #include <poll.h>
+#include <sys/prctl.h>
 #include <termios.h>
 #include <unistd.h>
 
@@ -566,6 +567,9 @@ int run(const Options& o) {
 
 int main(int argc, char** argv) {
     const Options options = parse(argc, argv);
+    // A sample goes out when it is due, not up to 50 us later (Linux's default timer slack): the
+    // truth's host_time_us is when it was due.
+    ::prctl(PR_SET_TIMERSLACK, 1UL, 0UL, 0UL, 0UL);
     try {
         return run(options);
     } catch (const std::exception& e) {

@@ -1,0 +1,48 @@
+// The clock model end to end: maghead-sim's clock runs 200 ppm fast and the device is unplugged
+// once; every imu_sample_t's utime is checked against the host time at which the emulator took
+// the sample, in both device sessions.
+#include <catch2/catch.hpp>
+
+#include <cmath>
+
+#include "clock_chain.hpp"
+
+using namespace std::chrono_literals;
+
+TEST_CASE("utime follows the emulator's host time through drift and an unplug", "[magheadd][clock]") {
+    const auto run =
+        maghead::test::runClockChain({"--scenario", "parked", "--hold", "2", "--clock-drift-ppm", "200",
+                                      "--unplug-at", "5", "--unplug-for", "1"},
+                                     40s, "device:\n  reconnect_min_s: 0.1\n  reconnect_max_s: 0.4\n");
+    INFO(run.daemon_log << run.sim_log);
+    REQUIRE_FALSE(run.statuses.empty());
+    CHECK(run.statuses.back().reconnects >= 1);
+    // Never after its own arrival: a sample cannot arrive before it was taken.
+    std::size_t after_arrival = 0;
+    for (const auto& s : run.samples) after_arrival += s.utime > s.arrival_utime ? 1 : 0;
+    CHECK(after_arrival == 0);
+
+    // 3 s into each session the drift is fitted (three blocks of 1 s). A session too short for
+    // that (a reopen right after the setup) is left out; the ones before and after the unplug
+    // are not.
+    const auto errors = maghead::test::stampErrors(run, 3.0, 10'000);
+    CHECK(errors.unmatched == 0);
+    std::vector<std::vector<double>> sessions;
+    for (std::size_t i = 0; i < errors.model_us.size(); ++i) {
+        const auto session = static_cast<std::size_t>(errors.session[i]);
+        if (sessions.size() <= session) sessions.resize(session + 1);
+        sessions[session].push_back(std::abs(errors.model_us[i]));
+    }
+    int checked = 0;
+    for (const auto& model : sessions) {
+        if (model.size() < 150) continue;
+        ++checked;
+        INFO(model.size() << " samples, |utime - truth| p50 " << maghead::test::percentile(model, 0.5)
+                          << " us, p99 " << maghead::test::percentile(model, 0.99) << " us");
+        // Without the drift, 200 ppm alone would put it 0.6 ms off after 3 s.
+        CHECK(maghead::test::percentile(model, 0.99) < 500.0);
+    }
+    CHECK(checked >= 2);
+    CHECK(run.statuses.back().clock_drift_ppm == Approx(200.0).margin(20.0));
+    CHECK(run.statuses.back().clock_offset_us > 1'700'000'000'000'000);  // host time at device time 0
+}
