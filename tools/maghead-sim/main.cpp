@@ -400,6 +400,14 @@ private:
     bool ended_ = false;
 };
 
+// A device sends when its clock says, not when the host's scheduler wakes it (tens of us late on
+// a virtual machine's idle core): sleep to just before, then wait on the clock.
+void sleepUntilExactly(std::chrono::steady_clock::time_point at) {
+    std::this_thread::sleep_until(at - std::chrono::microseconds(100));
+    while (std::chrono::steady_clock::now() < at) {
+    }
+}
+
 struct CsvFile {
     std::FILE* file = nullptr;
     explicit CsvFile(const std::string& path, const std::string& header) {
@@ -504,11 +512,11 @@ int run(const Options& o) {
         const auto taken_at = due(t);
         if (o.usb_latency_ms > 0.0) {
             for (; next_delivery <= taken_at; next_delivery += usb_period) {
-                std::this_thread::sleep_until(next_delivery);
+                sleepUntilExactly(next_delivery);
                 deliverHeld();
             }
         }
-        if (paced) std::this_thread::sleep_until(taken_at);
+        if (paced) sleepUntilExactly(taken_at);
         const std::int64_t host_time_us =
             paced ? wallUs(start_wall) +
                         std::chrono::duration_cast<std::chrono::microseconds>(taken_at - start).count()
