@@ -1,0 +1,1 @@
+maghead_add_benchmark(clock_model SOURCES bench_clock_model.cpp LIBS maghead_core)
