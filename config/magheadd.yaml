@@ -29,6 +29,10 @@ device:
   # gives no figure; the older MTi/MTx manual (MT0100P) gives 0.31 ms for calibrated data
   # (2.55 ms worst case for orientation). Measure yours (e.g. against a PPS) and set it here.
   output_delay_us: 0
+  # host: utime on this host's clock. gnss_utc: on the MTi-G710's UTC while it has a GNSS fix
+  # (this host's clock until the first fix). Either way status_t.host_minus_gnss_utc_us says how
+  # far this host's clock is from GNSS UTC, when the device reports it.
+  utime_source: host
 
 mounting:
   # R_bs: rotates sensor-frame vectors (the MTi's housing: x forward, y left, z up when flat) into

@@ -515,6 +515,7 @@ void Daemon::publishStatus() {
     status.clock_offset_us = counters_.clock_offset_us.load();
     status.clock_drift_ppm = counters_.clock_drift_ppm.load();
     status.clock_residual_us = counters_.clock_residual_us.load();
+    status.host_minus_gnss_utc_us = counters_.host_minus_gnss_utc_us.load();
     LcmPublisher publisher(lcm_, config_.lcm.channel_prefix);
     publisher.countFailuresIn(counters_.publish_failures);
     publisher.publish(publisher.channel("STATUS"), status);

@@ -13,6 +13,7 @@
 #include "maghead/status_t.hpp"
 #include "system.hpp"
 #include "timing/clock_model.hpp"
+#include "timing/utc_mapping.hpp"
 #include "xbus/framer.hpp"
 #include "xbus/imu_sample.hpp"
 #include "xbus/messages.hpp"
@@ -82,6 +83,7 @@ xbus::OutputConfiguration outputConfiguration(const settings::DeviceConfig& devi
     add(xbus::DataId::Quaternion, precision, rate);  // ENU, as the device's own filter reports it
     if (device.gnss_outputs) {
         add(xbus::DataId::LatLon, precision, kGnssRateHz);
+        add(xbus::DataId::UtcTime, 0, kGnssRateHz);
     }
     return configuration;
 }
@@ -120,6 +122,8 @@ struct DeviceLink::Impl {
     xbus::Framer framer;
     xbus::SampleStream stream;  // one policy for duplicates, time-less samples, discontinuities
     timing::ClockModel clock;   // device time to the steady clock, from the arrivals
+    timing::UtcMapping utc;     // device time to GNSS UTC, from the device's UtcTime
+    const bool stamp_in_utc = config.device.utime_source == "gnss_utc";
     std::array<std::uint8_t, 4096> read_buffer{};
     long long arrival_steady_ns = 0;  // when the chunk holding the current frame arrived
     long long arrival_wall_us = 0;
@@ -334,7 +338,17 @@ std::int64_t DeviceLink::Impl::sampleTimeUs(const xbus::StreamSample& streamed, 
     counters.clock_offset_us.store(clock.offsetUs() + wall_minus_steady_us, std::memory_order_relaxed);
     counters.clock_drift_ppm.store(clock.driftPpm(), std::memory_order_relaxed);
     counters.clock_residual_us.store(clock.envelopeResidualUs(), std::memory_order_relaxed);
-    return estimate.host_us + wall_minus_steady_us - config.device.output_delay_us;
+    const std::int64_t host_us = estimate.host_us + wall_minus_steady_us - config.device.output_delay_us;
+
+    if (streamed.imu.time_gap_us != 0) utc.reset();
+    if (streamed.utc_us) {
+        utc.add(streamed.imu.device_time_us, *streamed.utc_us);
+        counters.host_minus_gnss_utc_us.store(static_cast<double>(host_us - *streamed.utc_us),
+                                              std::memory_order_relaxed);
+    }
+    const std::optional<std::int64_t> utc_us = utc.utcUs(streamed.imu.device_time_us);
+    if (stamp_in_utc && utc_us) return *utc_us;
+    return host_us;
 }
 
 void DeviceLink::Impl::onFrame(const xbus::Frame& frame, const Deliver& deliver,

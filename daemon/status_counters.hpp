@@ -2,6 +2,7 @@
 
 #include <atomic>
 #include <cstdint>
+#include <limits>
 
 namespace maghead::daemon {
 
@@ -32,6 +33,7 @@ struct StatusCounters {
     std::atomic<std::int64_t> clock_offset_us{0};
     std::atomic<double> clock_drift_ppm{0.0};
     std::atomic<double> clock_residual_us{0.0};
+    std::atomic<double> host_minus_gnss_utc_us{std::numeric_limits<double>::quiet_NaN()};
 };
 
 }  // namespace maghead::daemon

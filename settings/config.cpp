@@ -201,6 +201,7 @@ const std::vector<KeySpec>& schema() {
         realKey("device.setup_timeout_s", CONFIG_FIELD(device.setup_timeout_s), 0.01, 10.0),
         intKey("device.setup_retries", CONFIG_FIELD(device.setup_retries), 1, 100),
         intKey("device.output_delay_us", CONFIG_FIELD(device.output_delay_us), 0, 100'000),
+        choiceKey("device.utime_source", CONFIG_FIELD(device.utime_source), {"host", "gnss_utc"}),
 
         rotationKey("mounting.rotation_body_from_sensor"),
 

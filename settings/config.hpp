@@ -32,6 +32,9 @@ struct DeviceConfig {
     /// From the physical sample to the first byte of its frame on the wire, us: subtracted from
     /// the clock model's host time (config/magheadd.yaml says what Xsens documents per model).
     int output_delay_us = 0;
+    /// "host": utime on the host's clock (the clock model); "gnss_utc": on the device's UTC
+    /// while it has a GNSS fix (the host's clock until the first one).
+    std::string utime_source = "host";
 };
 
 struct GeomagneticConfig {

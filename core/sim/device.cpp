@@ -6,6 +6,7 @@
 #include "common/rotation.hpp"
 #include "xbus/bytes.hpp"
 #include "xbus/mtdata2.hpp"
+#include "xbus/sample_stream.hpp"
 
 namespace maghead::sim {
 
@@ -53,6 +54,8 @@ Eigen::Matrix3d nedTo(CoordinateFrame frame) {
     return Eigen::Matrix3d::Identity();
 }
 
+constexpr std::uint8_t kUtcValid = 0x04;  // UtcTime flags: UTC is valid
+
 bool supported(DataId id) {
     switch (id) {
         case DataId::PacketCounter:
@@ -69,6 +72,7 @@ bool supported(DataId id) {
         case DataId::LatLon:
         case DataId::AltitudeEllipsoid:
         case DataId::VelocityXYZ:
+        case DataId::UtcTime:
             return true;
         default:
             return false;
@@ -424,6 +428,14 @@ void EmulatedDevice::emitPacket(const Frame& frame) {
                 break;
             case DataId::AltitudeEllipsoid:
                 if (has_fix) builder_.addReals(DataId::AltitudeEllipsoid, {last_gnss_.altitude_m}, precision);
+                break;
+            case DataId::UtcTime:
+                // Valid with a fix: the receiver's time pulse disciplines the device's UTC clock.
+                if (utc_at_start_us_ > 0) {
+                    const double host_s = now_s_ / (1.0 + utc_drift_ppm_ * 1e-6);
+                    builder_.addUtcTime(xbus::utcTimeOf(utc_at_start_us_ + std::llround(host_s * 1e6),
+                                                        has_fix ? kUtcValid : std::uint8_t{0}));
+                }
                 break;
             case DataId::VelocityXYZ:
                 if (has_fix) {

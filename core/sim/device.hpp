@@ -86,6 +86,12 @@ public:
     void onSample(const Frame& frame);
     /// Power comes back (after an unplug): counters restart, WakeUp is sent. `t_s` device time.
     void powerUp(double t_s);
+    /// UtcTime: UTC (us since 1970) at device time 0, and the device clock's rate against it
+    /// (ppm fast). Until this is called (or with 0) UtcTime is left out of the packets.
+    void setUtcClock(std::int64_t utc_at_start_us, double drift_ppm) {
+        utc_at_start_us_ = utc_at_start_us;
+        utc_drift_ppm_ = drift_ppm;
+    }
 
     std::span<const std::uint8_t> output() const { return outbox_; }
     void clearOutput() { outbox_.clear(); }
@@ -137,6 +143,8 @@ private:
     Eigen::Vector3d last_mag_ = Eigen::Vector3d::Zero();
     bool mag_fresh_ = false;
     GnssOutput last_gnss_;
+    std::int64_t utc_at_start_us_ = 0;
+    double utc_drift_ppm_ = 0.0;
 };
 
 }  // namespace maghead::sim

@@ -16,7 +16,37 @@ std::int64_t daysFromCivil(std::int64_t y, unsigned m, unsigned d) {
     const unsigned doe = yoe * 365 + yoe / 4 - yoe / 100 + doy;
     return era * 146097 + static_cast<std::int64_t>(doe) - 719468;
 }
+// The civil date of days since 1970-01-01 (H. Hinnant's civil_from_days).
+void civilFromDays(std::int64_t z, std::int64_t& y, unsigned& m, unsigned& d) {
+    z += 719468;
+    const std::int64_t era = (z >= 0 ? z : z - 146096) / 146097;
+    const auto doe = static_cast<unsigned>(z - era * 146097);
+    const unsigned yoe = (doe - doe / 1460 + doe / 36524 - doe / 146096) / 365;
+    const unsigned doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    const unsigned mp = (5 * doy + 2) / 153;
+    d = doy - (153 * mp + 2) / 5 + 1;
+    m = mp < 10 ? mp + 3 : mp - 9;
+    y = static_cast<std::int64_t>(yoe) + era * 400 + (m <= 2 ? 1 : 0);
+}
 }  // namespace
+
+UtcTime utcTimeOf(std::int64_t utc_us, std::uint8_t flags) {
+    const std::int64_t seconds = utc_us / 1'000'000;
+    const std::int64_t of_day = seconds % 86'400;
+    std::int64_t year = 0;
+    unsigned month = 0, day = 0;
+    civilFromDays(seconds / 86'400, year, month, day);
+    UtcTime utc;
+    utc.nanoseconds = static_cast<std::uint32_t>(utc_us % 1'000'000 * 1000);
+    utc.year = static_cast<std::uint16_t>(year);
+    utc.month = static_cast<std::uint8_t>(month);
+    utc.day = static_cast<std::uint8_t>(day);
+    utc.hour = static_cast<std::uint8_t>(of_day / 3600);
+    utc.minute = static_cast<std::uint8_t>(of_day / 60 % 60);
+    utc.second = static_cast<std::uint8_t>(of_day % 60);
+    utc.flags = flags;
+    return utc;
+}
 
 std::optional<std::int64_t> utcMicroseconds(const std::optional<UtcTime>& utc) {
     constexpr std::uint8_t kUtcValid = 0x04;
@@ -134,6 +164,7 @@ const StreamSample* SampleStream::onMtData2(std::span<const std::uint8_t> payloa
     sample_.status_word = message_.status_word;
     sample_.quaternion = message_.quaternion;
     sample_.position = pending_position_;
+    sample_.utc_us = utc_us;
     pending_position_.reset();
     ++counters_.samples;
     return &sample_;

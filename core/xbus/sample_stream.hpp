@@ -44,6 +44,7 @@ struct StreamSample {
     std::optional<Reals<4>> quaternion;  ///< the device's own orientation, in its frame
     /// A GNSS position that arrived since the previous sample (lat, lon, deg).
     std::optional<std::array<double, 2>> position;
+    std::optional<std::int64_t> utc_us;  ///< the device's valid UtcTime of this sample, us since 1970
 };
 
 struct SampleStreamCounters {
@@ -61,6 +62,8 @@ struct SampleStreamCounters {
 /// A valid UtcTime (flags bit 0x04) as microseconds since 1970-01-01 UTC; nullopt if absent,
 /// not valid, or out of range.
 std::optional<std::int64_t> utcMicroseconds(const std::optional<UtcTime>& utc);
+/// The UtcTime of microseconds since 1970-01-01 UTC (>= 0), with these flags.
+UtcTime utcTimeOf(std::int64_t utc_us, std::uint8_t flags);
 
 class SampleStream {
 public:

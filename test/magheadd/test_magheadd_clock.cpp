@@ -46,3 +46,22 @@ TEST_CASE("utime follows the emulator's host time through drift and an unplug", 
     CHECK(run.statuses.back().clock_drift_ppm == Approx(200.0).margin(20.0));
     CHECK(run.statuses.back().clock_offset_us > 1'700'000'000'000'000);  // host time at device time 0
 }
+
+TEST_CASE("with utime_source gnss_utc utime is the device's UTC and the host's offset from it is reported",
+          "[magheadd][clock]") {
+    // The emulator's UtcTime is its host clock at the sample (this host's clock is the truth).
+    const auto run = maghead::test::runClockChain({"--scenario", "vehicle", "--clock-drift-ppm", "200"}, 12s,
+                                                  "device:\n  utime_source: gnss_utc\n");
+    INFO(run.daemon_log << run.sim_log);
+    REQUIRE_FALSE(run.statuses.empty());
+    const double host_minus_utc = run.statuses.back().host_minus_gnss_utc_us;
+    CHECK(std::isfinite(host_minus_utc));
+    CHECK(std::abs(host_minus_utc) < 500.0);  // the clock model's error on this pty, no more
+    const auto errors = maghead::test::stampErrors(run, 3.0, 10'000);
+    REQUIRE(errors.model_us.size() > 500);
+    std::vector<double> size;
+    for (const double e : errors.model_us) size.push_back(std::abs(e));
+    INFO("|utime - truth| p50 " << maghead::test::percentile(size, 0.5) << " us, max "
+                                << maghead::test::percentile(size, 1.0) << " us");
+    CHECK(maghead::test::percentile(size, 1.0) <= 2.0);  // UTC 4 times a second, the rate between
+}

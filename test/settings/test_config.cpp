@@ -70,6 +70,8 @@ TEST_CASE("a value out of range is named with its bounds", "[config]") {
           "test.yaml:2: geomagnetic.latitude_deg: must be between -90 and 90, got 91");
     CHECK(firstProblem("device:\n  output_delay_us: -5\n") ==
           "test.yaml:2: device.output_delay_us: must be between 0 and 100000, got -5");
+    CHECK(firstProblem("device:\n  utime_source: gps\n") ==
+          "test.yaml:2: device.utime_source: must be one of host, gnss_utc, got 'gps'");
     CHECK(firstProblem("estimator:\n  mode: boat\n") ==
           "test.yaml:2: estimator.mode: must be one of vehicle, free, got 'boat'");
     CHECK(

@@ -9,6 +9,7 @@
 
 #include "sim/random.hpp"
 #include "timing/clock_model.hpp"
+#include "timing/utc_mapping.hpp"
 
 using maghead::sim::Rng;
 using maghead::timing::ClockModel;
@@ -161,4 +162,26 @@ TEST_CASE("Clock model: before the drift is fitted the estimate is never after t
     CHECK_FALSE(run.later_than_arrival);
     CHECK_FALSE(model.converged());
     CHECK(run.min_error_us >= -1);  // never before the true host time (rounding aside)
+}
+
+TEST_CASE("UTC mapping: the device's UtcTime at 4 Hz gives UTC between them and follows the rate",
+          "[utc_mapping]") {
+    maghead::timing::UtcMapping utc;
+    CHECK_FALSE(utc.utcUs(0).has_value());
+    constexpr std::int64_t kUtcStart = 1'797'500'000'000'000;
+    auto utcOf = [](std::int64_t device_us) {  // the device's clock 80 ppm fast
+        return kUtcStart + std::llround(static_cast<double>(device_us) / (1.0 + 80e-6));
+    };
+    CHECK(utc.add(0, utcOf(0)));  // the first pair starts it
+    std::int64_t worst = 0;
+    for (std::int64_t device_us = 250'000; device_us <= 120'000'000; device_us += 250'000) {
+        CHECK_FALSE(utc.add(device_us, utcOf(device_us)));
+        if (device_us >= 10'000'000)  // between pairs, at the 100 Hz samples
+            for (std::int64_t d = device_us; d < device_us + 250'000; d += 10'000)
+                worst = std::max<std::int64_t>(worst, std::abs(*utc.utcUs(d) - utcOf(d)));
+    }
+    CHECK(worst <= 1);
+    // A jump (a leap second, a new fix): it starts again from the new pair.
+    CHECK(utc.add(120'250'000, utcOf(120'250'000) + 1'000'000));
+    CHECK(*utc.utcUs(120'250'000) == utcOf(120'250'000) + 1'000'000);
 }

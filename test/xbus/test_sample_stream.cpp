@@ -172,6 +172,11 @@ TEST_CASE("utcMicroseconds: valid UtcTime since 1970, else nothing", "[xbus][str
     CHECK_FALSE(utcMicroseconds(UtcTime{0, 2000, 3, 1, 0, 0, 1, 0x03}));
     CHECK_FALSE(utcMicroseconds(UtcTime{0, 2000, 13, 1, 0, 0, 1, 0x04}));
     CHECK_FALSE(utcMicroseconds(std::nullopt));
+    // And back: the UtcTime of a time since 1970 gives that time again.
+    CHECK(utcTimeOf(951'868'801'500'000, 0x04) == UtcTime{500'000'000, 2000, 3, 1, 0, 0, 1, 0x04});
+    for (const std::int64_t us :
+         {std::int64_t{0}, std::int64_t{1'797'514'699'136'153}, std::int64_t{4'102'444'799'999'999}})
+        CHECK(utcMicroseconds(utcTimeOf(us, 0x04)) == us);
 }
 
 TEST_CASE("SampleStream hands a GNSS position to the next sample, once", "[xbus][stream]") {

@@ -408,6 +408,10 @@ void sleepUntilExactly(std::chrono::steady_clock::time_point at) {
     }
 }
 
+std::int64_t wallUsOf(std::chrono::system_clock::time_point at) {
+    return std::chrono::duration_cast<std::chrono::microseconds>(at.time_since_epoch()).count();
+}
+
 struct CsvFile {
     std::FILE* file = nullptr;
     explicit CsvFile(const std::string& path, const std::string& header) {
@@ -466,15 +470,13 @@ int run(const Options& o) {
 
     const auto start = std::chrono::steady_clock::now();
     const auto start_wall = std::chrono::system_clock::now();
+    for (auto& device : devices) device->setUtcClock(wallUsOf(start_wall), o.clock_drift_ppm);
     // The host time at which a sample of device time t is taken: the device's clock runs
     // clock_drift_ppm fast, and --speed (not --fast) runs both clocks faster.
     auto due = [&](double t) {
         const double host_s = t / (1.0 + o.clock_drift_ppm * 1e-6) / (o.fast ? 1.0 : o.speed);
         return start + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
                            std::chrono::duration<double>(host_s));
-    };
-    auto wallUs = [](std::chrono::system_clock::time_point at) {
-        return std::chrono::duration_cast<std::chrono::microseconds>(at.time_since_epoch()).count();
     };
     // --usb-latency-ms: what the device sent waits for the adapter's next delivery.
     const auto usb_period = std::chrono::duration_cast<std::chrono::steady_clock::duration>(
@@ -518,9 +520,9 @@ int run(const Options& o) {
         }
         if (paced) sleepUntilExactly(taken_at);
         const std::int64_t host_time_us =
-            paced ? wallUs(start_wall) +
+            paced ? wallUsOf(start_wall) +
                         std::chrono::duration_cast<std::chrono::microseconds>(taken_at - start).count()
-                  : wallUs(std::chrono::system_clock::now());
+                  : wallUsOf(std::chrono::system_clock::now());
         if (m.unplug_at_s >= 0.0 && !unplugged && t >= m.unplug_at_s) {
             unplugged = true;
             for (Port& port : ports)
