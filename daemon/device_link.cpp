@@ -55,18 +55,11 @@ std::int8_t lcmFrame(xbus::CoordinateFrame frame) {
     return maghead::imu_sample_t::FRAME_ENU;
 }
 
-xbus::Precision precisionFromConfig(const std::string& name) {
-    if (name == "fp1220") return xbus::Precision::Fp1220;
-    if (name == "fp1632") return xbus::Precision::Fp1632;
-    if (name == "float64") return xbus::Precision::Float64;
-    return xbus::Precision::Float32;
-}
-
 // What the estimator needs from the device, at the configured rates and precision. The device's
 // own orientation (the paper's reference) and its GNSS position (for the World Magnetic Model)
 // come along when the product has them; a device without a GNSS ignores those ids.
 xbus::OutputConfiguration outputConfiguration(const settings::DeviceConfig& device) {
-    const auto precision = static_cast<std::uint16_t>(precisionFromConfig(device.precision));
+    const auto precision = static_cast<std::uint16_t>(device.precision);
     const auto rate = static_cast<std::uint16_t>(device.sample_rate_hz);
     const auto mag_rate = static_cast<std::uint16_t>(device.mag_rate_hz);
     constexpr std::uint16_t kGnssRateHz = 4;
@@ -123,7 +116,7 @@ struct DeviceLink::Impl {
     xbus::SampleStream stream;  // one policy for duplicates, time-less samples, discontinuities
     timing::ClockModel clock;   // device time to the steady clock, from the arrivals
     timing::UtcMapping utc;     // device time to GNSS UTC, from the device's UtcTime
-    const bool stamp_in_utc = config.device.utime_source == "gnss_utc";
+    const bool stamp_in_utc = config.device.utime_source == settings::UtimeSource::kGnssUtc;
     std::array<std::uint8_t, 4096> read_buffer{};
     long long arrival_steady_ns = 0;  // when the chunk holding the current frame arrived
     long long arrival_wall_us = 0;

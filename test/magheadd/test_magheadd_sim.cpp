@@ -20,6 +20,7 @@
 #include "maghead/heading_t.hpp"
 #include "maghead/status_t.hpp"
 #include "readme_recipe.hpp"
+#include "truth_table.hpp"
 
 using namespace std::chrono_literals;
 using maghead::test::binPath;
@@ -27,6 +28,16 @@ using maghead::test::ChildProcess;
 using maghead::test::TestDirectory;
 
 namespace {
+
+#if defined(__has_feature)
+#if __has_feature(thread_sanitizer)
+constexpr bool kThreadSanitizer = true;
+#else
+constexpr bool kThreadSanitizer = false;
+#endif
+#else
+constexpr bool kThreadSanitizer = false;
+#endif
 
 using maghead::test::kLcmUrl;
 
@@ -43,20 +54,16 @@ struct Received {
 
 // The truth heading by device time (us), from maghead-sim --truth.
 std::map<std::int64_t, double> readTruth(const std::string& path) {
+    const auto loaded = maghead::tools::loadCsvColumns(path, {"device_time_us", "heading_deg"});
+    INFO(loaded.error);
+    REQUIRE(loaded.table);
+    const std::vector<double>* device_time_us = loaded.table->number("device_time_us");
+    const std::vector<double>* heading_deg = loaded.table->number("heading_deg");
+    REQUIRE(device_time_us);
+    REQUIRE(heading_deg);
     std::map<std::int64_t, double> truth;
-    std::ifstream in(path);
-    std::string line;
-    std::getline(in, line);  // header: t_s,device_time_us,host_time_us,phase,heading_deg,...
-    while (std::getline(in, line)) {
-        std::istringstream fields(line);
-        std::string t_s, device_time_us, host_time_us, phase, heading_deg;
-        std::getline(fields, t_s, ',');
-        std::getline(fields, device_time_us, ',');
-        std::getline(fields, host_time_us, ',');
-        std::getline(fields, phase, ',');
-        std::getline(fields, heading_deg, ',');
-        truth[std::stoll(device_time_us)] = std::stod(heading_deg);
-    }
+    for (std::size_t i = 0; i < loaded.table->rows; ++i)
+        truth[std::llround((*device_time_us)[i])] = (*heading_deg)[i];
     return truth;
 }
 
@@ -392,10 +399,10 @@ TEST_CASE("real-time priority and memory locking are applied, or refused with a 
     long locked_kb = 0;
     for (std::string line; std::getline(status, line);)
         if (line.rfind("VmLck:", 0) == 0) locked_kb = std::stol(line.substr(6));
-    if (log.find("realtime.lock_memory: the system refused") == std::string::npos)
-        CHECK(locked_kb > 1000);
-    else
+    if (log.find("realtime.lock_memory: the system refused") != std::string::npos)
         CHECK(locked_kb == 0);
+    else if (!kThreadSanitizer)  // TSan makes mlockall() a no-op (its shadow memory is terabytes)
+        CHECK(locked_kb > 1000);
     daemon.sendSignal(SIGTERM);
     CHECK(daemon.waitExit(5s) == 0);
 }

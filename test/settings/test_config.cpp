@@ -39,7 +39,7 @@ TEST_CASE("values given in the file replace the defaults", "[config]") {
     CHECK(result.config.device.baud == 921600);
     CHECK(result.config.device.sample_rate_hz == 400);
     CHECK(result.config.device.output_delay_us == 1500);
-    CHECK(result.config.geomagnetic.source == "fixed");
+    CHECK(result.config.geomagnetic.source == maghead::settings::GeomagneticSource::kFixed);
     CHECK(result.config.geomagnetic.declination_deg == -10.5);
     CHECK(result.config.estimation.stage2.mounting(0, 1) == 1.0);
     CHECK(result.config.estimation.stage2.mounting(2, 2) == -1.0);
