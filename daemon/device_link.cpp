@@ -14,6 +14,8 @@
 #include "maghead/status_t.hpp"
 #include "stream_sample.hpp"
 #include "system.hpp"
+#include "timing/clock_model.hpp"
+#include "timing/utc_mapping.hpp"
 #include "xbus/framer.hpp"
 #include "xbus/imu_sample.hpp"
 #include "xbus/messages.hpp"
@@ -55,6 +57,7 @@ xbus::OutputConfiguration outputConfiguration(const settings::DeviceConfig& devi
     add(xbus::DataId::Quaternion, precision, rate);  // ENU, as the device's own filter reports it
     if (device.gnss_outputs) {
         add(xbus::DataId::LatLon, precision, kGnssRateHz);
+        add(xbus::DataId::UtcTime, 0, kGnssRateHz);
     }
     return configuration;
 }
@@ -86,6 +89,7 @@ struct DeviceLink::Impl {
             on_bytes(std::span<const std::uint8_t>(read_buffer.data(), bytes),
                      RawContext{arrival_wall_us, arrival_steady_ns / 1000, link_opens, phase});
     }
+    std::int64_t sampleTimeUs(const xbus::StreamSample& streamed, std::size_t wire_size);
 
     const Config& config;
     DeviceSpec spec;
@@ -96,6 +100,9 @@ struct DeviceLink::Impl {
 
     xbus::Framer framer;
     xbus::SampleStream stream;  // one policy for duplicates, time-less samples, discontinuities
+    timing::ClockModel clock;   // device time to the steady clock, from the arrivals
+    timing::UtcMapping utc;     // device time to GNSS UTC, from the device's UtcTime
+    const bool stamp_in_utc = config.device.utime_source == settings::UtimeSource::kGnssUtc;
     std::array<std::uint8_t, 4096> read_buffer{};
     long long arrival_steady_ns = 0;  // when the chunk holding the current frame arrived
     long long arrival_wall_us = 0;
@@ -306,6 +313,33 @@ void DeviceLink::Impl::paceReplay(std::int64_t device_time_us, const std::atomic
     }
 }
 
+// The host time at which the sample was taken. The model runs on the steady clock, so that a step
+// of the wall clock is not taken for a jump of the device's; its answer is moved onto the wall
+// clock by the two clocks' difference at this arrival.
+std::int64_t DeviceLink::Impl::sampleTimeUs(const xbus::StreamSample& streamed, std::size_t wire_size) {
+    std::int64_t arrival_us = arrival_steady_ns / 1000;
+    // On a UART the last byte comes a frame's length after the first (a pty or a bridge: at once).
+    if (spec.kind == DeviceSpec::Kind::serial && config.device.baud > 0)
+        arrival_us -= static_cast<std::int64_t>(wire_size) * 10 * 1'000'000 / config.device.baud;
+    const timing::ClockEstimate estimate =
+        clock.update(streamed.imu.device_time_us, arrival_us, streamed.imu.time_gap_us != 0);
+    const std::int64_t wall_minus_steady_us = arrival_wall_us - arrival_steady_ns / 1000;
+    counters.clock_offset_us.store(clock.offsetUs() + wall_minus_steady_us, std::memory_order_relaxed);
+    counters.clock_drift_ppm.store(clock.driftPpm(), std::memory_order_relaxed);
+    counters.clock_residual_us.store(clock.envelopeResidualUs(), std::memory_order_relaxed);
+    const std::int64_t host_us = estimate.host_us + wall_minus_steady_us - config.device.output_delay_us;
+
+    if (streamed.imu.time_gap_us != 0) utc.reset();
+    if (streamed.utc_us) {
+        utc.add(streamed.imu.device_time_us, *streamed.utc_us);
+        counters.host_minus_gnss_utc_us.store(static_cast<double>(host_us - *streamed.utc_us),
+                                              std::memory_order_relaxed);
+    }
+    const std::optional<std::int64_t> utc_us = utc.utcUs(streamed.imu.device_time_us);
+    if (stamp_in_utc && utc_us) return *utc_us;
+    return host_us;
+}
+
 void DeviceLink::Impl::onFrame(const xbus::Frame& frame, const Deliver& deliver,
                                const std::atomic<bool>& stop) {
     if (frame.mid != xbus::mid::kMtData2) return;
@@ -318,7 +352,8 @@ void DeviceLink::Impl::onFrame(const xbus::Frame& frame, const Deliver& deliver,
                                  std::memory_order_relaxed);
     if (streamed == nullptr) return;
 
-    const QueuedSample sample = toQueuedSample(*streamed, arrival_wall_us, arrival_steady_ns);
+    QueuedSample sample = toQueuedSample(*streamed, arrival_wall_us, arrival_steady_ns);
+    sample.host_utime = replay ? arrival_wall_us : sampleTimeUs(*streamed, frame.wire_size);
     counters.lost_samples.fetch_add(sample.lost_samples, std::memory_order_relaxed);
 
     if (spec.kind == DeviceSpec::Kind::file) {

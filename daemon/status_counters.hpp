@@ -2,6 +2,7 @@
 
 #include <atomic>
 #include <cstdint>
+#include <limits>
 
 #include "estimation/heading_filter.hpp"
 
@@ -34,6 +35,11 @@ struct StatusCounters {
     std::atomic<bool> gyro_only{false};
     std::atomic<std::int64_t> gyro_only_since_us{0};
     std::atomic<estimation::MagStatus> gyro_only_reason{estimation::MagStatus::kNoSample};
+    // The clock model, as the I/O thread left it after its newest sample.
+    std::atomic<std::int64_t> clock_offset_us{0};
+    std::atomic<double> clock_drift_ppm{0.0};
+    std::atomic<double> clock_residual_us{0.0};
+    std::atomic<double> host_minus_gnss_utc_us{std::numeric_limits<double>::quiet_NaN()};
 };
 
 }  // namespace maghead::daemon

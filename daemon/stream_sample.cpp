@@ -26,11 +26,12 @@ xbus::SampleStreamOptions streamOptions(const settings::Config& config) {
     return options;
 }
 
-QueuedSample toQueuedSample(const xbus::StreamSample& streamed, std::int64_t host_utime,
+QueuedSample toQueuedSample(const xbus::StreamSample& streamed, std::int64_t arrival_utime,
                             long long arrival_steady_ns) {
     QueuedSample sample;
     sample.imu = streamed.imu;
-    sample.host_utime = host_utime;
+    sample.arrival_utime = arrival_utime;
+    sample.host_utime = arrival_utime;  // the daemon's clock model replaces it with the sample's time
     sample.arrival_steady_ns = arrival_steady_ns;
     sample.has_device_time = !streamed.time_from_counter;
     sample.lost_samples = streamed.lost_before;

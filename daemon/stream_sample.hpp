@@ -15,9 +15,10 @@ namespace maghead::daemon {
 /// take its time from PacketCounter); unknown otherwise.
 xbus::SampleStreamOptions streamOptions(const settings::Config& config);
 
-/// One streamed sample as the estimator gets it, arrived at `host_utime` (us since the Unix
-/// epoch) and `arrival_steady_ns`. Plain copies: no allocation.
-QueuedSample toQueuedSample(const xbus::StreamSample& streamed, std::int64_t host_utime,
+/// One streamed sample as the estimator gets it, arrived at `arrival_utime` (us since the Unix
+/// epoch; also its host_utime until a clock model says when it was taken) and
+/// `arrival_steady_ns`. Plain copies: no allocation.
+QueuedSample toQueuedSample(const xbus::StreamSample& streamed, std::int64_t arrival_utime,
                             long long arrival_steady_ns);
 
 }  // namespace maghead::daemon

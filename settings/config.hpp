@@ -15,6 +15,12 @@
 
 namespace maghead::settings {
 
+/// Which clock utime is on.
+enum class UtimeSource : std::uint8_t {
+    kHost = 0,     ///< "host": the host's clock (the clock model)
+    kGnssUtc = 1,  ///< "gnss_utc": the device's UTC while it has a GNSS fix (the host's until the first)
+};
+
 struct DeviceConfig {
     /// Serial path, tty:PATH (termios), tcp://HOST:PORT, file:CAPTURE, or lcm:CHANNEL.
     std::string device = "/dev/ttyUSB0";
@@ -30,6 +36,10 @@ struct DeviceConfig {
     double reconnect_max_s = 8.0;    ///< backoff cap, s
     double setup_timeout_s = 0.5;    ///< wait for each reply during setup, s
     int setup_retries = 4;           ///< tries per setup command
+    /// From the physical sample to the first byte of its frame on the wire, us: subtracted from
+    /// the clock model's host time (config/magheadd.yaml says what Xsens documents per model).
+    int output_delay_us = 0;
+    UtimeSource utime_source = UtimeSource::kHost;
 };
 
 /// Where the reference field comes from.
