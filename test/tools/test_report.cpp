@@ -92,7 +92,7 @@ TEST_CASE("maghead-report shows make demo's drive: five figures and the tables b
     CHECK(page.find("src='http") == std::string::npos);
     for (const char* caption :
          {"Heading against the reference", "Heading error with the published 3-sigma band",
-          "Magnetometer used or rejected", "Modulus of the magnetic field before and after", "Coverage"})
+          "Magnetometer used or rejected", "Modulus of the magnetic field", "Coverage"})
         CHECK(page.find(caption) != std::string::npos);
 
     // The drive in the paper's form: calibrated well under 1 deg RMSE, without calibration worse.
@@ -147,6 +147,30 @@ TEST_CASE("maghead-report names the file and line of bad input and exits 2", "[t
         {{"--offline", dir + "short.csv"}, dir + "short.csv:4: 3 fields, the header has 5"},
         {{"--offline", dir + "word.csv"}, dir + "word.csv:2: heading_deg is not a number ('north')"},
     };
+    // A calibration file: its device's hard iron is taken off the raw field (said on the page);
+    // with two devices and none named, which one is asked for.
+    std::ofstream(dir + "run.csv")
+        << "t_s,heading_deg,heading_std_deg,is_static,mag_status\n0,10,0.5,0,used\n"
+           "0.01,11,0.5,0,used\n";
+    std::ofstream(dir + "in.csv") << "t_s,gyr_x,gyr_y,gyr_z,acc_x,acc_y,acc_z,mag_x,mag_y,mag_z\n"
+                                     "0,0,0,0,0,0,9.8,0.5,0.1,0.9\n0.01,0,0,0,0,0,9.8,0.5,0.1,0.9\n";
+    const std::string record = "    hard_iron: [0.25, -0.5, 0.125]\n    field_intensity: 1.0\n";
+    std::ofstream(dir + "one.yaml") << "format: magheadd-calibration-1\ndevices:\n  037003F8:\n" << record;
+    std::ofstream(dir + "two.yaml") << "format: magheadd-calibration-1\ndevices:\n  037003F8:\n"
+                                    << record << "  037003F9:\n"
+                                    << record;
+    const auto one =
+        runToEnd(kBin + "/maghead-report", {"--offline", dir + "run.csv", "--input", dir + "in.csv",
+                                            "--calibration", dir + "one.yaml", "--out", dir + "one"});
+    INFO(one.err);
+    REQUIRE(one.exit_code == 0);
+    CHECK(slurp(dir + "one/index.html").find("hard iron [0.25, -0.5, 0.125]") != std::string::npos);
+    const auto two =
+        runToEnd(kBin + "/maghead-report", {"--offline", dir + "run.csv", "--input", dir + "in.csv",
+                                            "--calibration", dir + "two.yaml", "--out", dir + "two"});
+    CHECK(two.exit_code == 2);
+    CHECK(two.err.find("2 devices; name one with --device-id") != std::string::npos);
+
     for (const auto& [args, expected] : cases) {
         std::vector<std::string> argv = args;
         argv.insert(argv.end(), {"--out", dir + "out"});
