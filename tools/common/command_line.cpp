@@ -8,6 +8,11 @@ namespace maghead::tools {
 void CommandLine::flag(std::string_view name, bool* target) {
     options_.push_back({std::string(name), Kind::flag, target});
 }
+void CommandLine::versionAndHelp(bool* version, bool* help) {
+    flag("--version", version);
+    flag("--help", help);
+    flag("-h", help);
+}
 void CommandLine::text(std::string_view name, std::string* target) {
     options_.push_back({std::string(name), Kind::text, target});
 }

@@ -18,6 +18,8 @@ public:
     void text(std::string_view name, std::string* target);
     /// A finite number within [min, max].
     void number(std::string_view name, double* target, double min, double max);
+    /// --version, and --help or -h, as every tool takes them.
+    void versionAndHelp(bool* version, bool* help);
     /// A whole number within [min, max].
     void integer(std::string_view name, long* target, long min, long max);
     /// An integer in hexadecimal, with or without 0x (an Xsens device id).

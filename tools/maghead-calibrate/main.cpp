@@ -363,9 +363,7 @@ int run(int argc, const char* const* argv) {
     command_line.text("--save", &options.save_path);
     command_line.flag("--save-default", &options.save_default);
     command_line.text("--key-file", &options.key_file);
-    command_line.flag("--version", &options.version);
-    command_line.flag("--help", &options.help);
-    command_line.flag("-h", &options.help);
+    command_line.versionAndHelp(&options.version, &options.help);
     if (!command_line.parse(argc, argv)) {
         std::fprintf(stderr, "maghead-calibrate: %s (see --help)\n", command_line.error().c_str());
         return kExitUsage;

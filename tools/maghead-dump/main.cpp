@@ -29,9 +29,7 @@ int main(int argc, char** argv) {
     bool version = false, help = false;
     std::vector<std::string> paths;
     maghead::tools::CommandLine options;
-    options.flag("--version", &version);
-    options.flag("--help", &help);
-    options.flag("-h", &help);
+    options.versionAndHelp(&version, &help);
     options.positional(&paths, 1);
     if (!options.parse(argc, argv)) {
         std::fprintf(stderr, "maghead-dump: %s\n%s", options.error().c_str(), kUsage);

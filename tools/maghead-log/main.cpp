@@ -316,9 +316,7 @@ int run(int argc, char** argv) {
     command_line.number("--rotate-s", &options.rotate_s, 0.0, 1e9);
     command_line.number("--duration", &options.duration_s, 0.0, 1e9);
     command_line.flag("--quiet", &options.quiet);
-    command_line.flag("--version", &options.version);
-    command_line.flag("--help", &options.help);
-    command_line.flag("-h", &options.help);
+    command_line.versionAndHelp(&options.version, &options.help);
     std::vector<std::string> positionals;
     command_line.positional(&positionals);
     if (!command_line.parse(argc, argv)) {

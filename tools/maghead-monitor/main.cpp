@@ -386,9 +386,7 @@ int run(int argc, const char* const* argv) {
     command_line.number("--idle", &options.idle_s, 0.0, 1e9);
     command_line.flag("--summary-only", &options.summary_only);
     command_line.flag("--json", &options.json);
-    command_line.flag("--version", &options.version);
-    command_line.flag("--help", &options.help);
-    command_line.flag("-h", &options.help);
+    command_line.versionAndHelp(&options.version, &options.help);
     if (!command_line.parse(argc, argv)) {
         std::fprintf(stderr, "maghead-monitor: %s (see --help)\n", command_line.error().c_str());
         return 2;

@@ -151,9 +151,7 @@ int run(int argc, char** argv) {
     command_line.number("--tolerance-deg", &options.tolerance_deg, 0.0, 360.0);
     command_line.text("--channel-prefix", &options.channel_prefix);
     command_line.flag("--imu", &options.imu);
-    command_line.flag("--version", &options.version);
-    command_line.flag("--help", &options.help);
-    command_line.flag("-h", &options.help);
+    command_line.versionAndHelp(&options.version, &options.help);
     if (!command_line.parse(argc, argv)) {
         std::fprintf(stderr, "maghead-replay: %s\n%s", command_line.error().c_str(), kUsage);
         return 2;
