@@ -10,6 +10,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <iterator>
 #include <limits>
 #include <map>
 #include <optional>
@@ -282,6 +283,7 @@ int run(int argc, char** argv) {
     std::int64_t past_tolerance = 0;
     std::optional<std::int64_t> first_past_us;
     const std::int64_t first_device_us = recording.headings.begin()->first;
+    std::int64_t last_replayed_us = std::numeric_limits<std::int64_t>::min();
     auto onSample = [&](const daemon::QueuedSample& sample) {
         if (calibration && calibrated_from_us && sample.imu.device_time_us >= *calibrated_from_us) {
             std::printf("calibration for device %s applied from device time %.6f s, as in the recording\n",
@@ -294,6 +296,7 @@ int run(int argc, char** argv) {
         if (!step.heading) return;
         ++replayed_estimates;
         daemon::toMessage(heading_report, replayed);
+        last_replayed_us = replayed.device_time_us;
         const auto found = recording.headings.find(replayed.device_time_us);
         if (found == recording.headings.end()) return;  // decimated, or lost on the bus
         ++compared;
@@ -328,7 +331,18 @@ int run(int argc, char** argv) {
     } else {
         for (const imu_sample_t& imu : recording.imus) onSample(daemon::fromMessage(imu, 0));
     }
-    const auto recorded = static_cast<std::int64_t>(recording.headings.size());
+    auto recorded = static_cast<std::int64_t>(recording.headings.size());
+    if (!recording.damage.empty()) {
+        // The bytes of the headings recorded after the last replayed one were in the damaged tail.
+        const auto past_end = recording.headings.upper_bound(last_replayed_us);
+        const auto beyond = static_cast<std::int64_t>(std::distance(past_end, recording.headings.end()));
+        if (beyond > 0)
+            std::printf("%" PRId64
+                        " recorded headings after the last replayed estimate are left out: their "
+                        "bytes were in the damaged part\n",
+                        beyond);
+        recorded -= beyond;
+    }
     std::printf("maghead-replay: %s replayed (%zu %s messages) with %s: %" PRId64 " estimates, %" PRId64
                 " of %" PRId64 " recorded headings compared\n",
                 session.c_str(), use_raw ? recording.raws.size() : recording.imus.size(),
