@@ -103,9 +103,12 @@ TEST_CASE("the RAW channel replayed through the daemon's framer gives the live s
         INFO("device time " << imu.device_time_us);
         REQUIRE(found != replayed.end());
         // The device id is the daemon's (the first samples may come before the identification
-        // reached the estimator thread); the rest comes from the bytes: every field equal.
+        // reached the estimator thread), and so is utime, its clock model's estimate of when the
+        // sample was taken (a replay has only the arrival, compared as arrival_utime); the rest
+        // comes from the bytes: every field equal.
         maghead::imu_sample_t expected = found->second;
         expected.device_id = imu.device_id;
+        expected.utime = imu.utime;
         CHECK(encoded(expected) == encoded(imu));
         ++matched;
     }
