@@ -1,9 +1,8 @@
 #include "options.hpp"
 
-#include <cstdlib>
 #include <string_view>
 
-#include "calibration_store.hpp"
+#include "command_line.hpp"
 
 namespace maghead::daemon {
 
@@ -36,85 +35,34 @@ std::string usage() {
 OptionsResult parseOptions(int argc, const char* const* argv) {
     OptionsResult result;
     Options& options = result.options;
-    struct ValueOption {
-        std::string_view name;
-        std::string_view short_name;
-        std::optional<std::string>* target;
-    };
-    std::optional<std::string> config_path;
-    std::optional<std::string> exit_when_idle;
-    std::optional<std::string> device_id;
-    const ValueOption value_options[] = {
-        {"--config", "-c", &config_path},
-        {"--device", "", &options.device},
-        {"--lcm-url", "", &options.lcm_url},
-        {"--calibration-file", "", &options.calibration_file},
-        {"--channel-prefix", "", &options.channel_prefix},
-        {"--exit-when-idle", "", &exit_when_idle},
-        {"--device-id", "", &device_id},
-    };
-    struct FlagOption {
-        std::string_view name;
-        std::string_view short_name;
-        bool* target;
-    };
-    const FlagOption flag_options[] = {
-        {"--calibrate", "", &options.calibrate},
-        {"--fast", "", &options.fast},
-        {"--check-config", "", &options.check_config},
-        {"--list-ports", "", &options.list_ports},
-        {"--verbose", "-v", &options.verbose},
-        {"--version", "", &options.version},
-        {"--help", "-h", &options.help},
-    };
-    for (int i = 1; i < argc; ++i) {
-        const std::string_view arg = argv[i];
-        bool known = false;
-        for (const ValueOption& option : value_options) {
-            // "--name VALUE", "-n VALUE" or "--name=VALUE".
-            if (arg == option.name || (!option.short_name.empty() && arg == option.short_name)) {
-                if (i + 1 >= argc) {
-                    result.error = std::string(option.name) + " needs a value";
-                    return result;
-                }
-                *option.target = argv[++i];
-                known = true;
-            } else if (arg.size() > option.name.size() && arg.substr(0, option.name.size()) == option.name &&
-                       arg[option.name.size()] == '=') {
-                *option.target = std::string(arg.substr(option.name.size() + 1));
-                known = true;
-            }
-        }
-        for (const FlagOption& option : flag_options) {
-            if (arg == option.name || (!option.short_name.empty() && arg == option.short_name)) {
-                *option.target = true;
-                known = true;
-            }
-        }
-        if (!known) {
-            result.error = "unknown option '" + std::string(arg) + "' (see magheadd --help)";
-            return result;
-        }
+    std::int64_t device_id = -1;  // not given
+    settings::CommandLine command_line;
+    command_line.text("--config", &options.config_path);
+    command_line.text("-c", &options.config_path);
+    command_line.text("--device", &options.device);
+    command_line.text("--lcm-url", &options.lcm_url);
+    command_line.text("--calibration-file", &options.calibration_file);
+    command_line.text("--channel-prefix", &options.channel_prefix);
+    // Not 0: that is "never", the default.
+    command_line.number("--exit-when-idle", &options.exit_when_idle_s, 0.001, 86400.0);
+    command_line.hex("--device-id", &device_id);
+    command_line.flag("--calibrate", &options.calibrate);
+    command_line.flag("--fast", &options.fast);
+    command_line.flag("--check-config", &options.check_config);
+    command_line.flag("--list-ports", &options.list_ports);
+    command_line.flag("--verbose", &options.verbose);
+    command_line.flag("-v", &options.verbose);
+    command_line.versionAndHelp(&options.version, &options.help);
+    if (!command_line.parse(argc, argv)) {
+        result.error = command_line.error();
+        if (result.error.starts_with("unknown option")) result.error += " (see magheadd --help)";
+        return result;
     }
-    options.config_path = config_path.value_or("");
-    if (exit_when_idle) {
-        char* end = nullptr;
-        options.exit_when_idle_s = std::strtod(exit_when_idle->c_str(), &end);
-        if (end == exit_when_idle->c_str() || *end != '\0' || !(options.exit_when_idle_s > 0.0) ||
-            options.exit_when_idle_s > 86400.0) {
-            result.error =
-                "--exit-when-idle: '" + *exit_when_idle + "' is not a number of seconds in (0, 86400]";
-            return result;
-        }
+    if (device_id == 0) {
+        result.error = "--device-id: 0 is not a device id (hex, e.g. 037003F8)";
+        return result;
     }
-    if (device_id) {
-        const std::optional<std::uint64_t> id = settings::parseDeviceId(*device_id);
-        if (!id || *id == 0) {
-            result.error = "--device-id: '" + *device_id + "' is not a device id (hex, e.g. 037003F8)";
-            return result;
-        }
-        options.device_id = *id;
-    }
+    if (device_id > 0) options.device_id = static_cast<std::uint64_t>(device_id);
     return result;
 }
 

@@ -78,11 +78,15 @@ enum class CommandSenders : std::uint8_t {
     kAny = 1,       ///< any host on the network (with ttl=1 and a route: the whole vehicle network)
 };
 
+/// magheadd's LCM provider by default: multicast that stays on this host (ttl=0).
+inline constexpr const char* kDefaultLcmUrl = "udpm://239.255.76.67:7667?ttl=0";
+inline constexpr const char* kDefaultChannelPrefix = "MAGHEAD_";
+
 struct LcmConfig {
-    std::string url = "udpm://239.255.76.67:7667?ttl=0";  ///< LCM provider URL
+    std::string url = kDefaultLcmUrl;  ///< LCM provider URL
     std::string channel_prefix =
-        "MAGHEAD_";           ///< channels are <prefix>IMU, HEADING, CALIBRATION, STATUS, COMMAND
-    bool publish_imu = true;  ///< publish every decoded sample on <prefix>IMU
+        kDefaultChannelPrefix;  ///< channels are <prefix>IMU, HEADING, CALIBRATION, STATUS, COMMAND
+    bool publish_imu = true;    ///< publish every decoded sample on <prefix>IMU
     /// Publish the device's bytes as read on <prefix>RAW (raw_t); CMD_PUBLISH_RAW switches it.
     bool publish_raw = false;
     CommandSenders commands_from = CommandSenders::kThisHost;

@@ -29,7 +29,8 @@ TEST_CASE("command-line options override and select", "[options]") {
 TEST_CASE("bad command lines are named", "[options]") {
     CHECK(parse({"--bogus"}).error == "unknown option '--bogus' (see magheadd --help)");
     CHECK(parse({"--device"}).error == "--device needs a value");
-    CHECK(parse({"-c"}).error == "--config needs a value");
+    CHECK(parse({"-c"}).error == "-c needs a value");
+    CHECK(parse({"--fast=yes"}).error == "--fast takes no value");
 }
 
 TEST_CASE("the option --exit-when-idle takes a number of seconds", "[options]") {
@@ -39,6 +40,6 @@ TEST_CASE("the option --exit-when-idle takes a number of seconds", "[options]") 
     CHECK(parse({}).options.exit_when_idle_s == 0.0);
     for (const char* bad : {"0", "-1", "soon", "2s", "1e9"}) {
         INFO(bad);
-        CHECK(parse({"--exit-when-idle", bad}).error.find("--exit-when-idle: '") == 0);
+        CHECK(parse({"--exit-when-idle", bad}).error.find("--exit-when-idle: ") == 0);
     }
 }

@@ -179,7 +179,7 @@ TEST_CASE("maghead-offline writes one row per Xbus message with inertial data", 
 TEST_CASE("maghead-offline rejects bad options and files with status 2", "[offline][errors]") {
     const std::string broad = broadCsv("05_undisturbed_slow_rotation_with_breaks_B");
     CHECK(run("--bogus") == 2);
-    CHECK(lastLog().find("unknown option --bogus") != std::string::npos);
+    CHECK(lastLog().find("unknown option '--bogus'") != std::string::npos);
     CHECK(run("--csv " + broad) == 2);  // no --out
     CHECK(lastLog().find("--out is required") != std::string::npos);
     CHECK(run("--csv /nonexistent.csv --out " + kTmp + "x.csv") == 2);

@@ -196,7 +196,8 @@ TEST_CASE("a file: capture names no device: --device-id finds its calibration re
     for (const std::string bad : {"0", "xyz", "-1", "12345678901234567"}) {
         const auto refused = replay({"--device-id", bad});
         CHECK(refused.exit_code == 2);
-        CHECK_THAT(refused.err, Catch::Contains("--device-id: '" + bad + "' is not a device id"));
+        CHECK_THAT(refused.err, Catch::Contains("--device-id: " + (bad == "0" ? bad : "'" + bad + "'") +
+                                                " is not a device id"));
     }
 }
 

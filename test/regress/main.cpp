@@ -114,7 +114,7 @@ int main(int argc, char** argv) {
     std::string work_root = MAGHEAD_REGRESS_WORK_DIR;
     std::vector<std::string> names;
     bool help = false;
-    maghead::tools::CommandLine options;
+    maghead::settings::CommandLine options;
     options.flag("--update", &update);
     options.text("--cases", &cases_dir);
     options.text("--work", &work_root);

@@ -1,6 +1,7 @@
-# The configuration and calibration files, read and written as magheadd and the tools do.
+# The configuration and calibration files, read and written as magheadd and the tools do, and
+# the command line.
 maghead_add_test(test_settings LABEL unit
-  SOURCES test_config.cpp test_calibration_store.cpp test_user_file.cpp
+  SOURCES test_config.cpp test_calibration_store.cpp test_user_file.cpp test_command_line.cpp
   LIBS maghead_settings)
 
 # The fuzzer writes what it finds into the build tree; the seeds in fuzz/corpus stay as they are.

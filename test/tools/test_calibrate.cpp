@@ -256,9 +256,10 @@ TEST_CASE("calibrate without an answering daemon resends START, then aborts at t
 
 TEST_CASE("calibrate refuses a bad command line with exit 2", "[tools][calibrate]") {
     const std::vector<std::pair<std::vector<std::string>, std::string>> cases = {
-        {{"--procedure", "figure-eight"}, "--procedure: 'figure-eight': magheadd has 'three-axis' and 'vehicle'"},
+        {{"--procedure", "figure-eight"},
+         "--procedure: 'figure-eight': magheadd has 'three-axis' and 'vehicle'"},
         {{"--procedure", "poses"}, "--procedure: 'poses': magheadd has 'three-axis' and 'vehicle'"},
-        {{"--device-id", "xyz"}, "--device-id: 'xyz' is not a hexadecimal device id"},
+        {{"--device-id", "xyz"}, "--device-id: 'xyz' is not a device id (hex, e.g. 037003F8)"},
         {{"--timeout"}, "--timeout needs a value"},
         {{"--save", "a.yaml", "--save-default"}, "--save and --save-default exclude each other"},
     };

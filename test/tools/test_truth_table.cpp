@@ -1,6 +1,5 @@
 // The truth table the monitor scores against (reading the simulator's CSV, interpolating it), the
-// named-columns reader the regression suite uses, the line reader under both, the error figures
-// and the command-line parser of the tools.
+// named-columns reader the regression suite uses, the line reader under both and the error figures.
 #include <catch2/catch.hpp>
 
 #include <cmath>
@@ -8,7 +7,6 @@
 #include <string>
 
 #include "child_process.hpp"
-#include "command_line.hpp"
 #include "csv.hpp"
 #include "truth_table.hpp"
 
@@ -151,61 +149,4 @@ TEST_CASE("CSV lines: each check sees its line and a problem is named with the f
     CHECK(maghead::tools::readCsvLines(directory.path + "/none.csv", "test file", keep_header, keep_time, [] {
               return std::string();
           }) == directory.path + "/none.csv: cannot open the test file");
-}
-
-TEST_CASE("the command line: options with values in both spellings, flags, positionals and clear errors",
-          "[tools][command-line]") {
-    struct Parsed {
-        bool ok = false;
-        std::string error;
-        bool flag = false;
-        std::string text;
-        double number = 0.0;
-        long whole = 0;
-        std::int64_t id = 0;
-        std::vector<std::string> rest;
-    };
-    const auto parse = [](std::vector<std::string> args, std::size_t max_positional = 2) {
-        Parsed p;
-        maghead::tools::CommandLine options;
-        options.flag("--flag", &p.flag);
-        options.text("--text", &p.text);
-        options.number("--number", &p.number, -1.0, 1.0);
-        options.integer("--whole", &p.whole, 1, 10);
-        options.hex("--id", &p.id);
-        options.positional(&p.rest, max_positional);
-        args.insert(args.begin(), "program");
-        std::vector<const char*> argv;
-        for (const auto& arg : args) argv.push_back(arg.c_str());
-        p.ok = options.parse(static_cast<int>(argv.size()), argv.data());
-        p.error = options.error();
-        return p;
-    };
-    const Parsed good =
-        parse({"--flag", "--text=a b", "--number", "-0.5", "in.bin", "--whole=7", "--id", "0x037003F8", "-"});
-    INFO(good.error);
-    REQUIRE(good.ok);
-    CHECK(good.flag);
-    CHECK(good.text == "a b");
-    CHECK(good.number == -0.5);
-    CHECK(good.whole == 7);
-    CHECK(good.id == 0x037003F8);
-    CHECK(good.rest == std::vector<std::string>{"in.bin", "-"});
-
-    const std::vector<std::pair<std::vector<std::string>, std::string>> bad = {
-        {{"--bogus"}, "unknown option '--bogus'"},
-        {{"--flag=1"}, "--flag takes no value"},
-        {{"--text"}, "--text needs a value"},
-        {{"--number", "2"}, "--number: 2 is outside [-1.000000, 1.000000]"},
-        {{"--number", "x"}, "--number: 'x' is not a number"},
-        {{"--whole", "3.5"}, "--whole: '3.5' is not a whole number"},
-        {{"--whole", "11"}, "--whole: 11 is outside [1, 10]"},
-        {{"--id", "xyz"}, "--id: 'xyz' is not a hexadecimal device id"},
-        {{"a", "b", "c"}, "unexpected argument 'c'"},
-    };
-    for (const auto& [args, expected] : bad) {
-        const Parsed p = parse(args);
-        CHECK_FALSE(p.ok);
-        CHECK(p.error == expected);
-    }
 }

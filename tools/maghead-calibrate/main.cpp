@@ -17,6 +17,7 @@
 #include "command_auth.hpp"
 #include "command_key.hpp"
 #include "command_line.hpp"
+#include "config.hpp"
 #include "common/angles.hpp"
 #include "common/revision.hpp"
 #include "lcm_wait.hpp"
@@ -62,8 +63,8 @@ constexpr auto kSaveReplyWait = std::chrono::milliseconds(1500);
 constexpr int kBarCells = 20;
 
 struct CalibrateOptions {
-    std::string lcm_url = kDefaultLcmUrl;
-    std::string channel_prefix = kDefaultChannelPrefix;
+    std::string lcm_url = settings::kDefaultLcmUrl;
+    std::string channel_prefix = settings::kDefaultChannelPrefix;
     std::string procedure = "three-axis";
     std::int64_t device_id = 0;
     double timeout_s = 600.0;
@@ -352,7 +353,7 @@ private:
 
 int run(int argc, const char* const* argv) {
     CalibrateOptions options;
-    CommandLine command_line;
+    settings::CommandLine command_line;
     command_line.text("--lcm-url", &options.lcm_url);
     command_line.text("--channel-prefix", &options.channel_prefix);
     command_line.text("--procedure", &options.procedure);

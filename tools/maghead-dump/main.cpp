@@ -28,7 +28,7 @@ constexpr const char* kUsage =
 int main(int argc, char** argv) {
     bool version = false, help = false;
     std::vector<std::string> paths;
-    maghead::tools::CommandLine options;
+    maghead::settings::CommandLine options;
     options.versionAndHelp(&version, &help);
     options.positional(&paths, 1);
     if (!options.parse(argc, argv)) {

@@ -23,6 +23,7 @@
 
 #include "calibration_store.hpp"
 #include "command_line.hpp"
+#include "config.hpp"
 #include "common/revision.hpp"
 #include "lcm_wait.hpp"
 #include "maghead/imu_sample_t.hpp"
@@ -63,8 +64,8 @@ constexpr int kQueueCapacity = 1 << 16;  // messages; about 50 s of a 400 Hz dae
 
 struct LogOptions {
     std::string session_dir;
-    std::string lcm_url = kDefaultLcmUrl;
-    std::string channel_prefix = kDefaultChannelPrefix;
+    std::string lcm_url = settings::kDefaultLcmUrl;
+    std::string channel_prefix = settings::kDefaultChannelPrefix;
     std::string config_path;
     std::string calibration_path;
     double rotate_mb = 0.0;
@@ -307,7 +308,7 @@ std::string regexEscaped(const std::string& text) {
 
 int run(int argc, char** argv) {
     LogOptions options;
-    CommandLine command_line;
+    settings::CommandLine command_line;
     command_line.text("--lcm-url", &options.lcm_url);
     command_line.text("--channel-prefix", &options.channel_prefix);
     command_line.text("--config", &options.config_path);

@@ -11,6 +11,7 @@
 #include <string>
 
 #include "command_line.hpp"
+#include "config.hpp"
 #include "common/angles.hpp"
 #include "common/revision.hpp"
 #include "lcm_wait.hpp"
@@ -54,8 +55,8 @@ constexpr const char* kUsage =
     "received (or LCM failed), 2 bad command line or truth file. Ended by a signal: always 0.\n";
 
 struct MonitorOptions {
-    std::string lcm_url = kDefaultLcmUrl;
-    std::string channel_prefix = kDefaultChannelPrefix;
+    std::string lcm_url = settings::kDefaultLcmUrl;
+    std::string channel_prefix = settings::kDefaultChannelPrefix;
     double interval_ms = 500.0;
     std::string truth_path;
     double truth_offset_s = 0.0;
@@ -370,7 +371,7 @@ private:
 
 int run(int argc, const char* const* argv) {
     MonitorOptions options;
-    CommandLine command_line;
+    settings::CommandLine command_line;
     command_line.text("--lcm-url", &options.lcm_url);
     command_line.text("--channel-prefix", &options.channel_prefix);
     command_line.number("--interval-ms", &options.interval_ms, 10.0, 3.6e6);

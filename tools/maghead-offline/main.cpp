@@ -9,8 +9,10 @@
 #include <fstream>
 #include <iostream>
 #include <string>
+#include <utility>
 #include <vector>
 
+#include "command_line.hpp"
 #include "common/angles.hpp"
 #include "common/revision.hpp"
 #include "estimation/estimator.hpp"
@@ -56,21 +58,6 @@ reference field (default: learnt from the data: calibration, else the first rest
   --version                 print the version and exit
   -h, --help                this text
 )";
-
-std::string needValue(int& i, int argc, char** argv) {
-    if (i + 1 >= argc) throw UsageError(std::string(argv[i]) + " needs a value");
-    return argv[++i];
-}
-
-double needNumber(int& i, int argc, char** argv) {
-    const std::string name = argv[i];
-    const std::string text = needValue(i, argc, argv);
-    char* end = nullptr;
-    const double value = std::strtod(text.c_str(), &end);
-    if (end == text.c_str() || *end != '\0' || !std::isfinite(value))
-        throw UsageError(name + " needs a number (got '" + text + "')");
-    return value;
-}
 
 double decimalYearOf(const std::optional<std::string>& date) {
     if (!date) {  // today, from the system clock (the tool may read clocks; the core may not)
@@ -166,72 +153,56 @@ int main(int argc, char** argv) {
     Options opt;
     ToolConfig config;
     try {
-        // The config file first, so that command-line options override it.
-        for (int i = 1; i < argc; ++i) {
-            if (std::string(argv[i]) == "--config") loadConfigFile(needValue(i, argc, argv), config);
+        std::string config_path, mag_unit, frame = "ned", mode;
+        std::int64_t device_id = -1;  // not given
+        bool version = false, help = false;
+        settings::CommandLine command_line;
+        command_line.text("--csv", &opt.csv);
+        command_line.text("--xbus", &opt.xbus);
+        command_line.text("--out", &opt.out);
+        command_line.choice("--mag-unit", &mag_unit, {"uT", "nT", "au"});
+        command_line.choice("--frame", &frame, {"ned", "enu"});
+        command_line.choice("--mode", &mode, {"vehicle", "free"});
+        command_line.flag("--calibrate", &opt.calibrate);
+        command_line.flag("--calibrate-vehicle", &opt.calibrate_vehicle);
+        command_line.text("--calibration", &opt.calibration_in);
+        command_line.text("--save-calibration", &opt.calibration_out);
+        command_line.hex("--device-id", &device_id);
+        command_line.text("--config", &config_path);
+        ReferenceOverrides given;
+        command_line.number("--declination-deg", &given.declination_deg, -180.0, 180.0);
+        command_line.number("--inclination-deg", &given.inclination_deg, -90.0, 90.0);
+        command_line.number("--field-intensity", &given.field_intensity, 0.0, 1e12);
+        command_line.number("--lat", &given.latitude_deg, -90.0, 90.0);
+        command_line.number("--lon", &given.longitude_deg, -180.0, 180.0);
+        command_line.text("--date", &given.date);
+        command_line.versionAndHelp(&version, &help);
+        if (!command_line.parse(argc, argv)) throw UsageError(command_line.error());
+        if (help) {
+            std::cout << kUsage;
+            return 0;
         }
-        std::optional<std::string> mode;
-        for (int i = 1; i < argc; ++i) {
-            const std::string arg = argv[i];
-            if (arg == "--csv")
-                opt.csv = needValue(i, argc, argv);
-            else if (arg == "--xbus")
-                opt.xbus = needValue(i, argc, argv);
-            else if (arg == "--out")
-                opt.out = needValue(i, argc, argv);
-            else if (arg == "--mag-unit")
-                config.mag_unit = parseMagUnit(needValue(i, argc, argv));
-            else if (arg == "--frame") {
-                const std::string frame = needValue(i, argc, argv);
-                if (frame != "ned" && frame != "enu")
-                    throw UsageError("--frame must be ned or enu (got '" + frame + "')");
-                opt.enu = frame == "enu";
-            } else if (arg == "--mode") {
-                mode = needValue(i, argc, argv);
-                if (*mode == "vehicle")
-                    config.estimator.stage2.mode = estimation::MotionMode::kVehicle;
-                else if (*mode == "free")
-                    config.estimator.stage2.mode = estimation::MotionMode::kFree;
-                else
-                    throw UsageError("--mode must be vehicle or free (got '" + *mode + "')");
-            } else if (arg == "--calibrate")
-                opt.calibrate = true;
-            else if (arg == "--calibrate-vehicle")
-                opt.calibrate_vehicle = true;
-            else if (arg == "--calibration")
-                opt.calibration_in = needValue(i, argc, argv);
-            else if (arg == "--save-calibration")
-                opt.calibration_out = needValue(i, argc, argv);
-            else if (arg == "--device-id") {
-                const std::string text = needValue(i, argc, argv);
-                char* end = nullptr;
-                const unsigned long long id = std::strtoull(text.c_str(), &end, 16);
-                if (text.empty() || *end != '\0')
-                    throw UsageError("--device-id needs a hex device id (got '" + text + "')");
-                opt.device_id = id;
-            } else if (arg == "--config")
-                ++i;  // read above
-            else if (arg == "--declination-deg")
-                config.reference.declination_deg = needNumber(i, argc, argv);
-            else if (arg == "--inclination-deg")
-                config.reference.inclination_deg = needNumber(i, argc, argv);
-            else if (arg == "--field-intensity")
-                config.reference.field_intensity = needNumber(i, argc, argv);
-            else if (arg == "--lat")
-                config.reference.latitude_deg = needNumber(i, argc, argv);
-            else if (arg == "--lon")
-                config.reference.longitude_deg = needNumber(i, argc, argv);
-            else if (arg == "--date")
-                config.reference.date = needValue(i, argc, argv);
-            else if (arg == "--help" || arg == "-h") {
-                std::cout << kUsage;
-                return 0;
-            } else if (arg == "--version") {
-                std::cout << versionLine("maghead-offline") << "\n";
-                return 0;
-            } else
-                throw UsageError("unknown option " + arg);
+        if (version) {
+            std::cout << versionLine("maghead-offline") << "\n";
+            return 0;
         }
+        // The configuration file first, so that what the command line gives overrides it.
+        if (!config_path.empty()) loadConfigFile(config_path, config);
+        if (!mag_unit.empty()) config.mag_unit = parseMagUnit(mag_unit);
+        if (mode == "vehicle") config.estimator.stage2.mode = estimation::MotionMode::kVehicle;
+        if (mode == "free") config.estimator.stage2.mode = estimation::MotionMode::kFree;
+        opt.enu = frame == "enu";
+        if (device_id >= 0) opt.device_id = static_cast<std::uint64_t>(device_id);
+        ReferenceOverrides& reference = config.reference;
+        using Override = std::pair<const std::optional<double>*, std::optional<double>*>;
+        for (const auto& [from, to] : {Override{&given.declination_deg, &reference.declination_deg},
+                                       Override{&given.inclination_deg, &reference.inclination_deg},
+                                       Override{&given.field_intensity, &reference.field_intensity},
+                                       Override{&given.latitude_deg, &reference.latitude_deg},
+                                       Override{&given.longitude_deg, &reference.longitude_deg}}) {
+            if (*from) *to = *from;
+        }
+        if (given.date) reference.date = given.date;
         if (opt.csv.empty() == opt.xbus.empty()) throw UsageError("give exactly one of --csv and --xbus");
         if (opt.out.empty()) throw UsageError("--out is required");
         if (!opt.calibration_out.empty() && !opt.calibrate && !opt.calibrate_vehicle)

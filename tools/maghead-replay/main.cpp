@@ -144,7 +144,7 @@ std::vector<fs::path> sessionLogs(const fs::path& session, std::string& problem)
 
 int run(int argc, char** argv) {
     ReplayOptions options;
-    CommandLine command_line;
+    settings::CommandLine command_line;
     std::vector<std::string> positionals;
     command_line.positional(&positionals);
     command_line.text("--config", &options.config_path);
@@ -196,7 +196,7 @@ int run(int argc, char** argv) {
             }
         }
     }
-    if (prefix.empty()) prefix = kDefaultChannelPrefix;
+    if (prefix.empty()) prefix = settings::kDefaultChannelPrefix;
 
     // The configuration: given, the session's copy, or the defaults (said).
     std::string config_path = options.config_path;

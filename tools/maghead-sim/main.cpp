@@ -19,6 +19,7 @@
 #include <thread>
 #include <vector>
 
+#include "command_line.hpp"
 #include "common/revision.hpp"
 #include "sim/csv.hpp"
 #include "sim/device.hpp"
@@ -93,19 +94,10 @@ Transport and clock:
     std::exit(2);
 }
 
-double parseNumber(const std::string& option, const char* text) {
-    char* end = nullptr;
-    errno = 0;
-    const double value = std::strtod(text, &end);
-    if (errno != 0 || end == text || *end != '\0' || !std::isfinite(value))
-        die(option + ": '" + text + "' is not a number");
-    return value;
-}
-
-Eigen::Vector3d parseVector(const std::string& option, const char* text) {
+Eigen::Vector3d parseVector(const std::string& option, const std::string& text) {
     Eigen::Vector3d v;
     char tail = 0;
-    if (std::sscanf(text, "%lf,%lf,%lf%c", &v.x(), &v.y(), &v.z(), &tail) != 3)
+    if (std::sscanf(text.c_str(), "%lf,%lf,%lf%c", &v.x(), &v.y(), &v.z(), &tail) != 3 || !v.allFinite())
         die(option + ": expected X,Y,Z, got '" + text + "'");
     return v;
 }
@@ -123,137 +115,93 @@ struct Options {
 
 Options parse(int argc, char** argv) {
     Options o;
-    bool ideal = false;
-    std::optional<Eigen::Vector3d> hard_iron[2];
-    std::optional<double> orientation_error_deg;
-    for (int i = 1; i < argc; ++i) {
-        const std::string arg = argv[i];
-        auto value = [&]() -> const char* {
-            if (i + 1 >= argc) die(arg + " needs a value");
-            return argv[++i];
-        };
-        auto number = [&]() { return parseNumber(arg, value()); };
-        auto integer = [&]() {
-            const double v = number();
-            if (v != std::floor(v) || v < 0 || v > 1e9) die(arg + " needs a whole number >= 0");
-            return static_cast<long long>(v);
-        };
-        if (arg == "--help" || arg == "-h") {
-            std::fputs(kUsage, stdout);
-            std::exit(0);
-        } else if (arg == "--version") {
-            std::puts(maghead::versionLine("maghead-sim").c_str());
-            std::exit(0);
-        } else if (arg == "--out")
-            o.out_path = value();
-        else if (arg == "--out2")
-            o.out2_path = value();
-        else if (arg == "--pty")
-            o.pty = true;
-        else if (arg == "--pty-link")
-            o.pty_link = value();
-        else if (arg == "--truth")
-            o.truth_path = value();
-        else if (arg == "--csv")
-            o.csv_path = value();
-        else if (arg == "--phases")
-            o.phases_path = value();
-        else if (arg == "--fast")
-            o.fast = true;
-        else if (arg == "--speed") {
-            o.speed = std::strtod(value(), nullptr);
-            if (!(o.speed > 0.0 && o.speed <= 1000.0)) die("--speed takes a factor between 0 and 1000");
-        } else if (arg == "--scenario") {
-            try {
-                o.sim.scenario = parseScenario(value());
-            } catch (const std::invalid_argument& e) {
-                die(e.what());
-            }
-        } else if (arg == "--seed")
-            o.sim.seed = static_cast<std::uint64_t>(integer());
-        else if (arg == "--rate")
-            o.sim.rate_hz = static_cast<int>(integer());
-        else if (arg == "--mag-rate")
-            o.sim.mag_rate_hz = static_cast<int>(integer());
-        else if (arg == "--hold")
-            o.sim.calibration.hold_s = o.sim.parked.hold_s = number();
-        else if (arg == "--random-poses")
-            o.sim.calibration.random_pose_count = static_cast<int>(integer());
-        else if (arg == "--follow")
-            o.sim.calibration.follow = true;
-        else if (arg == "--tremor")
-            o.sim.calibration.withTremor();
-        else if (arg == "--with-calibration")
-            o.sim.vehicle.with_calibration = true;
-        else if (arg == "--slopes")
-            o.sim.vehicle.slopes = true;
-        else if (arg == "--harsh")
-            o.sim.vehicle.withHarshDriving();
-        else if (arg == "--car-iron")
-            o.sim.car_iron.enabled = true;
-        else if (arg == "--disturbance")
-            o.sim.vehicle.disturbance_strength = number();
-        else if (arg == "--hard-iron")
-            hard_iron[0] = parseVector(arg, value());
-        else if (arg == "--hard-iron2")
-            hard_iron[1] = parseVector(arg, value());
-        else if (arg == "--mag-unit")
-            o.sim.mag_unit_nT = number();
-        else if (arg == "--lat")
-            o.sim.latitude_deg = number();
-        else if (arg == "--lon")
-            o.sim.longitude_deg = number();
-        else if (arg == "--alt")
-            o.sim.altitude_m = number();
-        else if (arg == "--year")
-            o.sim.decimal_year = number();
-        else if (arg == "--orientation-error")
-            orientation_error_deg = number();
-        else if (arg == "--ideal")
-            ideal = true;
-        else if (arg == "--drop-rate")
-            o.device.misbehaviour.drop_byte_probability = number();
-        else if (arg == "--flip-rate")
-            o.device.misbehaviour.flip_bit_probability = number();
-        else if (arg == "--stall-at")
-            o.device.misbehaviour.stall_at_s = number();
-        else if (arg == "--stall-for")
-            o.device.misbehaviour.stall_s = number();
-        else if (arg == "--unplug-at")
-            o.device.misbehaviour.unplug_at_s = number();
-        else if (arg == "--unplug-for")
-            o.device.misbehaviour.unplug_s = number();
-        else if (arg == "--stream-during-config")
-            o.device.misbehaviour.stream_during_config_s = number();
-        else if (arg == "--refuse-config")
-            o.device.misbehaviour.refuse_output_configuration = true;
-        else if (arg == "--usb-latency-ms") {
-            o.usb_latency_ms = number();
-            if (!(o.usb_latency_ms > 0.0 && o.usb_latency_ms <= 1000.0))
-                die("--usb-latency-ms takes a time between 0 and 1000 ms");
-        } else if (arg == "--clock-drift-ppm") {
-            o.clock_drift_ppm = number();
-            if (!(std::abs(o.clock_drift_ppm) <= 10'000.0)) die("--clock-drift-ppm takes -10000 to 10000");
-        } else
-            die("unknown option '" + arg + "' (see --help)");
+    bool ideal = false, tremor = false, harsh = false, version = false, help = false;
+    std::string scenario;
+    std::optional<std::string> hard_iron[2];
+    std::optional<double> hold_s, orientation_error_deg;
+    long seed = static_cast<long>(o.sim.seed), rate_hz = o.sim.rate_hz, mag_rate_hz = o.sim.mag_rate_hz;
+    long random_poses = o.sim.calibration.random_pose_count;
+    auto& misbehaviour = o.device.misbehaviour;
+    maghead::settings::CommandLine command_line;
+    command_line.text("--out", &o.out_path);
+    command_line.text("--out2", &o.out2_path);
+    command_line.flag("--pty", &o.pty);
+    command_line.text("--pty-link", &o.pty_link);
+    command_line.text("--truth", &o.truth_path);
+    command_line.text("--csv", &o.csv_path);
+    command_line.text("--phases", &o.phases_path);
+    command_line.flag("--fast", &o.fast);
+    command_line.number("--speed", &o.speed, 0.001, 1000.0);
+    command_line.text("--scenario", &scenario);
+    command_line.integer("--seed", &seed, 0, 1'000'000'000);
+    command_line.integer("--rate", &rate_hz, 1, 400);
+    command_line.integer("--mag-rate", &mag_rate_hz, 1, 100);
+    command_line.number("--hold", &hold_s, 0.0, 1e6);
+    command_line.integer("--random-poses", &random_poses, 0, 1000);
+    command_line.flag("--follow", &o.sim.calibration.follow);
+    command_line.flag("--tremor", &tremor);
+    command_line.flag("--with-calibration", &o.sim.vehicle.with_calibration);
+    command_line.flag("--slopes", &o.sim.vehicle.slopes);
+    command_line.flag("--harsh", &harsh);
+    command_line.flag("--car-iron", &o.sim.car_iron.enabled);
+    command_line.number("--disturbance", &o.sim.vehicle.disturbance_strength, 0.0, 10.0);
+    command_line.text("--hard-iron", &hard_iron[0]);
+    command_line.text("--hard-iron2", &hard_iron[1]);
+    command_line.number("--mag-unit", &o.sim.mag_unit_nT, 1e-6, 1e9);
+    command_line.number("--lat", &o.sim.latitude_deg, -90.0, 90.0);
+    command_line.number("--lon", &o.sim.longitude_deg, -180.0, 180.0);
+    command_line.number("--alt", &o.sim.altitude_m, -1e4, 1e5);
+    command_line.number("--year", &o.sim.decimal_year, 1900.0, 2100.0);
+    command_line.number("--orientation-error", &orientation_error_deg, 0.0, 180.0);
+    command_line.flag("--ideal", &ideal);
+    command_line.number("--drop-rate", &misbehaviour.drop_byte_probability, 0.0, 1.0);
+    command_line.number("--flip-rate", &misbehaviour.flip_bit_probability, 0.0, 1.0);
+    command_line.number("--stall-at", &misbehaviour.stall_at_s, 0.0, 1e9);
+    command_line.number("--stall-for", &misbehaviour.stall_s, 0.0, 1e9);
+    command_line.number("--unplug-at", &misbehaviour.unplug_at_s, 0.0, 1e9);
+    command_line.number("--unplug-for", &misbehaviour.unplug_s, 0.0, 1e9);
+    command_line.number("--stream-during-config", &misbehaviour.stream_during_config_s, 0.0, 1e9);
+    command_line.flag("--refuse-config", &misbehaviour.refuse_output_configuration);
+    command_line.number("--usb-latency-ms", &o.usb_latency_ms, 0.001, 1000.0);
+    command_line.number("--clock-drift-ppm", &o.clock_drift_ppm, -10'000.0, 10'000.0);
+    command_line.versionAndHelp(&version, &help);
+    if (!command_line.parse(argc, argv)) die(command_line.error() + " (see --help)");
+    if (help) {
+        std::fputs(kUsage, stdout);
+        std::exit(0);
     }
+    if (version) {
+        std::puts(maghead::versionLine("maghead-sim").c_str());
+        std::exit(0);
+    }
+    if (!scenario.empty()) {
+        try {
+            o.sim.scenario = parseScenario(scenario);
+        } catch (const std::invalid_argument& e) {
+            die(e.what());
+        }
+    }
+    o.sim.seed = static_cast<std::uint64_t>(seed);
+    o.sim.rate_hz = static_cast<int>(rate_hz);
+    o.sim.mag_rate_hz = static_cast<int>(mag_rate_hz);
+    o.sim.calibration.random_pose_count = static_cast<int>(random_poses);
+    if (hold_s) o.sim.calibration.hold_s = o.sim.parked.hold_s = *hold_s;
+    if (tremor) o.sim.calibration.withTremor();
+    if (harsh) o.sim.vehicle.withHarshDriving();
     if (ideal) o.sim.imu[0] = o.sim.imu[1] = ImuErrorParams::ideal();
     if (o.sim.calibration.follow) {
         if (o.sim.scenario != Scenario::calibration) die("--follow needs --scenario calibration");
         o.sim.calibration.up_axes = {Eigen::Vector3d::UnitZ()};  // lying on the table
     }
     for (int k = 0; k < 2; ++k)
-        if (hard_iron[k]) o.sim.imu[k].hard_iron_nT = *hard_iron[k];
+        if (hard_iron[k])
+            o.sim.imu[k].hard_iron_nT = parseVector(k == 0 ? "--hard-iron" : "--hard-iron2", *hard_iron[k]);
     if (orientation_error_deg)
         o.sim.device_orientation.yaw_std_rad = maghead::degToRad(*orientation_error_deg);
     if (o.pty && !o.out_path.empty()) die("--pty and --out exclude each other");
     if (!o.pty_link.empty() && !o.pty) die("--pty-link needs --pty");
     if (o.usb_latency_ms > 0.0 && (!o.pty || o.fast))
         die("--usb-latency-ms needs --pty in real time (no --fast)");
-    const auto& m = o.device.misbehaviour;
-    if (m.drop_byte_probability < 0 || m.drop_byte_probability > 1 || m.flip_bit_probability < 0 ||
-        m.flip_bit_probability > 1)
-        die("--drop-rate and --flip-rate are probabilities in [0, 1]");
     // A file or stdout is a capture of a configured device: streaming from the first sample.
     o.device.power_up_in_measurement = !o.pty;
     return o;

@@ -2,28 +2,36 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <functional>
+#include <initializer_list>
 #include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
 
-namespace maghead::tools {
+namespace maghead::settings {
 
-/// The one command-line parser of the tools and the test programs: "--name VALUE", "--name=VALUE",
-/// flags and positional arguments. Each option writes into a variable the program owns; the
-/// first problem is kept as one clear line.
+/// The one command-line parser of magheadd, the tools and the test programs: "--name VALUE",
+/// "--name=VALUE", flags and positional arguments. Each option writes into a variable the
+/// program owns; the first problem is kept as one clear line. A name may be registered twice
+/// for the same variable ("-c" beside "--config").
 class CommandLine {
 public:
     void flag(std::string_view name, bool* target);
     void text(std::string_view name, std::string* target);
+    /// Empty unless given: for values that override a configuration file.
+    void text(std::string_view name, std::optional<std::string>* target);
+    /// One of `choices`, written as given.
+    void choice(std::string_view name, std::string* target, std::initializer_list<std::string_view> choices);
     /// A finite number within [min, max].
     void number(std::string_view name, double* target, double min, double max);
-    /// --version, and --help or -h, as every tool takes them.
-    void versionAndHelp(bool* version, bool* help);
+    void number(std::string_view name, std::optional<double>* target, double min, double max);
     /// A whole number within [min, max].
     void integer(std::string_view name, long* target, long min, long max);
     /// An integer in hexadecimal, with or without 0x (an Xsens device id).
     void hex(std::string_view name, std::int64_t* target);
+    /// --version, and --help or -h, as every program takes them.
+    void versionAndHelp(bool* version, bool* help);
     /// Arguments that are not options ("-" is one) are appended to `target`, at most max_count
     /// of them; without this call any is an error.
     void positional(std::vector<std::string>* target, std::size_t max_count = SIZE_MAX);
@@ -33,14 +41,14 @@ public:
     const std::string& error() const { return error_; }
 
 private:
-    enum class Kind { flag, text, number, integer, hex };
+    /// Takes a value: the problem with it, empty when it was taken.
+    using Accept = std::function<std::string(std::string_view value)>;
     struct Option {
         std::string name;
-        Kind kind;
-        void* target;
-        double min = 0.0, max = 0.0;
+        bool* flag = nullptr;  ///< a flag's variable; else `accept` takes a value
+        Accept accept;
     };
-    bool assign(const Option& option, std::string_view value);
+    void add(std::string_view name, Accept accept);
 
     std::vector<Option> options_;
     std::vector<std::string>* positional_ = nullptr;
@@ -48,8 +56,4 @@ private:
     std::string error_;
 };
 
-/// The default LCM URL of magheadd: multicast that stays on this host (ttl=0).
-inline constexpr const char* kDefaultLcmUrl = "udpm://239.255.76.67:7667?ttl=0";
-inline constexpr const char* kDefaultChannelPrefix = "MAGHEAD_";
-
-}  // namespace maghead::tools
+}  // namespace maghead::settings
