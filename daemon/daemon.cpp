@@ -54,7 +54,7 @@ bool sameFile(const std::string& a, const std::string& b) {
 
 Daemon::Daemon(Config config, RunOptions run_options)
     : config_(std::move(config)), run_options_(std::move(run_options)), lcm_(config_.lcm.url) {
-    parseDeviceSpec(config_.device.device, device_);  // validated before we get here
+    parseDeviceSpec(config_.device.path, device_);  // validated before we get here
     pipeline_ = std::make_unique<EstimatorPipeline>(config_);
     if (device_.kind != DeviceSpec::Kind::lcm)
         link_ = std::make_unique<DeviceLink>(
@@ -195,7 +195,7 @@ void Daemon::ioThread() {
         if (const std::string refused = setRealtimePriority(config_.realtime.priority); !refused.empty())
             spdlog::warn("realtime.priority: the system refused SCHED_FIFO for the I/O thread: {}", refused);
     }
-    RawPublisher raw_publisher(lcm_, config_.lcm.channel_prefix + "RAW", config_.device.device);
+    RawPublisher raw_publisher(lcm_, config_.lcm.channel_prefix + "RAW", config_.device.path);
     raw_publisher.countFailuresIn(counters_.publish_failures);
     link_->tapBytes([&](std::span<const std::uint8_t> bytes, const RawContext& context) {
         if (publish_raw_.load(std::memory_order_relaxed)) (void)raw_publisher.publish(bytes, context);
@@ -206,7 +206,7 @@ void Daemon::ioThread() {
         spdlog::error("{}", failure);
         input_failure_ = std::move(failure);
     } else if (!stop_.load()) {
-        spdlog::info("end of {}: finishing", config_.device.device);
+        spdlog::info("end of {}: finishing", config_.device.path);
     }
     stopConsumer();
 }
@@ -238,7 +238,7 @@ void Daemon::estimatorThread() {
             // An lcm: replay names its device with its first message; a capture never does.
             if (device_.kind != DeviceSpec::Kind::file) return;
             spdlog::warn("{} names no device: running uncalibrated (--device-id says which device it is)",
-                         config_.device.device);
+                         config_.device.path);
             return;
         }
         requestFileWork({FileWork::Kind::load, device_id, {}, {}});
@@ -531,7 +531,7 @@ void Daemon::publishStatus() {
         status.product_code = product_code_;
         status.firmware = firmware_;
     }
-    status.device = config_.device.device;
+    status.device = config_.device.path;
     status.link_state = device_.kind == DeviceSpec::Kind::lcm ? maghead::status_t::LINK_MEASURING
                                                               : counters_.link_state.load();
     const std::int64_t samples = counters_.samples.load();

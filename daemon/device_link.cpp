@@ -154,7 +154,7 @@ std::string DeviceLink::Impl::run(const std::atomic<bool>& stop, const Deliver& 
         stream.onReopen();
         if (spec.kind == DeviceSpec::Kind::serial || spec.kind == DeviceSpec::Kind::tty) {
             // Said once; after a reconnect only when it changes.
-            const std::string said = describe(lowerLatencyTimer(spec.path), config.device.device);
+            const std::string said = describe(lowerLatencyTimer(spec.path), config.device.path);
             if (!said.empty() && said != latency_note) spdlog::info("{}", said);
             latency_note = said;
         }
@@ -163,10 +163,10 @@ std::string DeviceLink::Impl::run(const std::atomic<bool>& stop, const Deliver& 
             if (std::string failure = setUp(stop, deliver); !failure.empty()) {
                 if (stop.load()) return {};
                 if (failed_opens++ == 0)
-                    spdlog::warn("{}: setup failed: {}; retrying with backoff", config.device.device,
+                    spdlog::warn("{}: setup failed: {}; retrying with backoff", config.device.path,
                                  failure);
                 else
-                    spdlog::debug("{}: setup failed: {} (attempt {})", config.device.device, failure,
+                    spdlog::debug("{}: setup failed: {} (attempt {})", config.device.path, failure,
                                   failed_opens);
                 source->close();
                 sleepUnlessStopped(backoff_s, stop);
@@ -175,7 +175,7 @@ std::string DeviceLink::Impl::run(const std::atomic<bool>& stop, const Deliver& 
             }
         }
         if (down_since_ns != 0)
-            spdlog::info("{} is back after {:.1f} s", config.device.device,
+            spdlog::info("{} is back after {:.1f} s", config.device.path,
                          static_cast<double>(steadyTimeNs() - down_since_ns) / 1e9);
         failed_opens = 0;
         backoff_s = config.device.reconnect_min_s;
@@ -191,7 +191,7 @@ std::string DeviceLink::Impl::run(const std::atomic<bool>& stop, const Deliver& 
         counters.reconnects.fetch_add(1);
         counters.link_state.store(end == MeasureEnd::silent ? maghead::status_t::LINK_SILENT
                                                             : maghead::status_t::LINK_DISCONNECTED);
-        spdlog::warn("{}: {}; reopening", config.device.device, reason);
+        spdlog::warn("{}: {}; reopening", config.device.path, reason);
         down_since_ns = steadyTimeNs();
         sleepUnlessStopped(backoff_s, stop);
     }
@@ -238,12 +238,12 @@ std::string DeviceLink::Impl::setUp(const std::atomic<bool>& stop, const Deliver
     }
     if (session.failed()) return session.failure();
     if (!session.measuring()) return "stopped";
-    for (const auto& note : session.notes()) spdlog::info("{}: {}", config.device.device, note);
+    for (const auto& note : session.notes()) spdlog::info("{}: {}", config.device.path, note);
     const auto& identity = session.identity();
     const std::uint64_t device_id = identity.device_id.value_or(0);
     const std::string product = identity.product_code.value_or("");
     const std::string firmware = identity.firmware ? identity.firmware->text() : std::string();
-    spdlog::info("{}: {} device {} firmware {}, measuring", config.device.device,
+    spdlog::info("{}: {} device {} firmware {}, measuring", config.device.path,
                  product.empty() ? "Xsens" : product, identity.device_id_text, firmware);
     on_identified(device_id, product, firmware);
     return {};

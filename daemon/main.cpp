@@ -23,12 +23,12 @@ constexpr int kExitUsage = 2;
 // The command line overrides the file; the result is validated as a whole.
 std::vector<settings::ConfigProblem> applyOverrides(const Options& options, Config& config) {
     std::vector<settings::ConfigProblem> problems;
-    if (options.device) config.device.device = *options.device;
+    if (options.device) config.device.path = *options.device;
     if (options.lcm_url) config.lcm.url = *options.lcm_url;
     if (options.calibration_file) config.calibration.file = *options.calibration_file;
     if (options.channel_prefix) config.lcm.channel_prefix = *options.channel_prefix;
     DeviceSpec spec;
-    if (std::string problem = parseDeviceSpec(config.device.device, spec); !problem.empty())
+    if (std::string problem = parseDeviceSpec(config.device.path, spec); !problem.empty())
         problems.push_back({options.device ? "--device" : options.config_path, 0,
                             options.device ? "" : "device.path", problem});
     return problems;
@@ -88,12 +88,12 @@ int main(int argc, char** argv) {
     auto logger = spdlog::stderr_color_mt("magheadd");
     spdlog::set_default_logger(logger);
     spdlog::set_level(options.verbose ? spdlog::level::debug
-                                      : spdlog::level::from_str(loaded.config.log_level));
-    spdlog::info("{} on {}", maghead::versionLine("magheadd"), loaded.config.device.device);
+                                      : spdlog::level::from_str(loaded.config.log.level));
+    spdlog::info("{} on {}", maghead::versionLine("magheadd"), loaded.config.device.path);
 
     // Before any thread starts, so that only the main thread takes SIGINT, SIGTERM and SIGHUP.
     blockStopSignals();
-    if (options.exit_when_idle_s > 0.0 && loaded.config.device.device.rfind("lcm:", 0) != 0) {
+    if (options.exit_when_idle_s > 0.0 && loaded.config.device.path.rfind("lcm:", 0) != 0) {
         std::fprintf(stderr, "magheadd: --exit-when-idle applies to an lcm: input only\n");
         return 2;
     }

@@ -185,7 +185,7 @@ KeySpec rotationKey(std::string path) {
 
 const std::vector<KeySpec>& schema() {
     static const std::vector<KeySpec> keys = {
-        stringKey("device.path", CONFIG_FIELD(device.device), false),
+        stringKey("device.path", CONFIG_FIELD(device.path), false),
         intChoiceKey("device.baud", CONFIG_FIELD(device.baud),
                      {9600, 19200, 38400, 57600, 115200, 230400, 460800, 921600, 2000000, 4000000}),
         boolKey("device.read_only", CONFIG_FIELD(device.read_only)),
@@ -344,7 +344,7 @@ const std::vector<KeySpec>& schema() {
         intKey("realtime.priority", CONFIG_FIELD(realtime.priority), 0, 99),
         boolKey("realtime.lock_memory", CONFIG_FIELD(realtime.lock_memory)),
 
-        choiceKey("log.level", CONFIG_FIELD(log_level), {"trace", "debug", "info", "warn", "error"}),
+        choiceKey("log.level", CONFIG_FIELD(log.level), {"trace", "debug", "info", "warn", "error"}),
     };
     return keys;
 }

@@ -23,7 +23,7 @@ enum class UtimeSource : std::uint8_t {
 
 struct DeviceConfig {
     /// Serial path, tty:PATH (termios), tcp://HOST:PORT, file:CAPTURE, or lcm:CHANNEL.
-    std::string device = "/dev/ttyUSB0";
+    std::string path = "/dev/ttyUSB0";
     int baud = 115200;             ///< line rate, bit/s (8N1, no flow control)
     bool read_only = false;        ///< never write to the device (a receive-only link): no setup, just listen
     bool configure_output = true;  ///< write the output configuration below at start
@@ -101,6 +101,12 @@ struct RealtimeConfig {
     bool lock_memory = false;  ///< mlockall() so that paging never stalls a sample
 };
 
+struct LogConfig {
+    std::string level = "info";  ///< trace | debug | info | warn | error
+};
+
+/// The whole configuration; each YAML section fills the member of its name (`device.path` is
+/// device.path) except the estimation chain's sections, which fill `estimation` (below).
 struct Config {
     DeviceConfig device;
     GeomagneticConfig geomagnetic;
@@ -112,7 +118,7 @@ struct Config {
     CalibrationConfig calibration;
     LcmConfig lcm;
     RealtimeConfig realtime;
-    std::string log_level = "info";  ///< trace | debug | info | warn | error
+    LogConfig log;
 };
 
 /// One problem with a configuration, as a person reads it: "FILE:LINE: KEY: PROBLEM".

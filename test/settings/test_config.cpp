@@ -35,7 +35,7 @@ TEST_CASE("values given in the file replace the defaults", "[config]") {
         "lcm:\n  channel_prefix: IMU2_\n",
         "good.yaml");
     REQUIRE(result.ok());
-    CHECK(result.config.device.device == "tcp://127.0.0.1:4001");
+    CHECK(result.config.device.path == "tcp://127.0.0.1:4001");
     CHECK(result.config.device.baud == 921600);
     CHECK(result.config.device.sample_rate_hz == 400);
     CHECK(result.config.device.output_delay_us == 1500);
