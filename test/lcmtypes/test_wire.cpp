@@ -5,6 +5,8 @@
 
 #include <climits>
 #include <cstdint>
+#include <fstream>
+#include <iterator>
 #include <random>
 #include <string>
 #include <vector>
@@ -215,4 +217,37 @@ TEST_CASE("wire::decode takes a raw_t of up to MAX_CHUNK bytes and refuses a len
     const Bytes too_long = encode(raw);
     maghead::raw_t got;
     CHECK_FALSE(maghead::wire::decode(too_long.data(), too_long.size(), got));
+}
+
+namespace {
+
+/// A seed of fuzz_lcm as the target reads it: the selector byte, then the encoding without its
+/// fingerprint, which is put back here.
+template <typename Message>
+bool seedDecodes(const std::string& name) {
+    std::ifstream file(std::string(MAGHEAD_SOURCE_DIR) + "/test/lcmtypes/fuzz/corpus/" + name,
+                       std::ios::binary);
+    const Bytes seed((std::istreambuf_iterator<char>(file)), std::istreambuf_iterator<char>());
+    if (seed.empty()) return false;
+    Bytes bytes;
+    const auto fingerprint = static_cast<std::uint64_t>(Message::getHash());
+    for (int i = 7; i >= 0; --i) bytes.push_back(static_cast<std::uint8_t>(fingerprint >> (8 * i)));
+    bytes.insert(bytes.end(), seed.begin() + 1, seed.end());
+    Message message;
+    return maghead::wire::decode(bytes.data(), bytes.size(), message);
+}
+
+}  // namespace
+
+// A type that grows leaves its seed short: the fuzzer would then start every run of that type
+// from a refusal. make_corpus.py writes them again.
+TEST_CASE("the fuzzer's well-formed seeds decode as their types", "[wire][fuzz]") {
+    CHECK(seedDecodes<maghead::command_t>("command"));
+    CHECK(seedDecodes<maghead::status_t>("status"));
+    CHECK(seedDecodes<maghead::calibration_t>("calibration"));
+    CHECK(seedDecodes<maghead::heading_t>("heading"));
+    CHECK(seedDecodes<maghead::imu_sample_t>("imu_sample"));
+    CHECK(seedDecodes<maghead::raw_t>("raw"));
+    CHECK_FALSE(seedDecodes<maghead::command_t>("command_length_zero"));
+    CHECK_FALSE(seedDecodes<maghead::raw_t>("raw_length_past_end"));
 }
