@@ -71,6 +71,13 @@ void Estimator::updateOnlineHardIron(const ImuSample& sample, bool at_rest) {
     ++online_hard_iron_applied_;
 }
 
+void Estimator::trackDipMismatch(double dt) {
+    const double time_s = params_.calibration_uncertainty.dip_mismatch_time_s;
+    const double dip_error = heading_.lastMagDipError();
+    if (!(time_s > 0.0) || !std::isfinite(dip_error)) return;
+    mean_dip_mismatch_ += std::min(1.0, dt / time_s) * (dip_error - mean_dip_mismatch_);
+}
+
 double Estimator::calibrationHeadingStd() const {
     const HeadingReference& reference = heading_.reference();
     const double horizontal = reference.intensity * std::cos(reference.inclination);
@@ -172,6 +179,7 @@ void Estimator::startHeading(const HeadingReference& reference, const ImuSample&
     heading_.reset();
     last_mag_used_us_ = sample.device_time_us;
     last_mag_rejection_ = MagStatus::kNoSample;
+    mean_dip_mismatch_ = 0.0;
     if (q_ns_magnetic != nullptr) {
         const Quat q_bs(params_.stage2.mounting);
         heading_.initialize((*q_ns_magnetic * q_bs.conjugate()).normalized(), sample.device_time_us);
@@ -323,6 +331,8 @@ EstimatorOutput Estimator::computeOutput(const ImuSample& sample) {
         out.mag_status = heading_.update(sample, at_rest);
         switch (out.mag_status) {
             case MagStatus::kUsed:
+                trackDipMismatch(dt);
+                [[fallthrough]];
             case MagStatus::kNotInitialized:
                 last_mag_used_us_ = sample.device_time_us;
                 last_mag_rejection_ = MagStatus::kNoSample;
@@ -345,7 +355,7 @@ EstimatorOutput Estimator::computeOutput(const ImuSample& sample) {
             out.heading_magnetic = heading_.headingMagnetic();
             // headingTrue() without a second atan2
             out.heading_true = wrapRadPi(out.heading_magnetic + heading_.reference().declination);
-            out.calibration_heading_std = calibrationHeadingStd();
+            out.calibration_heading_std = std::hypot(calibrationHeadingStd(), mean_dip_mismatch_);
             out.heading_std = std::hypot(heading_.headingStd(), out.calibration_heading_std);
             out.roll = heading_.roll();
             out.pitch = heading_.pitch();

@@ -50,6 +50,12 @@ struct CalibrationUncertaintyParams {
     /// sigma_b without any calibration, as a fraction of F: the hard iron of an IMU near motors
     /// and batteries is easily of the order of the field itself. Default 0.5
     double uncalibrated_hard_iron_rel = 0.5;
+    /// The field's dip in the filter's attitude minus the reference's, averaged over the used
+    /// readings of about this long (s), is taken as a heading uncertainty of the same angle: a
+    /// distortion the calibration left shows in the dip as well as across it, where it turns the
+    /// heading, and the filter, which takes each reading's error as independent, cannot see it.
+    /// 0: off. Default 5
+    double dip_mismatch_time_s = 5.0;
 };
 
 /// When the heading is said to come from the gyro alone.
@@ -93,14 +99,16 @@ inline constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 struct EstimatorOutput {
     std::int64_t device_time_us = 0;
     EstimatorPhase phase = EstimatorPhase::kLearningReference;
-    bool valid = false;                    ///< an attitude exists
-    Quat q_nb_true = Quat::Identity();     ///< body to NED, true north
-    Quat q_ns_true = Quat::Identity();     ///< sensor to NED, true north
-    double heading_true = 0.0;             ///< rad, (-pi, pi]
-    double heading_magnetic = 0.0;         ///< rad
-    double heading_std = 0.0;              ///< rad: the filter's and the calibration's uncertainty together
-    double calibration_heading_std = 0.0;  ///< rad: the calibration's part alone
-    double roll = 0.0, pitch = 0.0;        ///< rad
+    bool valid = false;                 ///< an attitude exists
+    Quat q_nb_true = Quat::Identity();  ///< body to NED, true north
+    Quat q_ns_true = Quat::Identity();  ///< sensor to NED, true north
+    double heading_true = 0.0;          ///< rad, (-pi, pi]
+    double heading_magnetic = 0.0;      ///< rad
+    double heading_std = 0.0;           ///< rad: the filter's and the calibration's uncertainty together
+    /// rad: the calibration's part alone: its own uncertainty and the distortion it left (the
+    /// recent mean dip mismatch, CalibrationUncertaintyParams::dip_mismatch_time_s)
+    double calibration_heading_std = 0.0;
+    double roll = 0.0, pitch = 0.0;  ///< rad
     double roll_std = 0.0, pitch_std = 0.0;
     bool is_static = false;
     MagStatus mag_status = MagStatus::kNoSample;
@@ -179,6 +187,8 @@ private:
     bool learnReference(const ImuSample& sample, bool at_rest, double dt);
     /// The heading std that the hard iron's uncertainty alone gives (CalibrationUncertaintyParams).
     double calibrationHeadingStd() const;
+    /// Follows the used readings' dip mismatch (dip_mismatch_time_s).
+    void trackDipMismatch(double dt);
     void updateOnlineHardIron(const ImuSample& sample, bool at_rest);
     void startHeading(const HeadingReference& reference, const ImuSample& sample, const Quat* q_ns_magnetic);
 
@@ -210,6 +220,7 @@ private:
     // The magnetometer's health in kHeading.
     std::int64_t last_mag_used_us_ = 0;
     MagStatus last_mag_rejection_ = MagStatus::kNoSample;
+    double mean_dip_mismatch_ = 0.0;  // rad, over the used readings (dip_mismatch_time_s)
     // Online hard iron.
     OnlineHardIron online_hard_iron_;
     int online_hard_iron_applied_ = 0;

@@ -1,5 +1,6 @@
 // maghead-offline, the real binary, on real recordings (BROAD, Xsens captures) and bad input.
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <catch2/catch.hpp>
 #include <cmath>
 #include <cstdio>
@@ -70,11 +71,14 @@ Columns readColumns(const std::string& path, const std::vector<std::string>& nam
     return Columns{std::move(*loaded.table)};
 }
 
-const std::vector<std::string> kOutputColumns = {"t_s", "qw", "qx", "qy", "qz", "heading_deg"};
+const std::vector<std::string> kOutputColumns = {
+    "t_s", "qw", "qx", "qy", "qz", "heading_deg", "heading_std_deg"};
 
 struct HeadingError {
     double rmse = 0.0, max = 0.0;
     long samples = 0;
+    double within_3_sigma = 0.0;  ///< share of the scored samples with |error| <= 3 heading_std_deg
+    double median_sigma = 0.0;    ///< deg
 };
 
 // data/README.md: e = q_est * inverse(q_ref), heading error = its rotation about the
@@ -85,6 +89,8 @@ HeadingError broadError(const std::string& input, const std::string& output) {
     REQUIRE(in.rows() == out.rows());
     HeadingError e;
     double sum = 0.0;
+    long covered = 0;
+    std::vector<double> sigmas;
     for (std::size_t i = 0; i < in.rows(); ++i) {
         if (in["moving"][i] != 1.0 || !std::isfinite(in["ref_qw"][i]) || !std::isfinite(out["qw"][i]))
             continue;
@@ -94,8 +100,16 @@ HeadingError broadError(const std::string& input, const std::string& output) {
         sum += angle * angle;
         e.max = std::max(e.max, std::abs(angle));
         ++e.samples;
+        const double sigma = out["heading_std_deg"][i];
+        if (std::abs(angle) <= 3.0 * sigma) ++covered;
+        sigmas.push_back(sigma);
     }
     e.rmse = std::sqrt(sum / static_cast<double>(std::max(1L, e.samples)));
+    e.within_3_sigma = static_cast<double>(covered) / static_cast<double>(std::max(1L, e.samples));
+    if (!sigmas.empty()) {
+        std::nth_element(sigmas.begin(), sigmas.begin() + static_cast<long>(sigmas.size() / 2), sigmas.end());
+        e.median_sigma = sigmas[sigmas.size() / 2];
+    }
     return e;
 }
 
@@ -130,7 +144,10 @@ SimRecording writeSimCsv(
 
 }  // namespace
 
-TEST_CASE("maghead-offline on every BROAD recording: heading RMSE at most 1.5 x VQF's", "[offline][broad]") {
+// Consistency (issue 13): the published heading_std_deg covers the error, its median said beside it.
+TEST_CASE(
+    "maghead-offline on every BROAD recording: heading RMSE at most 1.5 x VQF's and 99 % within 3 sigma",
+    "[offline][broad]") {
     // VQF 2.1.2 with its default parameters on the same recordings, scored the same way
     // (data/README.md, "BROAD").
     const std::pair<const char*, double> trials[] = {
@@ -151,9 +168,11 @@ TEST_CASE("maghead-offline on every BROAD recording: heading RMSE at most 1.5 x 
         REQUIRE(run("--csv " + input + " --mag-unit uT --frame enu --mode free --out " + output) == 0);
         const HeadingError e = broadError(input, output);
         INFO(trial << ": heading RMSE " << e.rmse << " deg (VQF " << vqf_rmse << "), max " << e.max
-                   << " deg over " << e.samples << " samples");
+                   << " deg over " << e.samples << " samples, " << 100.0 * e.within_3_sigma
+                   << " % within 3 sigma, median sigma " << e.median_sigma << " deg");
         CHECK(e.samples > 20000);
         CHECK(e.rmse <= 1.5 * vqf_rmse);
+        CHECK(e.within_3_sigma >= 0.99);
     }
 }
 
