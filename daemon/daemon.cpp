@@ -408,6 +408,7 @@ void Daemon::estimatorThread() {
         if (step.calibration_succeeded && config_.calibration.save_on_success) requestSave(device_id);
 
         const long long now_ns = steadyTimeNs();
+        last_sample_ns_.store(now_ns, std::memory_order_relaxed);
         latency.add(static_cast<double>(now_ns - sample.arrival_steady_ns) / 1e3);
         counters_.samples.fetch_add(1, std::memory_order_relaxed);
         if (now_ns - period_start_ns >= kNsPerSecond) {
@@ -440,11 +441,12 @@ void Daemon::lcmThread() {
         }
         serveFileWork(publisher);
         const long long now_ns = steadyTimeNs();
-        const long long last_sample_ns = last_lcm_sample_ns_.load(std::memory_order_relaxed);
+        const long long last_sample_ns = last_sample_ns_.load(std::memory_order_relaxed);
         if (run_options_.exit_when_idle_s > 0.0 && last_sample_ns != 0 &&
             static_cast<double>(now_ns - last_sample_ns) / 1e9 > run_options_.exit_when_idle_s) {
-            spdlog::info("no sample on {} for {:.1f} s: the replay has ended", device_.path,
-                         run_options_.exit_when_idle_s);
+            spdlog::info("no sample on {} for {:.1f} s: the {} has ended", device_.path,
+                         run_options_.exit_when_idle_s,
+                         device_.kind == DeviceSpec::Kind::lcm ? "replay" : "stream");
             stopConsumer();  // the estimator drains the ring and finishes; run() then returns 0
             break;
         }
@@ -645,7 +647,6 @@ void Daemon::onLcmSample(const lcm::ReceiveBuffer* buffer, const std::string& ch
     }
     if (msg.device_id != 0) counters_.device_id.store(static_cast<std::uint64_t>(msg.device_id));
     counters_.lost_samples.fetch_add(msg.lost_samples, std::memory_order_relaxed);
-    last_lcm_sample_ns_.store(steadyTimeNs(), std::memory_order_relaxed);
     if (!queue_.tryPush(fromMessage(msg, steadyTimeNs())))
         counters_.queue_overruns.fetch_add(1, std::memory_order_relaxed);
 }

@@ -71,7 +71,7 @@ struct FileWork {
 struct RunOptions {
     bool fast_replay = false;               ///< file: sources as fast as the estimator takes them
     bool calibrate_at_start = false;        ///< start the calibration procedure with the first sample
-    double exit_when_idle_s = 0.0;          ///< lcm: input: stop once no sample came for this long (0: never)
+    double exit_when_idle_s = 0.0;          ///< stop once no sample came for this long (0: never)
     std::vector<std::uint8_t> command_key;  ///< lcm.command_key_file's key; empty: commands unsigned
     std::uint64_t assumed_device_id = 0;    ///< --device-id: for a source that tells none (0: unknown)
 };
@@ -127,9 +127,9 @@ private:
     std::atomic<bool> stop_{false};           // SIGINT/SIGTERM: everyone stops
     std::atomic<bool> consumer_stop_{false};  // no more samples will come: drain the ring, then stop
     std::atomic<bool> estimator_done_{false};
-    std::atomic<bool> publish_raw_{false};           // <prefix>RAW: lcm.publish_raw, then CMD_PUBLISH_RAW
-    std::atomic<long long> last_lcm_sample_ns_{0};   // lcm: input, for RunOptions::exit_when_idle_s
-    bool commands_filtered_ = false;                 // the kernel passes only commands to our LCM socket
+    std::atomic<bool> publish_raw_{false};      // <prefix>RAW: lcm.publish_raw, then CMD_PUBLISH_RAW
+    std::atomic<long long> last_sample_ns_{0};  // the last sample estimated, for RunOptions::exit_when_idle_s
+    bool commands_filtered_ = false;            // the kernel passes only commands to our LCM socket
     std::optional<std::uint64_t> preloaded_device_;  // whose calibration the constructor applied
 
     // Checks signed commands (lcm.command_key_file); LCM thread only.

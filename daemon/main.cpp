@@ -93,10 +93,6 @@ int main(int argc, char** argv) {
 
     // Before any thread starts, so that only the main thread takes SIGINT, SIGTERM and SIGHUP.
     blockStopSignals();
-    if (options.exit_when_idle_s > 0.0 && loaded.config.device.device.rfind("lcm:", 0) != 0) {
-        std::fprintf(stderr, "magheadd: --exit-when-idle applies to an lcm: input only\n");
-        return 2;
-    }
     if (!run_options.command_key.empty()) spdlog::info("commands are taken only when signed with the key");
     Daemon daemon(loaded.config, std::move(run_options));
     return daemon.run();

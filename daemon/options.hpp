@@ -16,7 +16,7 @@ struct Options {
     std::uint64_t device_id = 0;  ///< --device-id: the device a file: or lcm: source comes from (0: unknown)
     bool calibrate = false;       ///< start the calibration procedure at once
     bool fast = false;            ///< file: sources as fast as possible instead of the device clock
-    double exit_when_idle_s = 0.0;  ///< lcm: input: exit once no sample came for this long (0: never)
+    double exit_when_idle_s = 0.0;  ///< exit once no sample came for this long (0: never)
     bool verbose = false;           ///< log at debug level
     bool check_config = false;      ///< validate and exit
     bool list_ports = false;        ///< list serial ports and exit

@@ -52,6 +52,8 @@ constexpr const char* kUsage =
     "  --rotate-mb N          start a new log file after N MB (default 0: never)\n"
     "  --rotate-s S           start a new log file after S seconds (default 0: never)\n"
     "  --duration S           stop after S seconds (default: at SIGINT or SIGTERM)\n"
+    "  --exit-when-idle S     stop once no IMU message came for S seconds after the first (the\n"
+    "                         end of the drive; default: at SIGINT or SIGTERM)\n"
     "  --quiet                no progress line on stderr\n"
     "  --version              print the version and exit\n"
     "  -h, --help             this text\n"
@@ -70,6 +72,7 @@ struct LogOptions {
     double rotate_mb = 0.0;
     double rotate_s = 0.0;
     double duration_s = 0.0;
+    double exit_when_idle_s = 0.0;
     bool quiet = false;
     bool help = false;
     bool version = false;
@@ -315,6 +318,7 @@ int run(int argc, char** argv) {
     command_line.number("--rotate-mb", &options.rotate_mb, 0.0, 1e6);
     command_line.number("--rotate-s", &options.rotate_s, 0.0, 1e9);
     command_line.number("--duration", &options.duration_s, 0.0, 1e9);
+    command_line.number("--exit-when-idle", &options.exit_when_idle_s, 0.0, 86400.0);
     command_line.flag("--quiet", &options.quiet);
     command_line.versionAndHelp(&options.version, &options.help);
     std::vector<std::string> positionals;
@@ -395,10 +399,21 @@ int run(int argc, char** argv) {
     const bool on_terminal = ::isatty(STDERR_FILENO) == 1;
     const auto progress_interval = std::chrono::milliseconds(on_terminal ? 500 : 10'000);
     std::string end_reason = "signal";
+    std::int64_t samples_seen = 0;
+    Clock::time_point last_sample_seen = start;
     while (recorder.writeError().empty()) {
         const Clock::time_point now = Clock::now();
         if (options.duration_s > 0.0 && now - start >= std::chrono::duration<double>(options.duration_s)) {
             end_reason = "duration";
+            break;
+        }
+        if (recorder.samples() != samples_seen) {
+            samples_seen = recorder.samples();
+            last_sample_seen = now;
+        }
+        if (options.exit_when_idle_s > 0.0 && samples_seen > 0 &&
+            now - last_sample_seen >= std::chrono::duration<double>(options.exit_when_idle_s)) {
+            end_reason = "idle";
             break;
         }
         if (progress && now >= next_progress) {
