@@ -2,6 +2,7 @@
 // the headings the daemon published during it. The RAW bytes go through the daemon's framer and
 // sample stream (daemon/raw_replay.hpp), or, in a log without RAW, the IMU messages through the
 // conversion an lcm: input uses; then EstimatorPipeline and lcm_codec, as on the estimator thread.
+// --export writes what the session recorded as CSV files instead, for maghead-report.
 #include <yaml-cpp/yaml.h>
 #include <lcm/lcm-cpp.hpp>
 
@@ -21,8 +22,10 @@
 #include "command_line.hpp"
 #include "common/revision.hpp"
 #include "config.hpp"
+#include "estimation/heading_filter.hpp"
 #include "estimator_pipeline.hpp"
 #include "lcm_codec.hpp"
+#include "maghead/calibration_t.hpp"
 #include "maghead/heading_t.hpp"
 #include "maghead/imu_sample_t.hpp"
 #include "maghead/raw_t.hpp"
@@ -49,16 +52,23 @@ constexpr const char* kUsage =
     "  --tolerance-deg D      largest difference accepted (default 1e-9)\n"
     "  --channel-prefix P     channel prefix (default: the session's, or MAGHEAD_)\n"
     "  --imu                  replay the IMU messages even when RAW is there\n"
+    "  --export DIR           replay nothing: write what the session recorded into DIR as CSV\n"
+    "                         (headings.csv, field.csv, calibration.csv, summary.csv; what\n"
+    "                         maghead-report reads)\n"
     "  --version              print the version and exit\n"
     "  -h, --help             this text\n"
-    "Exit codes: 0 every recorded heading reproduced within the tolerance, 1 a difference past it\n"
-    "(or a recorded heading with no replayed one), 2 bad command line, session or configuration.\n";
+    "A calibration procedure the session recorded (magheadd --calibrate, or CMD_START_CALIBRATION)\n"
+    "is started again at the sample where the recording shows it started.\n"
+    "Exit codes: 0 every recorded heading reproduced within the tolerance (--export: written), 1 a\n"
+    "difference past it (or a recorded heading with no replayed one; --export: a write failed),\n"
+    "2 bad command line, session or configuration.\n";
 
 struct ReplayOptions {
     std::string config_path;
     std::string calibration_path;
     double tolerance_deg = 1e-9;
     std::string channel_prefix;
+    std::string export_dir;
     bool imu = false;
     bool help = false;
     bool version = false;
@@ -68,6 +78,7 @@ struct Recording {
     std::vector<raw_t> raws;
     std::vector<imu_sample_t> imus;
     std::map<std::int64_t, heading_t> headings;  // by device time
+    std::vector<calibration_t> calibrations;     // in the log's order
     std::optional<status_t> last_status;
     std::int64_t malformed = 0;
     std::vector<std::string> damage;  // what could not be read, one line per file
@@ -103,6 +114,10 @@ void readLog(const fs::path& path, const std::string& prefix, Recording& recordi
             heading_t heading{};
             decoded = wire::decode(event->data, bytes, heading);
             if (decoded) recording.headings[heading.device_time_us] = heading;
+        } else if (name == "CALIBRATION") {
+            calibration_t calibration;
+            decoded = wire::decode(event->data, bytes, calibration);
+            if (decoded) recording.calibrations.push_back(std::move(calibration));
         } else if (name == "STATUS") {
             status_t status;
             decoded = wire::decode(event->data, bytes, status);
@@ -142,6 +157,220 @@ std::vector<fs::path> sessionLogs(const fs::path& session, std::string& problem)
     return logs;
 }
 
+// The device time of each sample the IMU messages recorded, by their host time (utime): what
+// places a CALIBRATION report, stamped with its sample's utime, on the device's clock.
+std::map<std::int64_t, std::int64_t> deviceTimeByUtime(const std::vector<imu_sample_t>& imus) {
+    std::map<std::int64_t, std::int64_t> by_utime;
+    for (const imu_sample_t& imu : imus) by_utime.emplace(imu.utime, imu.device_time_us);
+    return by_utime;
+}
+
+std::optional<std::int64_t> deviceTimeOf(const std::map<std::int64_t, std::int64_t>& by_utime,
+                                         std::int64_t utime) {
+    const auto found = by_utime.find(utime);
+    if (found == by_utime.end()) return std::nullopt;
+    return found->second;
+}
+
+bool procedureRunning(std::int8_t state) {
+    return state == calibration_t::STATE_WAIT_STATIC || state == calibration_t::STATE_HOLDING ||
+           state == calibration_t::STATE_MOVE;
+}
+
+struct ProcedureStart {
+    std::int64_t device_time_us = 0;
+    std::int8_t procedure = calibration_t::PROCEDURE_THREE_AXIS;
+};
+
+// Where the recorded procedures started: the first report of each run of running states (a
+// procedure reports on the sample it starts on). Answers to refused commands are no state.
+std::vector<ProcedureStart> procedureStarts(const Recording& recording,
+                                            const std::map<std::int64_t, std::int64_t>& by_utime,
+                                            std::int64_t& unplaced) {
+    std::vector<ProcedureStart> starts;
+    bool running = false;
+    unplaced = 0;
+    for (const calibration_t& report : recording.calibrations) {
+        if (report.refused_command_utime != 0) continue;
+        const bool now_running = procedureRunning(report.state);
+        if (now_running && !running) {
+            if (const auto device_time_us = deviceTimeOf(by_utime, report.utime))
+                starts.push_back({*device_time_us, report.procedure});
+            else
+                ++unplaced;  // its sample's IMU message was lost on the bus
+        }
+        running = now_running;
+    }
+    return starts;
+}
+
+// The words maghead-offline writes for a reading's fate (estimation::toString), from heading_t's.
+const char* magStatusWord(std::int8_t status) {
+    using estimation::MagStatus;
+    switch (status) {
+        case heading_t::MAG_USED:
+            return estimation::toString(MagStatus::kUsed);
+        case heading_t::MAG_ABSENT:
+            return estimation::toString(MagStatus::kNoSample);
+        case heading_t::MAG_REJECTED_NORM:
+            return estimation::toString(MagStatus::kRejectedNorm);
+        case heading_t::MAG_REJECTED_DIP:
+            return estimation::toString(MagStatus::kRejectedDip);
+        case heading_t::MAG_REJECTED_INNOVATION:
+            return estimation::toString(MagStatus::kRejectedInnovation);
+        case heading_t::MAG_RECOVERING:
+            return "recovering";
+    }
+    return "unknown";
+}
+
+// A CSV field: quoted when it holds a comma, a quote or a line break.
+std::string csvField(const std::string& text) {
+    if (text.find_first_of(",\"\n") == std::string::npos) return text;
+    std::string out = "\"";
+    for (const char c : text) {
+        if (c == '"') out += '"';
+        out += c == '\n' ? ' ' : c;
+    }
+    return out + "\"";
+}
+
+// The calibration the modulus "after calibration" is drawn with: the session's calibration file's
+// record for the device, else the last three-axis result the session recorded.
+struct FieldCalibration {
+    std::optional<estimation::Calibration> calibration;
+    std::string source;  // said in summary.csv
+};
+
+FieldCalibration fieldCalibration(const Recording& recording, const std::string& calibration_path,
+                                  std::uint64_t device_id) {
+    FieldCalibration chosen;
+    std::string why_not_file;
+    if (!calibration_path.empty()) {
+        settings::CalibrationLookup lookup = settings::findCalibration(calibration_path, device_id);
+        if (lookup.record) {
+            chosen.calibration = settings::toEstimatorCalibration(*lookup.record);
+            chosen.source = calibration_path;
+            return chosen;
+        }
+        why_not_file = lookup.reason;
+    }
+    for (auto report = recording.calibrations.rbegin(); report != recording.calibrations.rend(); ++report) {
+        if (report->state != calibration_t::STATE_DONE ||
+            report->procedure != calibration_t::PROCEDURE_THREE_AXIS)
+            continue;
+        estimation::Calibration result;
+        result.valid = true;
+        result.hard_iron = Eigen::Vector3d(report->hard_iron[0], report->hard_iron[1], report->hard_iron[2]);
+        chosen.calibration = result;
+        chosen.source = "the procedure recorded in the session";
+        return chosen;
+    }
+    chosen.source = why_not_file.empty() ? "none" : "none (" + why_not_file + ")";
+    return chosen;
+}
+
+// What the session recorded, as CSV files in `dir` (maghead-report reads them). t_s is device
+// time in seconds, the time the simulator's truth also carries (device_time_us).
+std::string exportSession(const fs::path& dir, const Recording& recording, const settings::Config& config,
+                          const std::string& calibration_path, std::uint64_t device_id) {
+    std::error_code error;
+    fs::create_directories(dir, error);
+    if (error) return "cannot make " + dir.string() + ": " + error.message();
+    const auto by_utime = deviceTimeByUtime(recording.imus);
+    auto open = [&](const char* name, std::FILE*& file) {
+        file = std::fopen((dir / name).c_str(), "w");
+        return file != nullptr;
+    };
+    std::FILE* file = nullptr;
+    auto closeChecked = [&](const char* name) -> std::string {
+        const bool failed = std::ferror(file) != 0;
+        if (std::fclose(file) != 0 || failed) return "cannot write " + (dir / name).string();
+        return {};
+    };
+
+    if (!open("headings.csv", file)) return "cannot write " + (dir / "headings.csv").string();
+    std::fputs(
+        "t_s,device_time_us,heading_deg,heading_magnetic_deg,heading_std_deg,roll_deg,pitch_deg,is_static,"
+        "mag_status,gyro_only,calibrated,stage,mag_norm_ratio\n",
+        file);
+    for (const auto& [device_time_us, h] : recording.headings)
+        std::fprintf(file, "%.6f,%" PRId64 ",%.6f,%.6f,%.6f,%.4f,%.4f,%d,%s,%d,%d,%d,%.5f\n",
+                     static_cast<double>(device_time_us) / 1e6, device_time_us, h.heading_true_deg,
+                     h.heading_magnetic_deg, h.heading_std_deg, h.roll_deg, h.pitch_deg, h.is_static ? 1 : 0,
+                     magStatusWord(h.mag_status), h.gyro_only ? 1 : 0, h.calibrated ? 1 : 0, h.stage,
+                     h.mag_norm_ratio);
+    if (std::string problem = closeChecked("headings.csv"); !problem.empty()) return problem;
+
+    const FieldCalibration field = fieldCalibration(recording, calibration_path, device_id);
+    const Eigen::Matrix3d mounting = daemon::estimatorParams(config).stage2.mounting;
+    if (!open("field.csv", file)) return "cannot write " + (dir / "field.csv").string();
+    std::fputs("t_s,device_time_us,mag_x,mag_y,mag_z,modulus,modulus_calibrated\n", file);
+    std::int64_t field_rows = 0;
+    for (const imu_sample_t& imu : recording.imus) {
+        if (!imu.has_mag) continue;
+        const Eigen::Vector3d raw(imu.mag[0], imu.mag[1], imu.mag[2]);
+        double calibrated = std::numeric_limits<double>::quiet_NaN();
+        if (field.calibration) {
+            // As the estimator corrects it: the sensor's hard iron, then the car's iron under its mounting.
+            const estimation::Calibration& c = *field.calibration;
+            Eigen::Vector3d corrected = raw - c.hard_iron;
+            if (c.vehicle.valid && c.vehicle.madeWith(mounting))
+                corrected = c.vehicle.softIronSensor() * (corrected - c.vehicle.offsetSensor());
+            calibrated = corrected.norm();
+        }
+        std::fprintf(file, "%.6f,%" PRId64 ",%.6f,%.6f,%.6f,%.6f,%.6f\n",
+                     static_cast<double>(imu.device_time_us) / 1e6, imu.device_time_us, raw.x(), raw.y(),
+                     raw.z(), raw.norm(), calibrated);
+        ++field_rows;
+    }
+    if (std::string problem = closeChecked("field.csv"); !problem.empty()) return problem;
+
+    if (!open("calibration.csv", file)) return "cannot write " + (dir / "calibration.csv").string();
+    std::fputs(
+        "t_s,state,procedure,poses_done,sectors_covered,coverage,hard_iron_x,hard_iron_y,hard_iron_z,"
+        "field_norm_before,field_norm_after,field_norm_reference,message\n",
+        file);
+    for (const calibration_t& c : recording.calibrations) {
+        if (c.refused_command_utime != 0) continue;
+        const auto device_time_us = deviceTimeOf(by_utime, c.utime);
+        std::fprintf(file, "%.6f,%d,%d,%d,%d,%.4f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%s\n",
+                     device_time_us ? static_cast<double>(*device_time_us) / 1e6
+                                    : std::numeric_limits<double>::quiet_NaN(),
+                     c.state, c.procedure, c.poses_done, c.sectors_covered, c.coverage, c.hard_iron[0],
+                     c.hard_iron[1], c.hard_iron[2], c.field_norm_before, c.field_norm_after,
+                     c.field_norm_reference, csvField(c.message).c_str());
+    }
+    if (std::string problem = closeChecked("calibration.csv"); !problem.empty()) return problem;
+
+    if (!open("summary.csv", file)) return "cannot write " + (dir / "summary.csv").string();
+    std::fputs("key,value\n", file);
+    auto entry = [&](const char* key, const std::string& value) {
+        std::fprintf(file, "%s,%s\n", key, csvField(value).c_str());
+    };
+    entry("device_id", settings::formatDeviceId(device_id));
+    if (recording.last_status) {
+        entry("product_code", recording.last_status->product_code);
+        entry("firmware", recording.last_status->firmware);
+        entry("lost_samples", std::to_string(recording.last_status->lost_samples));
+        entry("checksum_errors", std::to_string(recording.last_status->checksum_errors));
+        entry("reconnects", std::to_string(recording.last_status->reconnects));
+    }
+    entry("headings", std::to_string(recording.headings.size()));
+    entry("imu_samples", std::to_string(recording.imus.size()));
+    entry("field_samples", std::to_string(field_rows));
+    entry("field_calibration", field.source);
+    if (field.calibration) {
+        const Eigen::Vector3d& b = field.calibration->hard_iron;
+        char text[96];
+        std::snprintf(text, sizeof text, "%.4g %.4g %.4g", b.x(), b.y(), b.z());
+        entry("hard_iron", text);
+    }
+    entry("malformed_messages", std::to_string(recording.malformed));
+    for (const std::string& line : recording.damage) entry("damage", line);
+    return closeChecked("summary.csv");
+}
+
 int run(int argc, char** argv) {
     ReplayOptions options;
     CommandLine command_line;
@@ -152,6 +381,7 @@ int run(int argc, char** argv) {
     command_line.number("--tolerance-deg", &options.tolerance_deg, 0.0, 360.0);
     command_line.text("--channel-prefix", &options.channel_prefix);
     command_line.flag("--imu", &options.imu);
+    command_line.text("--export", &options.export_dir);
     command_line.versionAndHelp(&options.version, &options.help);
     if (!command_line.parse(argc, argv)) {
         std::fprintf(stderr, "maghead-replay: %s\n%s", command_line.error().c_str(), kUsage);
@@ -230,6 +460,22 @@ int run(int argc, char** argv) {
                      prefix.c_str(), session.c_str());
         return 2;
     }
+    std::uint64_t device_id = 0;
+    if (recording.last_status) device_id = static_cast<std::uint64_t>(recording.last_status->device_id);
+    if (device_id == 0) device_id = static_cast<std::uint64_t>(recording.headings.begin()->second.device_id);
+    if (!options.export_dir.empty()) {
+        const std::string export_problem =
+            exportSession(options.export_dir, recording, config, calibration_path, device_id);
+        if (!export_problem.empty()) {
+            std::fprintf(stderr, "maghead-replay: %s\n", export_problem.c_str());
+            return 1;
+        }
+        std::printf(
+            "maghead-replay: %s exported to %s: %zu headings, %zu IMU samples, %zu calibration reports\n",
+            session.c_str(), options.export_dir.c_str(), recording.headings.size(), recording.imus.size(),
+            recording.calibrations.size());
+        return 0;
+    }
     const bool use_raw = !recording.raws.empty() && !options.imu;
     if (!use_raw && recording.imus.empty()) {
         std::fprintf(stderr, "maghead-replay: no %sRAW nor %sIMU message in %s: nothing to replay\n",
@@ -246,10 +492,6 @@ int run(int argc, char** argv) {
                      ", not at magheadd's start "
                      "(start maghead-log first): the estimator starts from another state\n",
                      recording.raws.front().sequence);
-    std::uint64_t device_id = 0;
-    if (recording.last_status) device_id = static_cast<std::uint64_t>(recording.last_status->device_id);
-    if (device_id == 0) device_id = static_cast<std::uint64_t>(recording.headings.begin()->second.device_id);
-
     // The live daemon applied its calibration once the file was read on its LCM thread, a few
     // samples into the run: here it is applied where the recorded headings say it was.
     std::optional<settings::CalibrationRecord> calibration;
@@ -259,6 +501,18 @@ int run(int argc, char** argv) {
             calibrated_from_us = device_time_us;
             break;
         }
+    std::int64_t unplaced_starts = 0;
+    const std::vector<ProcedureStart> starts =
+        procedureStarts(recording, deviceTimeByUtime(recording.imus), unplaced_starts);
+    if (unplaced_starts > 0)
+        std::fprintf(stderr,
+                     "maghead-replay: %" PRId64
+                     " calibration procedures started on a sample whose IMU message is not in the "
+                     "log: they are not started again, and the replay differs from there\n",
+                     unplaced_starts);
+    // Calibrated first by a procedure of the session: its result, not the file, was applied.
+    if (calibrated_from_us && !starts.empty() && starts.front().device_time_us <= *calibrated_from_us)
+        calibrated_from_us.reset();
     if (calibrated_from_us) {
         if (calibration_path.empty()) {
             std::fprintf(stderr,
@@ -284,7 +538,20 @@ int run(int argc, char** argv) {
     std::optional<std::int64_t> first_past_us;
     const std::int64_t first_device_us = recording.headings.begin()->first;
     std::int64_t last_replayed_us = std::numeric_limits<std::int64_t>::min();
+    std::size_t next_start = 0;
     auto onSample = [&](const daemon::QueuedSample& sample) {
+        // As the live daemon took the command: before the sample the procedure's first report is of.
+        if (next_start < starts.size() && sample.imu.device_time_us >= starts[next_start].device_time_us) {
+            const bool vehicle = starts[next_start].procedure == calibration_t::PROCEDURE_VEHICLE;
+            std::printf("%s calibration procedure started at device time %.6f s, as in the recording\n",
+                        vehicle ? "vehicle" : "three-axis",
+                        static_cast<double>(starts[next_start].device_time_us) / 1e6);
+            if (vehicle)
+                pipeline.startVehicleCalibration();
+            else
+                pipeline.startCalibration();
+            ++next_start;
+        }
         if (calibration && calibrated_from_us && sample.imu.device_time_us >= *calibrated_from_us) {
             std::printf("calibration for device %s applied from device time %.6f s, as in the recording\n",
                         settings::formatDeviceId(device_id).c_str(),
