@@ -6,8 +6,10 @@ maghead_add_test(test_tools LABEL integration
   SOURCES test_monitor.cpp test_calibrate.cpp test_python_example.cpp
   LIBS maghead_test_support maghead_tools_common maghead_lcmtypes PROGRAMS maghead-monitor maghead-calibrate maghead-sim)
 # maghead-report (a Python script) on make demo's drive, rendered by headless Chromium where there is one.
+# The README's session of make demo's drive: maghead-log, magheadd, maghead-replay, maghead-report.
 maghead_add_test(test_report LABEL integration SOURCES test_report.cpp
-  LIBS maghead_test_support PROGRAMS maghead-report maghead-offline maghead-sim)
+  LIBS maghead_test_support maghead_lcmtypes PROGRAMS maghead-report maghead-offline maghead-sim maghead-log
+  maghead-replay magheadd)
 maghead_add_test(test_session LABEL integration SOURCES test_session.cpp
   LIBS maghead_test_support PROGRAMS maghead-log maghead-replay magheadd maghead-sim)
 maghead_add_test(test_tools_parts LABEL unit SOURCES test_truth_table.cpp LIBS maghead_tools_common maghead_test_support)
