@@ -15,7 +15,7 @@ set(man_pages
   "maghead-offline|1|run magheadd's estimator on a recorded file"
   "maghead-monitor|1|live table of magheadd's heading and status"
   "maghead-calibrate|1|guide magheadd's hard-iron calibration"
-  "maghead-report|1|a drive as one web page: figures and tables of its heading error"
+  "maghead-report|1|a session or a drive as one web page: figures and tables of its heading error"
   "maghead-log|1|record a session of a running magheadd"
   "maghead-replay|1|replay a recorded session through magheadd's estimator and compare")
 set(man_outputs)
