@@ -250,6 +250,19 @@ TEST_CASE("the README's session of make demo's drive: logged on the emulator and
     }
     CHECK(near_power_lines >= 2);
     checkScreenshot(dir, dir + "demo-report/index.html");
+
+    // The same session against the course over ground of its GNSS positions: a coarser reference
+    // (a position's noise over 4 s of driving), where the car drives faster than 5 m/s.
+    const auto gnss =
+        runToEnd(kBin + "/maghead-report",
+                 {dir + "demo-session", "--gnss", "--skip-s", "250", "--out", dir + "gnss-report"},
+                 std::chrono::seconds(120));
+    INFO(gnss.err);
+    REQUIRE(gnss.exit_code == 0);
+    const auto against_gnss = rowCells(slurp(dir + "gnss-report/index.html"), "this run");
+    REQUIRE(against_gnss.size() == 4);
+    CHECK(std::stod(against_gnss[0]) > 1000);
+    CHECK(std::stod(against_gnss[1]) < 3.0);
 }
 
 TEST_CASE("maghead-report names the file and line of bad input and exits 2", "[tools][report]") {

@@ -53,8 +53,8 @@ constexpr const char* kUsage =
     "  --channel-prefix P     channel prefix (default: the session's, or MAGHEAD_)\n"
     "  --imu                  replay the IMU messages even when RAW is there\n"
     "  --export DIR           replay nothing: write what the session recorded into DIR as CSV\n"
-    "                         (headings.csv, field.csv, calibration.csv, summary.csv; what\n"
-    "                         maghead-report reads)\n"
+    "                         (headings.csv, field.csv, gnss.csv, calibration.csv,\n"
+    "                         summary.csv: what maghead-report reads)\n"
     "  --version              print the version and exit\n"
     "  -h, --help             this text\n"
     "A calibration procedure the session recorded (magheadd --calibrate, or CMD_START_CALIBRATION)\n"
@@ -325,6 +325,14 @@ std::string exportSession(const fs::path& dir, const Recording& recording, const
         ++field_rows;
     }
     if (std::string problem = closeChecked("field.csv"); !problem.empty()) return problem;
+
+    if (!open("gnss.csv", file)) return "cannot write " + (dir / "gnss.csv").string();
+    std::fputs("t_s,device_time_us,latitude_deg,longitude_deg\n", file);
+    for (const imu_sample_t& imu : recording.imus)
+        if (imu.has_position)
+            std::fprintf(file, "%.6f,%" PRId64 ",%.9f,%.9f\n", static_cast<double>(imu.device_time_us) / 1e6,
+                         imu.device_time_us, imu.latitude_deg, imu.longitude_deg);
+    if (std::string problem = closeChecked("gnss.csv"); !problem.empty()) return problem;
 
     if (!open("calibration.csv", file)) return "cannot write " + (dir / "calibration.csv").string();
     std::fputs(
