@@ -20,11 +20,15 @@ struct ClockModelParams {
     /// us of device time per block: each block keeps its earliest arrival. Default 1000000
     std::int64_t block_us = 1'000'000;
     /// Blocks in the window the line is fitted over (at most ClockModel::kMaxBlocks). A link that
-    /// delivers in bursts on its own timer (an FTDI adapter's 16 ms) shows the earliest latency
-    /// as a sawtooth whose period is the beat of the two clocks (40 s at 100 Hz and 50 ppm): the
-    /// window must hold two of its bottoms, or the sawtooth's ramp is taken for drift.
-    /// Default 128
-    int window_blocks = 128;
+    /// delivers in bursts on its own timer (an FTDI adapter's 16 ms) shows its fastest latency
+    /// only at the bottoms of a sawtooth whose period is the beat of the two clocks (40 s at
+    /// 100 Hz and 50 ppm), and that fastest latency itself wanders with the host's load by tens
+    /// of us from one bottom to the next. The drift's error is that wander over the distance
+    /// between the two bottoms the line rests on, carried to the newest sample: a longer window
+    /// holds more bottoms, the hull rests on the lowest of them, further apart. 256 s (six
+    /// bottoms at 50 ppm) halved the error's p99 against 128 s on recorded bursts.
+    /// Default 256
+    int window_blocks = 256;
     /// ppm: the fitted drift is held within this (a crystal is within 100 ppm). Default 500
     double max_drift_ppm = 500.0;
     /// us: an arrival this much earlier than the line can only be a jump of either clock (a
