@@ -160,7 +160,7 @@ TEST_CASE("Clock model: USB bursts at 20 ppm either way keep p99 within 150 us",
     checkBurstLink(burst_us, drift_ppm, seed, 150.0, 160);
 }
 
-TEST_CASE("Clock model: bursts without drift leave the link's constant latency and nothing else",
+TEST_CASE("Clock model: bursts in lockstep without drift leave the link's constant latency",
           "[clock_model]") {
     // 10 ms samples on a 16 ms timer in lockstep: each sample waits the same as it did 80 ms
     // before, so the earliest latency never changes and no arrival shows how large it is.
