@@ -219,7 +219,7 @@ std::string DeviceLink::Impl::setUp(const std::atomic<bool>& stop, const Deliver
     while (!stop.load() && !session.measuring() && !session.failed()) {
         const ReadOutcome outcome = source->read(read_buffer, 20);
         arrival_steady_ns = steadyTimeNs();
-        arrival_wall_us = wallTimeUs();
+        arrival_wall_us = arrival_steady_ns / 1000 + wallMinusSteadyUs();
         if (outcome.kind == ReadOutcome::Kind::gone) return "the device went away: " + source->lastError();
         if (outcome.kind == ReadOutcome::Kind::data) {
             framer.feed(std::span<const std::uint8_t>(read_buffer.data(), outcome.bytes),
@@ -256,7 +256,7 @@ DeviceLink::Impl::MeasureEnd DeviceLink::Impl::measure(const std::atomic<bool>& 
     while (!stop.load()) {
         const ReadOutcome outcome = source->read(read_buffer, kReadTimeoutMs);
         arrival_steady_ns = steadyTimeNs();
-        arrival_wall_us = wallTimeUs();
+        arrival_wall_us = arrival_steady_ns / 1000 + wallMinusSteadyUs();
         switch (outcome.kind) {
             case ReadOutcome::Kind::data: {
                 const std::uint64_t frames_before = framer.stats().frames;

@@ -8,6 +8,7 @@
 #include <cerrno>
 #include <chrono>
 #include <cstring>
+#include <limits>
 
 namespace maghead::daemon {
 
@@ -64,6 +65,23 @@ long long steadyTimeNs() {
     return std::chrono::duration_cast<std::chrono::nanoseconds>(
                std::chrono::steady_clock::now().time_since_epoch())
         .count();
+}
+
+long long wallMinusSteadyUs() {
+    long long best_bracket_ns = std::numeric_limits<long long>::max();
+    long long wall_minus_steady_ns = 0;
+    for (int attempt = 0; attempt < 3; ++attempt) {
+        const long long before_ns = steadyTimeNs();
+        const long long wall_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(
+                                      std::chrono::system_clock::now().time_since_epoch())
+                                      .count();
+        const long long after_ns = steadyTimeNs();
+        if (after_ns - before_ns < best_bracket_ns) {
+            best_bracket_ns = after_ns - before_ns;
+            wall_minus_steady_ns = wall_ns - before_ns / 2 - after_ns / 2;
+        }
+    }
+    return wall_minus_steady_ns / 1000;
 }
 
 void nameThisThread(const char* name) {

@@ -25,5 +25,9 @@ int waitForSignal(int timeout_ms);
 long long wallTimeUs();
 /// Now, on the steady clock, in nanoseconds.
 long long steadyTimeNs();
+/// The wall clock minus the steady clock, us: the tightest of three steady-wall-steady readings.
+/// Two plain reads one after the other put any preemption between them into the difference, and
+/// with it into every time converted by it.
+long long wallMinusSteadyUs();
 
 }  // namespace maghead::daemon
