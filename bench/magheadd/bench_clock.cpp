@@ -83,8 +83,9 @@ int main(int argc, char** argv) {
     // The clock model's window is 256 s: a burst link shows its fastest latency only now and then,
     // so the model is at its accuracy once the window is full; the figures count from there.
     const double burst_settle_s = std::min(260.0, burst_seconds / 2.0);
-    std::printf("magheadd utime against the emulator's host time (100 Hz, device clock %s ppm fast)\n",
-                drift_ppm.c_str());
+    std::printf(
+        "magheadd utime against the emulator's host time (100 Hz, the device's clock %s ppm off, > 0 fast)\n",
+        drift_ppm.c_str());
     if (pty_seconds > 0) runLink("pty", {"--clock-drift-ppm", drift_ppm}, pty_seconds, 10.0);
     if (burst_seconds > 0)
         runLink("pty, " + burst_ms + " ms USB bursts",
