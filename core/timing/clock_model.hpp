@@ -25,8 +25,9 @@ struct ClockModelParams {
     /// 100 Hz and 50 ppm), and that fastest latency itself wanders with the host's load by tens
     /// of us from one bottom to the next. The drift's error is that wander over the distance
     /// between the two bottoms the line rests on, carried to the newest sample: a longer window
-    /// holds more bottoms, the hull rests on the lowest of them, further apart. 256 s (six
-    /// bottoms at 50 ppm) halved the error's p99 against 128 s on recorded bursts.
+    /// holds more bottoms, the hull rests on the lowest of them, further apart; too long a window
+    /// would bend with the crystal's own slow wander. 256 s holds six bottoms at 50 ppm and two
+    /// at 16 ppm, below which a burst link's drift cannot be told from its sawtooth.
     /// Default 256
     int window_blocks = 256;
     /// ppm: the fitted drift is held within this (a crystal is within 100 ppm). Default 500
