@@ -25,6 +25,10 @@ struct ImuSample {
     /// filters grow their uncertainty by it instead of integrating across it. kUnknownTimeGapUs:
     /// for an unknown time (the filters start again from the next readings).
     std::int64_t time_gap_us = 0;
+    /// A GNSS velocity fix that arrived with this sample (MTi-G710 VelocityXYZ, the interchange
+    /// CSV's vel_n, vel_e): m/s, north and east of true north. Only on the sample a fix came with.
+    bool has_gnss_velocity = false;
+    Eigen::Vector2d gnss_velocity_ne = Eigen::Vector2d::Zero();
 };
 
 }  // namespace maghead

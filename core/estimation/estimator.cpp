@@ -25,6 +25,7 @@ Estimator::Estimator(const EstimatorParams& params)
       detector_(params.detector),
       procedure_(params.procedure, params.stage1),
       heading_(params.stage2),
+      learning_(params.vehicle_learning),
       online_hard_iron_(params.online_hard_iron.filter) {
     calibration_progress_ = procedure_.progress();
     enterPhase(params_.calibrate_first ? EstimatorPhase::kCalibrating : EstimatorPhase::kLearningReference);
@@ -99,10 +100,65 @@ void Estimator::setCalibration(const Calibration& calibration) {
     // Also the online hard iron's base: an estimate near it restores it (updateOnlineHardIron).
     stored_calibration_ = calibration;
     heading_.setCalibration(calibration);
-    const VehicleCorrection& vehicle = calibration.vehicle;
+    applyVehicleCorrection(calibration.vehicle);
+    // A new calibration is a new prior: the learning starts again from it.
+    learning_.stop();
+    learning_applied_ = false;
+}
+
+void Estimator::applyVehicleCorrection(const VehicleCorrection& vehicle) {
     vehicle_applied_ = vehicle.valid && vehicle.madeWith(params_.stage2.mounting);
     vehicle_soft_iron_s_ = vehicle_applied_ ? vehicle.softIronSensor() : Mat3::Identity();
     vehicle_offset_s_ = vehicle_applied_ ? vehicle.offsetSensor() : Vec3::Zero();
+}
+
+void Estimator::updateLearning(const ImuSample& raw) {
+    if (!learningEnabled() || phase_ != EstimatorPhase::kHeading || !heading_.initialized()) return;
+    const HeadingReference& reference = heading_.reference();
+    if (!learning_.running()) {
+        VehicleCorrection prior;
+        if (vehicle_applied_) prior = calibration_.vehicle;
+        const bool vertical_known =
+            params_.reference.intensity > 0.0 && std::isfinite(params_.reference.inclination);
+        learning_.start(prior, reference.intensity, reference.inclination, vertical_known);
+    }
+    const Mat3& mounting = params_.stage2.mounting;
+    const Mat3 c_nb = heading_.attitude().toRotationMatrix();
+    const Mat3 c_level = rotationAboutDown(-headingOf(c_nb)) * c_nb;
+    const Vec3 mag_b = mounting * (raw.mag - calibration_.hard_iron);
+    double yaw_rate = 0.0;
+    if (raw.has_gyr)
+        yaw_rate = (c_nb * (mounting * (raw.gyr - calibration_.gyr_bias) - heading_.residualGyrBias())).z();
+    const bool course = learning_.update(raw, mag_b, raw.has_mag, c_level, headingOf(c_nb), yaw_rate,
+                                         output_.is_static, last_dt_, reference.declination);
+    const VehicleLearningEstimate& learnt = learning_.estimate();
+    if (course &&
+        learnt.misalignment_std <= params_.vehicle_learning.heading_observation_max_misalignment_std) {
+        // The vehicle's course is the IMU's heading plus the misalignment, as far as it is known.
+        heading_.updateHeading(
+            learning_.lastCourse() - reference.declination - learnt.misalignment,
+            learning_.lastCourseVariance() + learnt.misalignment_std * learnt.misalignment_std);
+    }
+    // The learnt correction is used once it predicts a better heading than the one in use.
+    const double in_use = vehicle_applied_ ? calibration_.vehicle.predicted_heading_std : 1e9;
+    if (learning_.converged() && (learning_applied_ || learnt.predicted_heading_std < in_use)) {
+        calibration_.vehicle = learning_.correction(mounting);
+        applyVehicleCorrection(calibration_.vehicle);
+        heading_.setCalibration(calibration_);
+        learning_applied_ = true;
+    }
+}
+
+void Estimator::applyMisalignment(EstimatorOutput& out) const {
+    const VehicleLearningEstimate& learnt = learning_.estimate();
+    const double delta = learnt.misalignment;
+    out.heading_magnetic = wrapRadPi(out.heading_magnetic + delta);
+    out.heading_true = wrapRadPi(out.heading_true + delta);
+    // The vehicle's axes are the IMU's turned by delta about down.
+    const Quat turn(rotationAboutDown(delta));
+    out.q_nb_true = (out.q_nb_true * turn).normalized();
+    out.heading_std = std::hypot(out.heading_std, learnt.misalignment_std);
+    out.misalignment_applied = true;
 }
 
 void Estimator::enterPhase(EstimatorPhase next) {
@@ -212,6 +268,12 @@ const EstimatorOutput& Estimator::update(const ImuSample& sample) {
     }
     if (procedure_ran) calibration_progress_ = procedure_.progress();
     output_.calibration = calibration_progress_;
+    updateLearning(sample);
+    output_.learning = learning_.estimate();
+    output_.learning_applied = learning_applied_;
+    if (output_.valid && params_.vehicle_learning.apply_misalignment && learning_.running() &&
+        phase_ == EstimatorPhase::kHeading)
+        applyMisalignment(output_);
     return output_;
 }
 
@@ -226,6 +288,7 @@ EstimatorOutput Estimator::computeOutput(const ImuSample& sample) {
     }
     started_ = true;
     last_time_us_ = sample.device_time_us;
+    last_dt_ = dt;
 
     // The detector sees the gyro with the best bias known so far.
     Vec3 gyr_bias = calibration_.gyr_bias;

@@ -10,6 +10,7 @@
 #include "estimation/online_hard_iron.hpp"
 #include "estimation/static_detector.hpp"
 #include "estimation/vehicle_calibration.hpp"
+#include "estimation/vehicle_learning.hpp"
 
 namespace maghead::estimation {
 
@@ -70,6 +71,7 @@ struct EstimatorParams {
     CalibrationUncertaintyParams calibration_uncertainty;
     MagHealthParams mag_health;
     VehicleCalibrationParams vehicle_calibration;  ///< the in-vehicle procedure (run beside the estimator)
+    VehicleLearningParams vehicle_learning;        ///< learning while driving (vehicle mode)
 };
 
 /// The estimator's phases. Every change goes through Estimator::enterPhase():
@@ -124,6 +126,11 @@ struct EstimatorOutput {
     bool calibration_finished = false;
     /// The online hard-iron filter's state (kNotInitialized when it does not run).
     OnlineHardIronQuality online_hard_iron = OnlineHardIronQuality::kNotInitialized;
+    /// Learning while driving (vehicle mode): its estimate, whether its correction is the one
+    /// applied, and whether the heading is turned by its misalignment (apply_misalignment).
+    VehicleLearningEstimate learning;
+    bool learning_applied = false;
+    bool misalignment_applied = false;
 };
 
 /// The whole estimation chain for one IMU, as the daemon and maghead-offline run it:
@@ -184,6 +191,15 @@ private:
 
     EstimatorOutput computeOutput(const ImuSample& sample);
     bool anyCalibration() const { return calibration_.valid || vehicle_applied_; }
+    bool learningEnabled() const {
+        return params_.vehicle_learning.enabled && params_.stage2.mode == MotionMode::kVehicle;
+    }
+    /// Learning while driving on this sample (raw: before the vehicle correction), after stage 2.
+    void updateLearning(const ImuSample& raw);
+    /// The applied vehicle correction, in the sensor frame as update() uses it.
+    void applyVehicleCorrection(const VehicleCorrection& vehicle);
+    /// The output turned by the learnt misalignment (apply_misalignment).
+    void applyMisalignment(EstimatorOutput& out) const;
 
     EstimatorParams params_;
     EstimatorOutput output_;
@@ -210,6 +226,10 @@ private:
     // The magnetometer's health in kHeading.
     std::int64_t last_mag_used_us_ = 0;
     MagStatus last_mag_rejection_ = MagStatus::kNoSample;
+    // Learning while driving.
+    VehicleLearning learning_;
+    bool learning_applied_ = false;
+    double last_dt_ = 0.0;
     // Online hard iron.
     OnlineHardIron online_hard_iron_;
     int online_hard_iron_applied_ = 0;

@@ -240,6 +240,14 @@ void HeadingFilter::applyUpdate(const KalmanInnovation<kStates, M>& innovation) 
     state_.free_acc.correct(accLevelJacobian() * dphi.head<2>());
 }
 
+void HeadingFilter::updateHeading(double heading_magnetic, double variance) {
+    if (!state_.initialized) return;
+    Eigen::Matrix<double, 1, 1> z, R;
+    z(0) = wrapRadPi(heading_magnetic - headingMagnetic());
+    R(0) = variance;
+    applyUpdate<1>(innovation<kStates, 1, 3>(state_.P, kPhi, headingJacobian(), R, z));
+}
+
 Eigen::Matrix2d HeadingFilter::accLevelJacobian() const {
     // In the n frame (z rotated by C, R isotropic so unchanged): z = C f_b - (-g_n) = [(-g_n) x] phi.
     // Its down row is zero in H (tilt cannot change the vertical), so two rows carry it all:

@@ -220,6 +220,10 @@ public:
     /// Returns what happened to the magnetometer reading.
     MagStatus update(const ImuSample& sample, bool at_rest);
 
+    /// An outside observation of the heading (magnetic, rad) with its variance (rad^2): the GNSS
+    /// course on straight road (VehicleLearning). No gate: its source has its own.
+    void updateHeading(double heading_magnetic, double variance);
+
     /// Starts from a known attitude (body to NED, magnetic north), e.g. stage 1's.
     void initialize(const Quat& q_nb, std::int64_t time_us);
 

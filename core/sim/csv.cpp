@@ -69,7 +69,8 @@ std::size_t formatTruthCsvRow(const Frame& frame, std::int64_t host_time_us, std
 }
 
 std::string interchangeCsvHeader() {
-    return "t_s,gyr_x,gyr_y,gyr_z,acc_x,acc_y,acc_z,mag_x,mag_y,mag_z,ref_qw,ref_qx,ref_qy,ref_qz,moving";
+    return "t_s,gyr_x,gyr_y,gyr_z,acc_x,acc_y,acc_z,mag_x,mag_y,mag_z,ref_qw,ref_qx,ref_qy,ref_qz,moving,vel_"
+           "n,vel_e";
 }
 
 std::size_t formatInterchangeCsvRow(const Frame& frame, int imu_index, double mag_unit_nT,
@@ -95,6 +96,10 @@ std::size_t formatInterchangeCsvRow(const Frame& frame, int imu_index, double ma
     }
     row.add(",%.12f,%.12f,%.12f,%.12f,%d", sign * q_ref.w(), sign * q_ref.x(), sign * q_ref.y(),
             sign * q_ref.z(), frame.truth.is_static ? 0 : 1);
+    if (frame.gnss.valid)
+        row.add(",%.4f,%.4f", frame.gnss.vel_ned_mps.x(), frame.gnss.vel_ned_mps.y());
+    else
+        row.add(",nan,nan");
     return row.result();
 }
 

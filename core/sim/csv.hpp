@@ -25,13 +25,14 @@ std::string truthCsvHeader(int imu_count);
 /// (1024 bytes are always enough).
 std::size_t formatTruthCsvRow(const Frame& frame, std::int64_t host_time_us, std::span<char> out);
 
-/// "t_s,gyr_x,gyr_y,gyr_z,acc_x,acc_y,acc_z,mag_x,mag_y,mag_z,ref_qw,ref_qx,ref_qy,ref_qz,moving"
+/// "t_s,gyr_x,gyr_y,gyr_z,acc_x,acc_y,acc_z,mag_x,mag_y,mag_z,ref_qw,ref_qx,ref_qy,ref_qz,moving,vel_n,vel_e"
 std::string interchangeCsvHeader();
 
 /// One interchange row for IMU `imu` (no newline): gyro rad/s, accel m/s^2, mag in uT
 /// (mag_unit_nT nT per device unit; `nan` where the magnetometer had no new sample), ref_q the
 /// true sensor-to-ENU rotation against magnetic north (declination_rad from the field), moving
-/// = not static. Returns the length, or 0 if `out` is too small (512 bytes are enough).
+/// = not static, vel_n, vel_e the GNSS velocity (m/s, true north; `nan` between fixes and
+/// without GNSS). Returns the length, or 0 if `out` is too small (512 bytes are enough).
 std::size_t formatInterchangeCsvRow(const Frame& frame, int imu, double mag_unit_nT, double declination_rad,
                                     std::span<char> out);
 

@@ -8,6 +8,18 @@ Eigen::Vector3d vector(const Reals<3>& reals) {
 }
 }  // namespace
 
+Eigen::Vector2d velocityNorthEast(const Reals<3>& velocity) {
+    switch (velocity.frame) {
+        case CoordinateFrame::Ned:
+            return {velocity[0], velocity[1]};
+        case CoordinateFrame::Nwu:
+            return {velocity[0], -velocity[1]};
+        case CoordinateFrame::Enu:
+            break;
+    }
+    return {velocity[1], velocity[0]};
+}
+
 std::optional<ImuSample> toImuSample(const MtData2& message, std::int64_t device_time_us) {
     ImuSample sample;
     sample.device_time_us = device_time_us;

@@ -14,4 +14,7 @@ namespace maghead::xbus {
 /// the device sent them. nullopt if the message carries none of the three (a GNSS message).
 std::optional<ImuSample> toImuSample(const MtData2& message, std::int64_t device_time_us);
 
+/// VelocityXYZ as north and east (m/s), whichever frame (ENU, NED, NWU) the device sent it in.
+Eigen::Vector2d velocityNorthEast(const Reals<3>& velocity);
+
 }  // namespace maghead::xbus

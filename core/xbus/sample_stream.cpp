@@ -66,6 +66,7 @@ void SampleStream::onReopen() {
     tracker_.reset();
     counter_unwrapped_.reset();
     pending_position_.reset();
+    pending_velocity_.reset();
 }
 
 const StreamSample* SampleStream::onMtData2(std::span<const std::uint8_t> payload,
@@ -75,12 +76,13 @@ const StreamSample* SampleStream::onMtData2(std::span<const std::uint8_t> payloa
     counters_.decode_errors += message_.malformed_packets + (message_.truncated ? 1u : 0u);
     if (message_.lat_lon)
         pending_position_ = std::array<double, 2>{(*message_.lat_lon)[0], (*message_.lat_lon)[1]};
+    if (message_.velocity) pending_velocity_ = velocityNorthEast(*message_.velocity);
 
     const TrackedSample tracked = tracker_.update(message_);
     counters_.lost += tracked.lost_before;
     const bool inertial = message_.acceleration || message_.acceleration_hr || message_.rate_of_turn ||
                           message_.rate_of_turn_hr || message_.magnetic_field;
-    if (!inertial) return nullptr;  // GNSS only: its position waits for the next sample
+    if (!inertial) return nullptr;  // GNSS only: its position and velocity wait for the next sample
     if (tracked.duplicate) {
         ++counters_.duplicates;
         return nullptr;
@@ -158,6 +160,9 @@ const StreamSample* SampleStream::onMtData2(std::span<const std::uint8_t> payloa
     const std::optional<ImuSample> imu = toImuSample(message_, output_us);
     sample_.imu = *imu;  // inertial, so there is one
     sample_.imu.time_gap_us = gap_us;
+    sample_.imu.has_gnss_velocity = pending_velocity_.has_value();
+    if (pending_velocity_) sample_.imu.gnss_velocity_ne = *pending_velocity_;
+    pending_velocity_.reset();
     sample_.time_from_counter = from_counter;
     sample_.packet_counter = message_.packet_counter;
     sample_.lost_before = lost_before;

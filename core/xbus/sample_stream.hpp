@@ -2,8 +2,8 @@
 // From MTData2 messages to the samples the estimators take: the one policy, after the framer, that
 // the daemon, maghead-offline, maghead-dump and the latency floor share.
 //
-// - Inertial messages become samples; GNSS-only messages only update the position, which the
-//   next sample carries (once per fix).
+// - Inertial messages become samples; GNSS-only messages only update the position and the
+//   velocity, which the next sample carries (once per fix; ImuSample::gnss_velocity_ne).
 // - A repeated PacketCounter (a duplicate) and a sample older than the newest (out of order) are
 //   dropped and counted: a filter never sees time go backwards.
 // - A message without SampleTimeFine gets its time from PacketCounter at the nominal period when
@@ -89,6 +89,7 @@ private:
     StreamSample sample_;
     SampleStreamCounters counters_;
     std::optional<std::array<double, 2>> pending_position_;
+    std::optional<Eigen::Vector2d> pending_velocity_;  ///< north, east, m/s
     bool reopened_ = false;
     bool started_ = false;
     std::int64_t offset_us_ = 0;     ///< added to the tracker's time: keeps the output monotonic

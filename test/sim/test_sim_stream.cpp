@@ -14,6 +14,7 @@
 #include "xbus/framer.hpp"
 #include "xbus/imu_sample.hpp"
 #include "xbus/mtdata2.hpp"
+#include "xbus/sample_stream.hpp"
 #include "xbus/sample_tracker.hpp"
 
 using namespace maghead::sim;
@@ -180,7 +181,9 @@ TEST_CASE("the interchange CSV reads as the BROAD recordings do", "[sim][csv]") 
         std::stringstream r(std::string(buffer, length));
         for (std::string cell; std::getline(r, cell, ',');) v.push_back(std::strtod(cell.c_str(), nullptr));
     }
-    REQUIRE(v.size() == 15);
+    REQUIRE(v.size() == 17);
+    CHECK(std::isnan(v[15]));  // no GNSS velocity when parked
+    CHECK(std::isnan(v[16]));
     // The mag in uT, rotated by ref_q into ENU against magnetic north: (0, H, -Z) with no hard iron.
     const Eigen::Quaterniond q_ref(v[10], v[11], v[12], v[13]);
     const Eigen::Vector3d mag_enu = q_ref * Eigen::Vector3d(v[7], v[8], v[9]);
@@ -193,6 +196,47 @@ TEST_CASE("the interchange CSV reads as the BROAD recordings do", "[sim][csv]") 
     const Eigen::Vector3d acc_enu = q_ref * Eigen::Vector3d(v[4], v[5], v[6]);
     CHECK(acc_enu.z() == Approx(kStandardGravity).epsilon(1e-9));
     CHECK(v[14] == 0.0);  // parked: not moving
-    CHECK(interchangeCsvHeader() ==
-          "t_s,gyr_x,gyr_y,gyr_z,acc_x,acc_y,acc_z,mag_x,mag_y,mag_z,ref_qw,ref_qx,ref_qy,ref_qz,moving");
+    CHECK(
+        interchangeCsvHeader() ==
+        "t_s,gyr_x,gyr_y,gyr_z,acc_x,acc_y,acc_z,mag_x,mag_y,mag_z,ref_qw,ref_qx,ref_qy,ref_qz,moving,vel_n,"
+        "vel_e");
+}
+
+TEST_CASE("the emulated GNSS velocity reaches the samples as north and east at the GNSS rate",
+          "[sim][stream]") {
+    SimParams params = shortScenario(Scenario::vehicle);
+    Simulator sim(params);
+    DeviceParams device_params;
+    device_params.power_up_in_measurement = true;
+    EmulatedDevice device(params, device_params, 0);
+    xbus::Framer framer;
+    xbus::SampleStream stream;
+    Frame frame;
+    GnssOutput last_fix;
+    int with_velocity = 0, fixes = 0;
+    double worst_error = 0.0, worst_noise = 0.0;
+    while (sim.next(frame)) {
+        if (frame.gnss.valid) {
+            last_fix = frame.gnss;
+            ++fixes;
+            worst_noise = std::max(worst_noise, (frame.gnss.vel_ned_mps - frame.truth.vel_ned_mps).norm());
+        }
+        device.onSample(frame);
+        framer.feed(device.output(), [&](const xbus::Frame& f) {
+            const xbus::StreamSample* sample = stream.onMtData2(f.payload, std::nullopt);
+            REQUIRE(sample != nullptr);
+            if (!sample->imu.has_gnss_velocity) return;
+            ++with_velocity;
+            worst_error =
+                std::max(worst_error, (sample->imu.gnss_velocity_ne - last_fix.vel_ned_mps.head<2>()).norm());
+        });
+        device.clearOutput();
+    }
+    INFO(with_velocity << " samples with a velocity, " << fixes << " fixes, worst decode error "
+                       << worst_error << " m/s, worst noise " << worst_noise << " m/s");
+    CHECK(fixes > 100);
+    CHECK(std::abs(with_velocity - fixes) <= 1);  // one per fix (the first may come before the stream)
+    CHECK(worst_error < 1e-5);                    // float32 on the wire
+    CHECK(worst_noise > 0.0);
+    CHECK(worst_noise < 6.0 * params.gnss_velocity_noise_mps);
 }

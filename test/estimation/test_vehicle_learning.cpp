@@ -1,0 +1,186 @@
+// Learning while driving (VehicleLearning, through the Estimator) on simulated car drives with
+// the car's own iron (maghead-sim --car-iron) and no in-vehicle calibration: a wrong start.
+// The design (the course model, the field check, no levelling) was settled while looking at
+// seeds 11 to 14; the drives scored here are seeds 31 to 34, run once after that.
+#include <catch2/catch.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <string>
+
+#include "common/angles.hpp"
+#include "common/rotation.hpp"
+#include "estimation/estimator.hpp"
+#include "sim/simulator.hpp"
+
+using namespace maghead;
+using namespace maghead::estimation;
+
+namespace {
+
+enum class Stage1 { kBench, kNone };
+
+struct Drive {
+    std::uint64_t seed = 31;
+    bool gnss = true;
+    Stage1 stage1 = Stage1::kBench;
+    bool learning = true;
+    bool apply_misalignment = false;
+    double mount_yaw_deg = 0.0;  ///< the IMU turned about the vehicle's vertical (maghead-sim --mount-yaw)
+};
+
+struct Result {
+    double rmse_deg = 0.0, max_deg = 0.0;
+    double within_3_sigma = 0.0;  ///< of the scored samples, |error| <= 3 heading_std
+    long scored = 0;
+    VehicleLearningEstimate learnt;
+    bool applied = false;
+    double mag_used_fraction = 0.0;  ///< of the undisturbed magnetometer readings in the scored part
+};
+
+/// The drive (maghead-sim --car-iron, the default vehicle route of the seed), scored on its
+/// second half (drive and stops, undisturbed), against the vehicle's heading turned by the
+/// mounting's yaw unless the misalignment is applied.
+Result run(const Drive& d) {
+    sim::SimParams sim_params;
+    sim_params.scenario = sim::Scenario::vehicle;
+    sim_params.seed = d.seed;
+    sim_params.car_iron.enabled = true;
+    const double mount_yaw = degToRad(d.mount_yaw_deg);
+    sim_params.imu[0].R_bs = rotationAboutDown(mount_yaw) * sim_params.imu[0].R_bs;
+    sim::Simulator simulator(sim_params);
+    const auto field = simulator.earthField_nT();
+
+    EstimatorParams params;
+    params.reference.intensity = field.intensity / sim_params.mag_unit_nT;  // the WMM, in device units
+    params.reference.inclination = field.inclination_rad;
+    params.reference.declination = field.declination_rad;
+    params.vehicle_learning.enabled = d.learning;
+    params.vehicle_learning.apply_misalignment = d.apply_misalignment;
+    Estimator estimator(params);
+
+    sim::Frame frame;
+    REQUIRE(simulator.next(frame));
+    if (d.stage1 == Stage1::kBench) {  // the paper's stage 1 off the car: the sensor's own errors
+        Calibration bench;
+        bench.valid = true;
+        bench.hard_iron = frame.imu[0].hard_iron;
+        bench.hard_iron_std = Vec3::Constant(0.002);
+        bench.gyr_bias = frame.imu[0].gyro_bias;
+        bench.acc_bias = frame.imu[0].accel_bias;
+        bench.field_intensity = params.reference.intensity;
+        bench.field_inclination = params.reference.inclination;
+        estimator.setCalibration(bench);
+    }
+    const double duration = simulator.duration_s();
+    const double expected_offset = d.apply_misalignment ? 0.0 : mount_yaw;
+    Result r;
+    double sum_sq = 0.0;
+    long covered = 0, mag_readings = 0, mag_used = 0;
+    do {
+        ImuSample sample = frame.imu[0].sample;
+        // The device's GNSS velocity rides on the sample it came with, as from the Xbus stream.
+        sample.has_gnss_velocity = d.gnss && frame.gnss.valid;
+        sample.gnss_velocity_ne = frame.gnss.vel_ned_mps.head<2>();
+        const EstimatorOutput& out = estimator.update(sample);
+        const auto& phase = simulator.phases()[static_cast<std::size_t>(frame.truth.phase)];
+        const bool driving = phase.kind == sim::PhaseKind::drive || phase.kind == sim::PhaseKind::stop;
+        if (!driving || frame.truth.t_s < 0.5 * duration || frame.truth.disturbed || !out.valid) continue;
+        const double error =
+            std::abs(radToDeg(wrapRadPi(out.heading_true - frame.truth.heading_rad - expected_offset)));
+        sum_sq += error * error;
+        r.max_deg = std::max(r.max_deg, error);
+        covered += error <= 3.0 * radToDeg(out.heading_std);
+        ++r.scored;
+        if (sample.has_mag) {
+            ++mag_readings;
+            mag_used += out.mag_status == MagStatus::kUsed;
+        }
+    } while (simulator.next(frame));
+    r.rmse_deg = std::sqrt(sum_sq / static_cast<double>(std::max(1L, r.scored)));
+    r.within_3_sigma = static_cast<double>(covered) / static_cast<double>(std::max(1L, r.scored));
+    r.mag_used_fraction = static_cast<double>(mag_used) / static_cast<double>(std::max(1L, mag_readings));
+    r.learnt = estimator.output().learning;
+    r.applied = estimator.output().learning_applied;
+    return r;
+}
+
+std::string describe(const Result& r) {
+    return "RMSE " + std::to_string(r.rmse_deg) + " deg, max " + std::to_string(r.max_deg) + " deg, " +
+           std::to_string(100.0 * r.within_3_sigma) + " % within 3 sigma, mag used " +
+           std::to_string(100.0 * r.mag_used_fraction) + " %, " + std::to_string(r.learnt.course_updates) +
+           " course updates, predicted heading std " +
+           std::to_string(radToDeg(r.learnt.predicted_heading_std)) + " deg, misalignment " +
+           std::to_string(radToDeg(r.learnt.misalignment)) + " +- " +
+           std::to_string(radToDeg(r.learnt.misalignment_std)) + " deg, applied " +
+           (r.applied ? "yes" : "no");
+}
+
+}  // namespace
+
+TEST_CASE("learning with GNSS converges from a wrong start on car drives it was not tuned on",
+          "[vehicle_learning][sim]") {
+    double worst_without = 0.0;
+    for (const std::uint64_t seed : {31u, 32u, 33u}) {
+        Drive d;
+        d.seed = seed;
+        const Result learnt = run(d);
+        d.learning = false;
+        const Result without = run(d);
+        worst_without = std::max(worst_without, without.rmse_deg);
+        INFO("seed " << seed << ": learning: " << describe(learnt) << "; without: " << describe(without));
+        CHECK(learnt.applied);
+        CHECK(learnt.rmse_deg < 3.0);  // the goal for learning with GNSS alone
+        CHECK(learnt.mag_used_fraction > 0.9);
+        CHECK(learnt.within_3_sigma > 0.9);
+    }
+    // Without learning the car's iron keeps the magnetometer out, and a wrong start stays.
+    CHECK(worst_without > 3.0);
+}
+
+TEST_CASE("learning with GNSS converges without any stage-1 calibration", "[vehicle_learning][sim]") {
+    Drive d;
+    d.seed = 34;
+    d.stage1 = Stage1::kNone;
+    const Result r = run(d);
+    INFO(describe(r));
+    CHECK(r.applied);
+    CHECK(r.rmse_deg < 3.0);
+}
+
+TEST_CASE("the mounting's yaw misalignment is recovered from the GNSS course", "[vehicle_learning][sim]") {
+    for (const double yaw_deg : {4.0, -2.5}) {
+        Drive d;
+        d.seed = 32;
+        d.mount_yaw_deg = yaw_deg;
+        const Result r = run(d);
+        INFO("mount yaw " << yaw_deg << " deg: " << describe(r));
+        // The misalignment is the course minus the IMU's heading: minus the IMU's turn.
+        const double error_deg = radToDeg(r.learnt.misalignment) + yaw_deg;
+        CHECK(std::abs(error_deg) <= 3.0 * radToDeg(r.learnt.misalignment_std) + 0.1);
+        CHECK(radToDeg(r.learnt.misalignment_std) < 1.0);
+        CHECK(r.rmse_deg < 3.0);  // the IMU's heading, misalignment not applied
+        d.apply_misalignment = true;
+        const Result applied = run(d);
+        INFO("applied: " << describe(applied));
+        CHECK(applied.rmse_deg < 3.0);  // now against the vehicle's heading
+    }
+}
+
+TEST_CASE("without GNSS the learning claims no misalignment and no course and applies nothing",
+          "[vehicle_learning][sim]") {
+    Drive d;
+    d.seed = 33;
+    d.gnss = false;
+    const Result r = run(d);
+    INFO(describe(r));
+    const VehicleLearningParams defaults;
+    CHECK(r.learnt.running);
+    CHECK(r.learnt.course_updates == 0);
+    CHECK(r.learnt.misalignment == 0.0);
+    CHECK(r.learnt.misalignment_std == Approx(defaults.initial_misalignment_std).epsilon(1e-9));
+    // From a wrong start, the turns alone are not enough to trust.
+    CHECK_FALSE(r.applied);
+    CHECK(r.learnt.circle_updates > 0);  // it did learn from them
+}
