@@ -134,12 +134,22 @@ void Estimator::updateLearning(const ImuSample& raw) {
     const VehicleLearningEstimate& learnt = learning_.estimate();
     if (course &&
         learnt.misalignment_std <= params_.vehicle_learning.heading_observation_max_misalignment_std) {
-        // The vehicle's course is the IMU's heading plus the misalignment, as far as it is known.
+        // The vehicle's course is the IMU's heading plus the misalignment, as far as it is known;
+        // gated as the magnetometer is: a course that disagrees with a heading the filter is
+        // sure of says that the misalignment is wrong, not the heading.
         heading_.updateHeading(
             learning_.lastCourse() - reference.declination - learnt.misalignment,
-            learning_.lastCourseVariance() + learnt.misalignment_std * learnt.misalignment_std);
+            learning_.lastCourseVariance() + learnt.misalignment_std * learnt.misalignment_std,
+            params_.stage2.gate_nis_threshold);
     }
-    // The learnt correction is used once it predicts a better heading than the one in use.
+    // The learnt correction is used once it predicts a better heading than the one in use; when
+    // the learning starts again (a wrong estimate), the stored calibration is back meanwhile.
+    if (learning_applied_ && !learning_.converged()) {
+        calibration_.vehicle = stored_calibration_.vehicle;
+        applyVehicleCorrection(calibration_.vehicle);
+        heading_.setCalibration(calibration_);
+        learning_applied_ = false;
+    }
     const double in_use = vehicle_applied_ ? calibration_.vehicle.predicted_heading_std : 1e9;
     if (learning_.converged() && (learning_applied_ || learnt.predicted_heading_std < in_use)) {
         calibration_.vehicle = learning_.correction(mounting);

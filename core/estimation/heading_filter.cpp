@@ -240,12 +240,16 @@ void HeadingFilter::applyUpdate(const KalmanInnovation<kStates, M>& innovation) 
     state_.free_acc.correct(accLevelJacobian() * dphi.head<2>());
 }
 
-void HeadingFilter::updateHeading(double heading_magnetic, double variance) {
-    if (!state_.initialized) return;
+bool HeadingFilter::updateHeading(double heading_magnetic, double variance, double nis_threshold) {
+    if (!state_.initialized) return false;
     Eigen::Matrix<double, 1, 1> z, R;
     z(0) = wrapRadPi(heading_magnetic - headingMagnetic());
     R(0) = variance;
-    applyUpdate<1>(innovation<kStates, 1, 3>(state_.P, kPhi, headingJacobian(), R, z));
+    const KalmanInnovation<kStates, 1> in =
+        innovation<kStates, 1, 3>(state_.P, kPhi, headingJacobian(), R, z);
+    if (!in.ok || in.nis > nis_threshold) return false;
+    applyUpdate<1>(in);
+    return true;
 }
 
 Eigen::Matrix2d HeadingFilter::accLevelJacobian() const {

@@ -221,8 +221,9 @@ public:
     MagStatus update(const ImuSample& sample, bool at_rest);
 
     /// An outside observation of the heading (magnetic, rad) with its variance (rad^2): the GNSS
-    /// course on straight road (VehicleLearning). No gate: its source has its own.
-    void updateHeading(double heading_magnetic, double variance);
+    /// course on straight road (VehicleLearning). Not used (false) when its NIS exceeds
+    /// nis_threshold: the filter's heading and the observation disagree beyond both their stds.
+    bool updateHeading(double heading_magnetic, double variance, double nis_threshold);
 
     /// Starts from a known attitude (body to NED, magnetic north), e.g. stage 1's.
     void initialize(const Quat& q_nb, std::int64_t time_us);

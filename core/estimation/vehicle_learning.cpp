@@ -68,6 +68,9 @@ void VehicleLearning::start(const VehicleCorrection& prior, double field_intensi
     estimate_.course_updates = counts.course_updates;
     estimate_.circle_updates = counts.circle_updates;
     estimate_.disturbed_readings = counts.disturbed_readings;
+    estimate_.relearned = counts.relearned;
+    initial_P_ = P_;
+    disturbed_time_ = 0.0;
     estimate_.running = true;
     refreshEstimate();
 }
@@ -141,8 +144,16 @@ bool VehicleLearning::update(const ImuSample& sample, const Vec3& mag_b, bool ha
     if (usable && disturbed(m)) {
         undisturbed_time_ = 0.0;
         ++estimate_.disturbed_readings;
+        if (!at_rest) disturbed_time_ += dt;
+        if (disturbed_time_ >= params_.relearn_after_s) {
+            // Back to the prior's uncertainty: delta was learnt together with the wrong o and A.
+            P_ = initial_P_;
+            disturbed_time_ = 0.0;
+            ++estimate_.relearned;
+        }
     } else {
         undisturbed_time_ += dt;
+        if (usable) disturbed_time_ = 0.0;
     }
     usable = usable && undisturbed_time_ >= params_.holdoff_s;
     bool course_made = false;

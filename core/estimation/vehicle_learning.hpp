@@ -44,7 +44,10 @@ namespace maghead::estimation {
 /// taken for the car's iron: each magnetometer reading is first held against the field the
 /// estimate predicts, its level norm H and vertical Z, with the estimate's own uncertainty
 /// (a NIS test at disturbance_nis); a reading that fails keeps every observation out until the
-/// readings have passed for holdoff_s. Each update has its own NIS gate too.
+/// readings have passed for holdoff_s. Each update has its own NIS gate too. A field that fails
+/// the check for relearn_after_s of driving is not a disturbance but a wrong estimate (one learnt
+/// while a disturbance lasted, power lines along a straight road look like the car's iron): the
+/// offset, soft iron and misalignment get their initial uncertainty back and are learnt again.
 /// Process: o walks by offset_walk_rel F / sqrt(s) (the car's iron drifts, cargo moves).
 /// The prior is the in-vehicle calibration when there is one (its stds), else o = 0 with
 /// initial_offset_rel F, K = I with initial_soft_iron_std; delta = 0 with
@@ -87,8 +90,9 @@ struct VehicleLearningParams {
     /// independent noise they would pin the heading to it (a drive without any iron: 2.2 deg
     /// off while delta was -2.2 +- 3.1 deg). Default 0.0175 (1 deg)
     double heading_observation_max_misalignment_std = 0.0175;
-    double disturbance_nis = 9.0;  ///< the field check's NIS bound (3 sigma) on norm and vertical. Default 9
-    double holdoff_s = 3.0;        ///< s of readings that pass before observations resume. Default 3
+    double disturbance_nis = 9.0;   ///< the field check's NIS bound (3 sigma) on norm and vertical. Default 9
+    double holdoff_s = 3.0;         ///< s of readings that pass before observations resume. Default 3
+    double relearn_after_s = 30.0;  ///< s of driving with the check failing before relearning. Default 30
 };
 
 /// What the learning knows (fixed size; the daemon reports it).
@@ -105,6 +109,7 @@ struct VehicleLearningEstimate {
     std::int64_t course_updates = 0;     ///< straight-road course observations made
     std::int64_t circle_updates = 0;
     std::int64_t disturbed_readings = 0;  ///< readings the field check kept out
+    int relearned = 0;                    ///< times the field check started the learning again
     bool straight = false;                ///< on straight road at speed now
 };
 
@@ -171,7 +176,8 @@ private:
     bool from_calibration_ = false;  // the prior is an in-vehicle calibration
     double speed_ = 0.0, course_ = 0.0, fix_age_ = 1e9;
     double straight_time_ = 0.0, vertical_time_ = 0.0;
-    double yaw_rate_lp_ = 0.0, last_circle_heading_ = 0.0, undisturbed_time_ = 0.0;
+    double yaw_rate_lp_ = 0.0, last_circle_heading_ = 0.0, undisturbed_time_ = 0.0, disturbed_time_ = 0.0;
+    Covariance initial_P_ = Covariance::Zero();
     bool have_circle_heading_ = false;
     double last_course_ = 0.0, last_course_variance_ = 0.0;
 };
