@@ -148,6 +148,19 @@ vehicle_calibration:
   # max_offset_rel: 2.0        # offset above this fraction of the field: out of bounds
   # max_axis_ratio: 1.5        # an ellipse flatter than this: out of bounds
 
+vehicle_learning:
+  # Vehicle mode: the car's iron refined while driving, and with the device's GNSS velocity the
+  # course on straight road as a heading observation; the mounting's yaw misalignment (GNSS
+  # course minus the IMU's heading) is estimated and reported in status_t.
+  # enabled: true                      # learn while driving
+  # apply_misalignment: false          # turn the published heading by the misalignment (the vehicle's heading)
+  # min_speed_mps: 4.0                 # slower: the course is not used, m/s
+  # max_yaw_rate_deg_s: 1.7            # faster turning: not straight road, deg/s
+  # straight_s: 3.0                    # straight this long before the course is used, s
+  # gnss_velocity_std: 0.1             # the receiver's velocity noise per axis, m/s
+  # course_std_floor_deg: 1.0          # the course's std at least (lane changes, lever arm), deg
+  # initial_misalignment_std_deg: 10.0 # what is assumed of the mounting's yaw before learning, deg
+
 online_hard_iron:
   # The hard iron estimated while the sensor turns (a magnet fixed to the board, found without a
   # procedure); it replaces the stored calibration when it differs from it by more than apply_rel.

@@ -9,6 +9,7 @@
 #include <filesystem>
 
 #include "calibration_store.hpp"
+#include "common/angles.hpp"
 #include "device_link.hpp"
 #include "estimator_pipeline.hpp"
 #include "latency_stats.hpp"
@@ -393,6 +394,17 @@ void Daemon::estimatorThread() {
             counters_.gyro_only_since_us.store(heading_report.gyro_only_since_us, std::memory_order_relaxed);
             counters_.gyro_only_reason.store(heading_report.gyro_only_reason, std::memory_order_relaxed);
             counters_.gyro_only.store(heading_report.gyro_only, std::memory_order_relaxed);
+            const estimation::VehicleLearningEstimate& learnt = heading_report.learning;
+            counters_.learning.store(learnt.running, std::memory_order_relaxed);
+            counters_.learning_applied.store(heading_report.learning_applied, std::memory_order_relaxed);
+            counters_.learning_heading_std_deg.store(radToDeg(learnt.predicted_heading_std),
+                                                     std::memory_order_relaxed);
+            counters_.course_observations.store(learnt.course_updates, std::memory_order_relaxed);
+            counters_.misalignment_deg.store(radToDeg(learnt.misalignment), std::memory_order_relaxed);
+            counters_.misalignment_std_deg.store(radToDeg(learnt.misalignment_std),
+                                                 std::memory_order_relaxed);
+            counters_.misalignment_applied.store(heading_report.misalignment_applied,
+                                                 std::memory_order_relaxed);
         }
         if (step.heading && sample_index % config_.estimator.heading_decimation == 0) {
             toMessage(heading_report, heading_msg);
@@ -571,6 +583,13 @@ void Daemon::publishStatus() {
         else
             spdlog::info("magnetometer in use again");
     }
+    status.learning = counters_.learning.load();
+    status.learning_applied = counters_.learning_applied.load();
+    status.learning_heading_std_deg = counters_.learning_heading_std_deg.load();
+    status.course_observations = counters_.course_observations.load();
+    status.misalignment_deg = counters_.misalignment_deg.load();
+    status.misalignment_std_deg = counters_.misalignment_std_deg.load();
+    status.misalignment_applied = counters_.misalignment_applied.load();
     status.clock_offset_us = counters_.clock_offset_us.load();
     status.clock_drift_ppm = counters_.clock_drift_ppm.load();
     status.clock_residual_us = counters_.clock_residual_us.load();

@@ -269,6 +269,9 @@ EstimatorPipeline::Step EstimatorPipeline::process(const QueuedSample& sample, H
     heading.gyro_only = out.gyro_only;
     heading.gyro_only_since_us = out.gyro_only_since_us;
     heading.gyro_only_reason = out.gyro_only_reason;
+    heading.learning = out.learning;
+    heading.learning_applied = out.learning_applied;
+    heading.misalignment_applied = out.misalignment_applied;
     step.heading = true;
     return step;
 }

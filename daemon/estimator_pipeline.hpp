@@ -39,6 +39,9 @@ struct HeadingReport {
     bool gyro_only = false;  ///< estimation::EstimatorOutput::gyro_only, since and why
     std::int64_t gyro_only_since_us = 0;
     estimation::MagStatus gyro_only_reason = estimation::MagStatus::kNoSample;
+    estimation::VehicleLearningEstimate learning;  ///< estimation::EstimatorOutput::learning
+    bool learning_applied = false;
+    bool misalignment_applied = false;  ///< the heading is turned by learning.misalignment
 };
 
 enum class Procedure : std::uint8_t { kThreeAxis, kVehicle };

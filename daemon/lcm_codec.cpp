@@ -149,6 +149,9 @@ void toMessage(const QueuedSample& sample, std::uint64_t device_id, maghead::imu
     msg.latitude_deg = sample.latitude_deg;
     msg.longitude_deg = sample.longitude_deg;
     msg.time_gap_us = sample.imu.time_gap_us;
+    msg.has_gnss_velocity = sample.imu.has_gnss_velocity;
+    msg.gnss_velocity_ne[0] = sample.imu.gnss_velocity_ne.x();
+    msg.gnss_velocity_ne[1] = sample.imu.gnss_velocity_ne.y();
     msg.arrival_utime = sample.arrival_utime;
 }
 
@@ -177,6 +180,8 @@ QueuedSample fromMessage(const maghead::imu_sample_t& msg, long long arrival_ste
     sample.latitude_deg = msg.latitude_deg;
     sample.longitude_deg = msg.longitude_deg;
     sample.imu.time_gap_us = msg.time_gap_us;
+    sample.imu.has_gnss_velocity = msg.has_gnss_velocity;
+    sample.imu.gnss_velocity_ne = {msg.gnss_velocity_ne[0], msg.gnss_velocity_ne[1]};
     sample.arrival_utime = msg.arrival_utime;
     return sample;
 }
@@ -197,6 +202,10 @@ bool plausible(const maghead::imu_sample_t& msg) {
         for (const double x : msg.device_q)
             if (!std::isfinite(x) || std::abs(x) > 1.5) return false;
     if (msg.has_position && !(std::abs(msg.latitude_deg) <= 90.0 && std::abs(msg.longitude_deg) <= 180.0))
+        return false;
+    constexpr double kMaxSpeed = 500.0;  // m/s, beyond any ground vehicle
+    if (msg.has_gnss_velocity &&
+        !(std::abs(msg.gnss_velocity_ne[0]) <= kMaxSpeed && std::abs(msg.gnss_velocity_ne[1]) <= kMaxSpeed))
         return false;
     constexpr std::int64_t kMaxLost = 1'000'000'000;
     constexpr std::int64_t kMaxGapUs = 86'400'000'000;  // a day

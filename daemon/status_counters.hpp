@@ -35,6 +35,14 @@ struct StatusCounters {
     std::atomic<bool> gyro_only{false};
     std::atomic<std::int64_t> gyro_only_since_us{0};
     std::atomic<estimation::MagStatus> gyro_only_reason{estimation::MagStatus::kNoSample};
+    // Learning while driving on the last estimate (status_t.learning and what follows it).
+    std::atomic<bool> learning{false};
+    std::atomic<bool> learning_applied{false};
+    std::atomic<double> learning_heading_std_deg{0.0};
+    std::atomic<std::int64_t> course_observations{0};
+    std::atomic<double> misalignment_deg{0.0};
+    std::atomic<double> misalignment_std_deg{0.0};
+    std::atomic<bool> misalignment_applied{false};
     // The clock model, as the I/O thread left it after its newest sample.
     std::atomic<std::int64_t> clock_offset_us{0};
     std::atomic<double> clock_drift_ppm{0.0};

@@ -319,6 +319,23 @@ const std::vector<KeySpec>& schema() {
         realKey("vehicle_calibration.max_axis_ratio",
                 CONFIG_FIELD(estimation.vehicle_calibration.max_axis_ratio), 1.0, 10.0),
 
+        // Learning while driving (vehicle_learning.hpp).
+        boolKey("vehicle_learning.enabled", CONFIG_FIELD(estimation.vehicle_learning.enabled)),
+        boolKey("vehicle_learning.apply_misalignment",
+                CONFIG_FIELD(estimation.vehicle_learning.apply_misalignment)),
+        realKey("vehicle_learning.min_speed_mps", CONFIG_FIELD(estimation.vehicle_learning.min_speed_mps),
+                0.5, 100.0),
+        degreesKey("vehicle_learning.max_yaw_rate_deg_s",
+                   CONFIG_FIELD(estimation.vehicle_learning.max_yaw_rate), 0.01, 30.0),
+        realKey("vehicle_learning.straight_s", CONFIG_FIELD(estimation.vehicle_learning.straight_s), 0.0,
+                60.0),
+        realKey("vehicle_learning.gnss_velocity_std",
+                CONFIG_FIELD(estimation.vehicle_learning.gnss_velocity_std), 1e-3, 5.0),
+        degreesKey("vehicle_learning.course_std_floor_deg",
+                   CONFIG_FIELD(estimation.vehicle_learning.course_std_floor), 0.01, 30.0),
+        degreesKey("vehicle_learning.initial_misalignment_std_deg",
+                   CONFIG_FIELD(estimation.vehicle_learning.initial_misalignment_std), 0.1, 90.0),
+
         // The online hard-iron estimate (online_hard_iron.hpp) and when it replaces the calibration.
         enumKey("online_hard_iron.use", CONFIG_FIELD(estimation.online_hard_iron.use),
                 std::vector<std::pair<std::string, OnlineHardIronUse>>{

@@ -39,6 +39,8 @@ QueuedSample someSample() {
     sample.has_position = true;
     sample.latitude_deg = 45.75;
     sample.longitude_deg = 126.63;
+    sample.imu.has_gnss_velocity = true;
+    sample.imu.gnss_velocity_ne = {12.5, -3.25};
     return sample;
 }
 
@@ -69,6 +71,8 @@ TEST_CASE("an IMU sample goes to imu_sample_t and back unchanged", "[daemon][cod
     CHECK(got.has_position);
     CHECK(got.latitude_deg == sent.latitude_deg);
     CHECK(got.longitude_deg == sent.longitude_deg);
+    CHECK(got.imu.has_gnss_velocity);
+    CHECK(got.imu.gnss_velocity_ne == sent.imu.gnss_velocity_ne);
 }
 
 TEST_CASE("an imu_sample_t with values no IMU gives is not plausible", "[daemon][codec]") {
@@ -88,6 +92,8 @@ TEST_CASE("an imu_sample_t with values no IMU gives is not plausible", "[daemon]
     CHECK(broken([](auto& m) { m.lost_samples = -1; }));
     CHECK(broken([](auto& m) { m.time_gap_us = -5; }));
     CHECK(broken([](auto& m) { m.device_time_us = -1; }));
+    CHECK(broken([](auto& m) { m.gnss_velocity_ne[1] = std::numeric_limits<double>::quiet_NaN(); }));
+    CHECK(broken([](auto& m) { m.gnss_velocity_ne[0] = 1e4; }));
     // Values a field does not carry are not looked at.
     maghead::imu_sample_t without_mag = good;
     without_mag.has_mag = false;

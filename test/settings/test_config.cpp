@@ -171,7 +171,8 @@ TEST_CASE("the shipped configuration documents every key", "[config]") {
     }
 }
 
-TEST_CASE("the vehicle calibration's and the gyro-only keys reach the estimator and are checked", "[config]") {
+TEST_CASE("the vehicle calibration's and the gyro-only keys reach the estimator and are checked",
+          "[config]") {
     const auto result = parseConfig(
         "heading:\n  gyro_only_after_s: 5\n"
         "vehicle_calibration:\n  samples_per_sector: 120\n  max_tilt_deg: 8\n  max_axis_ratio: 1.3\n",
@@ -188,4 +189,27 @@ TEST_CASE("the vehicle calibration's and the gyro-only keys reach the estimator 
           "test.yaml:2: vehicle_calibration.max_tilt_deg: must be between 1 and 45, got 60");
     CHECK(firstProblem("vehicle_calibration:\n  samples_per_sector: 2\n") ==
           "test.yaml:2: vehicle_calibration.samples_per_sector: must be between 8 and 500, got 2");
+}
+
+TEST_CASE("the learning-while-driving keys reach the estimator and are checked", "[config]") {
+    const auto result = parseConfig(
+        "vehicle_learning:\n  enabled: false\n  apply_misalignment: true\n  min_speed_mps: 6\n"
+        "  max_yaw_rate_deg_s: 2\n  initial_misalignment_std_deg: 5\n",
+        "car.yaml");
+    for (const auto& problem : result.problems) UNSCOPED_INFO(problem.toString());
+    REQUIRE(result.ok());
+    const maghead::estimation::VehicleLearningParams& learning = result.config.estimation.vehicle_learning;
+    CHECK_FALSE(learning.enabled);
+    CHECK(learning.apply_misalignment);
+    CHECK(learning.min_speed_mps == 6.0);
+    CHECK(learning.max_yaw_rate == Approx(2.0 * M_PI / 180.0));
+    CHECK(learning.initial_misalignment_std == Approx(5.0 * M_PI / 180.0));
+    CHECK(learning.straight_s == maghead::estimation::VehicleLearningParams{}.straight_s);
+    const maghead::estimation::VehicleLearningParams defaults;
+    CHECK(defaults.enabled);  // on by default
+    CHECK_FALSE(defaults.apply_misalignment);
+    CHECK(firstProblem("vehicle_learning:\n  apply_misalignment: sometimes\n")
+              .find("test.yaml:2: vehicle_learning.apply_misalignment: ") == 0);
+    CHECK(firstProblem("vehicle_learning:\n  min_speed_mps: 0\n") ==
+          "test.yaml:2: vehicle_learning.min_speed_mps: must be between 0.5 and 100, got 0");
 }

@@ -282,6 +282,12 @@ private:
                     std::string(magStatusWords(s.gyro_only_reason)).c_str());
             else
                 std::printf("  magnetometer       in use\n");
+            if (s.learning)
+                std::printf("  learning           car's iron %s (predicts %.1f deg), %" PRId64
+                            " course observations, misalignment %.2f +- %.2f deg (%s)\n",
+                            s.learning_applied ? "in use" : "not yet in use", s.learning_heading_std_deg,
+                            s.course_observations, s.misalignment_deg, s.misalignment_std_deg,
+                            s.misalignment_applied ? "applied to the heading" : "not applied");
         }
         if (malformed_ > 0) std::printf("  malformed          %" PRId64 " messages (dropped)\n", malformed_);
     }
@@ -335,6 +341,13 @@ private:
                 s.gyro_only ? jsonNumber(static_cast<double>(s.gyro_only_since_us) * 1e-6) : "null");
             add("gyro_only_reason",
                 s.gyro_only ? jsonString(std::string(magStatusWords(s.gyro_only_reason))) : "null");
+            add("learning", s.learning ? "true" : "false");
+            add("learning_applied", s.learning_applied ? "true" : "false");
+            add("learning_heading_std_deg", s.learning ? jsonNumber(s.learning_heading_std_deg) : "null");
+            add("course_observations", count(s.course_observations));
+            add("misalignment_deg", s.learning ? jsonNumber(s.misalignment_deg) : "null");
+            add("misalignment_std_deg", s.learning ? jsonNumber(s.misalignment_std_deg) : "null");
+            add("misalignment_applied", s.misalignment_applied ? "true" : "false");
             add("latency_p50_us", jsonNumber(s.latency_p50_us));
             add("latency_p99_us", jsonNumber(s.latency_p99_us));
             add("latency_max_us", jsonNumber(s.latency_max_us));

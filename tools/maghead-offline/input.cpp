@@ -24,7 +24,15 @@ InputRecording readCsv(const std::string& path) {
     static constexpr const char* kNeeded[] = {"t_s",   "gyr_x", "gyr_y", "gyr_z", "acc_x",
                                               "acc_y", "acc_z", "mag_x", "mag_y", "mag_z"};
     std::size_t column[10] = {};
+    // Optional: the GNSS velocity (m/s, north and east of true north; nan between fixes).
+    std::optional<std::size_t> vel_n_column, vel_e_column;
     const auto header = [&](const tools::CsvFields& fields) -> std::string {
+        vel_n_column = tools::columnIndex(fields, "vel_n");
+        vel_e_column = tools::columnIndex(fields, "vel_e");
+        if (vel_n_column.has_value() != vel_e_column.has_value())
+            return std::string("the header has ") +
+                   (vel_n_column ? "vel_n without vel_e" : "vel_e without vel_n") +
+                   " (the GNSS velocity needs both)";
         std::string missing;
         for (int k = 0; k < 10; ++k) {
             const std::optional<std::size_t> index = tools::columnIndex(fields, kNeeded[k]);
@@ -57,6 +65,21 @@ InputRecording readCsv(const std::string& path) {
         s.has_gyr = s.gyr.allFinite();
         s.has_acc = s.acc.allFinite();
         s.has_mag = s.mag.allFinite();
+        if (vel_n_column) {
+            double velocity[2];
+            const std::size_t columns[2] = {*vel_n_column, *vel_e_column};
+            for (int k = 0; k < 2; ++k) {
+                const std::string_view field = fields[columns[k]];
+                const std::optional<double> value =
+                    field.empty() ? std::numeric_limits<double>::quiet_NaN() : tools::parseNumberOrNan(field);
+                if (!value)
+                    return std::string(k == 0 ? "vel_n" : "vel_e") + " is not a number ('" +
+                           std::string(field) + "')";
+                velocity[k] = *value;
+            }
+            s.gnss_velocity_ne = {velocity[0], velocity[1]};
+            s.has_gnss_velocity = s.gnss_velocity_ne.allFinite();
+        }
         rec.samples.push_back(s);
         rec.t_s.push_back(v[0]);
         return {};

@@ -20,7 +20,8 @@ struct InputRecording {
 
 /// The CSV interchange format: a header line naming the columns (any order, extra columns
 /// ignored), lines starting with '#' are comments. Needs t_s, gyr_x..z, acc_x..z, mag_x..z;
-/// "nan" marks a missing reading. Throws UsageError with the line number on bad input.
+/// "nan" marks a missing reading. Optional: vel_n, vel_e, the GNSS velocity (m/s, north and east
+/// of true north, "nan" between fixes). Throws UsageError with the line number on bad input.
 InputRecording readCsv(const std::string& path);
 
 /// An Xbus byte stream (as captured from the serial port): every MTData2 message carrying

@@ -337,6 +337,20 @@ int main(int argc, char** argv) {
         if (!out) throw UsageError("error writing " + opt.out);
 
         std::cerr << "maghead-offline: " << rec.description << "; " << ns << " ns/sample\n";
+        if (const estimation::VehicleLearningEstimate& learnt = estimator.output().learning; learnt.running) {
+            std::fprintf(
+                stderr,
+                "vehicle learning: %lld course observations, %lld circle; offset (body) [%.4f %.4f %.4f] "
+                "std [%.4f %.4f %.4f]; soft iron [%.4f %.4f %.4f]; predicted heading std %.2f deg; "
+                "%s; misalignment %.2f deg std %.2f deg (%s)\n",
+                static_cast<long long>(learnt.course_updates), static_cast<long long>(learnt.circle_updates),
+                learnt.offset_b.x(), learnt.offset_b.y(), learnt.offset_b.z(), learnt.offset_std_b.x(),
+                learnt.offset_std_b.y(), learnt.offset_std_b.z(), learnt.soft_iron.x(), learnt.soft_iron.y(),
+                learnt.soft_iron.z(), radToDeg(learnt.predicted_heading_std),
+                estimator.output().learning_applied ? "applied" : "not applied",
+                radToDeg(learnt.misalignment), radToDeg(learnt.misalignment_std),
+                estimator.output().misalignment_applied ? "applied to the heading" : "not applied");
+        }
         if (opt.calibrate) {
             const estimation::CalibrationProgress& progress = estimator.output().calibration;
             const auto c = estimator.calibrationResult();

@@ -19,7 +19,9 @@
 #include <thread>
 #include <vector>
 
+#include "common/angles.hpp"
 #include "common/revision.hpp"
+#include "common/rotation.hpp"
 #include "sim/csv.hpp"
 #include "sim/device.hpp"
 #include "sim/simulator.hpp"
@@ -65,6 +67,9 @@ Scenario:
   --car-iron            the car's own iron, fixed in the vehicle and present only in it: a
                         hard iron of 0.05 to 0.2 of the field, a soft iron up to 10 % off
                         identity, and a field that follows the drive current (from the seed)
+  --mount-yaw DEG       the IMU turned by DEG about the vehicle's vertical (clockwise seen from
+                        above) from the configured mounting: its heading is the vehicle's + DEG,
+                        the misalignment (GNSS course minus the IMU's heading) -DEG
   --disturbance F       peak power-line disturbance as a fraction of the field (default 0.25)
   --hard-iron X,Y,Z     first IMU's hard iron in nT, sensor frame
   --hard-iron2 X,Y,Z    second IMU's hard iron in nT
@@ -191,7 +196,10 @@ Options parse(int argc, char** argv) {
             o.sim.vehicle.withHarshDriving();
         else if (arg == "--car-iron")
             o.sim.car_iron.enabled = true;
-        else if (arg == "--disturbance")
+        else if (arg == "--mount-yaw") {
+            const double yaw = maghead::degToRad(number());
+            for (auto& imu : o.sim.imu) imu.R_bs = maghead::rotationAboutDown(yaw) * imu.R_bs;
+        } else if (arg == "--disturbance")
             o.sim.vehicle.disturbance_strength = number();
         else if (arg == "--hard-iron")
             hard_iron[0] = parseVector(arg, value());
