@@ -182,8 +182,15 @@ TEST_CASE("the interchange CSV reads as the BROAD recordings do", "[sim][csv]") 
         for (std::string cell; std::getline(r, cell, ',');) v.push_back(std::strtod(cell.c_str(), nullptr));
     }
     REQUIRE(v.size() == 17);
-    CHECK(std::isnan(v[15]));  // no GNSS velocity when parked
-    CHECK(std::isnan(v[16]));
+    // The GNSS velocity where a fix came (parked: about zero), nan between fixes.
+    REQUIRE(frame.gnss.valid);
+    CHECK(v[15] == Approx(frame.gnss.vel_ned_mps.x()).margin(1e-4));
+    CHECK(v[16] == Approx(frame.gnss.vel_ned_mps.y()).margin(1e-4));
+    REQUIRE(sim.next(frame));
+    REQUIRE_FALSE(frame.gnss.valid);
+    const std::size_t between =
+        formatInterchangeCsvRow(frame, 0, params.mag_unit_nT, sim.earthField_nT().declination_rad, buffer);
+    CHECK(std::string(buffer, between).ends_with(",nan,nan"));
     // The mag in uT, rotated by ref_q into ENU against magnetic north: (0, H, -Z) with no hard iron.
     const Eigen::Quaterniond q_ref(v[10], v[11], v[12], v[13]);
     const Eigen::Vector3d mag_enu = q_ref * Eigen::Vector3d(v[7], v[8], v[9]);
