@@ -19,9 +19,12 @@ constexpr std::size_t kMaxMessageSize = 1 << 24;
 constexpr std::array kCommandLayout{8 + 8 + 1, kString, 32};  // utime, device_id, command | argument | mac
 // utime, device_id | product_code | firmware | device | link_state, sample_rate_hz, 10 counters,
 // 3 latencies, calibrated, calibration_heading_std_deg, gyro_only, its since and reason,
+// learning, learning_applied, learning_heading_std_deg, course_observations, misalignment_deg,
+// misalignment_std_deg, misalignment_applied,
 // clock_offset_us, clock_drift_ppm, clock_residual_us, host_minus_gnss_utc_us
-constexpr std::array kStatusLayout{8 + 8, kString, kString, kString,
-                                   1 + 8 + 10 * 8 + 3 * 8 + 1 + 8 + 1 + 8 + 1 + 8 + 3 * 8};
+constexpr std::array kStatusLayout{
+    8 + 8, kString, kString, kString,
+    1 + 8 + 10 * 8 + 3 * 8 + 1 + 8 + 1 + 8 + 1 + 1 + 1 + 8 + 8 + 8 + 8 + 1 + 8 + 3 * 8};
 // utime, arrival_steady_us, sequence, link_opens, phase | device | length, data
 constexpr std::array kRawLayout{8 + 8 + 8 + 4 + 1, kString, kBytes};
 // utime, device_id, state, axis_up, 5 x double[3], 3 norms, poses done and required, hold elapsed
