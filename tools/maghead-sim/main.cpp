@@ -20,7 +20,9 @@
 #include <vector>
 
 #include "command_line.hpp"
+#include "common/angles.hpp"
 #include "common/revision.hpp"
+#include "common/rotation.hpp"
 #include "sim/csv.hpp"
 #include "sim/device.hpp"
 #include "sim/simulator.hpp"
@@ -66,6 +68,9 @@ Scenario:
   --car-iron            the car's own iron, fixed in the vehicle and present only in it: a
                         hard iron of 0.05 to 0.2 of the field, a soft iron up to 10 % off
                         identity, and a field that follows the drive current (from the seed)
+  --mount-yaw DEG       the IMU turned by DEG about the vehicle's vertical (clockwise seen from
+                        above) from the configured mounting: its heading is the vehicle's + DEG,
+                        the misalignment (GNSS course minus the IMU's heading) -DEG
   --disturbance F       peak power-line disturbance as a fraction of the field (default 0.25)
   --hard-iron X,Y,Z     first IMU's hard iron in nT, sensor frame
   --hard-iron2 X,Y,Z    second IMU's hard iron in nT
@@ -118,7 +123,7 @@ Options parse(int argc, char** argv) {
     bool ideal = false, tremor = false, harsh = false, version = false, help = false;
     std::string scenario;
     std::optional<std::string> hard_iron[2];
-    std::optional<double> hold_s, orientation_error_deg;
+    std::optional<double> hold_s, orientation_error_deg, mount_yaw_deg;
     long seed = static_cast<long>(o.sim.seed), rate_hz = o.sim.rate_hz, mag_rate_hz = o.sim.mag_rate_hz;
     long random_poses = o.sim.calibration.random_pose_count;
     auto& misbehaviour = o.device.misbehaviour;
@@ -144,6 +149,7 @@ Options parse(int argc, char** argv) {
     command_line.flag("--slopes", &o.sim.vehicle.slopes);
     command_line.flag("--harsh", &harsh);
     command_line.flag("--car-iron", &o.sim.car_iron.enabled);
+    command_line.number("--mount-yaw", &mount_yaw_deg, -180.0, 180.0);
     command_line.number("--disturbance", &o.sim.vehicle.disturbance_strength, 0.0, 10.0);
     command_line.text("--hard-iron", &hard_iron[0]);
     command_line.text("--hard-iron2", &hard_iron[1]);
@@ -188,6 +194,9 @@ Options parse(int argc, char** argv) {
     if (hold_s) o.sim.calibration.hold_s = o.sim.parked.hold_s = *hold_s;
     if (tremor) o.sim.calibration.withTremor();
     if (harsh) o.sim.vehicle.withHarshDriving();
+    if (mount_yaw_deg)
+        for (auto& imu : o.sim.imu)
+            imu.R_bs = maghead::rotationAboutDown(maghead::degToRad(*mount_yaw_deg)) * imu.R_bs;
     if (ideal) o.sim.imu[0] = o.sim.imu[1] = ImuErrorParams::ideal();
     if (o.sim.calibration.follow) {
         if (o.sim.scenario != Scenario::calibration) die("--follow needs --scenario calibration");
