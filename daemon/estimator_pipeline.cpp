@@ -95,7 +95,7 @@ void EstimatorPipeline::startVehicleCalibration() {
         params_.reference.intensity > 0.0 ? params_.reference.intensity : sensor.field_intensity;
     reference.inclination = std::isfinite(params_.reference.inclination) ? params_.reference.inclination
                                                                          : sensor.field_inclination;
-    vehicle_calibration_.start(sensor, params_.stage2.mounting, reference);
+    vehicle_calibration_.start(sensor, params_.heading.mounting, reference);
     last_reported_sectors_ = -1;
     last_report_us_ = 0;
 }

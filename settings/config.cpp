@@ -173,7 +173,7 @@ KeySpec rotationKey(std::string path) {
                     (rotation * rotation.transpose() - Eigen::Matrix3d::Identity()).norm();
                 if (orthogonality_error > 1e-6 || rotation.determinant() < 0.0)
                     return "must be a rotation (orthonormal, determinant +1)";
-                config.estimation.stage2.mounting = rotation;
+                config.estimation.heading.mounting = rotation;
                 return {};
             }};
 }
@@ -224,7 +224,7 @@ const std::vector<KeySpec>& schema() {
 
         realKey("geomagnetic.learn_rest_s", CONFIG_FIELD(estimation.reference.learn_rest_s), 0.05, 60.0),
 
-        enumKey("estimator.mode", CONFIG_FIELD(estimation.stage2.mode),
+        enumKey("estimator.mode", CONFIG_FIELD(estimation.heading.mode),
                 std::vector<std::pair<std::string, MotionMode>>{{"vehicle", MotionMode::kVehicle},
                                                                 {"free", MotionMode::kFree}}),
         intKey("estimator.heading_decimation", CONFIG_FIELD(estimator.heading_decimation), 1, 1000),
@@ -267,34 +267,36 @@ const std::vector<KeySpec>& schema() {
         realKey("calibration.mag_noise_rel", CONFIG_FIELD(estimation.stage1.mag_noise_rel), 1e-5, 1.0),
 
         // The heading filter, stage 2 (heading_filter.hpp).
-        realKey("heading.gyr_noise_density", CONFIG_FIELD(estimation.stage2.gyr_noise_density), 1e-6, 0.1),
-        realKey("heading.gyr_bias_walk", CONFIG_FIELD(estimation.stage2.gyr_bias_walk), 0.0, 0.01),
-        realKey("heading.gyr_rest_std", CONFIG_FIELD(estimation.stage2.gyr_rest_std), 1e-5, 1.0),
-        realKey("heading.acc_rest_std", CONFIG_FIELD(estimation.stage2.acc_rest_std), 1e-3, 10.0),
-        realKey("heading.mag_noise_rel", CONFIG_FIELD(estimation.stage2.mag_noise_rel), 1e-4, 1.0),
-        degreesKey("heading.level_std_deg", CONFIG_FIELD(estimation.stage2.level_std), 0.01, 90.0),
-        realKey("heading.level_interval_s", CONFIG_FIELD(estimation.stage2.level_interval_s), 0.0, 600.0),
-        realKey("heading.free_acc_std", CONFIG_FIELD(estimation.stage2.free_acc_std), 1e-3, 10.0),
-        realKey("heading.free_acc_correlation_s", CONFIG_FIELD(estimation.stage2.free_acc_correlation_s),
+        realKey("heading.gyr_noise_density", CONFIG_FIELD(estimation.heading.gyr_noise_density), 1e-6, 0.1),
+        realKey("heading.gyr_bias_walk", CONFIG_FIELD(estimation.heading.gyr_bias_walk), 0.0, 0.01),
+        realKey("heading.gyr_rest_std", CONFIG_FIELD(estimation.heading.gyr_rest_std), 1e-5, 1.0),
+        realKey("heading.acc_rest_std", CONFIG_FIELD(estimation.heading.acc_rest_std), 1e-3, 10.0),
+        realKey("heading.mag_noise_rel", CONFIG_FIELD(estimation.heading.mag_noise_rel), 1e-4, 1.0),
+        degreesKey("heading.level_std_deg", CONFIG_FIELD(estimation.heading.level_std), 0.01, 90.0),
+        realKey("heading.level_interval_s", CONFIG_FIELD(estimation.heading.level_interval_s), 0.0, 600.0),
+        realKey("heading.free_acc_std", CONFIG_FIELD(estimation.heading.free_acc_std), 1e-3, 10.0),
+        realKey("heading.free_acc_correlation_s", CONFIG_FIELD(estimation.heading.free_acc_correlation_s),
                 1e-4, 10.0),
-        realKey("heading.free_acc_norm_tolerance", CONFIG_FIELD(estimation.stage2.free_acc_norm_tolerance),
+        realKey("heading.free_acc_norm_tolerance", CONFIG_FIELD(estimation.heading.free_acc_norm_tolerance),
                 0.0, 20.0),
-        realKey("heading.free_max_rate", CONFIG_FIELD(estimation.stage2.free_max_rate), 0.0, 50.0),
-        realKey("heading.free_acc_interval_s", CONFIG_FIELD(estimation.stage2.free_acc_interval_s), 0.0, 5.0),
-        realKey("heading.free_velocity_std", CONFIG_FIELD(estimation.stage2.free_velocity_std), 0.0, 100.0),
-        realKey("heading.mag_tilt_noise_rel", CONFIG_FIELD(estimation.stage2.mag_tilt_noise_rel), 1e-4, 10.0),
-        realKey("heading.mag_interval_s", CONFIG_FIELD(estimation.stage2.mag_interval_s), 0.0, 1.0),
-        boolKey("heading.gate_norm", CONFIG_FIELD(estimation.stage2.gate_norm)),
-        realKey("heading.gate_norm_rel", CONFIG_FIELD(estimation.stage2.gate_norm_rel), 1e-3, 1.0),
-        boolKey("heading.gate_dip", CONFIG_FIELD(estimation.stage2.gate_dip)),
-        degreesKey("heading.gate_dip_deg", CONFIG_FIELD(estimation.stage2.gate_dip_rad), 0.1, 90.0),
-        boolKey("heading.gate_nis", CONFIG_FIELD(estimation.stage2.gate_nis)),
-        realKey("heading.gate_nis_threshold", CONFIG_FIELD(estimation.stage2.gate_nis_threshold), 1.0,
+        realKey("heading.free_max_rate", CONFIG_FIELD(estimation.heading.free_max_rate), 0.0, 50.0),
+        realKey("heading.free_acc_interval_s", CONFIG_FIELD(estimation.heading.free_acc_interval_s), 0.0,
+                5.0),
+        realKey("heading.free_velocity_std", CONFIG_FIELD(estimation.heading.free_velocity_std), 0.0, 100.0),
+        realKey("heading.mag_tilt_noise_rel", CONFIG_FIELD(estimation.heading.mag_tilt_noise_rel), 1e-4,
+                10.0),
+        realKey("heading.mag_interval_s", CONFIG_FIELD(estimation.heading.mag_interval_s), 0.0, 1.0),
+        boolKey("heading.gate_norm", CONFIG_FIELD(estimation.heading.gate_norm)),
+        realKey("heading.gate_norm_rel", CONFIG_FIELD(estimation.heading.gate_norm_rel), 1e-3, 1.0),
+        boolKey("heading.gate_dip", CONFIG_FIELD(estimation.heading.gate_dip)),
+        degreesKey("heading.gate_dip_deg", CONFIG_FIELD(estimation.heading.gate_dip_rad), 0.1, 90.0),
+        boolKey("heading.gate_nis", CONFIG_FIELD(estimation.heading.gate_nis)),
+        realKey("heading.gate_nis_threshold", CONFIG_FIELD(estimation.heading.gate_nis_threshold), 1.0,
                 1000.0),
-        realKey("heading.nis_lockout_s", CONFIG_FIELD(estimation.stage2.nis_lockout_s), 0.0, 600.0),
-        realKey("heading.mag_holdoff_s", CONFIG_FIELD(estimation.stage2.mag_holdoff_s), 0.0, 60.0),
+        realKey("heading.nis_lockout_s", CONFIG_FIELD(estimation.heading.nis_lockout_s), 0.0, 600.0),
+        realKey("heading.mag_holdoff_s", CONFIG_FIELD(estimation.heading.mag_holdoff_s), 0.0, 60.0),
         realKey("heading.mag_disturbance_inflation",
-                CONFIG_FIELD(estimation.stage2.mag_disturbance_inflation), 0.0, 1000.0),
+                CONFIG_FIELD(estimation.heading.mag_disturbance_inflation), 0.0, 1000.0),
 
         realKey("heading.gyro_only_after_s", CONFIG_FIELD(estimation.mag_health.gyro_only_after_s), 0.1,
                 600.0),
@@ -464,7 +466,7 @@ ConfigResult parseConfig(const std::string& yaml_text, const std::string& name) 
     }
     // One gravity for the detector and both filters.
     result.config.estimation.stage1.gravity = result.config.estimation.detector.gravity;
-    result.config.estimation.stage2.gravity = result.config.estimation.detector.gravity;
+    result.config.estimation.heading.gravity = result.config.estimation.detector.gravity;
     if (result.problems.empty()) crossCheck(result.config, name, result.problems);
     return result;
 }

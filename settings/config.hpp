@@ -111,9 +111,11 @@ struct Config {
     DeviceConfig device;
     GeomagneticConfig geomagnetic;
     EstimatorConfig estimator;
-    /// The estimation chain's parameters (core/estimation): mounting (stage2.mounting), mode,
-    /// detector, calibration procedure and stage 1, heading filter, online hard iron. The
-    /// reference field is filled from `geomagnetic` when the estimator starts.
+    /// The estimation chain's parameters (core/estimation). The sections detector, heading,
+    /// vehicle_calibration, vehicle_learning and online_hard_iron fill the members of their names;
+    /// calibration.* also fills procedure and stage1, estimator.mode and mounting.* fill heading,
+    /// geomagnetic.learn_rest_s reference, heading.gyro_only_after_s mag_health. The reference
+    /// field is filled from `geomagnetic` when the estimator starts.
     estimation::EstimatorParams estimation;
     CalibrationConfig calibration;
     LcmConfig lcm;

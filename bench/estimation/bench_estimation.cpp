@@ -108,7 +108,7 @@ int main() {
     {
         // maghead-offline --mode free's path: detector, online hard iron, stage 2, the output.
         EstimatorParams p;
-        p.stage2.mode = MotionMode::kFree;
+        p.heading.mode = MotionMode::kFree;
         p.reference.declination = simulator.earthField_nT().declination_rad;
         Estimator estimator(p);
         measure("whole chain, free mode (detector+online HI+stage2)", n,
@@ -129,7 +129,7 @@ int main() {
         sensor.hard_iron = car.imu[0].hard_iron_nT / car.mag_unit_nT;
         sensor.field_intensity = car_sim.earthFieldNed().norm();
         sensor.field_inclination = car_sim.earthField_nT().inclination_rad;
-        const Mat3 mounting = EstimatorParams{}.stage2.mounting;
+        const Mat3 mounting = EstimatorParams{}.heading.mounting;
         const VehicleReference reference{sensor.field_intensity, sensor.field_inclination};
         std::size_t needed = 0;  // the samples until done, from a first run
         {

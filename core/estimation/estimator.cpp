@@ -24,7 +24,7 @@ Estimator::Estimator(const EstimatorParams& params)
     : params_(params),
       detector_(params.detector),
       procedure_(params.procedure, params.stage1),
-      heading_(params.stage2),
+      heading_(params.heading),
       learning_(params.vehicle_learning),
       online_hard_iron_(params.online_hard_iron.filter) {
     calibration_progress_ = procedure_.progress();
@@ -36,7 +36,7 @@ bool Estimator::onlineHardIronEnabled() const {
         case OnlineHardIronUse::kOff:
             return false;
         case OnlineHardIronUse::kFreeModeOnly:
-            return params_.stage2.mode == MotionMode::kFree;
+            return params_.heading.mode == MotionMode::kFree;
         case OnlineHardIronUse::kAlways:
             return true;
     }
@@ -114,7 +114,7 @@ void Estimator::setCalibration(const Calibration& calibration) {
 }
 
 void Estimator::applyVehicleCorrection(const VehicleCorrection& vehicle) {
-    vehicle_applied_ = vehicle.valid && vehicle.madeWith(params_.stage2.mounting);
+    vehicle_applied_ = vehicle.valid && vehicle.madeWith(params_.heading.mounting);
     vehicle_soft_iron_s_ = vehicle_applied_ ? vehicle.softIronSensor() : Mat3::Identity();
     vehicle_offset_s_ = vehicle_applied_ ? vehicle.offsetSensor() : Vec3::Zero();
 }
@@ -129,7 +129,7 @@ void Estimator::updateLearning(const ImuSample& raw) {
             params_.reference.intensity > 0.0 && std::isfinite(params_.reference.inclination);
         learning_.start(prior, reference.intensity, reference.inclination, vertical_known);
     }
-    const Mat3& mounting = params_.stage2.mounting;
+    const Mat3& mounting = params_.heading.mounting;
     const Mat3 c_nb = heading_.attitude().toRotationMatrix();
     const Mat3 c_level = rotationAboutDown(-headingOf(c_nb)) * c_nb;
     const Vec3 mag_b = mounting * (raw.mag - calibration_.hard_iron);
@@ -147,7 +147,7 @@ void Estimator::updateLearning(const ImuSample& raw) {
         heading_.updateHeading(
             learning_.lastCourse() - reference.declination - learnt.misalignment,
             learning_.lastCourseVariance() + learnt.misalignment_std * learnt.misalignment_std,
-            params_.stage2.gate_nis_threshold);
+            params_.heading.gate_nis_threshold);
     }
     // The learnt correction is used once it predicts a better heading than the one in use; when
     // the learning starts again (a wrong estimate), the stored calibration is back meanwhile.
@@ -247,7 +247,7 @@ void Estimator::startHeading(const HeadingReference& reference, const ImuSample&
     last_mag_rejection_ = MagStatus::kNoSample;
     mean_dip_mismatch_ = 0.0;
     if (q_ns_magnetic != nullptr) {
-        const Quat q_bs(params_.stage2.mounting);
+        const Quat q_bs(params_.heading.mounting);
         heading_.initialize((*q_ns_magnetic * q_bs.conjugate()).normalized(), sample.device_time_us);
     }
     enterPhase(EstimatorPhase::kHeading);
@@ -313,7 +313,7 @@ EstimatorOutput Estimator::computeOutput(const ImuSample& sample) {
     if (phase_ == EstimatorPhase::kCalibrating && procedure_.filter().initialized()) {
         gyr_bias = procedure_.filter().gyrBias();
     } else if (phase_ == EstimatorPhase::kHeading) {
-        gyr_bias += params_.stage2.mounting.transpose() * heading_.residualGyrBias();
+        gyr_bias += params_.heading.mounting.transpose() * heading_.residualGyrBias();
     }
     const bool heading_bias_known = phase_ == EstimatorPhase::kHeading && heading_.initialized() &&
                                     heading_.state().P.block<3, 3>(3, 3).diagonal().maxCoeff() < 1e-6;
@@ -352,7 +352,7 @@ EstimatorOutput Estimator::computeOutput(const ImuSample& sample) {
         } else {
             const HardIronFilter& f = procedure_.filter();
             if (f.initialized()) {
-                const Quat q_bs(params_.stage2.mounting);
+                const Quat q_bs(params_.heading.mounting);
                 const Quat q_ns = f.attitudeMagnetic();
                 const Quat q_nb = (q_ns * q_bs.conjugate()).normalized();
                 const Quat rot(rotationAboutDown(params_.reference.declination));
@@ -435,7 +435,7 @@ EstimatorOutput Estimator::computeOutput(const ImuSample& sample) {
             out.roll_std = heading_.rollStd();
             out.pitch_std = heading_.pitchStd();
             out.gyr_bias =
-                calibration_.gyr_bias + params_.stage2.mounting.transpose() * heading_.residualGyrBias();
+                calibration_.gyr_bias + params_.heading.mounting.transpose() * heading_.residualGyrBias();
             if (sample.has_mag) {
                 out.mag_norm_ratio = heading_.lastMagNormRatio();
                 out.mag_dip_error = heading_.lastMagDipError();

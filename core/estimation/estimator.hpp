@@ -70,7 +70,7 @@ struct EstimatorParams {
     StaticDetectorParams detector;
     HardIronFilterParams stage1;
     CalibrationProcedureParams procedure;
-    HeadingFilterParams stage2;
+    HeadingFilterParams heading;  ///< stage 2, the heading filter
     ReferenceParams reference;
     bool calibrate_first = false;  ///< run the calibration procedure until done, then stage 2
     OnlineHardIronWiring online_hard_iron;
@@ -150,7 +150,7 @@ public:
 
     /// Use a stored calibration (instead of, or before, running the procedure). Its vehicle
     /// correction applies to every magnetometer sample before stage 2 when it was made with
-    /// stage2.mounting, and is dropped otherwise (vehicleCorrectionApplied() says which).
+    /// heading.mounting, and is dropped otherwise (vehicleCorrectionApplied() says which).
     void setCalibration(const Calibration& calibration);
     bool vehicleCorrectionApplied() const { return vehicle_applied_; }
     /// Starts (or restarts) the calibration procedure; stage 2 resumes once it is done.
@@ -202,7 +202,7 @@ private:
     EstimatorOutput computeOutput(const ImuSample& sample);
     bool anyCalibration() const { return calibration_.valid || vehicle_applied_; }
     bool learningEnabled() const {
-        return params_.vehicle_learning.enabled && params_.stage2.mode == MotionMode::kVehicle;
+        return params_.vehicle_learning.enabled && params_.heading.mode == MotionMode::kVehicle;
     }
     /// Learning while driving on this sample (raw: before the vehicle correction), after stage 2.
     void updateLearning(const ImuSample& raw);

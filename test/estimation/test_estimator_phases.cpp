@@ -162,8 +162,8 @@ TEST_CASE("the published magnetometer diagnostics are the ones the gates decided
     SyntheticRun run(sensor, Quat::Identity(), 4);
     run.hold(3.0);
     run.turn(Vec3(0.0, 0.0, 1.0), 1.0, 2.0);
-    const double gate_dip = EstimatorParams{}.stage2.gate_dip_rad;
-    const double gate_norm = EstimatorParams{}.stage2.gate_norm_rel;
+    const double gate_dip = EstimatorParams{}.heading.gate_dip_rad;
+    const double gate_norm = EstimatorParams{}.heading.gate_norm_rel;
     int used = 0, rejected_dip = 0, rejected_norm = 0;
     // The second half carries a field tilted by 10 deg about north (same norm): a dip error the
     // accelerometer alone would not show while the sensor is level.

@@ -32,7 +32,7 @@ struct Scores {
 
 Scores runFree(const std::vector<BroadRow>& rows) {
     EstimatorParams params;
-    params.stage2.mode = MotionMode::kFree;
+    params.heading.mode = MotionMode::kFree;
     Estimator estimator(params);
     Mat3 enu_from_ned;
     enu_from_ned << 0, 1, 0, 1, 0, 0, 0, 0, -1;

@@ -56,9 +56,9 @@ EstimatorParams paramsFor(const sim::SimParams& sim_params, bool calibrate) {
     params.calibrate_first = calibrate;
     params.reference.declination = sim::Simulator(sim_params).earthField_nT().declination_rad;
     if (!calibrate) {  // an uncalibrated field is far from any reference: no gate can work
-        params.stage2.gate_norm = false;
-        params.stage2.gate_dip = false;
-        params.stage2.gate_nis = false;
+        params.heading.gate_norm = false;
+        params.heading.gate_dip = false;
+        params.heading.gate_nis = false;
     }
     return params;
 }

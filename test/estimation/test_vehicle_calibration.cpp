@@ -265,7 +265,7 @@ CarRun runCar(std::uint64_t seed, bool with_vehicle) {
     Calibration applied = sensor;
     if (with_vehicle) {
         VehicleCalibration calibration;
-        calibration.start(sensor, estimator_params.stage2.mounting,
+        calibration.start(sensor, estimator_params.heading.mounting,
                           {sensor.field_intensity, sensor.field_inclination});
         for (const sim::Frame& f : frames) {
             calibration.update(f.imu[0].sample);

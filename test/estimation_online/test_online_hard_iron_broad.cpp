@@ -202,7 +202,7 @@ TEST_CASE("BROAD 32 through the Estimator in free mode: the magnet's hard iron r
     const auto rows = readBroad("32_disturbed_attached_magnet_1cm");
     const Vec3 magnet = referenceHardIron(rows, 42.0, 93.0);
     EstimatorParams params;
-    params.stage2.mode = MotionMode::kFree;
+    params.heading.mode = MotionMode::kFree;
     Estimator estimator(params);
     EstimatorParams vehicle_params;  // vehicle mode: the online filter does not run by default
     Estimator vehicle(vehicle_params);

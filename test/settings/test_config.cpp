@@ -22,7 +22,7 @@ TEST_CASE("an empty configuration gives the defaults", "[config]") {
     REQUIRE(result.ok());
     CHECK(result.config.device.baud == 115200);
     CHECK(result.config.lcm.channel_prefix == "MAGHEAD_");
-    CHECK(result.config.estimation.stage2.mounting.isApprox(
+    CHECK(result.config.estimation.heading.mounting.isApprox(
         Eigen::Vector3d(1, -1, -1).asDiagonal().toDenseMatrix()));
 }
 
@@ -41,8 +41,8 @@ TEST_CASE("values given in the file replace the defaults", "[config]") {
     CHECK(result.config.device.output_delay_us == 1500);
     CHECK(result.config.geomagnetic.source == maghead::settings::GeomagneticSource::kFixed);
     CHECK(result.config.geomagnetic.declination_deg == -10.5);
-    CHECK(result.config.estimation.stage2.mounting(0, 1) == 1.0);
-    CHECK(result.config.estimation.stage2.mounting(2, 2) == -1.0);
+    CHECK(result.config.estimation.heading.mounting(0, 1) == 1.0);
+    CHECK(result.config.estimation.heading.mounting(2, 2) == -1.0);
     CHECK(result.config.lcm.channel_prefix == "IMU2_");
 }
 
@@ -120,20 +120,20 @@ TEST_CASE("the estimation keys reach the estimator's parameters", "[config]") {
     for (const auto& problem : result.problems) UNSCOPED_INFO(problem.toString());
     REQUIRE(result.ok());
     const maghead::estimation::EstimatorParams& params = result.config.estimation;
-    CHECK(params.stage2.mode == maghead::estimation::MotionMode::kFree);
+    CHECK(params.heading.mode == maghead::estimation::MotionMode::kFree);
     CHECK(params.detector.window_s == 0.3);
     CHECK(params.detector.max_acc_drift == 0.05);
     CHECK(params.procedure.hold_s == 45.0);
     CHECK(params.stage1.mag_noise_rel == 0.01);
-    CHECK(params.stage2.gate_dip_rad == Approx(6.0 * M_PI / 180.0));
-    CHECK(params.stage2.level_std == Approx(2.0 * M_PI / 180.0));
-    CHECK_FALSE(params.stage2.gate_nis);
+    CHECK(params.heading.gate_dip_rad == Approx(6.0 * M_PI / 180.0));
+    CHECK(params.heading.level_std == Approx(2.0 * M_PI / 180.0));
+    CHECK_FALSE(params.heading.gate_nis);
     CHECK(params.online_hard_iron.use == maghead::estimation::OnlineHardIronUse::kAlways);
     // One gravity for the detector and both filters.
     CHECK(params.stage1.gravity == 9.81);
-    CHECK(params.stage2.gravity == 9.81);
+    CHECK(params.heading.gravity == 9.81);
     // Keys left out keep the core's defaults, and the file's keys are listed as given.
-    CHECK(params.stage2.gate_norm_rel == maghead::estimation::HeadingFilterParams{}.gate_norm_rel);
+    CHECK(params.heading.gate_norm_rel == maghead::estimation::HeadingFilterParams{}.gate_norm_rel);
     CHECK(result.given.count("heading.gate_dip_deg") == 1);
     CHECK(result.given.count("heading.gate_norm_rel") == 0);
 }

@@ -107,7 +107,7 @@ estimation::Calibration calibrateVehicle(const InputRecording& rec, const estima
         params.reference.intensity > 0.0 ? params.reference.intensity : stage1.field_intensity;
     reference.inclination =
         std::isfinite(params.reference.inclination) ? params.reference.inclination : stage1.field_inclination;
-    calibration.start(stage1, params.stage2.mounting, reference);
+    calibration.start(stage1, params.heading.mounting, reference);
     for (const ImuSample& sample : rec.samples) {
         calibration.update(sample);
         if (calibration.progress().step != estimation::VehicleCalibrationStep::kCollecting) break;
@@ -189,8 +189,8 @@ int main(int argc, char** argv) {
         // The configuration file first, so that what the command line gives overrides it.
         if (!config_path.empty()) loadConfigFile(config_path, config);
         if (!mag_unit.empty()) config.mag_unit = parseMagUnit(mag_unit);
-        if (mode == "vehicle") config.estimator.stage2.mode = estimation::MotionMode::kVehicle;
-        if (mode == "free") config.estimator.stage2.mode = estimation::MotionMode::kFree;
+        if (mode == "vehicle") config.estimator.heading.mode = estimation::MotionMode::kVehicle;
+        if (mode == "free") config.estimator.heading.mode = estimation::MotionMode::kFree;
         opt.enu = frame == "enu";
         if (device_id >= 0) opt.device_id = static_cast<std::uint64_t>(device_id);
         ReferenceOverrides& reference = config.reference;
@@ -261,7 +261,7 @@ int main(int argc, char** argv) {
         estimation::Calibration loaded;
         if (!opt.calibration_in.empty()) {
             std::string warning;
-            loaded = loadCalibrationFile(opt.calibration_in, device_id, params.stage2.mounting, warning);
+            loaded = loadCalibrationFile(opt.calibration_in, device_id, params.heading.mounting, warning);
             if (!warning.empty()) std::cerr << "maghead-offline: " << warning << "\n";
             estimator.setCalibration(loaded);
         }
@@ -282,7 +282,7 @@ int main(int argc, char** argv) {
         std::ofstream out(opt.out);
         if (!out) throw UsageError("cannot write " + opt.out);
         out << "t_s,qw,qx,qy,qz,heading_deg,heading_std_deg,roll_deg,pitch_deg,is_static,mag_status\n";
-        const estimation::Quat q_bs(params.stage2.mounting);
+        const estimation::Quat q_bs(params.heading.mounting);
         estimation::Mat3 enu_from_ned;
         enu_from_ned << 0, 1, 0, 1, 0, 0, 0, 0, -1;
         const estimation::Quat q_enu_ned(enu_from_ned);
