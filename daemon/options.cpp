@@ -35,7 +35,7 @@ std::string usage() {
 OptionsResult parseOptions(int argc, const char* const* argv) {
     OptionsResult result;
     Options& options = result.options;
-    std::int64_t device_id = -1;  // not given
+    std::optional<std::uint64_t> device_id;
     settings::CommandLine command_line;
     command_line.text("--config", &options.config_path);
     command_line.text("-c", &options.config_path);
@@ -62,7 +62,7 @@ OptionsResult parseOptions(int argc, const char* const* argv) {
         result.error = "--device-id: 0 is not a device id (hex, e.g. 037003F8)";
         return result;
     }
-    if (device_id > 0) options.device_id = static_cast<std::uint64_t>(device_id);
+    if (device_id) options.device_id = *device_id;
     return result;
 }
 

@@ -57,19 +57,24 @@ void CommandLine::text(std::string_view name, std::optional<std::string>* target
     });
 }
 
+std::string CommandLine::notOneOf(const std::string& name, std::string_view value,
+                                  const std::vector<std::string>& words) {
+    std::string listed;
+    for (const std::string& word : words) listed += (listed.empty() ? "" : ", ") + word;
+    return name + ": '" + std::string(value) + "' is not one of " + listed;
+}
+
 void CommandLine::choice(std::string_view name, std::string* target,
                          std::initializer_list<std::string_view> choices) {
     std::vector<std::string> allowed(choices.begin(), choices.end());
     add(name, [name = std::string(name), target, allowed](std::string_view value) {
-        std::string listed;
         for (const std::string& each : allowed) {
             if (value == each) {
                 *target = each;
                 return std::string();
             }
-            listed += (listed.empty() ? "" : ", ") + each;
         }
-        return name + ": '" + std::string(value) + "' is not one of " + listed;
+        return notOneOf(name, value, allowed);
     });
 }
 
@@ -106,16 +111,16 @@ void CommandLine::integer(std::string_view name, long* target, long min, long ma
     });
 }
 
-void CommandLine::hex(std::string_view name, std::int64_t* target) {
+void CommandLine::hex(std::string_view name, std::optional<std::uint64_t>* target) {
     add(name, [name = std::string(name), target](std::string_view value) {
         std::string_view digits = value;
         if (digits.starts_with("0x") || digits.starts_with("0X")) digits.remove_prefix(2);
         std::uint64_t parsed = 0;
         const char* end = digits.data() + digits.size();
         const auto [ptr, ec] = std::from_chars(digits.data(), end, parsed, 16);
-        if (digits.empty() || ec != std::errc() || ptr != end || parsed > 0x7FFFFFFFFFFFFFFFULL)
+        if (digits.empty() || ec != std::errc() || ptr != end)
             return name + ": '" + std::string(value) + "' is not a device id (hex, e.g. 037003F8)";
-        *target = static_cast<std::int64_t>(parsed);
+        *target = parsed;
         return std::string();
     });
 }

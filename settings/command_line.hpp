@@ -7,6 +7,7 @@
 #include <optional>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 namespace maghead::settings {
@@ -23,13 +24,30 @@ public:
     void text(std::string_view name, std::optional<std::string>* target);
     /// One of `choices`, written as given.
     void choice(std::string_view name, std::string* target, std::initializer_list<std::string_view> choices);
+    /// One of the words of `names`, stored as the value it names: the words a program also takes
+    /// elsewhere (a configuration key) come from one table.
+    template <typename Value>
+    void choice(std::string_view name, std::optional<Value>* target,
+                const std::vector<std::pair<std::string, Value>>& names) {
+        std::vector<std::string> words;
+        for (const auto& [word, value] : names) words.push_back(word);
+        add(name, [name = std::string(name), target, names, words](std::string_view value) {
+            for (const auto& [word, named] : names) {
+                if (value == word) {
+                    *target = named;
+                    return std::string();
+                }
+            }
+            return notOneOf(name, value, words);
+        });
+    }
     /// A finite number within [min, max].
     void number(std::string_view name, double* target, double min, double max);
     void number(std::string_view name, std::optional<double>* target, double min, double max);
     /// A whole number within [min, max].
     void integer(std::string_view name, long* target, long min, long max);
-    /// An integer in hexadecimal, with or without 0x (an Xsens device id).
-    void hex(std::string_view name, std::int64_t* target);
+    /// An integer in hexadecimal, with or without 0x (an Xsens device id). Empty unless given.
+    void hex(std::string_view name, std::optional<std::uint64_t>* target);
     /// --version, and --help or -h, as every program takes them.
     void versionAndHelp(bool* version, bool* help);
     /// Arguments that are not options ("-" is one) are appended to `target`, at most max_count
@@ -49,6 +67,8 @@ private:
         Accept accept;
     };
     void add(std::string_view name, Accept accept);
+    static std::string notOneOf(const std::string& name, std::string_view value,
+                                const std::vector<std::string>& words);
 
     std::vector<Option> options_;
     std::vector<std::string>* positional_ = nullptr;

@@ -9,6 +9,10 @@
 
 #include "command_line.hpp"
 
+namespace {
+enum class Speed { kSlow, kFast };
+}  // namespace
+
 TEST_CASE("the command line: options with values in both spellings, flags, positionals and clear errors",
           "[settings][command-line]") {
     struct Parsed {
@@ -18,7 +22,8 @@ TEST_CASE("the command line: options with values in both spellings, flags, posit
         std::string text;
         double number = 0.0;
         long whole = 0;
-        std::int64_t id = 0;
+        std::optional<std::uint64_t> id;
+        std::optional<Speed> speed;
         std::optional<std::string> given_text;
         std::optional<double> given_number;
         std::string mode = "slow";
@@ -36,6 +41,9 @@ TEST_CASE("the command line: options with values in both spellings, flags, posit
         options.text("-g", &p.given_text);
         options.number("--given-number", &p.given_number, 0.0, 5.0);
         options.choice("--mode", &p.mode, {"slow", "fast"});
+        options.choice(
+            "--speed", &p.speed,
+            std::vector<std::pair<std::string, Speed>>{{"slow", Speed::kSlow}, {"fast", Speed::kFast}});
         options.positional(&p.rest, max_positional);
         args.insert(args.begin(), "program");
         std::vector<const char*> argv;
@@ -52,18 +60,23 @@ TEST_CASE("the command line: options with values in both spellings, flags, posit
     CHECK(good.text == "a b");
     CHECK(good.number == -0.5);
     CHECK(good.whole == 7);
-    CHECK(good.id == 0x037003F8);
+    CHECK(good.id == std::optional<std::uint64_t>(0x037003F8));
+    CHECK_FALSE(good.speed.has_value());
     CHECK(good.rest == std::vector<std::string>{"in.bin", "-"});
     CHECK_FALSE(good.given_text.has_value());
     CHECK_FALSE(good.given_number.has_value());
     CHECK(good.mode == "slow");
 
-    const Parsed overrides = parse({"-g", "", "--given-number=5", "--mode", "fast"});
+    const Parsed overrides =
+        parse({"-g", "", "--given-number=5", "--mode", "fast", "--speed=fast", "--id", "0"});
     INFO(overrides.error);
     REQUIRE(overrides.ok);
     CHECK(overrides.given_text == std::optional<std::string>(""));
     CHECK(overrides.given_number == std::optional<double>(5.0));
     CHECK(overrides.mode == "fast");
+    CHECK(overrides.speed == std::optional<Speed>(Speed::kFast));
+    CHECK(overrides.id ==
+          std::optional<std::uint64_t>(0));  // given, even as 0: the program says what 0 means
 
     const std::vector<std::pair<std::vector<std::string>, std::string>> bad = {
         {{"--bogus"}, "unknown option '--bogus'"},
@@ -77,6 +90,8 @@ TEST_CASE("the command line: options with values in both spellings, flags, posit
         {{"a", "b", "c"}, "unexpected argument 'c'"},
         {{"--given-number", "-1"}, "--given-number: -1 is outside [0, 5]"},
         {{"--mode", "medium"}, "--mode: 'medium' is not one of slow, fast"},
+        {{"--speed", "Fast"}, "--speed: 'Fast' is not one of slow, fast"},
+        {{"--id", "-1"}, "--id: '-1' is not a device id (hex, e.g. 037003F8)"},
         {{"-g"}, "-g needs a value"},
     };
     for (const auto& [args, expected] : bad) {

@@ -17,9 +17,9 @@
 #include "command_auth.hpp"
 #include "command_key.hpp"
 #include "command_line.hpp"
-#include "config.hpp"
 #include "common/angles.hpp"
 #include "common/revision.hpp"
+#include "config.hpp"
 #include "lcm_wait.hpp"
 #include "maghead/calibration_t.hpp"
 #include "maghead/command_t.hpp"
@@ -66,7 +66,7 @@ struct CalibrateOptions {
     std::string lcm_url = settings::kDefaultLcmUrl;
     std::string channel_prefix = settings::kDefaultChannelPrefix;
     std::string procedure = "three-axis";
-    std::int64_t device_id = 0;
+    std::optional<std::uint64_t> device_id;  ///< only this device's messages; empty: any
     double timeout_s = 600.0;
     double answer_timeout_s = 5.0;
     std::string save_path;
@@ -297,7 +297,8 @@ public:
             return;
         }
         const calibration_t* c = &message;
-        if (options_.device_id != 0 && c->device_id != 0 && c->device_id != options_.device_id) {
+        if (options_.device_id && c->device_id != 0 &&
+            static_cast<std::uint64_t>(c->device_id) != *options_.device_id) {
             if (!warned_foreign_) {
                 std::fprintf(stderr,
                              "maghead-calibrate: ignoring calibration messages of device %08" PRIX64 "\n",
@@ -324,7 +325,7 @@ public:
         message.utime = std::max(unixTimeUs(), last_utime_ + 1);
         last_utime_ = message.utime;
         sent_utimes_.push_back(message.utime);
-        message.device_id = options_.device_id;
+        message.device_id = static_cast<std::int64_t>(options_.device_id.value_or(0));
         message.command = command;
         message.argument = argument;
         const std::string channel = options_.channel_prefix + "COMMAND";
