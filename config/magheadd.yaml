@@ -58,6 +58,7 @@ geomagnetic:
 estimator:
   mode: vehicle             # vehicle: flat road, magnetometer only in motion; free: handheld, 3-D
   heading_decimation: 1     # publish every Nth estimate on <prefix>HEADING
+  # gyro_only_after_s: 3.0  # no magnetometer reading used this long: heading_t.gyro_only, s
 
 # Tuning. The values shown (commented out) are the estimator's defaults, set for the MTi-G710;
 # uncomment a key to change it. docs in core/estimation/*.hpp give each one's meaning.
@@ -85,20 +86,22 @@ calibration:
   file: /var/lib/magheadd/calibration.yaml  # results of the hard-iron procedure, per device id
   load_at_start: true       # apply this device's calibration from the file at start
   save_on_success: true     # write a successful calibration to the file (atomically)
-  # The procedure: hold each axis up, still, in turn (maghead-calibrate guides it).
-  # hold_s: 30.0            # still time per pose, s (the paper: 120)
-  # max_interruption_s: 1.0 # a motion this short pauses a hold; longer fails it, s
-  # min_poses: 3            # poses needed (3..12)
-  # timeout_s: 900.0        # the whole procedure at most, s
-  # good_enough_rel: 0.001  # done when the hard-iron std per axis is below this fraction of the field
-  # max_hard_iron_rel: 10.0 # a hard iron larger than this many fields is refused
-  # max_acc_bias: 0.5       # an accelerometer bias above this is refused, m/s^2
-  # max_gyr_bias: 0.1       # a gyro bias above this is refused, rad/s
-  # Its filter (stage 1):
-  # gyr_noise_density: 1.75e-4  # rad/s/sqrt(Hz)
-  # acc_rest_std: 0.03      # accel observation at rest, m/s^2
-  # gyr_rest_std: 0.003     # zero-rate observation at rest, rad/s
-  # mag_noise_rel: 0.004    # magnetometer noise per sample, fraction of the field
+  procedure:
+    # Hold each axis up, still, in turn (maghead-calibrate guides it).
+    # hold_s: 30.0            # still time per pose, s (the paper: 120)
+    # max_interruption_s: 1.0 # a motion this short pauses a hold; longer fails it, s
+    # min_poses: 3            # poses needed (3..12)
+    # timeout_s: 900.0        # the whole procedure at most, s
+    # good_enough_rel: 0.001  # done when the hard-iron std per axis is below this fraction of the field
+    # max_hard_iron_rel: 10.0 # a hard iron larger than this many fields is refused
+    # max_acc_bias: 0.5       # an accelerometer bias above this is refused, m/s^2
+    # max_gyr_bias: 0.1       # a gyro bias above this is refused, rad/s
+  hard_iron_filter:
+    # The procedure's filter (stage 1).
+    # gyr_noise_density: 1.75e-4  # rad/s/sqrt(Hz)
+    # acc_rest_std: 0.03      # accel observation at rest, m/s^2
+    # gyr_rest_std: 0.003     # zero-rate observation at rest, rad/s
+    # mag_noise_rel: 0.004    # magnetometer noise per sample, fraction of the field
 
 heading:
   # The heading filter (stage 2) and its magnetometer gate.
@@ -132,7 +135,6 @@ heading:
                             # until the field has passed both gates this long, s
   # mag_disturbance_inflation: 10.0  # vehicle mode: magnetometer noise grows with the field's
                             # departure from the reference (a fading disturbance weighs less)
-  # gyro_only_after_s: 3.0  # no magnetometer reading used this long: heading_t.gyro_only, s
 
 vehicle_calibration:
   # The car's iron from circles driven (maghead-calibrate --vehicle, maghead-offline
@@ -167,7 +169,8 @@ online_hard_iron:
   # use: free_mode_only     # off | free_mode_only | always
   # apply_rel: 0.1          # fraction of the field
   # refine_rel: 0.01        # an applied estimate is refreshed when it moves by this fraction
-  # update_interval_s: 0.02 # its magnetometer update at most this often, s (0 = every sample)
+  filter:
+    # update_interval_s: 0.02  # its magnetometer update at most this often, s (0 = every sample)
 
 lcm:
   url: udpm://239.255.76.67:7667?ttl=0      # ttl=0 keeps traffic on this computer; `--lcm-url` overrides

@@ -489,7 +489,7 @@ void Daemon::applyCalibrationLookup(std::uint64_t device_id, const settings::Cal
                      lookup.record->vehicle.valid ? " (with a vehicle calibration)" : "");
         // The estimator drops a vehicle calibration made under another mounting; say why.
         if (const std::string stale =
-                settings::checkVehicleMounting(*lookup.record, config_.estimation.heading.mounting);
+                settings::checkVehicleMounting(*lookup.record, config_.mounting.rotation_body_from_sensor);
             !stale.empty())
             spdlog::warn("{}", stale);
     } else if (pipeline_->calibrated()) {

@@ -30,10 +30,9 @@ double todayDecimalYear() {
     return geomag::decimalYear(date).value_or(2025.0);
 }
 
-}  // namespace
-
-estimation::EstimatorParams estimatorParams(const Config& config) {
-    estimation::EstimatorParams params = config.estimation;
+// The configuration's estimator parameters with the reference field its geomagnetic section gives.
+estimation::EstimatorParams pipelineParams(const Config& config) {
+    estimation::EstimatorParams params = settings::estimatorParams(config);
     // The pipeline sets the declination (fixed, or the WMM's at the configured place and then at
     // the device's position) with Estimator::setDeclination, which leaves the filter alone.
     params.reference.declination = 0.0;
@@ -43,9 +42,11 @@ estimation::EstimatorParams estimatorParams(const Config& config) {
     return params;
 }
 
+}  // namespace
+
 EstimatorPipeline::EstimatorPipeline(const Config& config)
     : config_(config),
-      params_(estimatorParams(config)),
+      params_(pipelineParams(config)),
       estimator_(params_),
       vehicle_calibration_(params_.vehicle_calibration) {
     if (config_.geomagnetic.source == settings::GeomagneticSource::kFixed) {

@@ -68,9 +68,6 @@ struct CalibrationReport {
     double residual_rel = 0.0, predicted_heading_std_deg = 0.0;
 };
 
-/// The estimator parameters a configuration asks for.
-estimation::EstimatorParams estimatorParams(const Config& config);
-
 class EstimatorPipeline {
 public:
     explicit EstimatorPipeline(const Config& config);

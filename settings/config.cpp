@@ -154,8 +154,9 @@ KeySpec enumKey(std::string path, Field field, std::vector<std::pair<std::string
 }
 
 // A rotation matrix, given as 3 rows of 3 numbers; it must be orthonormal with determinant +1.
-KeySpec rotationKey(std::string path) {
-    return {std::move(path), [](const YAML::Node& node, Config& config) -> std::string {
+template <typename Field>
+KeySpec rotationKey(std::string path, Field field) {
+    return {std::move(path), [field](const YAML::Node& node, Config& config) -> std::string {
                 const std::string shape = "expected 3 rows of 3 numbers, [[r00, r01, r02], [r10, ...], ...]";
                 if (!node.IsSequence() || node.size() != 3) return shape;
                 Eigen::Matrix3d rotation;
@@ -173,7 +174,7 @@ KeySpec rotationKey(std::string path) {
                     (rotation * rotation.transpose() - Eigen::Matrix3d::Identity()).norm();
                 if (orthogonality_error > 1e-6 || rotation.determinant() < 0.0)
                     return "must be a rotation (orthonormal, determinant +1)";
-                config.estimation.heading.mounting = rotation;
+                field(config) = rotation;
                 return {};
             }};
 }
@@ -208,7 +209,7 @@ const std::vector<KeySpec>& schema() {
                 std::vector<std::pair<std::string, UtimeSource>>{{"host", UtimeSource::kHost},
                                                                  {"gnss_utc", UtimeSource::kGnssUtc}}),
 
-        rotationKey("mounting.rotation_body_from_sensor"),
+        rotationKey("mounting.rotation_body_from_sensor", CONFIG_FIELD(mounting.rotation_body_from_sensor)),
 
         enumKey("geomagnetic.source", CONFIG_FIELD(geomagnetic.source),
                 std::vector<std::pair<std::string, GeomagneticSource>>{{"wmm", GeomagneticSource::kWmm},
@@ -222,133 +223,124 @@ const std::vector<KeySpec>& schema() {
         boolKey("geomagnetic.use_device_position", CONFIG_FIELD(geomagnetic.use_device_position)),
         realKey("geomagnetic.intensity_units", CONFIG_FIELD(geomagnetic.intensity_units), 0.0, 1e6),
 
-        realKey("geomagnetic.learn_rest_s", CONFIG_FIELD(estimation.reference.learn_rest_s), 0.05, 60.0),
+        realKey("geomagnetic.learn_rest_s", CONFIG_FIELD(geomagnetic.learn_rest_s), 0.05, 60.0),
 
-        enumKey("estimator.mode", CONFIG_FIELD(estimation.heading.mode),
-                std::vector<std::pair<std::string, MotionMode>>{{"vehicle", MotionMode::kVehicle},
-                                                                {"free", MotionMode::kFree}}),
+        enumKey("estimator.mode", CONFIG_FIELD(estimator.mode), motionModeNames()),
         intKey("estimator.heading_decimation", CONFIG_FIELD(estimator.heading_decimation), 1, 1000),
+        realKey("estimator.gyro_only_after_s", CONFIG_FIELD(estimator.gyro_only_after_s), 0.1, 600.0),
 
         // The static detector (core/estimation/static_detector.hpp).
-        realKey("detector.window_s", CONFIG_FIELD(estimation.detector.window_s), 0.0, 2.56),
-        intKey("detector.window_samples", CONFIG_FIELD(estimation.detector.window_samples), 2,
+        realKey("detector.window_s", CONFIG_FIELD(detector.window_s), 0.0, 2.56),
+        intKey("detector.window_samples", CONFIG_FIELD(detector.window_samples), 2,
                estimation::StaticDetector::kMaxWindow),
-        realKey("detector.acc_noise_std", CONFIG_FIELD(estimation.detector.acc_noise_std), 1e-4, 10.0),
-        realKey("detector.gyr_noise_std", CONFIG_FIELD(estimation.detector.gyr_noise_std), 1e-5, 1.0),
-        realKey("detector.threshold", CONFIG_FIELD(estimation.detector.threshold), 0.01, 100.0),
-        realKey("detector.gravity", CONFIG_FIELD(estimation.detector.gravity), 9.7, 9.9),
-        realKey("detector.gravity_tolerance", CONFIG_FIELD(estimation.detector.gravity_tolerance), 0.01, 2.0),
-        realKey("detector.enter_static_s", CONFIG_FIELD(estimation.detector.enter_static_s), 0.0, 10.0),
-        realKey("detector.leave_static_s", CONFIG_FIELD(estimation.detector.leave_static_s), 0.0, 10.0),
-        realKey("detector.max_mean_rate", CONFIG_FIELD(estimation.detector.max_mean_rate), 1e-4, 1.0),
-        realKey("detector.max_acc_drift", CONFIG_FIELD(estimation.detector.max_acc_drift), 0.0, 1.0),
-        realKey("detector.noise_adapt_max", CONFIG_FIELD(estimation.detector.noise_adapt_max), 1.0, 10.0),
-        realKey("detector.noise_floor_rise_s", CONFIG_FIELD(estimation.detector.noise_floor_rise_s), 0.1,
-                600.0),
+        realKey("detector.acc_noise_std", CONFIG_FIELD(detector.acc_noise_std), 1e-4, 10.0),
+        realKey("detector.gyr_noise_std", CONFIG_FIELD(detector.gyr_noise_std), 1e-5, 1.0),
+        realKey("detector.threshold", CONFIG_FIELD(detector.threshold), 0.01, 100.0),
+        realKey("detector.gravity", CONFIG_FIELD(detector.gravity), 9.7, 9.9),
+        realKey("detector.gravity_tolerance", CONFIG_FIELD(detector.gravity_tolerance), 0.01, 2.0),
+        realKey("detector.enter_static_s", CONFIG_FIELD(detector.enter_static_s), 0.0, 10.0),
+        realKey("detector.leave_static_s", CONFIG_FIELD(detector.leave_static_s), 0.0, 10.0),
+        realKey("detector.max_mean_rate", CONFIG_FIELD(detector.max_mean_rate), 1e-4, 1.0),
+        realKey("detector.max_acc_drift", CONFIG_FIELD(detector.max_acc_drift), 0.0, 1.0),
+        realKey("detector.noise_adapt_max", CONFIG_FIELD(detector.noise_adapt_max), 1.0, 10.0),
+        realKey("detector.noise_floor_rise_s", CONFIG_FIELD(detector.noise_floor_rise_s), 0.1, 600.0),
 
         stringKey("calibration.file", CONFIG_FIELD(calibration.file), false),
         boolKey("calibration.load_at_start", CONFIG_FIELD(calibration.load_at_start)),
         boolKey("calibration.save_on_success", CONFIG_FIELD(calibration.save_on_success)),
         // The procedure (calibration_procedure.hpp) and its stage-1 filter (hard_iron_filter.hpp).
-        realKey("calibration.hold_s", CONFIG_FIELD(estimation.procedure.hold_s), 1.0, 600.0),
-        realKey("calibration.max_interruption_s", CONFIG_FIELD(estimation.procedure.max_interruption_s), 0.0,
-                60.0),
-        intKey("calibration.min_poses", CONFIG_FIELD(estimation.procedure.min_poses), 3, 12),
-        realKey("calibration.timeout_s", CONFIG_FIELD(estimation.procedure.timeout_s), 10.0, 86400.0),
-        realKey("calibration.good_enough_rel", CONFIG_FIELD(estimation.procedure.good_enough_rel), 1e-5, 0.1),
-        realKey("calibration.max_hard_iron_rel", CONFIG_FIELD(estimation.procedure.max_hard_iron_rel), 0.1,
-                100.0),
-        realKey("calibration.max_acc_bias", CONFIG_FIELD(estimation.procedure.max_acc_bias), 0.01, 5.0),
-        realKey("calibration.max_gyr_bias", CONFIG_FIELD(estimation.procedure.max_gyr_bias), 1e-4, 1.0),
-        realKey("calibration.gyr_noise_density", CONFIG_FIELD(estimation.stage1.gyr_noise_density), 1e-6,
-                0.1),
-        realKey("calibration.acc_rest_std", CONFIG_FIELD(estimation.stage1.acc_rest_std), 1e-4, 5.0),
-        realKey("calibration.gyr_rest_std", CONFIG_FIELD(estimation.stage1.gyr_rest_std), 1e-5, 1.0),
-        realKey("calibration.mag_noise_rel", CONFIG_FIELD(estimation.stage1.mag_noise_rel), 1e-5, 1.0),
+        realKey("calibration.procedure.hold_s", CONFIG_FIELD(calibration.procedure.hold_s), 1.0, 600.0),
+        realKey("calibration.procedure.max_interruption_s",
+                CONFIG_FIELD(calibration.procedure.max_interruption_s), 0.0, 60.0),
+        intKey("calibration.procedure.min_poses", CONFIG_FIELD(calibration.procedure.min_poses), 3, 12),
+        realKey("calibration.procedure.timeout_s", CONFIG_FIELD(calibration.procedure.timeout_s), 10.0,
+                86400.0),
+        realKey("calibration.procedure.good_enough_rel", CONFIG_FIELD(calibration.procedure.good_enough_rel),
+                1e-5, 0.1),
+        realKey("calibration.procedure.max_hard_iron_rel",
+                CONFIG_FIELD(calibration.procedure.max_hard_iron_rel), 0.1, 100.0),
+        realKey("calibration.procedure.max_acc_bias", CONFIG_FIELD(calibration.procedure.max_acc_bias), 0.01,
+                5.0),
+        realKey("calibration.procedure.max_gyr_bias", CONFIG_FIELD(calibration.procedure.max_gyr_bias), 1e-4,
+                1.0),
+        realKey("calibration.hard_iron_filter.gyr_noise_density",
+                CONFIG_FIELD(calibration.hard_iron_filter.gyr_noise_density), 1e-6, 0.1),
+        realKey("calibration.hard_iron_filter.acc_rest_std",
+                CONFIG_FIELD(calibration.hard_iron_filter.acc_rest_std), 1e-4, 5.0),
+        realKey("calibration.hard_iron_filter.gyr_rest_std",
+                CONFIG_FIELD(calibration.hard_iron_filter.gyr_rest_std), 1e-5, 1.0),
+        realKey("calibration.hard_iron_filter.mag_noise_rel",
+                CONFIG_FIELD(calibration.hard_iron_filter.mag_noise_rel), 1e-5, 1.0),
 
         // The heading filter, stage 2 (heading_filter.hpp).
-        realKey("heading.gyr_noise_density", CONFIG_FIELD(estimation.heading.gyr_noise_density), 1e-6, 0.1),
-        realKey("heading.gyr_bias_walk", CONFIG_FIELD(estimation.heading.gyr_bias_walk), 0.0, 0.01),
-        realKey("heading.gyr_rest_std", CONFIG_FIELD(estimation.heading.gyr_rest_std), 1e-5, 1.0),
-        realKey("heading.acc_rest_std", CONFIG_FIELD(estimation.heading.acc_rest_std), 1e-3, 10.0),
-        realKey("heading.mag_noise_rel", CONFIG_FIELD(estimation.heading.mag_noise_rel), 1e-4, 1.0),
-        degreesKey("heading.level_std_deg", CONFIG_FIELD(estimation.heading.level_std), 0.01, 90.0),
-        realKey("heading.level_interval_s", CONFIG_FIELD(estimation.heading.level_interval_s), 0.0, 600.0),
-        realKey("heading.free_acc_std", CONFIG_FIELD(estimation.heading.free_acc_std), 1e-3, 10.0),
-        realKey("heading.free_acc_correlation_s", CONFIG_FIELD(estimation.heading.free_acc_correlation_s),
-                1e-4, 10.0),
-        realKey("heading.free_acc_norm_tolerance", CONFIG_FIELD(estimation.heading.free_acc_norm_tolerance),
-                0.0, 20.0),
-        realKey("heading.free_max_rate", CONFIG_FIELD(estimation.heading.free_max_rate), 0.0, 50.0),
-        realKey("heading.free_acc_interval_s", CONFIG_FIELD(estimation.heading.free_acc_interval_s), 0.0,
-                5.0),
-        realKey("heading.free_velocity_std", CONFIG_FIELD(estimation.heading.free_velocity_std), 0.0, 100.0),
-        realKey("heading.mag_tilt_noise_rel", CONFIG_FIELD(estimation.heading.mag_tilt_noise_rel), 1e-4,
-                10.0),
-        realKey("heading.mag_interval_s", CONFIG_FIELD(estimation.heading.mag_interval_s), 0.0, 1.0),
-        boolKey("heading.gate_norm", CONFIG_FIELD(estimation.heading.gate_norm)),
-        realKey("heading.gate_norm_rel", CONFIG_FIELD(estimation.heading.gate_norm_rel), 1e-3, 1.0),
-        boolKey("heading.gate_dip", CONFIG_FIELD(estimation.heading.gate_dip)),
-        degreesKey("heading.gate_dip_deg", CONFIG_FIELD(estimation.heading.gate_dip_rad), 0.1, 90.0),
-        boolKey("heading.gate_nis", CONFIG_FIELD(estimation.heading.gate_nis)),
-        realKey("heading.gate_nis_threshold", CONFIG_FIELD(estimation.heading.gate_nis_threshold), 1.0,
+        realKey("heading.gyr_noise_density", CONFIG_FIELD(heading.gyr_noise_density), 1e-6, 0.1),
+        realKey("heading.gyr_bias_walk", CONFIG_FIELD(heading.gyr_bias_walk), 0.0, 0.01),
+        realKey("heading.gyr_rest_std", CONFIG_FIELD(heading.gyr_rest_std), 1e-5, 1.0),
+        realKey("heading.acc_rest_std", CONFIG_FIELD(heading.acc_rest_std), 1e-3, 10.0),
+        realKey("heading.mag_noise_rel", CONFIG_FIELD(heading.mag_noise_rel), 1e-4, 1.0),
+        degreesKey("heading.level_std_deg", CONFIG_FIELD(heading.level_std), 0.01, 90.0),
+        realKey("heading.level_interval_s", CONFIG_FIELD(heading.level_interval_s), 0.0, 600.0),
+        realKey("heading.free_acc_std", CONFIG_FIELD(heading.free_acc_std), 1e-3, 10.0),
+        realKey("heading.free_acc_correlation_s", CONFIG_FIELD(heading.free_acc_correlation_s), 1e-4, 10.0),
+        realKey("heading.free_acc_norm_tolerance", CONFIG_FIELD(heading.free_acc_norm_tolerance), 0.0, 20.0),
+        realKey("heading.free_max_rate", CONFIG_FIELD(heading.free_max_rate), 0.0, 50.0),
+        realKey("heading.free_acc_interval_s", CONFIG_FIELD(heading.free_acc_interval_s), 0.0, 5.0),
+        realKey("heading.free_velocity_std", CONFIG_FIELD(heading.free_velocity_std), 0.0, 100.0),
+        realKey("heading.mag_tilt_noise_rel", CONFIG_FIELD(heading.mag_tilt_noise_rel), 1e-4, 10.0),
+        realKey("heading.mag_interval_s", CONFIG_FIELD(heading.mag_interval_s), 0.0, 1.0),
+        boolKey("heading.gate_norm", CONFIG_FIELD(heading.gate_norm)),
+        realKey("heading.gate_norm_rel", CONFIG_FIELD(heading.gate_norm_rel), 1e-3, 1.0),
+        boolKey("heading.gate_dip", CONFIG_FIELD(heading.gate_dip)),
+        degreesKey("heading.gate_dip_deg", CONFIG_FIELD(heading.gate_dip_rad), 0.1, 90.0),
+        boolKey("heading.gate_nis", CONFIG_FIELD(heading.gate_nis)),
+        realKey("heading.gate_nis_threshold", CONFIG_FIELD(heading.gate_nis_threshold), 1.0, 1000.0),
+        realKey("heading.nis_lockout_s", CONFIG_FIELD(heading.nis_lockout_s), 0.0, 600.0),
+        realKey("heading.mag_holdoff_s", CONFIG_FIELD(heading.mag_holdoff_s), 0.0, 60.0),
+        realKey("heading.mag_disturbance_inflation", CONFIG_FIELD(heading.mag_disturbance_inflation), 0.0,
                 1000.0),
-        realKey("heading.nis_lockout_s", CONFIG_FIELD(estimation.heading.nis_lockout_s), 0.0, 600.0),
-        realKey("heading.mag_holdoff_s", CONFIG_FIELD(estimation.heading.mag_holdoff_s), 0.0, 60.0),
-        realKey("heading.mag_disturbance_inflation",
-                CONFIG_FIELD(estimation.heading.mag_disturbance_inflation), 0.0, 1000.0),
-
-        realKey("heading.gyro_only_after_s", CONFIG_FIELD(estimation.mag_health.gyro_only_after_s), 0.1,
-                600.0),
 
         // The in-vehicle calibration (vehicle_calibration.hpp): coverage, and the bounds of a fit.
-        intKey("vehicle_calibration.samples_per_sector",
-               CONFIG_FIELD(estimation.vehicle_calibration.samples_per_sector), 8, 500),
-        realKey("vehicle_calibration.timeout_s", CONFIG_FIELD(estimation.vehicle_calibration.timeout_s), 10.0,
-                86400.0),
-        degreesKey("vehicle_calibration.max_tilt_deg",
-                   CONFIG_FIELD(estimation.vehicle_calibration.max_tilt_rad), 1.0, 45.0),
+        intKey("vehicle_calibration.samples_per_sector", CONFIG_FIELD(vehicle_calibration.samples_per_sector),
+               8, 500),
+        realKey("vehicle_calibration.timeout_s", CONFIG_FIELD(vehicle_calibration.timeout_s), 10.0, 86400.0),
+        degreesKey("vehicle_calibration.max_tilt_deg", CONFIG_FIELD(vehicle_calibration.max_tilt_rad), 1.0,
+                   45.0),
         realKey("vehicle_calibration.max_tilted_fraction",
-                CONFIG_FIELD(estimation.vehicle_calibration.max_tilted_fraction), 0.0, 1.0),
-        realKey("vehicle_calibration.outlier_rel", CONFIG_FIELD(estimation.vehicle_calibration.outlier_rel),
-                1e-3, 1.0),
+                CONFIG_FIELD(vehicle_calibration.max_tilted_fraction), 0.0, 1.0),
+        realKey("vehicle_calibration.outlier_rel", CONFIG_FIELD(vehicle_calibration.outlier_rel), 1e-3, 1.0),
         realKey("vehicle_calibration.max_outlier_fraction",
-                CONFIG_FIELD(estimation.vehicle_calibration.max_outlier_fraction), 0.0, 1.0),
-        realKey("vehicle_calibration.max_residual_rel",
-                CONFIG_FIELD(estimation.vehicle_calibration.max_residual_rel), 1e-4, 1.0),
-        realKey("vehicle_calibration.max_offset_rel",
-                CONFIG_FIELD(estimation.vehicle_calibration.max_offset_rel), 0.0, 20.0),
-        realKey("vehicle_calibration.max_axis_ratio",
-                CONFIG_FIELD(estimation.vehicle_calibration.max_axis_ratio), 1.0, 10.0),
+                CONFIG_FIELD(vehicle_calibration.max_outlier_fraction), 0.0, 1.0),
+        realKey("vehicle_calibration.max_residual_rel", CONFIG_FIELD(vehicle_calibration.max_residual_rel),
+                1e-4, 1.0),
+        realKey("vehicle_calibration.max_offset_rel", CONFIG_FIELD(vehicle_calibration.max_offset_rel), 0.0,
+                20.0),
+        realKey("vehicle_calibration.max_axis_ratio", CONFIG_FIELD(vehicle_calibration.max_axis_ratio), 1.0,
+                10.0),
 
         // Learning while driving (vehicle_learning.hpp).
-        boolKey("vehicle_learning.enabled", CONFIG_FIELD(estimation.vehicle_learning.enabled)),
-        boolKey("vehicle_learning.apply_misalignment",
-                CONFIG_FIELD(estimation.vehicle_learning.apply_misalignment)),
-        realKey("vehicle_learning.min_speed_mps", CONFIG_FIELD(estimation.vehicle_learning.min_speed_mps),
-                0.5, 100.0),
-        degreesKey("vehicle_learning.max_yaw_rate_deg_s",
-                   CONFIG_FIELD(estimation.vehicle_learning.max_yaw_rate), 0.01, 30.0),
-        realKey("vehicle_learning.straight_s", CONFIG_FIELD(estimation.vehicle_learning.straight_s), 0.0,
-                60.0),
-        realKey("vehicle_learning.gnss_velocity_std",
-                CONFIG_FIELD(estimation.vehicle_learning.gnss_velocity_std), 1e-3, 5.0),
-        degreesKey("vehicle_learning.course_std_floor_deg",
-                   CONFIG_FIELD(estimation.vehicle_learning.course_std_floor), 0.01, 30.0),
+        boolKey("vehicle_learning.enabled", CONFIG_FIELD(vehicle_learning.enabled)),
+        boolKey("vehicle_learning.apply_misalignment", CONFIG_FIELD(vehicle_learning.apply_misalignment)),
+        realKey("vehicle_learning.min_speed_mps", CONFIG_FIELD(vehicle_learning.min_speed_mps), 0.5, 100.0),
+        degreesKey("vehicle_learning.max_yaw_rate_deg_s", CONFIG_FIELD(vehicle_learning.max_yaw_rate), 0.01,
+                   30.0),
+        realKey("vehicle_learning.straight_s", CONFIG_FIELD(vehicle_learning.straight_s), 0.0, 60.0),
+        realKey("vehicle_learning.gnss_velocity_std", CONFIG_FIELD(vehicle_learning.gnss_velocity_std), 1e-3,
+                5.0),
+        degreesKey("vehicle_learning.course_std_floor_deg", CONFIG_FIELD(vehicle_learning.course_std_floor),
+                   0.01, 30.0),
         degreesKey("vehicle_learning.initial_misalignment_std_deg",
-                   CONFIG_FIELD(estimation.vehicle_learning.initial_misalignment_std), 0.1, 90.0),
+                   CONFIG_FIELD(vehicle_learning.initial_misalignment_std), 0.1, 90.0),
 
         // The online hard-iron estimate (online_hard_iron.hpp) and when it replaces the calibration.
-        enumKey("online_hard_iron.use", CONFIG_FIELD(estimation.online_hard_iron.use),
+        enumKey("online_hard_iron.use", CONFIG_FIELD(online_hard_iron.use),
                 std::vector<std::pair<std::string, OnlineHardIronUse>>{
                     {"off", OnlineHardIronUse::kOff},
                     {"free_mode_only", OnlineHardIronUse::kFreeModeOnly},
                     {"always", OnlineHardIronUse::kAlways}}),
-        realKey("online_hard_iron.apply_rel", CONFIG_FIELD(estimation.online_hard_iron.apply_rel), 0.0, 10.0),
-        realKey("online_hard_iron.refine_rel", CONFIG_FIELD(estimation.online_hard_iron.refine_rel), 0.0,
-                1.0),
-        realKey("online_hard_iron.update_interval_s",
-                CONFIG_FIELD(estimation.online_hard_iron.filter.update_interval_s), 0.0, 1.0),
+        realKey("online_hard_iron.apply_rel", CONFIG_FIELD(online_hard_iron.apply_rel), 0.0, 10.0),
+        realKey("online_hard_iron.refine_rel", CONFIG_FIELD(online_hard_iron.refine_rel), 0.0, 1.0),
+        realKey("online_hard_iron.filter.update_interval_s",
+                CONFIG_FIELD(online_hard_iron.filter.update_interval_s), 0.0, 1.0),
 
         stringKey("lcm.url", CONFIG_FIELD(lcm.url), true),
         stringKey("lcm.channel_prefix", CONFIG_FIELD(lcm.channel_prefix), true),
@@ -369,6 +361,26 @@ const std::vector<KeySpec>& schema() {
 }
 
 #undef CONFIG_FIELD
+
+// Keys that now live elsewhere: an old file is told where, not just that the key is unknown.
+const char* movedTo(const std::string& path) {
+    static const std::vector<std::pair<std::string, std::string>> moved = [] {
+        std::vector<std::pair<std::string, std::string>> keys = {
+            {"heading.gyro_only_after_s", "estimator.gyro_only_after_s"},
+            {"online_hard_iron.update_interval_s", "online_hard_iron.filter.update_interval_s"},
+        };
+        for (const char* key : {"hold_s", "max_interruption_s", "min_poses", "timeout_s", "good_enough_rel",
+                                "max_hard_iron_rel", "max_acc_bias", "max_gyr_bias"})
+            keys.emplace_back(std::string("calibration.") + key, std::string("calibration.procedure.") + key);
+        for (const char* key : {"gyr_noise_density", "acc_rest_std", "gyr_rest_std", "mag_noise_rel"})
+            keys.emplace_back(std::string("calibration.") + key,
+                              std::string("calibration.hard_iron_filter.") + key);
+        return keys;
+    }();
+    for (const auto& [old_path, new_path] : moved)
+        if (old_path == path) return new_path.c_str();
+    return nullptr;
+}
 
 const KeySpec* findKey(const std::string& path) {
     for (const auto& key : schema())
@@ -404,6 +416,8 @@ void visit(const YAML::Node& map, const std::string& prefix, const std::string& 
             else if (!entry.second.IsNull())
                 problems.push_back(
                     {file, line, path, "expected a mapping of keys, got " + describe(entry.second)});
+        } else if (const char* moved = movedTo(path)) {
+            problems.push_back({file, line, path, std::string("unknown key: it is now ") + moved});
         } else {
             problems.push_back({file, line, path, "unknown key"});
         }
@@ -436,6 +450,31 @@ std::string ConfigProblem::toString() const {
     return out + problem;
 }
 
+const std::vector<std::pair<std::string, MotionMode>>& motionModeNames() {
+    static const std::vector<std::pair<std::string, MotionMode>> names = {{"vehicle", MotionMode::kVehicle},
+                                                                          {"free", MotionMode::kFree}};
+    return names;
+}
+
+estimation::EstimatorParams estimatorParams(const Config& config) {
+    estimation::EstimatorParams params;
+    params.detector = config.detector;
+    params.procedure = config.calibration.procedure;
+    params.stage1 = config.calibration.hard_iron_filter;
+    params.heading = config.heading;
+    params.heading.mode = config.estimator.mode;
+    params.heading.mounting = config.mounting.rotation_body_from_sensor;
+    // One gravity for the detector and both filters.
+    params.stage1.gravity = config.detector.gravity;
+    params.heading.gravity = config.detector.gravity;
+    params.reference.learn_rest_s = config.geomagnetic.learn_rest_s;
+    params.mag_health.gyro_only_after_s = config.estimator.gyro_only_after_s;
+    params.vehicle_calibration = config.vehicle_calibration;
+    params.vehicle_learning = config.vehicle_learning;
+    params.online_hard_iron = config.online_hard_iron;
+    return params;
+}
+
 std::vector<std::string> configKeys() {
     std::vector<std::string> keys;
     for (const auto& key : schema()) keys.push_back(key.path);
@@ -464,9 +503,6 @@ ConfigResult parseConfig(const std::string& yaml_text, const std::string& name) 
         result.problems.push_back({name, error.mark.line + 1, "", "not a valid configuration: " + error.msg});
         return result;
     }
-    // One gravity for the detector and both filters.
-    result.config.estimation.stage1.gravity = result.config.estimation.detector.gravity;
-    result.config.estimation.heading.gravity = result.config.estimation.detector.gravity;
     if (result.problems.empty()) crossCheck(result.config, name, result.problems);
     return result;
 }

@@ -3,11 +3,15 @@
 // The configuration: what config/magheadd.yaml can say, with its defaults. magheadd reads it,
 // and so does maghead-offline (its estimation keys), so that a recording replays offline with
 // the daemon's own parameters. Every key is validated before anything is opened (see loadConfig).
+// Config mirrors the file: each section is the member of its name and each key the member of
+// that (`calibration.procedure.hold_s` is Config::calibration.procedure.hold_s; a key ending in
+// _deg fills an angle in radians). estimatorParams() composes the estimator's parameters.
 
 #include <Eigen/Core>
 #include <cstdint>
 #include <set>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "estimation/estimator.hpp"
@@ -48,6 +52,12 @@ enum class GeomagneticSource : std::uint8_t {
     kFixed = 1,  ///< "fixed": the declination, inclination and intensity configured
 };
 
+/// How the IMU sits in the vehicle.
+struct MountingConfig {
+    /// R_bs: rotates sensor-frame vectors into the body frame (x forward, y right, z down).
+    Eigen::Matrix3d rotation_body_from_sensor = estimation::HeadingFilterParams{}.mounting;
+};
+
 struct GeomagneticConfig {
     GeomagneticSource source = GeomagneticSource::kWmm;
     double declination_deg = 0.0;     ///< fixed: east positive, deg
@@ -60,16 +70,23 @@ struct GeomagneticConfig {
     /// Magnetometer units: the reference intensity in device units. 0 = learn it from the data at
     /// the first rest (the Xsens unit is normalised to the field where it was last calibrated).
     double intensity_units = 0.0;
+    double learn_rest_s =
+        estimation::ReferenceParams{}.learn_rest_s;  ///< s of rest averaged to learn the field
 };
 
 struct EstimatorConfig {
+    estimation::MotionMode mode = estimation::HeadingFilterParams{}.mode;
     int heading_decimation = 1;  ///< publish every Nth heading estimate
+    /// No magnetometer reading used this long (s): the heading is labelled gyro-only.
+    double gyro_only_after_s = estimation::MagHealthParams{}.gyro_only_after_s;
 };
 
 struct CalibrationConfig {
     std::string file = "/var/lib/magheadd/calibration.yaml";  ///< results, keyed by device id
     bool load_at_start = true;    ///< apply the file's calibration for this device at start
     bool save_on_success = true;  ///< write a successful calibration to the file
+    estimation::CalibrationProcedureParams procedure;   ///< the hard-iron procedure's poses and bounds
+    estimation::HardIronFilterParams hard_iron_filter;  ///< its filter, stage 1
 };
 
 /// Whose commands magheadd takes on <prefix>COMMAND.
@@ -105,23 +122,32 @@ struct LogConfig {
     std::string level = "info";  ///< trace | debug | info | warn | error
 };
 
-/// The whole configuration; each YAML section fills the member of its name (`device.path` is
-/// device.path) except the estimation chain's sections, which fill `estimation` (below).
+/// The whole configuration, one member per section of the file.
 struct Config {
     DeviceConfig device;
+    MountingConfig mounting;
     GeomagneticConfig geomagnetic;
     EstimatorConfig estimator;
-    /// The estimation chain's parameters (core/estimation). The sections detector, heading,
-    /// vehicle_calibration, vehicle_learning and online_hard_iron fill the members of their names;
-    /// calibration.* also fills procedure and stage1, estimator.mode and mounting.* fill heading,
-    /// geomagnetic.learn_rest_s reference, heading.gyro_only_after_s mag_health. The reference
-    /// field is filled from `geomagnetic` when the estimator starts.
-    estimation::EstimatorParams estimation;
+    estimation::StaticDetectorParams detector;
     CalibrationConfig calibration;
+    /// The heading filter, stage 2. Its mode, mounting and gravity are not keys of `heading`:
+    /// estimatorParams() takes them from estimator.mode, mounting and detector.gravity.
+    estimation::HeadingFilterParams heading;
+    estimation::VehicleCalibrationParams vehicle_calibration;
+    estimation::VehicleLearningParams vehicle_learning;
+    estimation::OnlineHardIronWiring online_hard_iron;
     LcmConfig lcm;
     RealtimeConfig realtime;
     LogConfig log;
 };
+
+/// The estimation chain's parameters (core/estimation) from the sections that set them. The
+/// reference field's intensity, inclination and declination are left to the caller: they
+/// depend on the place and on the source of the data.
+estimation::EstimatorParams estimatorParams(const Config& config);
+
+/// The words of estimator.mode (and of maghead-offline's --mode).
+const std::vector<std::pair<std::string, estimation::MotionMode>>& motionModeNames();
 
 /// One problem with a configuration, as a person reads it: "FILE:LINE: KEY: PROBLEM".
 struct ConfigProblem {

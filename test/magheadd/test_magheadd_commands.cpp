@@ -123,8 +123,9 @@ TEST_CASE("maghead-calibrate runs the procedure on a live magheadd over LCM and 
     const TestDirectory directory("lcm-calibration");
     const std::string configured = directory.path + "/configured.yaml";
     // The emulated MTi held with x, y and z up in turn, four times real time; the daemon needs 8 s per pose.
-    LiveDaemon live(directory, {"--scenario", "calibration", "--hold", "12", "--speed", "4", "--seed", "3"},
-                    "calibration:\n  file: " + configured + "\n  save_on_success: false\n  hold_s: 8\n");
+    LiveDaemon live(
+        directory, {"--scenario", "calibration", "--hold", "12", "--speed", "4", "--seed", "3"},
+        "calibration:\n  file: " + configured + "\n  save_on_success: false\n  procedure:\n    hold_s: 8\n");
     ChildProcess calibrate(binPath("maghead-calibrate"),
                            {"--lcm-url", kLcmUrl, "--save", configured, "--timeout", "90"});
     const auto exit_code = calibrate.waitExit(120s);
@@ -186,7 +187,7 @@ TEST_CASE("a person doing what maghead-calibrate says (the README's recipe) fini
                      sim_options);
     REQUIRE(maghead::test::waitForPath(link));
     std::ofstream(config) << "calibration:\n  file: " << configured
-                          << "\n  save_on_success: false\n  hold_s: 8\n";
+                          << "\n  save_on_success: false\n  procedure:\n    hold_s: 8\n";
     ChildProcess daemon(binPath("magheadd"), {"-c", config, "--device", link, "--lcm-url", kLcmUrl});
     // The README's recipe, as written, with a bound on its time.
     const auto recipe = maghead::test::readmeRecipe(MAGHEAD_SOURCE_DIR, "### Calibration");

@@ -22,8 +22,10 @@ TEST_CASE("an empty configuration gives the defaults", "[config]") {
     REQUIRE(result.ok());
     CHECK(result.config.device.baud == 115200);
     CHECK(result.config.lcm.channel_prefix == "MAGHEAD_");
-    CHECK(result.config.estimation.heading.mounting.isApprox(
+    CHECK(result.config.mounting.rotation_body_from_sensor.isApprox(
         Eigen::Vector3d(1, -1, -1).asDiagonal().toDenseMatrix()));
+    CHECK(maghead::settings::estimatorParams(result.config)
+              .heading.mounting.isApprox(Eigen::Vector3d(1, -1, -1).asDiagonal().toDenseMatrix()));
 }
 
 TEST_CASE("values given in the file replace the defaults", "[config]") {
@@ -41,8 +43,8 @@ TEST_CASE("values given in the file replace the defaults", "[config]") {
     CHECK(result.config.device.output_delay_us == 1500);
     CHECK(result.config.geomagnetic.source == maghead::settings::GeomagneticSource::kFixed);
     CHECK(result.config.geomagnetic.declination_deg == -10.5);
-    CHECK(result.config.estimation.heading.mounting(0, 1) == 1.0);
-    CHECK(result.config.estimation.heading.mounting(2, 2) == -1.0);
+    CHECK(result.config.mounting.rotation_body_from_sensor(0, 1) == 1.0);
+    CHECK(result.config.mounting.rotation_body_from_sensor(2, 2) == -1.0);
     CHECK(result.config.lcm.channel_prefix == "IMU2_");
 }
 
@@ -113,13 +115,16 @@ TEST_CASE("the estimation keys reach the estimator's parameters", "[config]") {
     const auto result = parseConfig(
         "estimator:\n  mode: free\n"
         "detector:\n  window_s: 0.3\n  max_acc_drift: 0.05\n  gravity: 9.81\n"
-        "calibration:\n  hold_s: 45\n  mag_noise_rel: 0.01\n"
+        "calibration:\n  procedure:\n    hold_s: 45\n  hard_iron_filter:\n    mag_noise_rel: 0.01\n"
         "heading:\n  gate_dip_deg: 6\n  level_std_deg: 2\n  gate_nis: false\n"
-        "online_hard_iron:\n  use: always\n",
+        "online_hard_iron:\n  use: always\n  filter:\n    update_interval_s: 0.05\n"
+        "geomagnetic:\n  learn_rest_s: 2.5\n",
         "tuning.yaml");
     for (const auto& problem : result.problems) UNSCOPED_INFO(problem.toString());
     REQUIRE(result.ok());
-    const maghead::estimation::EstimatorParams& params = result.config.estimation;
+    CHECK(result.config.calibration.procedure.hold_s == 45.0);
+    CHECK(result.config.estimator.mode == maghead::estimation::MotionMode::kFree);
+    const maghead::estimation::EstimatorParams params = maghead::settings::estimatorParams(result.config);
     CHECK(params.heading.mode == maghead::estimation::MotionMode::kFree);
     CHECK(params.detector.window_s == 0.3);
     CHECK(params.detector.max_acc_drift == 0.05);
@@ -129,6 +134,8 @@ TEST_CASE("the estimation keys reach the estimator's parameters", "[config]") {
     CHECK(params.heading.level_std == Approx(2.0 * M_PI / 180.0));
     CHECK_FALSE(params.heading.gate_nis);
     CHECK(params.online_hard_iron.use == maghead::estimation::OnlineHardIronUse::kAlways);
+    CHECK(params.online_hard_iron.filter.update_interval_s == 0.05);
+    CHECK(params.reference.learn_rest_s == 2.5);
     // One gravity for the detector and both filters.
     CHECK(params.stage1.gravity == 9.81);
     CHECK(params.heading.gravity == 9.81);
@@ -136,6 +143,19 @@ TEST_CASE("the estimation keys reach the estimator's parameters", "[config]") {
     CHECK(params.heading.gate_norm_rel == maghead::estimation::HeadingFilterParams{}.gate_norm_rel);
     CHECK(result.given.count("heading.gate_dip_deg") == 1);
     CHECK(result.given.count("heading.gate_norm_rel") == 0);
+}
+
+TEST_CASE("a key that moved is named with its new place", "[config]") {
+    CHECK(firstProblem("calibration:\n  hold_s: 45\n") ==
+          "test.yaml:2: calibration.hold_s: unknown key: it is now calibration.procedure.hold_s");
+    CHECK(firstProblem("calibration:\n  acc_rest_std: 0.05\n") ==
+          "test.yaml:2: calibration.acc_rest_std: unknown key: it is now "
+          "calibration.hard_iron_filter.acc_rest_std");
+    CHECK(firstProblem("heading:\n  gyro_only_after_s: 5\n") ==
+          "test.yaml:2: heading.gyro_only_after_s: unknown key: it is now estimator.gyro_only_after_s");
+    CHECK(firstProblem("online_hard_iron:\n  update_interval_s: 0.1\n") ==
+          "test.yaml:2: online_hard_iron.update_interval_s: unknown key: it is now "
+          "online_hard_iron.filter.update_interval_s");
 }
 
 TEST_CASE("estimation keys are checked like the others", "[config]") {
@@ -168,18 +188,21 @@ TEST_CASE("the shipped configuration documents every key", "[config]") {
         const std::string block =
             text.substr(start, end == std::string::npos ? std::string::npos : end - start);
         CHECK((block.find(" " + name) != std::string::npos || block.find("# " + name) != std::string::npos));
+        // A key in a subsection ("calibration.procedure.hold_s"): the subsection is there too.
+        if (const auto first = key.find('.'), last = key.rfind('.'); first != last)
+            CHECK(block.find("\n  " + key.substr(first + 1, last - first - 1) + ":\n") != std::string::npos);
     }
 }
 
 TEST_CASE("the vehicle calibration's and the gyro-only keys reach the estimator and are checked",
           "[config]") {
     const auto result = parseConfig(
-        "heading:\n  gyro_only_after_s: 5\n"
+        "estimator:\n  gyro_only_after_s: 5\n"
         "vehicle_calibration:\n  samples_per_sector: 120\n  max_tilt_deg: 8\n  max_axis_ratio: 1.3\n",
         "car.yaml");
     for (const auto& problem : result.problems) UNSCOPED_INFO(problem.toString());
     REQUIRE(result.ok());
-    const maghead::estimation::EstimatorParams& params = result.config.estimation;
+    const maghead::estimation::EstimatorParams params = maghead::settings::estimatorParams(result.config);
     CHECK(params.mag_health.gyro_only_after_s == 5.0);
     CHECK(params.vehicle_calibration.samples_per_sector == 120);
     CHECK(params.vehicle_calibration.max_tilt_rad == Approx(8.0 * M_PI / 180.0));
@@ -198,7 +221,8 @@ TEST_CASE("the learning-while-driving keys reach the estimator and are checked",
         "car.yaml");
     for (const auto& problem : result.problems) UNSCOPED_INFO(problem.toString());
     REQUIRE(result.ok());
-    const maghead::estimation::VehicleLearningParams& learning = result.config.estimation.vehicle_learning;
+    const maghead::estimation::VehicleLearningParams learning =
+        maghead::settings::estimatorParams(result.config).vehicle_learning;
     CHECK_FALSE(learning.enabled);
     CHECK(learning.apply_misalignment);
     CHECK(learning.min_speed_mps == 6.0);

@@ -15,6 +15,7 @@
 #include "command_line.hpp"
 #include "common/angles.hpp"
 #include "common/revision.hpp"
+#include "config.hpp"
 #include "estimation/estimator.hpp"
 #include "estimation/vehicle_calibration.hpp"
 #include "geomag/wmm.hpp"
@@ -153,21 +154,21 @@ int main(int argc, char** argv) {
     Options opt;
     ToolConfig config;
     try {
-        std::string config_path, mag_unit, frame = "ned", mode;
-        std::int64_t device_id = -1;  // not given
+        std::string config_path, frame = "ned";
+        std::optional<estimation::MotionMode> mode;
         bool version = false, help = false;
         settings::CommandLine command_line;
         command_line.text("--csv", &opt.csv);
         command_line.text("--xbus", &opt.xbus);
         command_line.text("--out", &opt.out);
-        command_line.choice("--mag-unit", &mag_unit, {"uT", "nT", "au"});
+        command_line.choice("--mag-unit", &config.mag_unit, magUnitNames());
         command_line.choice("--frame", &frame, {"ned", "enu"});
-        command_line.choice("--mode", &mode, {"vehicle", "free"});
+        command_line.choice("--mode", &mode, settings::motionModeNames());
         command_line.flag("--calibrate", &opt.calibrate);
         command_line.flag("--calibrate-vehicle", &opt.calibrate_vehicle);
         command_line.text("--calibration", &opt.calibration_in);
         command_line.text("--save-calibration", &opt.calibration_out);
-        command_line.hex("--device-id", &device_id);
+        command_line.hex("--device-id", &opt.device_id);
         command_line.text("--config", &config_path);
         ReferenceOverrides given;
         command_line.number("--declination-deg", &given.declination_deg, -180.0, 180.0);
@@ -188,11 +189,8 @@ int main(int argc, char** argv) {
         }
         // The configuration file first, so that what the command line gives overrides it.
         if (!config_path.empty()) loadConfigFile(config_path, config);
-        if (!mag_unit.empty()) config.mag_unit = parseMagUnit(mag_unit);
-        if (mode == "vehicle") config.estimator.heading.mode = estimation::MotionMode::kVehicle;
-        if (mode == "free") config.estimator.heading.mode = estimation::MotionMode::kFree;
+        if (mode) config.estimator.heading.mode = *mode;
         opt.enu = frame == "enu";
-        if (device_id >= 0) opt.device_id = static_cast<std::uint64_t>(device_id);
         ReferenceOverrides& reference = config.reference;
         using Override = std::pair<const std::optional<double>*, std::optional<double>*>;
         for (const auto& [from, to] : {Override{&given.declination_deg, &reference.declination_deg},

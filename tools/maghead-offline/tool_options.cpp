@@ -7,11 +7,10 @@
 
 namespace maghead::offline {
 
-MagUnit parseMagUnit(const std::string& text) {
-    if (text == "uT") return MagUnit::kMicroTesla;
-    if (text == "nT") return MagUnit::kNanoTesla;
-    if (text == "au") return MagUnit::kArbitrary;
-    throw UsageError("--mag-unit must be uT, nT or au (got '" + text + "')");
+const std::vector<std::pair<std::string, MagUnit>>& magUnitNames() {
+    static const std::vector<std::pair<std::string, MagUnit>> names = {
+        {"uT", MagUnit::kMicroTesla}, {"nT", MagUnit::kNanoTesla}, {"au", MagUnit::kArbitrary}};
+    return names;
 }
 
 std::optional<double> nanoTeslaPerUnit(MagUnit unit) {
@@ -34,7 +33,7 @@ void loadConfigFile(const std::string& path, ToolConfig& config) {
             message += (message.empty() ? "" : "\n") + problem.toString();
         throw UsageError(message);
     }
-    config.estimator = loaded.config.estimation;
+    config.estimator = settings::estimatorParams(loaded.config);
     // Only what the file says: the defaults of magheadd (the paper's site) mean nothing offline.
     const auto given = [&](const char* key) { return loaded.given.count(key) > 0; };
     const settings::GeomagneticConfig& field = loaded.config.geomagnetic;

@@ -7,6 +7,8 @@
 #include <optional>
 #include <stdexcept>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "estimation/calibration.hpp"
 #include "estimation/estimator.hpp"
@@ -18,7 +20,8 @@ struct UsageError : std::runtime_error {
 };
 
 enum class MagUnit { kMicroTesla, kNanoTesla, kArbitrary };
-MagUnit parseMagUnit(const std::string& text);  ///< "uT" | "nT" | "au"
+/// The words of --mag-unit: "uT", "nT", "au".
+const std::vector<std::pair<std::string, MagUnit>>& magUnitNames();
 /// nT per magnetometer unit; empty for arbitrary units (the scale comes from the data).
 std::optional<double> nanoTeslaPerUnit(MagUnit unit);
 

@@ -303,7 +303,7 @@ std::string exportSession(const fs::path& dir, const Recording& recording, const
     if (std::string problem = closeChecked("headings.csv"); !problem.empty()) return problem;
 
     const FieldCalibration field = fieldCalibration(recording, calibration_path, device_id);
-    const Eigen::Matrix3d mounting = daemon::estimatorParams(config).heading.mounting;
+    const Eigen::Matrix3d mounting = config.mounting.rotation_body_from_sensor;
     if (!open("field.csv", file)) return "cannot write " + (dir / "field.csv").string();
     std::fputs("t_s,device_time_us,mag_x,mag_y,mag_z,modulus,modulus_calibrated\n", file);
     std::int64_t field_rows = 0;
