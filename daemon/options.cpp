@@ -45,7 +45,7 @@ OptionsResult parseOptions(int argc, const char* const* argv) {
     command_line.text("--channel-prefix", &options.channel_prefix);
     // Not 0: that is "never", the default.
     command_line.number("--exit-when-idle", &options.exit_when_idle_s, 0.001, 86400.0);
-    command_line.hex("--device-id", &device_id);
+    command_line.deviceId("--device-id", &device_id);
     command_line.flag("--calibrate", &options.calibrate);
     command_line.flag("--fast", &options.fast);
     command_line.flag("--check-config", &options.check_config);
@@ -56,10 +56,6 @@ OptionsResult parseOptions(int argc, const char* const* argv) {
     if (!command_line.parse(argc, argv)) {
         result.error = command_line.error();
         if (result.error.starts_with("unknown option")) result.error += " (see magheadd --help)";
-        return result;
-    }
-    if (device_id == 0) {
-        result.error = "--device-id: 0 is not a device id (hex, e.g. 037003F8)";
         return result;
     }
     if (device_id) options.device_id = *device_id;

@@ -112,7 +112,15 @@ void CommandLine::integer(std::string_view name, long* target, long min, long ma
 }
 
 void CommandLine::hex(std::string_view name, std::optional<std::uint64_t>* target) {
-    add(name, [name = std::string(name), target](std::string_view value) {
+    addHex(name, target, true);
+}
+
+void CommandLine::deviceId(std::string_view name, std::optional<std::uint64_t>* target) {
+    addHex(name, target, false);
+}
+
+void CommandLine::addHex(std::string_view name, std::optional<std::uint64_t>* target, bool zero_allowed) {
+    add(name, [name = std::string(name), target, zero_allowed](std::string_view value) {
         std::string_view digits = value;
         if (digits.starts_with("0x") || digits.starts_with("0X")) digits.remove_prefix(2);
         std::uint64_t parsed = 0;
@@ -120,6 +128,7 @@ void CommandLine::hex(std::string_view name, std::optional<std::uint64_t>* targe
         const auto [ptr, ec] = std::from_chars(digits.data(), end, parsed, 16);
         if (digits.empty() || ec != std::errc() || ptr != end)
             return name + ": '" + std::string(value) + "' is not a device id (hex, e.g. 037003F8)";
+        if (parsed == 0 && !zero_allowed) return name + ": 0 is not a device id (hex, e.g. 037003F8)";
         *target = parsed;
         return std::string();
     });

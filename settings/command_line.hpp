@@ -48,6 +48,8 @@ public:
     void integer(std::string_view name, long* target, long min, long max);
     /// An integer in hexadecimal, with or without 0x (an Xsens device id). Empty unless given.
     void hex(std::string_view name, std::optional<std::uint64_t>* target);
+    /// The same, 0 refused: the id of a device on the bus (0 stands for "any" in commands).
+    void deviceId(std::string_view name, std::optional<std::uint64_t>* target);
     /// --version, and --help or -h, as every program takes them.
     void versionAndHelp(bool* version, bool* help);
     /// Arguments that are not options ("-" is one) are appended to `target`, at most max_count
@@ -67,6 +69,7 @@ private:
         Accept accept;
     };
     void add(std::string_view name, Accept accept);
+    void addHex(std::string_view name, std::optional<std::uint64_t>* target, bool zero_allowed);
     static std::string notOneOf(const std::string& name, std::string_view value,
                                 const std::vector<std::string>& words);
 

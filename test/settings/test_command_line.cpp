@@ -24,6 +24,7 @@ TEST_CASE("the command line: options with values in both spellings, flags, posit
         long whole = 0;
         std::optional<std::uint64_t> id;
         std::optional<Speed> speed;
+        std::optional<std::uint64_t> device;
         std::optional<std::string> given_text;
         std::optional<double> given_number;
         std::string mode = "slow";
@@ -37,6 +38,7 @@ TEST_CASE("the command line: options with values in both spellings, flags, posit
         options.number("--number", &p.number, -1.0, 1.0);
         options.integer("--whole", &p.whole, 1, 10);
         options.hex("--id", &p.id);
+        options.deviceId("--device", &p.device);
         options.text("--given-text", &p.given_text);
         options.text("-g", &p.given_text);
         options.number("--given-number", &p.given_number, 0.0, 5.0);
@@ -67,8 +69,8 @@ TEST_CASE("the command line: options with values in both spellings, flags, posit
     CHECK_FALSE(good.given_number.has_value());
     CHECK(good.mode == "slow");
 
-    const Parsed overrides =
-        parse({"-g", "", "--given-number=5", "--mode", "fast", "--speed=fast", "--id", "0"});
+    const Parsed overrides = parse(
+        {"-g", "", "--given-number=5", "--mode", "fast", "--speed=fast", "--id", "0", "--device", "37003f8"});
     INFO(overrides.error);
     REQUIRE(overrides.ok);
     CHECK(overrides.given_text == std::optional<std::string>(""));
@@ -92,6 +94,7 @@ TEST_CASE("the command line: options with values in both spellings, flags, posit
         {{"--mode", "medium"}, "--mode: 'medium' is not one of slow, fast"},
         {{"--speed", "Fast"}, "--speed: 'Fast' is not one of slow, fast"},
         {{"--id", "-1"}, "--id: '-1' is not a device id (hex, e.g. 037003F8)"},
+        {{"--device", "0x0"}, "--device: 0 is not a device id (hex, e.g. 037003F8)"},
         {{"-g"}, "-g needs a value"},
     };
     for (const auto& [args, expected] : bad) {

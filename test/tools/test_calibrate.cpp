@@ -260,6 +260,7 @@ TEST_CASE("calibrate refuses a bad command line with exit 2", "[tools][calibrate
          "--procedure: 'figure-eight': magheadd has 'three-axis' and 'vehicle'"},
         {{"--procedure", "poses"}, "--procedure: 'poses': magheadd has 'three-axis' and 'vehicle'"},
         {{"--device-id", "xyz"}, "--device-id: 'xyz' is not a device id (hex, e.g. 037003F8)"},
+        {{"--device-id", "0"}, "--device-id: 0 is not a device id (hex, e.g. 037003F8)"},
         {{"--timeout"}, "--timeout needs a value"},
         {{"--save", "a.yaml", "--save-default"}, "--save and --save-default exclude each other"},
     };

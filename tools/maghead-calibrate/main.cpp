@@ -359,7 +359,7 @@ int run(int argc, const char* const* argv) {
     command_line.text("--channel-prefix", &options.channel_prefix);
     command_line.text("--procedure", &options.procedure);
     command_line.flag("--vehicle", &options.vehicle);
-    command_line.hex("--device-id", &options.device_id);
+    command_line.deviceId("--device-id", &options.device_id);
     command_line.number("--timeout", &options.timeout_s, 0.0, 1e9);
     command_line.number("--answer-timeout", &options.answer_timeout_s, 0.1, 1e9);
     command_line.text("--save", &options.save_path);
