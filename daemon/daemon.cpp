@@ -16,6 +16,7 @@
 #include "lcm_channel_filter.hpp"
 #include "lcm_codec.hpp"
 #include "lcm_publisher.hpp"
+#include "maghead/applied_t.hpp"
 #include "maghead/calibration_t.hpp"
 #include "maghead/command_t.hpp"
 #include "maghead/heading_t.hpp"
@@ -29,8 +30,6 @@ namespace maghead::daemon {
 namespace {
 
 constexpr long long kNsPerSecond = 1'000'000'000LL;
-constexpr const char* kThreeAxisProcedure = "three-axis";
-constexpr const char* kVehicleProcedure = "vehicle";
 
 // A command's argument as it may appear in a log line or a reply: printable ASCII, at most 80
 // characters, the rest elided.
@@ -244,9 +243,21 @@ void Daemon::estimatorThread() {
         }
         requestFileWork({FileWork::Kind::load, device_id, {}, {}});
     };
-    auto applyLookup = [&](std::uint64_t device_id, const settings::CalibrationLookup& lookup) {
-        if (device_id != calibrated_device) return;  // for a device that is gone
-        applyCalibrationLookup(device_id, lookup);
+    // What the commands changed in the estimator, published on APPLIED stamped with the sample
+    // they came before (the next one processed), so that maghead-replay does it at the same place.
+    struct Applied {
+        std::int8_t action = 0;
+        std::string argument;
+    };
+    std::vector<Applied> applied;
+    applied.reserve(16);
+    const std::string applied_channel = publisher.channel("APPLIED");
+    maghead::applied_t applied_msg{};
+    auto applyLookup = [&](PendingCommand& command) {
+        if (command.device_id != calibrated_device) return;  // for a device that is gone
+        applyCalibrationLookup(command.device_id, command.lookup);
+        if (command.lookup.record)
+            applied.push_back({maghead::applied_t::ACTION_APPLY_CALIBRATION, std::move(command.argument)});
     };
 
     HeadingReport heading_report;
@@ -307,6 +318,7 @@ void Daemon::estimatorThread() {
                     if (command.argument == kVehicleProcedure) {
                         spdlog::info("calibration started ({})", kVehicleProcedure);
                         pipeline_->startVehicleCalibration();
+                        applied.push_back({maghead::applied_t::ACTION_START_CALIBRATION, kVehicleProcedure});
                         break;
                     }
                     if (!command.argument.empty() && command.argument != kThreeAxisProcedure) {
@@ -318,9 +330,11 @@ void Daemon::estimatorThread() {
                     }
                     spdlog::info("calibration started ({})", kThreeAxisProcedure);
                     pipeline_->startCalibration();
+                    applied.push_back({maghead::applied_t::ACTION_START_CALIBRATION, kThreeAxisProcedure});
                     break;
                 case maghead::command_t::CMD_ABORT_CALIBRATION: {
                     const bool aborted = pipeline_->abortCalibration();
+                    if (aborted) applied.push_back({maghead::applied_t::ACTION_ABORT_CALIBRATION, {}});
                     const char* words =
                         aborted ? "calibration aborted: the heading goes on with the calibration in use"
                                 : "no calibration is running: nothing to abort";
@@ -344,6 +358,7 @@ void Daemon::estimatorThread() {
                     break;
                 case maghead::command_t::CMD_RESET_FILTER:
                     pipeline_->resetFilter();
+                    applied.push_back({maghead::applied_t::ACTION_RESET_FILTER, {}});
                     spdlog::info("heading filter reset");
                     break;
                 case maghead::command_t::CMD_RELOAD_CONFIG:
@@ -366,7 +381,7 @@ void Daemon::estimatorThread() {
                                  command.argument == "on" ? "published" : "no longer published");
                     break;
                 case kApplyCalibration:
-                    applyLookup(command.device_id, command.lookup);
+                    applyLookup(command);
                     break;
                 case kRefuseCommand:
                     refuse(device_id, command, command.argument);
@@ -381,6 +396,15 @@ void Daemon::estimatorThread() {
             if (consumer_stop_.load(std::memory_order_acquire)) break;
             continue;
         }
+        for (Applied& change : applied) {
+            applied_msg.utime = sample.host_utime;
+            applied_msg.device_time_us = sample.imu.device_time_us;
+            applied_msg.device_id = static_cast<std::int64_t>(device_id);
+            applied_msg.action = change.action;
+            applied_msg.argument = std::move(change.argument);
+            publisher.publish(applied_channel, applied_msg);
+        }
+        applied.clear();
 
         if (config_.lcm.publish_imu) {
             toMessage(sample, device_id, imu_msg);
@@ -510,6 +534,8 @@ void Daemon::serveFileWork(LcmPublisher& publisher) {
             PendingCommand apply{kApplyCalibration, {}};
             apply.device_id = item.device_id;
             apply.lookup = settings::findCalibration(config_.calibration.file, item.device_id);
+            // What the estimator thread publishes on APPLIED once it has applied it.
+            if (apply.lookup.record) apply.argument = settings::formatCalibrationFile(*apply.lookup.record);
             postCommand(std::move(apply));
             continue;
         }

@@ -14,6 +14,10 @@
 
 namespace maghead::daemon {
 
+/// The procedures' names in command_t.CMD_START_CALIBRATION's argument and applied_t's.
+inline constexpr const char* kThreeAxisProcedure = "three-axis";
+inline constexpr const char* kVehicleProcedure = "vehicle";
+
 void toMessage(const QueuedSample& sample, std::uint64_t device_id, maghead::imu_sample_t& msg);
 void toMessage(const HeadingReport& report, maghead::heading_t& msg);
 void toMessage(const CalibrationReport& report, maghead::calibration_t& msg);

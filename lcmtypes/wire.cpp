@@ -32,6 +32,8 @@ constexpr std::array kRawLayout{8 + 8 + 8 + 4 + 1, kString, kBytes};
 // 8 sector counts, coverage, remaining s, residual, predicted heading std
 constexpr std::array kCalibrationLayout{8 + 8 + 1 + 1 + 5 * 3 * 8 + 3 * 8 + 1 + 1 + 8 + 8 + 4 + 8, kString,
                                         1 + 1 + 8 * 2 + 4 * 8};
+// utime, device_time_us, device_id, action | argument
+constexpr std::array kAppliedLayout{8 + 8 + 8 + 1, kString};
 
 std::uint64_t bigEndian(const std::uint8_t* p, int bytes) {
     std::uint64_t value = 0;
@@ -101,6 +103,10 @@ bool wellFormed<raw_t>(const void* data, std::size_t size) {
     return matchesLayout(data, size, raw_t::getHash(), kRawLayout, raw_t::MAX_CHUNK);
 }
 template <>
+bool wellFormed<applied_t>(const void* data, std::size_t size) {
+    return matchesLayout(data, size, applied_t::getHash(), kAppliedLayout);
+}
+template <>
 bool wellFormed<heading_t>(const void* data, std::size_t size) {
     return matchesFixedSize<heading_t>(data, size);
 }
@@ -122,6 +128,9 @@ bool decode(const void* data, std::size_t size, heading_t& msg) {
     return decodeChecked(data, size, msg);
 }
 bool decode(const void* data, std::size_t size, imu_sample_t& msg) {
+    return decodeChecked(data, size, msg);
+}
+bool decode(const void* data, std::size_t size, applied_t& msg) {
     return decodeChecked(data, size, msg);
 }
 bool decode(const void* data, std::size_t size, raw_t& msg) {

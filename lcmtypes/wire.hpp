@@ -6,6 +6,7 @@
 // size. Whatever is not a well-formed message of the type is refused, never half-decoded.
 #include <cstddef>
 
+#include "maghead/applied_t.hpp"
 #include "maghead/calibration_t.hpp"
 #include "maghead/command_t.hpp"
 #include "maghead/heading_t.hpp"
@@ -22,6 +23,7 @@ namespace maghead::wire {
 [[nodiscard]] bool decode(const void* data, std::size_t size, calibration_t& msg);
 [[nodiscard]] bool decode(const void* data, std::size_t size, heading_t& msg);
 [[nodiscard]] bool decode(const void* data, std::size_t size, imu_sample_t& msg);
+[[nodiscard]] bool decode(const void* data, std::size_t size, applied_t& msg);
 /// A raw_t also needs 0 <= length <= raw_t::MAX_CHUNK.
 [[nodiscard]] bool decode(const void* data, std::size_t size, raw_t& msg);
 

@@ -277,6 +277,10 @@ void readDevices(const YAML::Node& devices, const std::string& path, Calibration
 
 }  // namespace
 
+std::string formatCalibrationFile(const CalibrationRecord& record) {
+    return emit({{record.device_id, record}});
+}
+
 estimation::Calibration toEstimatorCalibration(const CalibrationRecord& record) {
     estimation::Calibration calibration;
     calibration.valid = record.sensor_calibrated;

@@ -63,6 +63,10 @@ CalibrationLookup findCalibration(const std::string& path, std::uint64_t device_
 /// message, empty on success.
 [[nodiscard]] std::string saveCalibration(const std::string& path, const CalibrationRecord& record);
 
+/// The text of a calibration file holding this one record, as saveCalibration writes it (doubles to
+/// 17 digits: parseCalibrationFile gives the record back).
+std::string formatCalibrationFile(const CalibrationRecord& record);
+
 /// The record as the estimator takes it (a valid calibration), and a result as the file keeps it.
 estimation::Calibration toEstimatorCalibration(const CalibrationRecord& record);
 CalibrationRecord toRecord(const estimation::Calibration& calibration, std::uint64_t device_id,

@@ -86,6 +86,17 @@ TEST_CASE("wire::decode takes well-formed messages of every type, strings of any
         REQUIRE(maghead::wire::decode(calibration_bytes.data(), calibration_bytes.size(), got_calibration));
         CHECK(got_calibration.message == calibration.message);
         CHECK(got_calibration.field_norm_reference == 1.25);
+
+        maghead::applied_t applied{};
+        applied.device_time_us = 123456789;
+        applied.action = maghead::applied_t::ACTION_APPLY_CALIBRATION;
+        applied.argument = text(random, length);
+        maghead::applied_t got_applied;
+        const Bytes applied_bytes = encode(applied);
+        REQUIRE(maghead::wire::decode(applied_bytes.data(), applied_bytes.size(), got_applied));
+        CHECK(got_applied.argument == applied.argument);
+        CHECK(got_applied.device_time_us == 123456789);
+        CHECK_FALSE(maghead::wire::decode(applied_bytes.data(), applied_bytes.size() - 1, got_applied));
     }
     maghead::heading_t heading{};
     heading.heading_true_deg = 123.5;
@@ -248,6 +259,7 @@ TEST_CASE("the fuzzer's well-formed seeds decode as their types", "[wire][fuzz]"
     CHECK(seedDecodes<maghead::heading_t>("heading"));
     CHECK(seedDecodes<maghead::imu_sample_t>("imu_sample"));
     CHECK(seedDecodes<maghead::raw_t>("raw"));
+    CHECK(seedDecodes<maghead::applied_t>("applied"));
     CHECK_FALSE(seedDecodes<maghead::command_t>("command_length_zero"));
     CHECK_FALSE(seedDecodes<maghead::raw_t>("raw_length_past_end"));
 }

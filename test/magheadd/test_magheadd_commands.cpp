@@ -260,7 +260,8 @@ TEST_CASE(
     REQUIRE(saveSimCalibration(calibration_file).empty());
     // A drive: the vehicle never holds a pose, so the procedure started at once times out at 10 s.
     LiveDaemon live(directory, {"--scenario", "vehicle", "--seed", "6"},
-                    "calibration:\n  file: " + calibration_file + "\n  timeout_s: 10\n", {"--calibrate"});
+                    "calibration:\n  file: " + calibration_file + "\n  procedure:\n    timeout_s: 10\n",
+                    {"--calibrate"});
     DaemonOutput output;
     REQUIRE(output.lcm.good());
     // Plain references, not a structured binding: clang 14 does not let lambdas capture those.

@@ -61,6 +61,25 @@ TEST_CASE("a saved calibration reads back exactly, per device", "[calibration-st
     std::filesystem::remove_all(folder);
 }
 
+TEST_CASE("one record as file text reads back to the same numbers (what APPLIED carries)",
+          "[calibration-store]") {
+    CalibrationRecord record = sampleRecord(0x03701234, 1.0 / 3.0);
+    record.vehicle.valid = true;
+    record.vehicle.mounting = Eigen::Vector3d(1.0, -1.0, -1.0).asDiagonal();
+    record.vehicle.soft_iron_b << 1.01, 0.02 / 3.0, 0.0, 0.02 / 3.0, 0.97, 0.0, 0.0, 0.0, 1.0;
+    record.vehicle.offset_b = {0.1 / 7.0, -0.2, 0.05};
+    const CalibrationFile file = parseCalibrationFile(formatCalibrationFile(record), "APPLIED");
+    REQUIRE(file.error.empty());
+    REQUIRE(file.records.size() == 1);
+    const CalibrationRecord& back = file.records.at(0x03701234);
+    CHECK(back.hard_iron == record.hard_iron);
+    CHECK(back.field_intensity == record.field_intensity);
+    CHECK(back.vehicle.valid);
+    CHECK(back.vehicle.soft_iron_b == record.vehicle.soft_iron_b);
+    CHECK(back.vehicle.offset_b == record.vehicle.offset_b);
+    CHECK(back.vehicle.mounting == record.vehicle.mounting);
+}
+
 TEST_CASE("a missing file means no calibration yet, not an error", "[calibration-store]") {
     const auto file = readCalibrationFile("/nonexistent/calibration.yaml");
     CHECK(file.error.empty());

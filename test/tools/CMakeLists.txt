@@ -11,7 +11,7 @@ maghead_add_test(test_report LABEL integration SOURCES test_report.cpp
   LIBS maghead_test_support maghead_lcmtypes PROGRAMS maghead-report maghead-offline maghead-sim maghead-log
   maghead-replay magheadd)
 maghead_add_test(test_session LABEL integration SOURCES test_session.cpp
-  LIBS maghead_test_support PROGRAMS maghead-log maghead-replay magheadd maghead-sim)
+  LIBS maghead_test_support maghead_lcmtypes PROGRAMS maghead-log maghead-replay magheadd maghead-sim)
 maghead_add_test(test_tools_parts LABEL unit SOURCES test_truth_table.cpp LIBS maghead_tools_common maghead_test_support)
 
 # The Python example runs only where LCM's Python binding is importable. MAGHEAD_PYTHON chooses the

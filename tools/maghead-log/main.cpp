@@ -1,6 +1,6 @@
 // maghead-log: records a session of a running magheadd into a folder, without touching the
-// daemon: an LCM event log (lcm-logplayer plays it) of <prefix>RAW, IMU, HEADING, CALIBRATION and
-// STATUS, copies of the configuration and calibration file in use, and session.yaml. Every file
+// daemon: an LCM event log (lcm-logplayer plays it) of <prefix>RAW, IMU, HEADING, CALIBRATION,
+// STATUS and APPLIED, copies of the configuration and calibration file in use, and session.yaml. Every file
 // is written under a temporary name and renamed when complete, session.yaml last: a folder with
 // session.yaml is a complete session.
 #include <fcntl.h>
@@ -8,6 +8,7 @@
 
 #include <lcm/lcm-cpp.hpp>
 
+#include <array>
 #include <cerrno>
 #include <chrono>
 #include <cinttypes>
@@ -23,8 +24,8 @@
 
 #include "calibration_store.hpp"
 #include "command_line.hpp"
-#include "config.hpp"
 #include "common/revision.hpp"
+#include "config.hpp"
 #include "lcm_wait.hpp"
 #include "maghead/imu_sample_t.hpp"
 #include "maghead/raw_t.hpp"
@@ -42,9 +43,9 @@ using Clock = std::chrono::steady_clock;
 constexpr const char* kUsage =
     "Usage: maghead-log SESSION_DIR [options]\n"
     "Records a session of a running magheadd into SESSION_DIR (created; an existing one must be\n"
-    "empty): log-NNN.lcmlog (LCM event logs of <prefix>RAW, IMU, HEADING, CALIBRATION, STATUS),\n"
-    "magheadd.yaml and calibration.yaml (copies of the files given), and session.yaml (device,\n"
-    "firmware, versions, start and end, sample and loss counts), written last.\n"
+    "empty): log-NNN.lcmlog (LCM event logs of <prefix>RAW, IMU, HEADING, CALIBRATION, STATUS\n"
+    "and APPLIED), magheadd.yaml and calibration.yaml (copies of the files given), and\n"
+    "session.yaml (device, firmware, versions, start and end, sample and loss counts), written last.\n"
     "\n"
     "  --lcm-url URL          LCM provider (default udpm://239.255.76.67:7667?ttl=0)\n"
     "  --channel-prefix P     channel prefix (default MAGHEAD_)\n"
@@ -62,6 +63,8 @@ constexpr const char* kUsage =
     "only with lcm.publish_raw or after CMD_PUBLISH_RAW; without it the session holds IMU messages.\n"
     "Exit codes: 0 a complete session, 1 LCM or a write failed, 2 bad command line or folder.\n";
 
+// The channels recorded, after the prefix.
+constexpr std::array kChannels{"RAW", "IMU", "HEADING", "CALIBRATION", "STATUS", "APPLIED"};
 constexpr int kQueueCapacity = 1 << 16;  // messages; about 50 s of a 400 Hz daemon
 
 struct LogOptions {
@@ -219,7 +222,7 @@ public:
         line("config", config_copy.empty() ? "null" : quoted(config_copy));
         line("calibration", calibration_copy.empty() ? "null" : quoted(calibration_copy));
         text += "messages:\n";
-        for (const char* name : {"RAW", "IMU", "HEADING", "CALIBRATION", "STATUS"}) {
+        for (const char* name : kChannels) {
             const auto found = messages_.find(name);
             text += std::string("  ") + name + ": " +
                     std::to_string(found == messages_.end() ? 0 : found->second) + "\n";
@@ -385,8 +388,9 @@ int run(int argc, char** argv) {
         std::fprintf(stderr, "maghead-log: %s\n", error.c_str());
         return 1;
     }
-    const std::string channels =
-        regexEscaped(options.channel_prefix) + "(RAW|IMU|HEADING|CALIBRATION|STATUS)";
+    std::string names;
+    for (const char* name : kChannels) names += (names.empty() ? "" : "|") + std::string(name);
+    const std::string channels = regexEscaped(options.channel_prefix) + "(" + names + ")";
     // LCM drops what waits beyond a subscription's queue (30 messages by default): RAW, IMU and
     // HEADING come in bursts of three per sample, and a disk write may hold the loop up.
     lcm.subscribe(channels, &Recorder::onMessage, &recorder)->setQueueCapacity(kQueueCapacity);

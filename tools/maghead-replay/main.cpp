@@ -25,6 +25,7 @@
 #include "estimation/heading_filter.hpp"
 #include "estimator_pipeline.hpp"
 #include "lcm_codec.hpp"
+#include "maghead/applied_t.hpp"
 #include "maghead/calibration_t.hpp"
 #include "maghead/heading_t.hpp"
 #include "maghead/imu_sample_t.hpp"
@@ -48,7 +49,8 @@ constexpr const char* kUsage =
     "otherwise.\n"
     "\n"
     "  --config FILE          magheadd configuration (default: the session's magheadd.yaml)\n"
-    "  --calibration FILE     calibration file (default: the session's calibration.yaml)\n"
+    "  --calibration FILE     calibration file: its record for the device instead of each one\n"
+    "                         the session applied (default: the session's own)\n"
     "  --tolerance-deg D      largest difference accepted (default 1e-9)\n"
     "  --channel-prefix P     channel prefix (default: the session's, or MAGHEAD_)\n"
     "  --imu                  replay the IMU messages even when RAW is there\n"
@@ -57,8 +59,10 @@ constexpr const char* kUsage =
     "                         summary.csv: what maghead-report reads)\n"
     "  --version              print the version and exit\n"
     "  -h, --help             this text\n"
-    "A calibration procedure the session recorded (magheadd --calibrate, or CMD_START_CALIBRATION)\n"
-    "is started again at the sample where the recording shows it started.\n"
+    "What magheadd did to its estimator (on <prefix>APPLIED: procedures started and aborted, filter\n"
+    "resets, calibrations applied) is done again before the sample it was done before. A session\n"
+    "of an older magheadd has no APPLIED: its procedures are started where its reports show, and\n"
+    "the calibration file applied where its headings are first calibrated.\n"
     "Exit codes: 0 every recorded heading reproduced within the tolerance (--export: written), 1 a\n"
     "difference past it (or a recorded heading with no replayed one; --export: a write failed),\n"
     "2 bad command line, session or configuration.\n";
@@ -79,6 +83,7 @@ struct Recording {
     std::vector<imu_sample_t> imus;
     std::map<std::int64_t, heading_t> headings;  // by device time
     std::vector<calibration_t> calibrations;     // in the log's order
+    std::vector<applied_t> applied;              // in the log's order
     std::optional<status_t> last_status;
     std::int64_t malformed = 0;
     std::vector<std::string> damage;  // what could not be read, one line per file
@@ -118,6 +123,10 @@ void readLog(const fs::path& path, const std::string& prefix, Recording& recordi
             calibration_t calibration;
             decoded = wire::decode(event->data, bytes, calibration);
             if (decoded) recording.calibrations.push_back(std::move(calibration));
+        } else if (name == "APPLIED") {
+            applied_t change;
+            decoded = wire::decode(event->data, bytes, change);
+            if (decoded) recording.applied.push_back(std::move(change));
         } else if (name == "STATUS") {
             status_t status;
             decoded = wire::decode(event->data, bytes, status);
@@ -202,6 +211,63 @@ std::vector<ProcedureStart> procedureStarts(const Recording& recording,
         running = now_running;
     }
     return starts;
+}
+
+// A session of an older magheadd (no APPLIED channel): the changes it made, from its reports. The
+// procedures started on the sample of their first report; the calibration file's record was
+// applied where the recorded headings are first calibrated (the live daemon read the file on its
+// LCM thread, a few samples into the run), unless a procedure of the session calibrated first.
+std::vector<applied_t> inferChanges(const Recording& recording, const std::string& calibration_path,
+                                    std::uint64_t device_id) {
+    std::vector<applied_t> changes;
+    std::int64_t unplaced_starts = 0;
+    const std::vector<ProcedureStart> starts =
+        procedureStarts(recording, deviceTimeByUtime(recording.imus), unplaced_starts);
+    if (unplaced_starts > 0)
+        std::fprintf(stderr,
+                     "maghead-replay: %" PRId64
+                     " calibration procedures started on a sample whose IMU message is not in the "
+                     "log: they are not started again, and the replay differs from there\n",
+                     unplaced_starts);
+    std::optional<std::int64_t> calibrated_from_us;
+    for (const auto& [device_time_us, heading] : recording.headings)
+        if (heading.calibrated) {
+            calibrated_from_us = device_time_us;
+            break;
+        }
+    if (calibrated_from_us && !starts.empty() && starts.front().device_time_us <= *calibrated_from_us)
+        calibrated_from_us.reset();
+    if (calibrated_from_us) {
+        if (calibration_path.empty()) {
+            std::fprintf(stderr,
+                         "maghead-replay: the recorded headings are calibrated, but the session has no "
+                         "calibration file and --calibration names none: running uncalibrated\n");
+        } else if (settings::CalibrationLookup lookup =
+                       settings::findCalibration(calibration_path, device_id);
+                   !lookup.record) {
+            std::fprintf(stderr, "maghead-replay: %s; running uncalibrated\n", lookup.reason.c_str());
+        } else {
+            applied_t apply{};
+            apply.device_time_us = *calibrated_from_us;
+            apply.device_id = static_cast<std::int64_t>(device_id);
+            apply.action = applied_t::ACTION_APPLY_CALIBRATION;
+            apply.argument = settings::formatCalibrationFile(*lookup.record);
+            changes.push_back(std::move(apply));
+        }
+    }
+    for (const ProcedureStart& start : starts) {
+        applied_t change{};
+        change.device_time_us = start.device_time_us;
+        change.device_id = static_cast<std::int64_t>(device_id);
+        change.action = applied_t::ACTION_START_CALIBRATION;
+        change.argument = start.procedure == calibration_t::PROCEDURE_VEHICLE ? daemon::kVehicleProcedure
+                                                                              : daemon::kThreeAxisProcedure;
+        changes.push_back(std::move(change));
+    }
+    std::stable_sort(changes.begin(), changes.end(), [](const applied_t& a, const applied_t& b) {
+        return a.device_time_us < b.device_time_us;
+    });
+    return changes;
 }
 
 // The words maghead-offline writes for a reading's fate (estimation::toString), from heading_t's.
@@ -500,40 +566,15 @@ int run(int argc, char** argv) {
                      ", not at magheadd's start "
                      "(start maghead-log first): the estimator starts from another state\n",
                      recording.raws.front().sequence);
-    // The live daemon applied its calibration once the file was read on its LCM thread, a few
-    // samples into the run: here it is applied where the recorded headings say it was.
-    std::optional<settings::CalibrationRecord> calibration;
-    std::optional<std::int64_t> calibrated_from_us;
-    for (const auto& [device_time_us, heading] : recording.headings)
-        if (heading.calibrated) {
-            calibrated_from_us = device_time_us;
-            break;
-        }
-    std::int64_t unplaced_starts = 0;
-    const std::vector<ProcedureStart> starts =
-        procedureStarts(recording, deviceTimeByUtime(recording.imus), unplaced_starts);
-    if (unplaced_starts > 0)
-        std::fprintf(stderr,
-                     "maghead-replay: %" PRId64
-                     " calibration procedures started on a sample whose IMU message is not in the "
-                     "log: they are not started again, and the replay differs from there\n",
-                     unplaced_starts);
-    // Calibrated first by a procedure of the session: its result, not the file, was applied.
-    if (calibrated_from_us && !starts.empty() && starts.front().device_time_us <= *calibrated_from_us)
-        calibrated_from_us.reset();
-    if (calibrated_from_us) {
-        if (calibration_path.empty()) {
-            std::fprintf(stderr,
-                         "maghead-replay: the recorded headings are calibrated, but the session has no "
-                         "calibration file and --calibration names none: running uncalibrated\n");
-        } else {
-            settings::CalibrationLookup lookup = settings::findCalibration(calibration_path, device_id);
-            if (!lookup.record)
-                std::fprintf(stderr, "maghead-replay: %s; running uncalibrated\n", lookup.reason.c_str());
-            calibration = std::move(lookup.record);
-        }
-    }
-
+    // What magheadd did to its estimator between samples. A session of a magheadd that publishes
+    // APPLIED says it, stamped with the sample each change came before; for an older one the
+    // procedures' starts and the calibration applied at start are inferred from the reports.
+    const bool recorded_changes = !recording.applied.empty();
+    std::vector<applied_t> changes = std::move(recording.applied);
+    std::stable_sort(changes.begin(), changes.end(), [](const applied_t& a, const applied_t& b) {
+        return a.device_time_us < b.device_time_us;
+    });
+    if (changes.empty()) changes = inferChanges(recording, calibration_path, device_id);
     daemon::EstimatorPipeline pipeline(config);
     pipeline.setDeviceId(device_id);
     daemon::HeadingReport heading_report;
@@ -546,27 +587,70 @@ int run(int argc, char** argv) {
     std::optional<std::int64_t> first_past_us;
     const std::int64_t first_device_us = recording.headings.begin()->first;
     std::int64_t last_replayed_us = std::numeric_limits<std::int64_t>::min();
-    std::size_t next_start = 0;
+    // --calibration: that file's record where the session applied one.
+    std::optional<settings::CalibrationRecord> given_calibration;
+    if (!options.calibration_path.empty() && recorded_changes) {
+        settings::CalibrationLookup lookup = settings::findCalibration(options.calibration_path, device_id);
+        if (!lookup.record) {
+            std::fprintf(stderr, "maghead-replay: --calibration: %s\n", lookup.reason.c_str());
+            return 2;
+        }
+        given_calibration = std::move(lookup.record);
+    }
+    std::size_t next_change = 0;
+    auto apply = [&](const applied_t& change) {
+        const double at_s = static_cast<double>(change.device_time_us) / 1e6;
+        switch (change.action) {
+            case applied_t::ACTION_START_CALIBRATION:
+                std::printf("%s calibration procedure started at device time %.6f s, as in the recording\n",
+                            change.argument.c_str(), at_s);
+                if (change.argument == daemon::kVehicleProcedure)
+                    pipeline.startVehicleCalibration();
+                else
+                    pipeline.startCalibration();
+                break;
+            case applied_t::ACTION_ABORT_CALIBRATION:
+                std::printf("calibration aborted at device time %.6f s, as in the recording\n", at_s);
+                (void)pipeline.abortCalibration();
+                break;
+            case applied_t::ACTION_RESET_FILTER:
+                std::printf("heading filter reset at device time %.6f s, as in the recording\n", at_s);
+                pipeline.resetFilter();
+                break;
+            case applied_t::ACTION_APPLY_CALIBRATION: {
+                if (given_calibration) {
+                    std::printf(
+                        "calibration of %s applied at device time %.6f s, where the session applied its "
+                        "own\n",
+                        options.calibration_path.c_str(), at_s);
+                    pipeline.applyCalibration(*given_calibration);
+                    break;
+                }
+                const settings::CalibrationFile file =
+                    settings::parseCalibrationFile(change.argument, "APPLIED");
+                if (!file.error.empty() || file.records.size() != 1) {
+                    std::fprintf(stderr,
+                                 "maghead-replay: a calibration applied at device time %.6f s is not "
+                                 "readable (%s): not applied, the replay differs from there\n",
+                                 at_s, file.error.empty() ? "not one record" : file.error.c_str());
+                    break;
+                }
+                const settings::CalibrationRecord& record = file.records.begin()->second;
+                std::printf("calibration for device %s applied at device time %.6f s, as in the recording\n",
+                            settings::formatDeviceId(record.device_id).c_str(), at_s);
+                pipeline.applyCalibration(record);
+                break;
+            }
+            default:
+                std::fprintf(stderr, "maghead-replay: unknown change %d at device time %.6f s: not applied\n",
+                             change.action, at_s);
+        }
+    };
     auto onSample = [&](const daemon::QueuedSample& sample) {
-        // As the live daemon took the command: before the sample the procedure's first report is of.
-        if (next_start < starts.size() && sample.imu.device_time_us >= starts[next_start].device_time_us) {
-            const bool vehicle = starts[next_start].procedure == calibration_t::PROCEDURE_VEHICLE;
-            std::printf("%s calibration procedure started at device time %.6f s, as in the recording\n",
-                        vehicle ? "vehicle" : "three-axis",
-                        static_cast<double>(starts[next_start].device_time_us) / 1e6);
-            if (vehicle)
-                pipeline.startVehicleCalibration();
-            else
-                pipeline.startCalibration();
-            ++next_start;
-        }
-        if (calibration && calibrated_from_us && sample.imu.device_time_us >= *calibrated_from_us) {
-            std::printf("calibration for device %s applied from device time %.6f s, as in the recording\n",
-                        settings::formatDeviceId(device_id).c_str(),
-                        static_cast<double>(*calibrated_from_us) / 1e6);
-            pipeline.applyCalibration(*calibration);
-            calibration.reset();
-        }
+        // As the live daemon did: before the sample each change is stamped with.
+        while (next_change < changes.size() &&
+               sample.imu.device_time_us >= changes[next_change].device_time_us)
+            apply(changes[next_change++]);
         const auto step = pipeline.process(sample, heading_report, calibration_report);
         if (!step.heading) return;
         ++replayed_estimates;

@@ -42,7 +42,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     const bool with_fingerprint = (selector & 0x80) == 0;
     ++data;
     --size;
-    switch (selector % 6) {
+    switch (selector % 7) {
         case 0:
             tryDecode<maghead::command_t>(data, size, with_fingerprint);
             break;
@@ -58,8 +58,11 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
         case 4:
             tryDecode<maghead::imu_sample_t>(data, size, with_fingerprint);
             break;
-        default:
+        case 5:
             tryDecode<maghead::raw_t>(data, size, with_fingerprint);
+            break;
+        default:
+            tryDecode<maghead::applied_t>(data, size, with_fingerprint);
             break;
     }
     return 0;

@@ -8,7 +8,7 @@ the 29-byte command_t that once killed magheadd. Run after a build, from the pro
 import pathlib
 import struct
 
-from maghead import calibration_t, command_t, heading_t, imu_sample_t, raw_t, status_t
+from maghead import applied_t, calibration_t, command_t, heading_t, imu_sample_t, raw_t, status_t
 
 here = pathlib.Path(__file__).resolve().parent / "corpus"
 here.mkdir(exist_ok=True)
@@ -25,9 +25,12 @@ raw = raw_t()
 raw.device, raw.phase = "/dev/ttyUSB0", raw_t.PHASE_MEASURING
 raw.data = bytes([0xFA, 0xFF, 0x36, 0x00, 0xCB])  # an empty MTData2 frame
 raw.length = len(raw.data)
+applied = applied_t()
+applied.action = applied_t.ACTION_START_CALIBRATION
+applied.argument = "three-axis"
 seeds = {"command": (0, command), "status": (1, status), "calibration": (2, calibration),
          "heading": (3, heading_t()), "imu_sample": (4, imu_sample_t()),
-         "raw": (5, raw)}
+         "raw": (5, raw), "applied": (6, applied)}
 for name, (selector, message) in seeds.items():
     (here / name).write_bytes(bytes([selector]) + message.encode()[8:])
 # utime, device_id, command, then a string length of 0 and nothing after it.
