@@ -6,7 +6,6 @@ Run through tools/eval/run BUILD_DIR, which prepares the virtual environment."""
 import argparse
 import os
 import shlex
-import subprocess
 import sys
 from pathlib import Path
 
@@ -48,17 +47,11 @@ def simulated_drives(build_dir, work_dir):
     arg_sets = [shlex.split(a) for a in os.environ.get("MAGHEAD_EVAL_SIM_ARGS", "").split(";")] or [[]]
     drives = []
     for index, extra in enumerate(arg_sets):
-        out = work_dir / f"sim_drive_{index}.csv"
         # A car drive with no hard iron: the filters are compared on motion, not on calibration.
         defaults = ["--scenario", "vehicle", "--hard-iron", "0,0,0"] if not extra else []
-        command = [str(sim), *defaults, *extra, "--fast", "--out", "/dev/null", "--csv", str(out)]
-        proc = subprocess.run(command, capture_output=True, text=True)
-        if proc.returncode != 0:
-            print(f"simulated drive {index}: skipped, `{shlex.join(command)}` failed: {proc.stderr.strip()[:300]}")
-            continue
         try:
-            rec = recordings.load(out)
-        except ValueError as error:
+            rec = recordings.simulate(sim, [*defaults, *extra], work_dir / f"sim_drive_{index}.csv")
+        except (RuntimeError, ValueError) as error:
             print(f"simulated drive {index}: skipped, {error}")
             continue
         rec.name = f"sim_drive_{index}"
@@ -163,8 +156,8 @@ def main():
                 print(f"{name} on {rec.title}: failed: {error}")
                 continue
             errors[name] = metrics.heading_error_deg(quat, rec.q_ref)
-            if name == "ours" and rest and rest[0] is not None:
-                consistency[rec.name] = metrics.sigma_coverage(errors[name], rest[0], scored)
+            if name == "ours" and rest[0].heading_std is not None:
+                consistency[rec.name] = metrics.sigma_coverage(errors[name], rest[0].heading_std, scored)
             results[name] = metrics.rmse_and_max(errors[name], scored)
             if cost is not None:
                 costs.setdefault(name, []).append((cost, len(rec)))

@@ -1,6 +1,6 @@
 """The filters under comparison, each run on one Recording with default parameters. Each returns
 (quaternions [N, 4] [w x y z] rotating sensor vectors into ENU, cost) where cost is a
-CostPerSample or None."""
+CostPerSample or None; ours adds an OursOutput."""
 
 import re
 import os
@@ -66,11 +66,29 @@ def run_fusion(rec):
 _TIMING = re.compile(r"([0-9]+(?:\.[0-9]+)?)\s*(ns|us|µs)\s*(?:/|per)\s*sample", re.IGNORECASE)
 
 
-def run_ours(rec, offline_binary, out_dir, mode="free", mag_unit="uT"):
-    """maghead-offline on the recording's CSV: quaternion sensor to ENU (magnetic north, as no
-    declination is given), cost, and the published heading std (deg) per sample. Cost: the figure maghead-offline prints itself ('N ns/sample' or
-    'N us per sample'), else its wall time over the sample count, said so."""
-    out_csv = Path(out_dir) / f"{rec.name}.maghead.csv"
+@dataclass
+class OursOutput:
+    heading_std: np.ndarray  # (N,) the published heading 1-sigma, deg (None when the column is missing)
+    mag_status: np.ndarray   # (N,) maghead-offline's mag_status column, strings ('used', 'rejected_norm', ...)
+    log: str                 # what maghead-offline printed (its stderr)
+
+
+class OursFailed(RuntimeError):
+    """maghead-offline exited with an error; log is what it printed (e.g. the in-vehicle
+    calibration's failure)."""
+
+    def __init__(self, message, log):
+        super().__init__(message)
+        self.log = log
+
+
+def run_ours(rec, offline_binary, out_dir, mode="free", mag_unit="uT", extra_args=(), name=None):
+    """maghead-offline on the recording's CSV, with extra_args after the common options: quaternion
+    sensor to ENU (magnetic north, as no declination is given), cost, and an OursOutput. Its output
+    goes to OUT_DIR/NAME.maghead.csv (NAME: the recording's name by default). Cost: the figure
+    maghead-offline prints itself ('N ns/sample' or 'N us per sample'), else its wall time over the
+    sample count, said so. Raises OursFailed when maghead-offline fails."""
+    out_csv = Path(out_dir) / f"{name or rec.name}.maghead.csv"
     # maghead-offline reads CSV: a column file (data/broad) is written out as one for the run.
     in_csv = Path(rec.path)
     written = None
@@ -78,7 +96,7 @@ def run_ours(rec, offline_binary, out_dir, mode="free", mag_unit="uT"):
         written = in_csv = Path(out_dir) / f"{rec.name}.input.csv"
         recordings.write_csv(rec, in_csv)
     command = [str(offline_binary), "--csv", str(in_csv), "--mag-unit", mag_unit, "--frame", "enu",
-               "--mode", mode, "--out", str(out_csv)]
+               "--mode", mode, *extra_args, "--out", str(out_csv)]
     # MAGHEAD_EVAL_OURS_ARGS: more maghead-offline options for every recording (e.g. --config
     # FILE with tuning keys), for experiments; the table then says so.
     command += shlex.split(os.environ.get("MAGHEAD_EVAL_OURS_ARGS", ""))
@@ -88,7 +106,7 @@ def run_ours(rec, offline_binary, out_dir, mode="free", mag_unit="uT"):
     if written is not None:
         written.unlink()
     if proc.returncode != 0:
-        raise RuntimeError(f"{' '.join(command)} failed ({proc.returncode}):\n{proc.stderr.strip()}")
+        raise OursFailed(f"{' '.join(command)} failed ({proc.returncode}):\n{proc.stderr.strip()}", proc.stderr)
     names, data = recordings.read_columns(out_csv)
     try:
         quat = data[:, [names.index(c) for c in ("qw", "qx", "qy", "qz")]]
@@ -98,6 +116,7 @@ def run_ours(rec, offline_binary, out_dir, mode="free", mag_unit="uT"):
         raise RuntimeError(f"{out_csv}: {len(quat)} rows for {len(rec)} input samples (one per sample expected)")
     # The heading's published 1-sigma, deg, for the consistency figures.
     heading_std = data[:, names.index("heading_std_deg")] if "heading_std_deg" in names else None
+    mag_status = recordings.read_text_column(out_csv, "mag_status") if "mag_status" in names else None
     match = _TIMING.search(proc.stdout + "\n" + proc.stderr)
     if match:
         value, unit = float(match.group(1)), match.group(2).lower()
@@ -105,4 +124,4 @@ def run_ours(rec, offline_binary, out_dir, mode="free", mag_unit="uT"):
         cost = CostPerSample(ns, "maghead-offline's own timing")
     else:
         cost = CostPerSample(wall / len(rec) * 1e9, "maghead-offline wall time / samples (includes start-up and file I/O)")
-    return quat, cost, heading_std
+    return quat, cost, OursOutput(heading_std, mag_status, proc.stderr)

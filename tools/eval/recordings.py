@@ -5,9 +5,12 @@ project's column files (data/broad/*.cols.xz, read by tools/data/colfile.py):
 
 gyro rad/s, accel m/s^2, mag uT, sensor frame; ref quaternion [w x y z] rotating sensor vectors
 into ENU aligned with magnetic north (nan where tracking was lost); lines starting with # are
-comments. Columns are found by name.
+comments. Columns are found by name. simulate() makes one with maghead-sim --csv.
 """
 
+import csv
+import shlex
+import subprocess
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -62,6 +65,32 @@ def read_columns(path):
     if data.shape[1] != len(names):
         raise ValueError(f"{path}: {len(names)} column names but {data.shape[1]} columns of data")
     return names, data
+
+
+def read_text_column(path, name):
+    """One column of a CSV with # comments as strings (the text columns read_columns reads as NaN)."""
+    with open(path, newline="") as f:
+        rows = csv.reader(line for line in f if not line.startswith("#") and line.strip())
+        index = next(rows).index(name)
+        return np.array([row[index].strip() for row in rows])
+
+
+def read_phases(path):
+    """maghead-sim --phases FILE: [(name, start_s, end_s)] in the scenario's order."""
+    with open(path, newline="") as f:
+        return [(row["name"], float(row["start_s"]), float(row["end_s"])) for row in csv.DictReader(f)]
+
+
+def simulate(sim_binary, args, csv_path, phases_path=None, truth_path=None):
+    """A drive from maghead-sim ARGS, as fast as it goes, written as an interchange CSV (and its
+    phases and truth where paths are given); the Recording. RuntimeError when maghead-sim fails."""
+    command = [str(sim_binary), *args, "--fast", "--out", "/dev/null", "--csv", str(csv_path)]
+    command += ["--phases", str(phases_path)] if phases_path else []
+    command += ["--truth", str(truth_path)] if truth_path else []
+    proc = subprocess.run(command, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise RuntimeError(f"`{shlex.join(command)}` failed: {proc.stderr.strip()[:300]}")
+    return load(csv_path)
 
 
 def load(path):
