@@ -1,5 +1,6 @@
 """make eval: ours (maghead-offline), VQF and x-io Fusion on the BROAD recordings and on simulated
-drives; heading error per data/README.md; one table, PNG plots in BUILD_DIR/eval/.
+drives; heading error per data/README.md; one table, PNG plots in BUILD_DIR/eval/. Then the car
+drives of car_drives.py (the car's own iron: ours with and without the in-vehicle calibration, VQF).
 
 Run through tools/eval/run BUILD_DIR, which prepares the virtual environment."""
 
@@ -11,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+import car_drives
 import filters
 import leave_one_out
 import metrics
@@ -33,6 +35,8 @@ def parse_args():
     parser.add_argument("--no-fusion", action="store_true", help="skip x-io Fusion (its Python loop is the slow part)")
     parser.add_argument("--no-leave-one-out", action="store_true",
                         help="skip the leave-one-out evaluation (81 parameter sets on each BROAD recording)")
+    parser.add_argument("--no-car", action="store_true", help="skip the car drives (simulated, with the car's iron)")
+    parser.add_argument("--car-only", action="store_true", help="only the car drives (no BROAD, no other drive)")
     return parser.parse_args()
 
 
@@ -77,7 +81,9 @@ def plot(rec, errors, scored, out_png):
     edges = np.flatnonzero(np.diff(np.concatenate([[0], unscored.astype(int), [0]])))
     for start, stop in zip(edges[::2], edges[1::2]):
         ax.axvspan(t[start], t[min(stop, len(t) - 1)], color="0.92", lw=0)
-    styles = {"VQF": ("tab:orange", 1.0), "ours": ("tab:blue", 1.1)}  # ours drawn on top
+    # ours drawn on top; the car drives have ours with (a) and without (b) the in-vehicle calibration
+    styles = {"VQF": ("tab:orange", 1.0), "ours (b)": ("tab:green", 1.0), "ours": ("tab:blue", 1.1),
+              "ours (a)": ("tab:blue", 1.1)}
     worst_scored = 1.0
     for name, (color, width) in styles.items():
         if name not in errors:
@@ -120,18 +126,49 @@ def print_leave_one_out(recs, offline, work_dir, vqf_rmse):
     print(f"  {'mean RMSE':<46} | {in_sample:9.2f} | {held_out:8.2f} | {vqf_mean:5.2f} |")
 
 
+def print_car_drives(build_dir, offline, work_dir):
+    """The car drives of car_drives.py: the in-vehicle calibration, ours with and without it, VQF."""
+    print()
+    sim = build_dir / "bin" / "maghead-sim"
+    seeds = ", ".join(str(seed) for seed in car_drives.SEEDS)
+    print(f"Car drives, the car's own iron in them (maghead-sim {' '.join(car_drives.COMMON_SIM_ARGS)}: stage 1 "
+          f"the identity for ours and VQF), seeds {seeds} (used by no test or tuning):")
+    missing = [str(p) for p in (sim, offline) if not p.exists()]
+    if missing:
+        print(f"  skipped, {' and '.join(missing)} missing")
+        return
+    work_dir.mkdir(parents=True, exist_ok=True)
+    results = []
+    for name, args in car_drives.DRIVES:
+        for seed in car_drives.SEEDS:
+            try:
+                drive = car_drives.make(sim, work_dir, name, args, seed)
+                result = car_drives.run(drive, offline, work_dir)
+            except (RuntimeError, ValueError) as error:
+                print(f"  {name} seed {seed}: skipped, {error}")
+                continue
+            results.append(result)
+            scored = metrics.scored_mask(drive.rec.moving, drive.rec.q_ref) & drive.after
+            plot(drive.rec, result.errors, scored, work_dir / f"{drive.rec.name}_heading_error.png")
+    car_drives.print_table(results)
+    print(f"  Plots: {work_dir}/*_heading_error.png (grey: the circles, rests and no reference)")
+
+
 def main():
     args = parse_args()
     metrics.self_check()
     build_dir = args.build_dir.resolve()
     out_dir = build_dir / "eval"
     out_dir.mkdir(parents=True, exist_ok=True)
+    offline = build_dir / "bin" / "maghead-offline"
+    if args.car_only:
+        print_car_drives(build_dir, offline, out_dir / "car")
+        return
     broad_dir = args.data_dir / "broad"
     paths = sorted(broad_dir.glob("*" + recordings.COLUMN_FILE_SUFFIX))
     if not paths:
         sys.exit(f"no BROAD recordings in {broad_dir}")
 
-    offline = build_dir / "bin" / "maghead-offline"
     if not offline.exists():
         print(f"ours: skipped, {offline} does not exist (branch estimation not merged or not built)")
     items = [(recordings.load(p), "free") for p in paths]
@@ -187,6 +224,9 @@ def main():
         if rec.name in consistency:
             share, median = consistency[rec.name]
             print(f"  {rec.title[:46]:<46} {100.0 * share:6.1f} % within 3 sigma, median sigma {median:6.2f} deg")
+
+    if not args.no_car:
+        print_car_drives(build_dir, offline, out_dir / "car")
 
     if offline.exists() and not args.no_leave_one_out:
         print_leave_one_out([r[0] for r in broad_rows], offline, out_dir / "leave-one-out",
