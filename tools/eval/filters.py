@@ -84,7 +84,9 @@ class OursFailed(RuntimeError):
 
 def run_ours(rec, offline_binary, out_dir, mode="free", mag_unit="uT", extra_args=(), name=None):
     """maghead-offline on the recording's CSV, with extra_args after the common options: quaternion
-    sensor to ENU (magnetic north, as no declination is given), cost, and an OursOutput. Its output
+    sensor to ENU against magnetic north, cost, and an OursOutput. A recording that states its
+    declination (a simulated drive, whose GNSS velocity is against true north) gives it to ours, as
+    magheadd's magnetic model would, and ours' true heading is turned back to magnetic for the score. Its output
     goes to OUT_DIR/NAME.maghead.csv (NAME: the recording's name by default). Cost: the figure
     maghead-offline prints itself ('N ns/sample' or 'N us per sample'), else its wall time over the
     sample count, said so. Raises OursFailed when maghead-offline fails."""
@@ -95,8 +97,9 @@ def run_ours(rec, offline_binary, out_dir, mode="free", mag_unit="uT", extra_arg
     if in_csv.suffix != ".csv":
         written = in_csv = Path(out_dir) / f"{rec.name}.input.csv"
         recordings.write_csv(rec, in_csv)
+    declination = [] if rec.declination_deg is None else ["--declination-deg", repr(rec.declination_deg)]
     command = [str(offline_binary), "--csv", str(in_csv), "--mag-unit", mag_unit, "--frame", "enu",
-               "--mode", mode, *extra_args, "--out", str(out_csv)]
+               "--mode", mode, *declination, *extra_args, "--out", str(out_csv)]
     # MAGHEAD_EVAL_OURS_ARGS: more maghead-offline options for every recording (e.g. --config
     # FILE with tuning keys), for experiments; the table then says so.
     command += shlex.split(os.environ.get("MAGHEAD_EVAL_OURS_ARGS", ""))
@@ -114,6 +117,9 @@ def run_ours(rec, offline_binary, out_dir, mode="free", mag_unit="uT", extra_arg
         raise RuntimeError(f"{out_csv}: no qw,qx,qy,qz columns (got {','.join(names)})")
     if len(quat) != len(rec):
         raise RuntimeError(f"{out_csv}: {len(quat)} rows for {len(rec)} input samples (one per sample expected)")
+    if rec.declination_deg is not None:
+        # True to magnetic ENU: magnetic north lies D east of true north, a turn of +D about up.
+        quat = metrics.multiply(metrics.about_z(np.radians(rec.declination_deg)), quat)
     # The heading's published 1-sigma, deg, for the consistency figures.
     heading_std = data[:, names.index("heading_std_deg")] if "heading_std_deg" in names else None
     mag_status = recordings.read_text_column(out_csv, "mag_status") if "mag_status" in names else None

@@ -9,6 +9,7 @@ comments. Columns are found by name. simulate() makes one with maghead-sim --csv
 """
 
 import csv
+import re
 import shlex
 import subprocess
 import sys
@@ -37,6 +38,9 @@ class Recording:
     q_ref: np.ndarray    # (N, 4) [w x y z], sensor to ENU
     moving: np.ndarray   # (N,) int
     label: str = ""      # how the table names it, when more than the file name
+    # deg, east positive, where the file states it (maghead-sim's header: q_ref is against magnetic
+    # north, its GNSS velocity against true north); None when unknown.
+    declination_deg: float = None
 
     @property
     def title(self):
@@ -48,6 +52,21 @@ class Recording:
 
     def __len__(self):
         return len(self.t)
+
+
+_DECLINATION = re.compile(r"^#.*\bdeclination (-?[0-9.]+) deg")
+
+
+def read_declination(path):
+    """The declination a CSV's leading # comments state ('declination D deg'), or None."""
+    with open(path) as f:
+        for line in f:
+            if not line.startswith("#"):
+                return None
+            match = _DECLINATION.match(line)
+            if match:
+                return float(match.group(1))
+    return None
 
 
 def read_columns(path):
@@ -101,10 +120,12 @@ def load(path):
         names = table.names
         col = {name: np.asarray(values, dtype=np.float64) for name, values in zip(names, table.columns)}
         name = path.name[:-len(COLUMN_FILE_SUFFIX)]
+        declination_deg = None
     else:
         names, data = read_columns(path)
         col = {name: data[:, names.index(name)] for name in names}
         name = path.stem
+        declination_deg = read_declination(path)
     missing = [c for c in REQUIRED_COLUMNS if c not in names]
     if missing:
         raise ValueError(f"{path}: missing columns {', '.join(missing)}")
@@ -116,7 +137,7 @@ def load(path):
         name=name, path=path, t=col["t_s"],
         gyr=stack("gyr_x", "gyr_y", "gyr_z"), acc=stack("acc_x", "acc_y", "acc_z"),
         mag=stack("mag_x", "mag_y", "mag_z"), q_ref=stack("ref_qw", "ref_qx", "ref_qy", "ref_qz"),
-        moving=col["moving"].astype(int))
+        moving=col["moving"].astype(int), declination_deg=declination_deg)
 
 
 def write_csv(rec, path):

@@ -430,10 +430,15 @@ int run(const Options& o) {
         }
     }
     CsvFile truth(o.truth_path, truthCsvHeader(imu_count));
-    std::string interchange_header = "# maghead-sim " + std::string(scenarioName(o.sim.scenario)) + " seed " +
-                                     std::to_string(o.sim.seed) + "; mag in uT\n" + interchangeCsvHeader();
-    CsvFile interchange(o.csv_path, interchange_header);
     const double declination = sim.earthField_nT().declination_rad;
+    // The declination too: ref_q is against magnetic north, the GNSS velocity against true north.
+    char declination_text[48];
+    std::snprintf(declination_text, sizeof declination_text, "; declination %.6f deg",
+                  maghead::radToDeg(declination));
+    std::string interchange_header = "# maghead-sim " + std::string(scenarioName(o.sim.scenario)) + " seed " +
+                                     std::to_string(o.sim.seed) + "; mag in uT" + declination_text + "\n" +
+                                     interchangeCsvHeader();
+    CsvFile interchange(o.csv_path, interchange_header);
 
     const auto start = std::chrono::steady_clock::now();
     const auto start_wall = std::chrono::system_clock::now();
