@@ -29,6 +29,7 @@ DRIVES = (
 )
 COMMON_SIM_ARGS = ["--car-iron", "--hard-iron", "0,0,0"]
 GOAL_RMSE_DEG, GOAL_MAX_DEG, GOAL_USED = 1.0, 3.0, 0.9
+SETTLED_DEG = 2.0  # a filter has settled from the last scored sample off by more than this on
 
 
 @dataclass
@@ -95,6 +96,7 @@ class Score:
     max: float
     used: float       # share of the undisturbed drive's magnetometer samples after the circles used
     whole: tuple      # (RMSE, max) over the whole drive, circles included
+    settled_s: float  # s after the circles from which every scored error is within SETTLED_DEG (nan: never)
 
     @property
     def goal_met(self):
@@ -111,7 +113,16 @@ def score(drive, quat, mag_status=None):
     if mag_status is not None:
         counted = drive.after & drive.undisturbed & (mag_status != "no_sample")
         used = float(np.mean(mag_status[counted] == "used")) if np.any(counted) else np.nan
-    return Score(*metrics.rmse_and_max(error, scored & drive.after), used, metrics.rmse_and_max(error, scored)), error
+    counted = scored & drive.after
+    off = np.flatnonzero(counted & (np.abs(error) > SETTLED_DEG))
+    t, start = drive.rec.t, drive.rec.t[0] + drive.after_circles_s
+    if off.size == 0:
+        settled_s = 0.0
+    elif off[-1] == np.flatnonzero(counted)[-1]:
+        settled_s = np.nan  # off at the end
+    else:
+        settled_s = float(t[off[-1] + 1] - start)
+    return Score(*metrics.rmse_and_max(error, counted), used, metrics.rmse_and_max(error, scored), settled_s), error
 
 
 @dataclass
@@ -164,6 +175,12 @@ def _calibration_text(c):
     return text + (f" ({c.failure})" if c.failure else "")
 
 
+def _settled(s):
+    if s is None:
+        return f"{'-':>7}"
+    return f"{'never':>7}" if np.isnan(s.settled_s) else f"{s.settled_s:7.1f}"
+
+
 def _goal(s):
     return "-" if s is None else ("met" if s.goal_met else "missed")
 
@@ -187,6 +204,12 @@ def print_table(results):
     for label, pick in (("(a)", lambda r: r.ours_a), ("(b)", lambda r: r.ours_b)):
         ran = [pick(r) for r in results if pick(r) is not None]
         print(f"  goal met by ours {label} on {sum(s.goal_met for s in ran)} of {len(ran)} drives it ran on")
+    print()
+    print(f"  settled: s after the circles from which every scored error stays within {SETTLED_DEG:g} deg")
+    for r in results:
+        cells = " | ".join(f"{name} {_settled(s)}" for name, s in (("ours (a)", r.ours_a), ("ours (b)", r.ours_b),
+                                                                   ("VQF", r.vqf)))
+        print(f"  {r.drive.rec.title:<20} {cells}")
     print()
     print("  whole drive, circles included: heading RMSE and max (deg)")
     for r in results:
