@@ -8,13 +8,14 @@ there), and scored on R. The held-out column is what a user should expect; the i
 is the shipped defaults on every recording, the defaults having been chosen on these recordings.
 Every other parameter keeps its default in both columns: nobody tuned it on this data."""
 
+import dataclasses
 import itertools
-import subprocess
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
+import filters
 import metrics
 import recordings
 
@@ -38,15 +39,11 @@ def _config_yaml(values):
     return "".join(f"{section}:\n" + "\n".join(lines) + "\n" for section, lines in sections.items())
 
 
-def _rmse(offline, in_csv, config, out_csv, rec, scored):
-    command = [str(offline), "--csv", str(in_csv), "--mag-unit", "uT", "--frame", "enu", "--mode", "free",
-               "--config", str(config), "--out", str(out_csv)]
-    proc = subprocess.run(command, capture_output=True, text=True)
-    if proc.returncode != 0:
-        raise RuntimeError(f"{' '.join(command)} failed ({proc.returncode}):\n{proc.stderr.strip()}")
-    names, data = recordings.read_columns(out_csv)
-    out_csv.unlink()
-    quat = data[:, [names.index(c) for c in ("qw", "qx", "qy", "qz")]]
+def _rmse(offline, rec, config, name, work_dir, scored):
+    """Ours' heading RMSE on REC (its interchange CSV written once) with CONFIG's keys."""
+    quat, _, _ = filters.run_ours(rec, offline, work_dir, mode="free", extra_args=["--config", str(config)],
+                                  name=name)
+    (Path(work_dir) / f"{name}.maghead.csv").unlink()  # 81 per recording: only the figure is kept
     return metrics.rmse_and_max(metrics.heading_error_deg(quat, rec.q_ref), scored)[0]
 
 
@@ -67,9 +64,10 @@ def evaluate(recs, offline, work_dir, jobs=2, progress=print):
     for r, rec in enumerate(recs):
         in_csv = work_dir / f"{rec.name}.input.csv"
         recordings.write_csv(rec, in_csv)
+        as_csv = dataclasses.replace(rec, path=in_csv)  # run_ours reads an interchange CSV as it is
         scored = metrics.scored_mask(rec.moving, rec.q_ref)
         with ThreadPoolExecutor(max_workers=jobs) as pool:
-            futures = [pool.submit(_rmse, offline, in_csv, configs[p], work_dir / f"{rec.name}.{p:03d}.csv", rec, scored)
+            futures = [pool.submit(_rmse, offline, as_csv, configs[p], f"{rec.name}.{p:03d}", work_dir, scored)
                        for p in range(len(points))]
             for p, future in enumerate(futures):
                 table[p, r] = future.result()
