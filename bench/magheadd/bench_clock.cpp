@@ -57,6 +57,27 @@ void runLink(const std::string& name, std::vector<std::string> sim_args, int sec
         arrival.spread_p99, model.p50, model.p99, model.max, model.spread_p99, fastest_us, above.p50,
         above.p99, above.max, last.clock_drift_ppm, last.clock_residual_us,
         static_cast<long long>(last.reconnects));
+    // A long run also prints each stretch on its own, so that a tail shows when it happened.
+    constexpr double kStretchS = 600.0;
+    if (seconds >= 2 * kStretchS) {
+        for (double from = settle_s; from < seconds; from += kStretchS) {
+            std::vector<double> model_part, arrival_part;
+            for (std::size_t i = 0; i < errors.model_us.size(); ++i) {
+                if (errors.session[i] != 0 || errors.session_s[i] < from ||
+                    errors.session_s[i] >= from + kStretchS)
+                    continue;
+                model_part.push_back(errors.model_us[i]);
+                arrival_part.push_back(errors.arrival_us[i]);
+            }
+            if (model_part.empty()) continue;
+            const Figures m = figures(model_part), a = figures(arrival_part);
+            std::printf(
+                "  %5.0f to %5.0f s: %6zu samples; clock model p50 %6.1f p99 %6.1f max %7.1f us; "
+                "arrival p99 %8.1f us\n",
+                from, std::min(from + kStretchS, static_cast<double>(seconds)), model_part.size(), m.p50,
+                m.p99, m.max, a.p99);
+        }
+    }
     if (errors.model_us.empty()) std::fprintf(stderr, "%s%s", run.daemon_log.c_str(), run.sim_log.c_str());
     std::fflush(stdout);
 }

@@ -86,7 +86,8 @@ inline ClockChainRun runClockChain(const std::vector<std::string>& sim_args, std
 /// time is the emulator's, after a reopen within a few us of it (the gap is measured on arrival).
 struct StampErrors {
     std::vector<double> model_us, arrival_us;
-    std::vector<int> session;  ///< per error: 0 until the first discontinuity, then 1, ...
+    std::vector<int> session;       ///< per error: 0 until the first discontinuity, then 1, ...
+    std::vector<double> session_s;  ///< per error: its sample's device time since its session began
     std::size_t unmatched = 0;
 };
 
@@ -108,6 +109,7 @@ inline StampErrors stampErrors(const ClockChainRun& run, double settle_s, std::i
         errors.model_us.push_back(static_cast<double>(s.utime - at->second));
         errors.arrival_us.push_back(static_cast<double>(s.arrival_utime - at->second));
         errors.session.push_back(session);
+        errors.session_s.push_back(static_cast<double>(s.device_time_us - session_start_us) * 1e-6);
     }
     return errors;
 }
