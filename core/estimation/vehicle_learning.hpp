@@ -85,11 +85,10 @@ struct VehicleLearningParams {
     /// this (rad) and below that of the one in use. Default 0.05 (3 deg)
     double apply_heading_std = 0.05;
     double max_fix_age_s = 0.5;  ///< s, a GNSS speed older than this is not used. Default 0.5
-    /// rad: the course is a heading observation for stage 2 (course - D - delta) on every course
-    /// once delta is known this well; before, only where it more than halves the heading's
-    /// variance (Estimator::updateLearning). Delta's error is the same in every observation, so
-    /// taken as independent noise they would pin the heading to it (a drive without any iron:
-    /// 2.2 deg off while delta was -2.2 +- 3.1 deg). Default 0.0175 (1 deg)
+    /// rad: the course is a heading observation for stage 2 (course - D - delta) only once delta
+    /// is known this well. Delta's error is the same in every observation, so taken as
+    /// independent noise they would pin the heading to it (a drive without any iron: 2.2 deg
+    /// off while delta was -2.2 +- 3.1 deg). Default 0.0175 (1 deg)
     double heading_observation_max_misalignment_std = 0.0175;
     double disturbance_nis = 9.0;   ///< the field check's NIS bound (3 sigma) on norm and vertical. Default 9
     double holdoff_s = 3.0;         ///< s of readings that pass before observations resume. Default 3
