@@ -139,20 +139,15 @@ void Estimator::updateLearning(const ImuSample& raw) {
     const bool course = learning_.update(raw, mag_b, raw.has_mag, c_level, headingOf(c_nb), yaw_rate,
                                          output_.is_static, last_dt_, reference.declination);
     const VehicleLearningEstimate& learnt = learning_.estimate();
-    if (course) {
+    if (course &&
+        learnt.misalignment_std <= params_.vehicle_learning.heading_observation_max_misalignment_std) {
         // The vehicle's course is the IMU's heading plus the misalignment, as far as it is known;
         // gated as the magnetometer is: a course that disagrees with a heading the filter is
-        // sure of says that the misalignment is wrong, not the heading. Delta's error is the same
-        // in every course, so while it is not known well the course is used only where it more
-        // than halves the filter's heading variance: the heading gets delta's uncertainty, never
-        // less than half of it, however many courses come.
-        const double variance =
-            learning_.lastCourseVariance() + learnt.misalignment_std * learnt.misalignment_std;
-        const double heading_std = heading_.headingStd();
-        if (learnt.misalignment_std <= params_.vehicle_learning.heading_observation_max_misalignment_std ||
-            heading_std * heading_std > variance)
-            heading_.updateHeading(learning_.lastCourse() - reference.declination - learnt.misalignment,
-                                   variance, params_.heading.gate_nis_threshold);
+        // sure of says that the misalignment is wrong, not the heading.
+        heading_.updateHeading(
+            learning_.lastCourse() - reference.declination - learnt.misalignment,
+            learning_.lastCourseVariance() + learnt.misalignment_std * learnt.misalignment_std,
+            params_.heading.gate_nis_threshold);
     }
     // The learnt correction is used once it predicts a better heading than the one in use; when
     // the learning starts again (a wrong estimate), the stored calibration is back meanwhile.

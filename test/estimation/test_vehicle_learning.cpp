@@ -36,9 +36,6 @@ struct Result {
     long scored = 0;
     VehicleLearningEstimate learnt;
     bool applied = false;
-    double applied_at_s = -1.0;  ///< drive time at which the learnt correction was first applied
-    /// The heading's error and std on the last sample before the learnt correction was applied.
-    double error_before_applied_deg = 0.0, std_before_applied_deg = 0.0;
     double mag_used_fraction = 0.0;  ///< of the undisturbed magnetometer readings in the scored part
 };
 
@@ -89,15 +86,9 @@ Result run(const Drive& d) {
         const EstimatorOutput& out = estimator.update(sample);
         const auto& phase = simulator.phases()[static_cast<std::size_t>(frame.truth.phase)];
         const bool driving = phase.kind == sim::PhaseKind::drive || phase.kind == sim::PhaseKind::stop;
-        if (out.learning_applied && r.applied_at_s < 0.0) r.applied_at_s = frame.truth.t_s;
-        if (!out.valid) continue;
+        if (!driving || frame.truth.t_s < 0.5 * duration || frame.truth.disturbed || !out.valid) continue;
         const double error =
             std::abs(radToDeg(wrapRadPi(out.heading_true - frame.truth.heading_rad - expected_offset)));
-        if (!out.learning_applied && r.applied_at_s < 0.0) {
-            r.error_before_applied_deg = error;
-            r.std_before_applied_deg = radToDeg(out.heading_std);
-        }
-        if (!driving || frame.truth.t_s < 0.5 * duration || frame.truth.disturbed) continue;
         sum_sq += error * error;
         r.max_deg = std::max(r.max_deg, error);
         covered += error <= 3.0 * radToDeg(out.heading_std);
@@ -123,9 +114,7 @@ std::string describe(const Result& r) {
            std::to_string(radToDeg(r.learnt.predicted_heading_std)) + " deg, misalignment " +
            std::to_string(radToDeg(r.learnt.misalignment)) + " +- " +
            std::to_string(radToDeg(r.learnt.misalignment_std)) + " deg, applied " +
-           (r.applied ? "yes" : "no") + " at " + std::to_string(r.applied_at_s) + " s, before: error " +
-           std::to_string(r.error_before_applied_deg) + " deg, std " +
-           std::to_string(r.std_before_applied_deg) + " deg";
+           (r.applied ? "yes" : "no");
 }
 
 }  // namespace
@@ -194,23 +183,4 @@ TEST_CASE("without GNSS the learning claims no misalignment and no course and ap
     // From a wrong start, the turns alone are not enough to trust.
     CHECK_FALSE(r.applied);
     CHECK(r.learnt.circle_updates > 0);  // it did learn from them
-}
-
-TEST_CASE(
-    "before the misalignment is known the course gives the heading the car's iron keeps from the "
-    "magnetometer",
-    "[vehicle_learning][sim]") {
-    // On seed 31 the car's iron puts the field outside the norm gate until the learnt correction
-    // is applied (at 122 s): the heading starts 12 deg off and stays there on the gyro alone
-    // (12.3 deg off when the correction comes, where the course was used only once the
-    // misalignment was known to 1 deg; seed 32: 4.1 deg).
-    for (const std::uint64_t seed : {31u, 32u}) {
-        Drive d;
-        d.seed = seed;
-        const Result r = run(d);
-        INFO("seed " << seed << ": " << describe(r));
-        REQUIRE(r.applied);
-        CHECK(r.error_before_applied_deg < 3.0);
-        CHECK(r.error_before_applied_deg <= 3.0 * r.std_before_applied_deg);
-    }
 }
