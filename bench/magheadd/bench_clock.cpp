@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -71,13 +72,20 @@ void runLink(const std::string& name, std::vector<std::string> sim_args, int sec
             }
             if (model_part.empty()) continue;
             const Figures m = figures(model_part), a = figures(arrival_part);
+            // The stretch's fastest arrival: the link's floor there, which the model's error
+            // follows (a floor that rises is the link's doing, not the fit's).
             std::printf(
                 "  %5.0f to %5.0f s: %6zu samples; clock model p50 %6.1f p99 %6.1f max %7.1f us; "
-                "arrival p99 %8.1f us\n",
+                "arrival p99 %8.1f us, fastest %5.0f us\n",
                 from, std::min(from + kStretchS, static_cast<double>(seconds)), model_part.size(), m.p50,
-                m.p99, m.max, a.p99);
+                m.p99, m.max, a.p99, *std::min_element(arrival_part.begin(), arrival_part.end()));
         }
     }
+    // The emulator's own lateness (a delivery after the adapter's timer is a delay the link did
+    // not add): the model rests on the earliest arrivals, so a late bottom raises its line.
+    std::istringstream sim_log(run.sim_log);
+    for (std::string line; std::getline(sim_log, line);)
+        if (line.find(" late by ") != std::string::npos) std::printf("  %s\n", line.c_str());
     if (errors.model_us.empty()) std::fprintf(stderr, "%s%s", run.daemon_log.c_str(), run.sim_log.c_str());
     std::fflush(stdout);
 }

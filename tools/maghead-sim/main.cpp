@@ -7,9 +7,12 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <array>
+#include <atomic>
 #include <cerrno>
 #include <chrono>
 #include <cmath>
+#include <csignal>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -368,11 +371,54 @@ private:
 };
 
 // A device sends when its clock says, not when the host's scheduler wakes it (tens of us late on
-// a virtual machine's idle core): sleep to just before, then wait on the clock.
-void sleepUntilExactly(std::chrono::steady_clock::time_point at) {
+// a virtual machine's idle core): sleep to just before, then wait on the clock. Returns how late
+// it woke, us (0 when the wait on the clock was reached in time).
+double sleepUntilExactly(std::chrono::steady_clock::time_point at) {
     std::this_thread::sleep_until(at - std::chrono::microseconds(100));
-    while (std::chrono::steady_clock::now() < at) {
+    auto now = std::chrono::steady_clock::now();
+    const double late_us = std::chrono::duration<double, std::micro>(now - at).count();
+    while (now < at) now = std::chrono::steady_clock::now();
+    return std::max(0.0, late_us);
+}
+
+// How late the emulator itself was (a sample written after it was due, a USB delivery after the
+// adapter's timer): a delay that is the emulator's, not the link's, printed at the end so that a
+// benchmark can tell the two apart. 1 us bins, no allocation per sample.
+class Lateness {
+public:
+    void add(double late_us) {
+        ++bins_[static_cast<std::size_t>(std::clamp(late_us, 0.0, static_cast<double>(kBins - 1)))];
+        max_us_ = std::max(max_us_, late_us);
+        ++count_;
     }
+    void print(const char* what) const {
+        if (count_ == 0) return;
+        std::fprintf(stderr, "maghead-sim: %s late by p50 %.0f, p99 %.0f, max %.0f us (%llu)\n", what,
+                     quantile(0.5), quantile(0.99), max_us_, static_cast<unsigned long long>(count_));
+    }
+
+private:
+    static constexpr int kBins = 10'000;
+    double quantile(double fraction) const {
+        const auto rank = static_cast<std::uint64_t>(fraction * static_cast<double>(count_ - 1));
+        std::uint64_t seen = 0;
+        for (std::size_t i = 0; i < bins_.size(); ++i) {
+            seen += bins_[i];
+            if (seen > rank) return static_cast<double>(i);
+        }
+        return max_us_;
+    }
+    std::array<std::uint64_t, kBins> bins_{};
+    double max_us_ = 0.0;
+    std::uint64_t count_ = 0;
+};
+
+// SIGINT or SIGTERM ends the stream after the current sample: the files are complete and the
+// summary is printed.
+std::atomic<bool> g_stop{false};
+
+void onStopSignal(int) {
+    g_stop.store(true);
 }
 
 std::int64_t wallUsOf(std::chrono::system_clock::time_point at) {
@@ -468,7 +514,8 @@ int run(const Options& o) {
     std::uint8_t input[4096];
     PoseRequests requests;
     int reported_phase = -1;
-    while (sim.next(frame)) {
+    Lateness sent_late, delivered_late;
+    while (!g_stop.load() && sim.next(frame)) {
         const double t = frame.truth.t_s;
         if (o.sim.calibration.follow) {
             const PoseRequests::Request request = requests.poll();
@@ -486,11 +533,11 @@ int run(const Options& o) {
         const auto taken_at = due(t);
         if (o.usb_latency_ms > 0.0) {
             for (; next_delivery <= taken_at; next_delivery += usb_period) {
-                sleepUntilExactly(next_delivery);
+                delivered_late.add(sleepUntilExactly(next_delivery));
                 deliverHeld();
             }
         }
-        if (paced) sleepUntilExactly(taken_at);
+        if (paced) sent_late.add(sleepUntilExactly(taken_at));
         const std::int64_t host_time_us =
             paced ? wallUsOf(start_wall) +
                         std::chrono::duration_cast<std::chrono::microseconds>(taken_at - start).count()
@@ -542,6 +589,8 @@ int run(const Options& o) {
             static_cast<unsigned long long>(s.bytes_dropped),
             static_cast<unsigned long long>(s.bits_flipped));
     }
+    sent_late.print(o.usb_latency_ms > 0.0 ? "samples taken" : "samples sent");
+    delivered_late.print("USB deliveries");
     return 0;
 }
 
@@ -552,6 +601,10 @@ int main(int argc, char** argv) {
     // A sample goes out when it is due, not up to 50 us later (Linux's default timer slack): the
     // truth's host_time_us is when it was due.
     ::prctl(PR_SET_TIMERSLACK, 1UL, 0UL, 0UL, 0UL);
+    struct sigaction stop_action {};
+    stop_action.sa_handler = onStopSignal;
+    ::sigaction(SIGINT, &stop_action, nullptr);
+    ::sigaction(SIGTERM, &stop_action, nullptr);
     try {
         return run(options);
     } catch (const std::exception& e) {
