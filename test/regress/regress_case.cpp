@@ -177,10 +177,40 @@ void addSimErrors(Summary& summary, const tools::CsvColumns& out, const std::str
     std::size_t steep = 0;
     const auto& t = need(out, "t_s", out_path);
     const auto& heading = need(out, "heading_deg", out_path);
+    // A device restart seen only in a capture has no known gap: maghead-offline moves its time on
+    // by a tick there (xbus::SampleStream), so from it on the output's time is not the truth's.
+    // The capture and the truth end on the same sample: the session the capture ends with is
+    // matched from the end; one between two such restarts cannot be matched and is left out.
+    std::vector<double> steps;
+    for (std::size_t i = 1; i < out.rows; ++i) steps.push_back(t[i] - t[i - 1]);
+    std::size_t first_restart = out.rows, last_restart = out.rows;
+    if (!steps.empty()) {
+        std::vector<double> sorted = steps;
+        std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(sorted.size() / 2),
+                         sorted.end());
+        const double period = sorted[sorted.size() / 2];
+        for (std::size_t i = 1; i < out.rows; ++i) {
+            if (steps[i - 1] >= 0.5 * period) continue;
+            if (first_restart == out.rows) first_restart = i;
+            last_restart = i;
+        }
+    }
+    const double end_shift = out.rows > 0 ? table.t_s.back() - t[out.rows - 1] : 0.0;
+    if (first_restart == out.rows && std::abs(end_shift) > 0.5)
+        throw CaseError(out_path + ": ends " + std::to_string(end_shift) +
+                        " s before the truth with no restart to explain it");
+    std::size_t unmatched = 0;
     for (std::size_t i = 0; i < out.rows; ++i) {
-        const auto true_heading = interpolate.headingAt(t[i]);
+        double shift = 0.0;
+        if (i >= last_restart) {
+            shift = end_shift;
+        } else if (i >= first_restart) {
+            ++unmatched;
+            continue;
+        }
+        const auto true_heading = interpolate.headingAt(t[i] + shift);
         if (!true_heading || !std::isfinite(heading[i])) continue;
-        const auto after = std::upper_bound(table.t_s.begin(), table.t_s.end(), t[i] + 1e-7);
+        const auto after = std::upper_bound(table.t_s.begin(), table.t_s.end(), t[i] + shift + 1e-7);
         const std::size_t row = static_cast<std::size_t>(after - table.t_s.begin()) - 1;
         if (std::abs(pitch[row]) > kMaxScoredPitchDeg) {
             ++steep;
@@ -193,6 +223,9 @@ void addSimErrors(Summary& summary, const tools::CsvColumns& out, const std::str
         by_phase[static_cast<int>(phase[row])].add(error);
     }
     if (steep > 0) summary.add("error.left_out_steep", steep);
+    if (first_restart < out.rows)
+        summary.add("error.matched_from_end_after_restart", out.rows - last_restart);
+    if (unmatched > 0) summary.add("error.left_out_between_restarts", unmatched);
     summary.errors("all", all);
     summary.errors("static", resting);
     summary.errors("moving", moving);
