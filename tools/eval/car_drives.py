@@ -97,16 +97,18 @@ class Score:
     used: float       # share of the undisturbed drive's magnetometer samples after the circles used
     whole: tuple      # (RMSE, max) over the whole drive, circles included
     settled_s: float  # s after the circles from which every scored error is within SETTLED_DEG (nan: never)
+    coverage: tuple = (float("nan"), float("nan"))  # whole drive: (share within 3 sigma, median sigma deg)
 
     @property
     def goal_met(self):
         return self.rmse <= GOAL_RMSE_DEG and self.max <= GOAL_MAX_DEG and self.used >= GOAL_USED
 
 
-def score(drive, quat, mag_status=None):
+def score(drive, quat, mag_status=None, heading_std=None):
     """The figures of one filter's quaternions on DRIVE; used from maghead-offline's mag_status
     (nan without one): of the samples after the circles, off the power lines and with a
-    magnetometer sample, those the filter used."""
+    magnetometer sample, those the filter used; with its published heading_std, whether that
+    covers the error over the whole drive (the car's iron before it is learnt included)."""
     error = metrics.heading_error_deg(quat, drive.rec.q_ref)
     scored = metrics.scored_mask(drive.rec.moving, drive.rec.q_ref)
     used = np.nan
@@ -122,7 +124,11 @@ def score(drive, quat, mag_status=None):
         settled_s = np.nan  # off at the end
     else:
         settled_s = float(t[off[-1] + 1] - start)
-    return Score(*metrics.rmse_and_max(error, counted), used, metrics.rmse_and_max(error, scored), settled_s), error
+    coverage = (float("nan"), float("nan"))
+    if heading_std is not None:
+        coverage = metrics.sigma_coverage(error, heading_std, scored)
+    return Score(*metrics.rmse_and_max(error, counted), used, metrics.rmse_and_max(error, scored), settled_s,
+                 coverage), error
 
 
 @dataclass
@@ -142,14 +148,14 @@ def run(drive, offline_binary, work_dir):
     try:
         quat, _, out = filters.run_ours(rec, offline_binary, work_dir, mode="vehicle",
                                         extra_args=["--calibrate-vehicle"], name=rec.name + ".a")
-        ours_a, errors["ours (a)"] = score(drive, quat, out.mag_status)
+        ours_a, errors["ours (a)"] = score(drive, quat, out.mag_status, out.heading_std)
         log = out.log
     except filters.OursFailed as failure:  # the in-vehicle calibration did not finish: no run (a)
         if parse_vehicle_calibration(failure.log) is None:
             raise
         ours_a, log = None, failure.log
     quat, _, out = filters.run_ours(rec, offline_binary, work_dir, mode="vehicle", name=rec.name + ".b")
-    ours_b, errors["ours (b)"] = score(drive, quat, out.mag_status)
+    ours_b, errors["ours (b)"] = score(drive, quat, out.mag_status, out.heading_std)
     quat, _ = filters.run_vqf(rec, repeats=1)
     vqf, errors["VQF"] = score(drive, quat)
     return Result(drive, parse_vehicle_calibration(log), ours_a, ours_b, vqf, errors)
@@ -179,6 +185,12 @@ def _settled(s):
     if s is None:
         return f"{'-':>7}"
     return f"{'never':>7}" if np.isnan(s.settled_s) else f"{s.settled_s:7.1f}"
+
+
+def _coverage(s):
+    if s is None or not np.isfinite(s.coverage[0]):
+        return f"{'-':>7} {'-':>6}"
+    return f"{100.0 * s.coverage[0]:5.1f} % {s.coverage[1]:6.2f}"
 
 
 def _goal(s):
@@ -215,4 +227,10 @@ def print_table(results):
     for r in results:
         cells = " | ".join(f"{name} {_pair(s and s.whole)}"
                            for name, s in (("ours (a)", r.ours_a), ("ours (b)", r.ours_b), ("VQF", r.vqf)))
+        print(f"  {r.drive.rec.title:<20} {cells}")
+    print()
+    print("  is ours' heading_std_deg honest? whole drive: share of scored samples with |error| <= 3 sigma, "
+          "median sigma (deg)")
+    for r in results:
+        cells = " | ".join(f"{name} {_coverage(s)}" for name, s in (("ours (a)", r.ours_a), ("ours (b)", r.ours_b)))
         print(f"  {r.drive.rec.title:<20} {cells}")
