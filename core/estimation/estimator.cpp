@@ -83,11 +83,18 @@ double Estimator::calibrationHeadingStd() const {
     const HeadingReference& reference = heading_.reference();
     const double horizontal = reference.intensity * std::cos(reference.inclination);
     if (!(horizontal > 0.0)) return std::numbers::pi / 2.0;
-    if (vehicle_applied_) {
-        // The vehicle fit covers the car's iron and, without stage 1, all of it.
+    if (vehicle_applied_ || learning_.running()) {
+        // The car's iron: what the vehicle fit in use leaves or, until there is one, what the
+        // iron the learning sees does to the uncorrected heading and what it does not yet know of
+        // it (a car's iron can pass the norm gate and turn the heading by degrees the filter's own
+        // std knows nothing of). Either takes all of the hard iron without stage 1.
         const double stage1 =
             calibration_.valid ? std::atan2(calibration_.hard_iron_std.maxCoeff(), horizontal) : 0.0;
-        return std::hypot(stage1, calibration_.vehicle.predicted_heading_std);
+        const VehicleLearningEstimate& learnt = learning_.estimate();
+        const double vehicle =
+            vehicle_applied_ ? calibration_.vehicle.predicted_heading_std
+                             : std::hypot(learnt.uncorrected_heading_error, learnt.predicted_heading_std);
+        return std::min(std::hypot(stage1, vehicle), std::numbers::pi / 2.0);
     }
     double sigma_b = calibration_.valid
                          ? calibration_.hard_iron_std.maxCoeff()
@@ -102,7 +109,13 @@ double Estimator::calibrationHeadingStd() const {
     return std::atan2(sigma_b, horizontal);
 }
 
+void Estimator::carryCalibrationError() {
+    const double part = calibrationHeadingStd();
+    heading_.carryHeadingError(part * part);
+}
+
 void Estimator::setCalibration(const Calibration& calibration) {
+    if (phase_ == EstimatorPhase::kHeading) carryCalibrationError();
     calibration_ = calibration;
     // Also the online hard iron's base: an estimate near it restores it (updateOnlineHardIron).
     stored_calibration_ = calibration;
@@ -152,6 +165,7 @@ void Estimator::updateLearning(const ImuSample& raw) {
     // The learnt correction is used once it predicts a better heading than the one in use; when
     // the learning starts again (a wrong estimate), the stored calibration is back meanwhile.
     if (learning_applied_ && !learning_.converged()) {
+        carryCalibrationError();
         calibration_.vehicle = stored_calibration_.vehicle;
         applyVehicleCorrection(calibration_.vehicle);
         heading_.setCalibration(calibration_);
@@ -159,6 +173,7 @@ void Estimator::updateLearning(const ImuSample& raw) {
     }
     const double in_use = vehicle_applied_ ? calibration_.vehicle.predicted_heading_std : 1e9;
     if (learning_.converged() && (learning_applied_ || learnt.predicted_heading_std < in_use)) {
+        if (!learning_applied_) carryCalibrationError();
         calibration_.vehicle = learning_.correction(mounting);
         applyVehicleCorrection(calibration_.vehicle);
         heading_.setCalibration(calibration_);
@@ -428,7 +443,10 @@ EstimatorOutput Estimator::computeOutput(const ImuSample& sample) {
             out.heading_magnetic = heading_.headingMagnetic();
             // headingTrue() without a second atan2
             out.heading_true = wrapRadPi(out.heading_magnetic + heading_.reference().declination);
-            out.calibration_heading_std = std::hypot(calibrationHeadingStd(), mean_dip_mismatch_);
+            // The calibration's part: the one in use, the distortion it left, and what a replaced
+            // one left in the heading.
+            out.calibration_heading_std =
+                std::hypot(calibrationHeadingStd(), mean_dip_mismatch_, heading_.carriedHeadingStd());
             out.heading_std = std::hypot(heading_.headingStd(), out.calibration_heading_std);
             out.roll = heading_.roll();
             out.pitch = heading_.pitch();

@@ -194,6 +194,8 @@ private:
     bool learnReference(const ImuSample& sample, bool at_rest, double dt);
     /// The heading std that the hard iron's uncertainty alone gives (CalibrationUncertaintyParams).
     double calibrationHeadingStd() const;
+    /// Before the correction in use is replaced: its error stays in the heading for a while.
+    void carryCalibrationError();
     /// Follows the used readings' dip mismatch (dip_mismatch_time_s).
     void trackDipMismatch(double dt);
     void updateOnlineHardIron(const ImuSample& sample, bool at_rest);

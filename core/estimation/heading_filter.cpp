@@ -148,9 +148,13 @@ Eigen::Matrix<double, 1, 3> HeadingFilter::headingJacobian() const {
     return J;
 }
 
-double HeadingFilter::headingStd() const {
+double HeadingFilter::headingVariance() const {
     const Eigen::Matrix<double, 1, 3> J = headingJacobian();
-    return std::sqrt(std::max(0.0, (J * state_.P.block<3, 3>(kPhi, kPhi) * J.transpose())(0, 0)));
+    return std::max(0.0, (J * state_.P.block<3, 3>(kPhi, kPhi) * J.transpose())(0, 0));
+}
+
+double HeadingFilter::headingStd() const {
+    return std::sqrt(headingVariance());
 }
 
 double HeadingFilter::roll() const {
@@ -227,6 +231,7 @@ HeadingFilter::State HeadingFilter::injected(const StateVector& dx) const {
 template <int M>
 void HeadingFilter::applyUpdate(const KalmanInnovation<kStates, M>& innovation) {
     if (!innovation.ok) return;
+    const double variance_before = state_.carried_heading_var > 0.0 ? headingVariance() : 0.0;
     const StateVector dx = kalmanApply<kStates, M>(state_.P, innovation);
     const Vec3 dphi = dx.template segment<3>(kPhi);
     // [1, dphi/2] * q, normalised once by setAttitude.
@@ -238,6 +243,10 @@ void HeadingFilter::applyUpdate(const KalmanInnovation<kStates, M>& innovation) 
     // z = H phi and phi is now phi - dphi, so each loses H dphi (first order).
     state_.mag.correct(field_n_.cross(dphi));
     state_.free_acc.correct(accLevelJacobian() * dphi.head<2>());
+    if (variance_before > 0.0) {
+        const double left = std::min(1.0, headingVariance() / variance_before);
+        state_.carried_heading_var *= left * left;
+    }
 }
 
 bool HeadingFilter::updateHeading(double heading_magnetic, double variance, double nis_threshold) {

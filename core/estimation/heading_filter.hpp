@@ -207,6 +207,8 @@ public:
         double level_time = 0.0;      ///< vehicle mode: s of motion since the last level update
         /// Magnetometer samples accepted, not yet used (mag_interval_s): C m - m_n.
         ObservationBatch<3> mag;
+        /// rad^2: a heading error P does not hold (carryHeadingError), as the updates leave it.
+        double carried_heading_var = 0.0;
     };
 
     explicit HeadingFilter(const HeadingFilterParams& params = {});
@@ -235,10 +237,18 @@ public:
     double headingMagnetic() const;                ///< rad, (-pi, pi]
     double headingTrue() const;                    ///< rad, (-pi, pi]
     double headingStd() const;                     ///< rad
-    double roll() const;                           ///< rad
-    double pitch() const;                          ///< rad
-    double rollStd() const;                        ///< rad, first order
-    double pitchStd() const;                       ///< rad, first order
+    /// A heading error the covariance does not hold (variance, rad^2): a correction replaced under
+    /// the filter, whose error stays in the heading until the updates move it. Each update leaves
+    /// of it what it leaves of the heading's own variance (a scalar update leaves 1 - K of any
+    /// error). Published beside headingStd(); the filter's own gains do not see it.
+    void carryHeadingError(double variance) {
+        if (state_.initialized) state_.carried_heading_var += variance;
+    }
+    double carriedHeadingStd() const { return std::sqrt(state_.carried_heading_var); }  ///< rad
+    double roll() const;                                                                ///< rad
+    double pitch() const;                                                               ///< rad
+    double rollStd() const;                                                             ///< rad, first order
+    double pitchStd() const;                                                            ///< rad, first order
     Vec3 residualGyrBias() const { return state_.residual_gyr_bias; }
     MagStatus lastMagStatus() const { return last_mag_status_; }
     double lastMagNis() const { return last_mag_nis_; }
@@ -263,6 +273,7 @@ public:
     Eigen::Matrix<double, 2, kStates> levelJacobian() const;
     State injected(const StateVector& dx) const;
     Eigen::Matrix<double, 1, 3> headingJacobian() const;  ///< d psi / d phi
+    double headingVariance() const;                       ///< rad^2, of P
 
 private:
     /// Free mode's velocity bound is on (free_velocity_std > 0).

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numbers>
 
 #include "common/angles.hpp"
 #include "estimation/kalman.hpp"
@@ -242,6 +243,14 @@ void VehicleLearning::refreshEstimate() {
     estimate_.predicted_heading_std =
         horizontal_ > 0.0 ? std::sqrt(std::max(0.0, offset_var) / (horizontal_ * horizontal_) + soft_var)
                           : 1e9;
+    // An offset o turns a level field of H by up to asin(|o| / H) (any angle once |o| >= H), a
+    // soft iron A by up to about its largest eigenvalue of A - I.
+    const double offset_ratio = horizontal_ > 0.0 ? x_.segment<2>(kOffset).norm() / horizontal_ : 1e9;
+    const double mean_dev = 0.5 * (x_(kSoft) + x_(kSoft + 2)) - 1.0;
+    const double soft_dev = std::abs(mean_dev) + std::hypot(0.5 * (x_(kSoft) - x_(kSoft + 2)), x_(kSoft + 1));
+    estimate_.uncorrected_heading_error = offset_ratio < 1.0
+                                              ? std::min(std::numbers::pi, std::asin(offset_ratio) + soft_dev)
+                                              : std::numbers::pi;
 }
 
 VehicleCorrection VehicleLearning::correction(const Mat3& mounting) const {

@@ -106,7 +106,10 @@ struct VehicleLearningEstimate {
     double misalignment = 0.0;                                ///< rad, GNSS course minus the IMU's heading
     double misalignment_std = 0.0;                            ///< rad
     double predicted_heading_std = 0.0;  ///< rad, the heading error the learnt o and K leave
-    std::int64_t course_updates = 0;     ///< straight-road course observations made
+    /// rad, the heading error the iron as estimated makes where nothing corrects it, at the worst
+    /// heading: what the heading is off by before a vehicle correction is in use
+    double uncorrected_heading_error = 0.0;
+    std::int64_t course_updates = 0;  ///< straight-road course observations made
     std::int64_t circle_updates = 0;
     std::int64_t disturbed_readings = 0;  ///< readings the field check kept out
     int relearned = 0;                    ///< times the field check started the learning again

@@ -232,3 +232,55 @@ TEST_CASE("stage 2 recovers a heading far off after the innovation lockout", "[e
     INFO("first update " << first_used_s << " s");
     CHECK(std::abs(first_used_s - lockout) < 0.02);
 }
+
+TEST_CASE("a heading error the covariance does not hold is carried until the updates move it",
+          "[estimation][stage2]") {
+    // The filter sure of a heading 8 deg off, as after a correction replaced under it: the field
+    // is right, the updates pull the heading over at the pace the filter's own gain allows.
+    SyntheticSensor sensor;
+    const double dip = degToRad(62.0);
+    sensor.field_n = Vec3(std::cos(dip), 0.0, std::sin(dip));
+    const Mat3 R_bs = Eigen::Vector3d(1.0, -1.0, -1.0).asDiagonal();
+    const double true_heading = degToRad(30.0);
+    SyntheticRun run(sensor, Quat(rotationAboutDown(true_heading)) * Quat(R_bs), 9);
+    run.hold(120.0);
+
+    HeadingFilterParams params;
+    params.gate_nis = false;
+    HeadingFilter filter(params);
+    HeadingReference reference;
+    reference.intensity = 1.0;
+    reference.inclination = dip;
+    filter.setReference(reference);
+    const double offset = degToRad(8.0);
+    filter.initialize(Quat(rotationAboutDown(true_heading + offset)), 0);
+    HeadingFilter::State s = filter.state();
+    s.P.setZero();
+    s.P.diagonal().head<6>() << 1e-6, 1e-6, 1e-5, 1e-10, 1e-10, 1e-10;  // heading std 0.18 deg
+    filter.setState(s);
+    filter.carryHeadingError(offset * offset);
+    CHECK(filter.carriedHeadingStd() == Approx(offset));
+
+    bool own_std_short = false;
+    double worst_ratio = 0.0, error_deg = 0.0, worst_tracking = 0.0;
+    for (const auto& t : run.samples()) {
+        filter.update(t.sample, true);
+        const double error = std::abs(wrapRadPi(filter.headingMagnetic() - true_heading));
+        const double published = std::hypot(filter.headingStd(), filter.carriedHeadingStd());
+        worst_ratio = std::max(worst_ratio, error / published);
+        own_std_short = own_std_short || error > 3.0 * filter.headingStd();
+        error_deg = radToDeg(error);
+        // While the error is well above the noise the carried part is the error itself.
+        if (radToDeg(error) > 0.5)
+            worst_tracking = std::max(worst_tracking, std::abs(filter.carriedHeadingStd() / error - 1.0));
+    }
+    INFO("at the end: error " << error_deg << " deg, carried " << radToDeg(filter.carriedHeadingStd())
+                              << " deg; worst error / published std " << worst_ratio
+                              << ", carried part off the error by at most " << 100.0 * worst_tracking
+                              << " % while above 0.5 deg");
+    CHECK(own_std_short);         // the filter's own std alone does not cover the error
+    CHECK(worst_ratio <= 3.0);    // with the carried part it does, all the way
+    CHECK(error_deg < 1.0);       // the updates did move the heading
+    CHECK(worst_tracking < 0.2);  // and the carried part went with it
+    CHECK(radToDeg(filter.carriedHeadingStd()) < 0.1);
+}

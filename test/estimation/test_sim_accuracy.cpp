@@ -45,10 +45,14 @@ struct HeadingScore {
     double rmse_deg = 0.0, max_deg = 0.0;
     double within_3_sigma = 0.0;  ///< fraction of scored samples with |error| <= 3 heading_std
     double median_std_deg = 0.0;
+    /// The heading filter's own part of the std (the published one without the calibration's): in
+    /// vehicle mode without GNSS the learning never vouches for the car's iron, whose part stays.
+    double median_filter_std_deg = 0.0;
     double disturbed_max_deg = 0.0;
     long samples = 0;
     Calibration calibration;
     bool calibrated = false;
+    VehicleLearningEstimate learnt;  ///< at the end of the drive
 };
 
 EstimatorParams paramsFor(const sim::SimParams& sim_params, bool calibrate) {
@@ -69,7 +73,7 @@ HeadingScore scoreDrive(const sim::SimParams& sim_params, bool calibrate) {
     sim::Frame frame;
     HeadingScore score;
     double sum_sq = 0.0;
-    std::vector<double> stds;
+    std::vector<double> stds, filter_stds;
     long covered = 0;
     while (simulator.next(frame)) {
         const EstimatorOutput out = estimator.update(frame.imu[0].sample);
@@ -86,6 +90,9 @@ HeadingScore scoreDrive(const sim::SimParams& sim_params, bool calibrate) {
         ++score.samples;
         stds.push_back(radToDeg(out.heading_std));
         covered += error <= 3.0 * stds.back();
+        filter_stds.push_back(radToDeg(
+            std::sqrt(std::max(0.0, out.heading_std * out.heading_std -
+                                        out.calibration_heading_std * out.calibration_heading_std))));
     }
     score.rmse_deg = std::sqrt(sum_sq / static_cast<double>(std::max(1L, score.samples)));
     score.within_3_sigma = static_cast<double>(covered) / static_cast<double>(std::max(1L, score.samples));
@@ -93,8 +100,12 @@ HeadingScore scoreDrive(const sim::SimParams& sim_params, bool calibrate) {
         std::nth_element(stds.begin(), stds.begin() + static_cast<std::ptrdiff_t>(stds.size() / 2),
                          stds.end());
         score.median_std_deg = stds[stds.size() / 2];
+        const auto middle = filter_stds.begin() + static_cast<std::ptrdiff_t>(filter_stds.size() / 2);
+        std::nth_element(filter_stds.begin(), middle, filter_stds.end());
+        score.median_filter_std_deg = *middle;
     }
     score.calibration = estimator.calibration();
+    score.learnt = estimator.output().learning;
     score.calibrated = estimator.calibration().valid;
     return score;
 }
@@ -325,10 +336,11 @@ TEST_CASE("stage 2 on a simulated drive after calibration, and without", "[estim
 
     // The published std covers the error either way: uncalibrated it says the heading is poor.
     INFO("3-sigma coverage: calibrated "
-         << calibrated.within_3_sigma << " (median std " << calibrated.median_std_deg
-         << " deg), uncalibrated " << raw.within_3_sigma << " (median std " << raw.median_std_deg << " deg)");
+         << calibrated.within_3_sigma << " (median std " << calibrated.median_std_deg << " deg, the filter's "
+         << calibrated.median_filter_std_deg << " deg), uncalibrated " << raw.within_3_sigma
+         << " (median std " << raw.median_std_deg << " deg)");
     CHECK(calibrated.within_3_sigma >= 0.99);
-    CHECK(calibrated.median_std_deg < 1.0);
+    CHECK(calibrated.median_filter_std_deg < 1.0);
     CHECK(raw.within_3_sigma >= 0.99);
     CHECK(raw.median_std_deg > raw.rmse_deg / 3.0);
 }
@@ -342,15 +354,20 @@ TEST_CASE("vehicle mode on hard drives: 0.8 g braking and acceleration, 3 g poth
         const HeadingScore score = scoreDrive(params, true);
         INFO("seed " << seed << ": RMSE " << score.rmse_deg << " deg, max " << score.max_deg << " deg over "
                      << score.samples << " samples, " << 100.0 * score.within_3_sigma
-                     << " % within 3 sigma (median sigma " << score.median_std_deg
-                     << " deg), max in disturbances " << score.disturbed_max_deg << " deg");
+                     << " % within 3 sigma (median sigma " << score.median_std_deg << " deg, the filter's "
+                     << score.median_filter_std_deg << " deg), max in disturbances "
+                     << score.disturbed_max_deg << " deg; learnt offset "
+                     << score.learnt.offset_b.head<2>().transpose() << " +- "
+                     << score.learnt.offset_std_b.head<2>().transpose() << ", uncorrected heading error "
+                     << radToDeg(score.learnt.uncorrected_heading_error) << " deg, predicted std "
+                     << radToDeg(score.learnt.predicted_heading_std) << " deg");
         REQUIRE(score.calibrated);
         REQUIRE(score.samples > 20000);
         CHECK(score.rmse_deg <= 1.0);
         CHECK(score.max_deg <= 3.0);
         CHECK(score.disturbed_max_deg <= 5.0);
         CHECK(score.within_3_sigma >= 0.99);
-        CHECK(score.median_std_deg < 1.5);
+        CHECK(score.median_filter_std_deg < 1.5);
     }
 }
 

@@ -239,8 +239,10 @@ namespace {
 struct CarRun {
     double rmse_deg = 0.0, max_deg = 0.0;
     double gyro_only_fraction = 0.0;  ///< of the undisturbed samples after the circles
-    bool reason_norm = true;          ///< every gyro-only sample names the norm gate
-    bool since_constant = true;       ///< and the same start
+    /// Every gyro-only sample names a field gate, norm or dip: the car's iron moves both, and which
+    /// trips first on a sample is a matter of rounding (GCC's and clang's builds differ).
+    bool reason_field = true;
+    bool since_constant = true;  ///< and the same start
 };
 
 CarRun runCar(std::uint64_t seed, bool with_vehicle) {
@@ -293,7 +295,8 @@ CarRun runCar(std::uint64_t seed, bool with_vehicle) {
         ++n;
         if (!out.gyro_only) continue;
         ++gyro_only;
-        run.reason_norm = run.reason_norm && out.gyro_only_reason == MagStatus::kRejectedNorm;
+        run.reason_field = run.reason_field && (out.gyro_only_reason == MagStatus::kRejectedNorm ||
+                                                out.gyro_only_reason == MagStatus::kRejectedDip);
         if (first_since < 0) first_since = out.gyro_only_since_us;
         run.since_constant = run.since_constant && out.gyro_only_since_us == first_since;
     }
@@ -312,7 +315,7 @@ TEST_CASE(
     INFO("sensor calibration only: " << sensor_only.rmse_deg << " deg RMSE, gyro-only "
                                      << sensor_only.gyro_only_fraction);
     CHECK(sensor_only.gyro_only_fraction > 0.99);
-    CHECK(sensor_only.reason_norm);
+    CHECK(sensor_only.reason_field);
     CHECK(sensor_only.since_constant);
     const CarRun vehicle = runCar(1, true);
     INFO("with the vehicle calibration: " << vehicle.rmse_deg << " / " << vehicle.max_deg

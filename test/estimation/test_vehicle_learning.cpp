@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include "common/angles.hpp"
 #include "common/rotation.hpp"
@@ -37,6 +38,14 @@ struct Result {
     VehicleLearningEstimate learnt;
     bool applied = false;
     double mag_used_fraction = 0.0;  ///< of the undisturbed magnetometer readings in the scored part
+    /// Before the learnt correction is in use (the whole drive, undisturbed): the car's iron as
+    /// the learning does not know it yet. |error| <= 3 heading_std, and the worst |error| / std.
+    double before_within_3_sigma = 0.0;
+    double before_worst_ratio = 0.0;
+    double before_median_std_deg = 0.0;
+    long before_scored = 0;
+    /// The whole drive (undisturbed): the learnt correction's coming included.
+    double whole_within_3_sigma = 0.0;
 };
 
 /// The drive (maghead-sim --car-iron, the default vehicle route of the seed), scored on its
@@ -77,7 +86,8 @@ Result run(const Drive& d) {
     const double expected_offset = d.apply_misalignment ? 0.0 : mount_yaw;
     Result r;
     double sum_sq = 0.0;
-    long covered = 0, mag_readings = 0, mag_used = 0;
+    long covered = 0, mag_readings = 0, mag_used = 0, before_covered = 0, whole_covered = 0, whole_scored = 0;
+    std::vector<double> before_stds_deg;
     do {
         ImuSample sample = frame.imu[0].sample;
         // The device's GNSS velocity rides on the sample it came with, as from the Xbus stream.
@@ -86,9 +96,20 @@ Result run(const Drive& d) {
         const EstimatorOutput& out = estimator.update(sample);
         const auto& phase = simulator.phases()[static_cast<std::size_t>(frame.truth.phase)];
         const bool driving = phase.kind == sim::PhaseKind::drive || phase.kind == sim::PhaseKind::stop;
-        if (!driving || frame.truth.t_s < 0.5 * duration || frame.truth.disturbed || !out.valid) continue;
+        if (!driving || frame.truth.disturbed || !out.valid || out.phase != EstimatorPhase::kHeading)
+            continue;
         const double error =
             std::abs(radToDeg(wrapRadPi(out.heading_true - frame.truth.heading_rad - expected_offset)));
+        whole_covered += error <= 3.0 * radToDeg(out.heading_std);
+        ++whole_scored;
+        if (!out.learning_applied) {
+            const double std_deg = radToDeg(out.heading_std);
+            before_covered += error <= 3.0 * std_deg;
+            r.before_worst_ratio = std::max(r.before_worst_ratio, error / std_deg);
+            before_stds_deg.push_back(std_deg);
+            ++r.before_scored;
+        }
+        if (frame.truth.t_s < 0.5 * duration) continue;
         sum_sq += error * error;
         r.max_deg = std::max(r.max_deg, error);
         covered += error <= 3.0 * radToDeg(out.heading_std);
@@ -101,6 +122,15 @@ Result run(const Drive& d) {
     r.rmse_deg = std::sqrt(sum_sq / static_cast<double>(std::max(1L, r.scored)));
     r.within_3_sigma = static_cast<double>(covered) / static_cast<double>(std::max(1L, r.scored));
     r.mag_used_fraction = static_cast<double>(mag_used) / static_cast<double>(std::max(1L, mag_readings));
+    r.whole_within_3_sigma =
+        static_cast<double>(whole_covered) / static_cast<double>(std::max(1L, whole_scored));
+    r.before_within_3_sigma =
+        static_cast<double>(before_covered) / static_cast<double>(std::max(1L, r.before_scored));
+    if (!before_stds_deg.empty()) {
+        const auto middle = before_stds_deg.begin() + static_cast<std::ptrdiff_t>(before_stds_deg.size() / 2);
+        std::nth_element(before_stds_deg.begin(), middle, before_stds_deg.end());
+        r.before_median_std_deg = *middle;
+    }
     r.learnt = estimator.output().learning;
     r.applied = estimator.output().learning_applied;
     return r;
@@ -110,7 +140,11 @@ std::string describe(const Result& r) {
     return "RMSE " + std::to_string(r.rmse_deg) + " deg, max " + std::to_string(r.max_deg) + " deg, " +
            std::to_string(100.0 * r.within_3_sigma) + " % within 3 sigma, mag used " +
            std::to_string(100.0 * r.mag_used_fraction) + " %, " + std::to_string(r.learnt.course_updates) +
-           " course updates, predicted heading std " +
+           " course updates, before the learnt correction " +
+           std::to_string(100.0 * r.before_within_3_sigma) + " % within 3 sigma (worst " +
+           std::to_string(r.before_worst_ratio) + " sigma over " + std::to_string(r.before_scored) +
+           " samples, median std " + std::to_string(r.before_median_std_deg) + " deg), the whole drive " +
+           std::to_string(100.0 * r.whole_within_3_sigma) + " % within 3 sigma, predicted heading std " +
            std::to_string(radToDeg(r.learnt.predicted_heading_std)) + " deg, misalignment " +
            std::to_string(radToDeg(r.learnt.misalignment)) + " +- " +
            std::to_string(radToDeg(r.learnt.misalignment_std)) + " deg, applied " +
@@ -183,4 +217,19 @@ TEST_CASE("without GNSS the learning claims no misalignment and no course and ap
     // From a wrong start, the turns alone are not enough to trust.
     CHECK_FALSE(r.applied);
     CHECK(r.learnt.circle_updates > 0);  // it did learn from them
+}
+
+TEST_CASE("before and as the learnt correction comes into use the published std covers the car's iron",
+          "[vehicle_learning][sim]") {
+    // The car's iron can pass the norm gate and turn the heading by degrees the heading filter's
+    // own std knows nothing of: the published std carries what the learning does not yet know.
+    for (const std::uint64_t seed : {31u, 32u, 33u, 34u}) {
+        Drive d;
+        d.seed = seed;
+        const Result r = run(d);
+        INFO("seed " << seed << ": " << describe(r));
+        REQUIRE(r.before_scored > 1000);
+        CHECK(r.before_within_3_sigma >= 0.99);
+        CHECK(r.whole_within_3_sigma >= 0.99);  // the learnt correction's coming included
+    }
 }

@@ -236,7 +236,9 @@ TEST_CASE("the README's session of make demo's drive: logged on the emulator and
     CHECK(std::stod(after[1]) < 1.0);
 
     // The power lines at a glance: stretches on the gyro alone where the truth says the field was
-    // disturbed, the readings rejected there, the 3-sigma band wider than before, the error in it.
+    // disturbed, the readings rejected there, the 3-sigma band no narrower than before (the gyro's
+    // drift widens it, by less than its rounding while the car's iron the learning has not yet
+    // measured is most of it), the error in it.
     const auto stretches = tableRows(page, "On the gyro alone (the magnetometer not used)");
     INFO(page.substr(std::min(page.find("<h2>On the gyro"), page.size()), 3000));
     int near_power_lines = 0;
@@ -245,7 +247,7 @@ TEST_CASE("the README's session of make demo's drive: logged on the emulator and
         if (row[7] != "yes") continue;
         ++near_power_lines;
         CHECK(row[3].rfind("rejected", 0) == 0);
-        CHECK(std::stod(row[5]) > std::stod(row[4]));
+        CHECK(std::stod(row[5]) >= std::stod(row[4]));
         CHECK(std::stod(row[6]) < std::stod(row[5]));
     }
     CHECK(near_power_lines >= 2);
