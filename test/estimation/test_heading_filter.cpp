@@ -15,6 +15,30 @@ using maghead::testing::SyntheticSensor;
 
 namespace {
 
+/// A sensor in a unit field of 62 deg dip, the reference of filterSureOf's filters.
+SyntheticSensor unitFieldSensor() {
+    SyntheticSensor sensor;
+    const double dip = degToRad(62.0);
+    sensor.field_n = Vec3(std::cos(dip), 0.0, std::sin(dip));
+    return sensor;
+}
+
+/// A filter against that field, started at `heading` and sure of it (P collapsed: heading std
+/// 0.18 deg), as after a long ride on a wrong gyro bias or a correction replaced under it.
+HeadingFilter filterSureOf(double heading, const HeadingFilterParams& params = {}) {
+    HeadingFilter filter(params);
+    HeadingReference reference;
+    reference.intensity = 1.0;
+    reference.inclination = degToRad(62.0);
+    filter.setReference(reference);
+    filter.initialize(Quat(rotationAboutDown(heading)), 0);
+    HeadingFilter::State s = filter.state();
+    s.P.setZero();
+    s.P.diagonal().head<6>() << 1e-6, 1e-6, 1e-5, 1e-10, 1e-10, 1e-10;
+    filter.setState(s);
+    return filter;
+}
+
 HeadingFilter filterAt(const Quat& q_nb, const Vec3& bias) {
     HeadingFilter filter;
     HeadingReference reference;
@@ -192,25 +216,12 @@ TEST_CASE("Estimator at 400 Hz with the magnetometer at 100 Hz: static, then a h
 TEST_CASE("stage 2 recovers a heading far off after the innovation lockout", "[estimation][stage2]") {
     // The filter is sure of a heading 40 deg off (P collapsed, as after a long ride on a wrong
     // gyro bias); the field itself is right, so only the innovation test rejects it.
-    SyntheticSensor sensor;
-    const double dip = degToRad(62.0);
-    sensor.field_n = Vec3(std::cos(dip), 0.0, std::sin(dip));
     const Mat3 R_bs = Eigen::Vector3d(1.0, -1.0, -1.0).asDiagonal();
     const double true_heading = degToRad(30.0);
     const Quat q_nb_true(rotationAboutDown(true_heading));
-    SyntheticRun run(sensor, q_nb_true * Quat(R_bs), 8);
+    SyntheticRun run(unitFieldSensor(), q_nb_true * Quat(R_bs), 8);
     run.hold(10.0);
-
-    HeadingFilter filter(HeadingFilterParams{});
-    HeadingReference reference;
-    reference.intensity = 1.0;
-    reference.inclination = dip;
-    filter.setReference(reference);
-    filter.initialize(Quat(rotationAboutDown(true_heading + degToRad(40.0))), 0);
-    HeadingFilter::State s = filter.state();
-    s.P.setZero();
-    s.P.diagonal().head<6>() << 1e-6, 1e-6, 1e-5, 1e-10, 1e-10, 1e-10;  // heading std 0.18 deg
-    filter.setState(s);
+    HeadingFilter filter = filterSureOf(true_heading + degToRad(40.0));
 
     const double lockout = filter.params().nis_lockout_s;
     double first_used_s = -1.0;
@@ -237,27 +248,14 @@ TEST_CASE("a heading error the covariance does not hold is carried until the upd
           "[estimation][stage2]") {
     // The filter sure of a heading 8 deg off, as after a correction replaced under it: the field
     // is right, the updates pull the heading over at the pace the filter's own gain allows.
-    SyntheticSensor sensor;
-    const double dip = degToRad(62.0);
-    sensor.field_n = Vec3(std::cos(dip), 0.0, std::sin(dip));
     const Mat3 R_bs = Eigen::Vector3d(1.0, -1.0, -1.0).asDiagonal();
     const double true_heading = degToRad(30.0);
-    SyntheticRun run(sensor, Quat(rotationAboutDown(true_heading)) * Quat(R_bs), 9);
+    SyntheticRun run(unitFieldSensor(), Quat(rotationAboutDown(true_heading)) * Quat(R_bs), 9);
     run.hold(120.0);
-
     HeadingFilterParams params;
     params.gate_nis = false;
-    HeadingFilter filter(params);
-    HeadingReference reference;
-    reference.intensity = 1.0;
-    reference.inclination = dip;
-    filter.setReference(reference);
     const double offset = degToRad(8.0);
-    filter.initialize(Quat(rotationAboutDown(true_heading + offset)), 0);
-    HeadingFilter::State s = filter.state();
-    s.P.setZero();
-    s.P.diagonal().head<6>() << 1e-6, 1e-6, 1e-5, 1e-10, 1e-10, 1e-10;  // heading std 0.18 deg
-    filter.setState(s);
+    HeadingFilter filter = filterSureOf(true_heading + offset, params);
     filter.carryHeadingError(offset * offset);
     CHECK(filter.carriedHeadingStd() == Approx(offset));
 
