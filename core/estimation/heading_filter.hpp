@@ -237,6 +237,10 @@ public:
     double headingMagnetic() const;                ///< rad, (-pi, pi]
     double headingTrue() const;                    ///< rad, (-pi, pi]
     double headingStd() const;                     ///< rad
+    double roll() const;                           ///< rad
+    double pitch() const;                          ///< rad
+    double rollStd() const;                        ///< rad, first order
+    double pitchStd() const;                       ///< rad, first order
     /// A heading error the covariance does not hold (variance, rad^2): a correction replaced under
     /// the filter, whose error stays in the heading until the updates move it. Each update leaves
     /// of it what it leaves of the heading's own variance (a scalar update leaves 1 - K of any
@@ -245,10 +249,6 @@ public:
         if (state_.initialized) state_.carried_heading_var += variance;
     }
     double carriedHeadingStd() const { return std::sqrt(state_.carried_heading_var); }  ///< rad
-    double roll() const;                                                                ///< rad
-    double pitch() const;                                                               ///< rad
-    double rollStd() const;                                                             ///< rad, first order
-    double pitchStd() const;                                                            ///< rad, first order
     Vec3 residualGyrBias() const { return state_.residual_gyr_bias; }
     MagStatus lastMagStatus() const { return last_mag_status_; }
     double lastMagNis() const { return last_mag_nis_; }
