@@ -1,5 +1,7 @@
 #pragma once
 
+#include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <limits>
 
@@ -107,9 +109,15 @@ struct EstimatorOutput {
     double heading_true = 0.0;          ///< rad, (-pi, pi]
     double heading_magnetic = 0.0;      ///< rad
     double heading_std = 0.0;           ///< rad: the filter's and the calibration's uncertainty together
-    /// rad: the calibration's part alone: its own uncertainty and the distortion it left (the
-    /// recent mean dip mismatch, CalibrationUncertaintyParams::dip_mismatch_time_s)
+    /// rad: the calibration's part alone: its own uncertainty, the distortion it left (the
+    /// recent mean dip mismatch, CalibrationUncertaintyParams::dip_mismatch_time_s), in vehicle
+    /// mode the car's iron until a vehicle correction is in use, and what a replaced one left
     double calibration_heading_std = 0.0;
+    /// rad: the heading filter's own part of heading_std (the rest is calibration_heading_std)
+    double filterHeadingStd() const {
+        return std::sqrt(
+            std::max(0.0, heading_std * heading_std - calibration_heading_std * calibration_heading_std));
+    }
     double roll = 0.0, pitch = 0.0;  ///< rad
     double roll_std = 0.0, pitch_std = 0.0;
     bool is_static = false;

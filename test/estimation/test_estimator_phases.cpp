@@ -219,11 +219,7 @@ TEST_CASE("a break in the stream grows the uncertainty by its real length, or st
     REQUIRE(settled.phase == EstimatorPhase::kHeading);
     // The filter's own part: the calibration's (here the car's iron the learning has not seen
     // yet) does not grow with a break.
-    auto filterStd = [](const EstimatorOutput& out) {
-        return std::sqrt(std::max(0.0, out.heading_std * out.heading_std -
-                                           out.calibration_heading_std * out.calibration_heading_std));
-    };
-    const double settled_std = filterStd(settled);
+    const double settled_std = settled.filterHeadingStd();
 
     // A short break (0.2 s): the same attitude, a larger std (0.5 rad/s for 0.2 s, about 6 deg).
     ImuSample resumed = before.samples().back().sample;
@@ -232,7 +228,7 @@ TEST_CASE("a break in the stream grows the uncertainty by its real length, or st
     const EstimatorOutput short_gap = estimator.update(resumed);
     CHECK(short_gap.valid);
     CHECK(radToDeg(short_gap.heading_std) > 5.0);
-    CHECK(filterStd(short_gap) > 5.0 * settled_std);
+    CHECK(short_gap.filterHeadingStd() > 5.0 * settled_std);
 
     // A long break (10 s) while the vehicle turned by 90 deg: the attitude starts again from the
     // next readings instead of holding the old heading with a small std.

@@ -90,9 +90,7 @@ HeadingScore scoreDrive(const sim::SimParams& sim_params, bool calibrate) {
         ++score.samples;
         stds.push_back(radToDeg(out.heading_std));
         covered += error <= 3.0 * stds.back();
-        filter_stds.push_back(radToDeg(
-            std::sqrt(std::max(0.0, out.heading_std * out.heading_std -
-                                        out.calibration_heading_std * out.calibration_heading_std))));
+        filter_stds.push_back(radToDeg(out.filterHeadingStd()));
     }
     score.rmse_deg = std::sqrt(sum_sq / static_cast<double>(std::max(1L, score.samples)));
     score.within_3_sigma = static_cast<double>(covered) / static_cast<double>(std::max(1L, score.samples));
