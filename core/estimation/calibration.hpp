@@ -1,5 +1,7 @@
 #pragma once
 
+#include <cstdint>
+
 #include "estimation/rotation.hpp"
 
 namespace maghead::estimation {
@@ -10,8 +12,14 @@ namespace maghead::estimation {
 /// soft iron circles observe, its third row takes out the part of the horizontal field that
 /// leaks into the vertical axis; its third column stays (0, 0, 1): the vertical field's own
 /// scale and its leak into the horizontal axes do not turn with the car on a level road.
+enum class VehicleCorrectionSource : std::uint8_t {
+    kCalibration,  ///< the in-vehicle calibration's fit of circles driven
+    kLearnt,       ///< learning while driving (VehicleLearning), held against GNSS courses
+};
+
 struct VehicleCorrection {
     bool valid = false;
+    VehicleCorrectionSource source = VehicleCorrectionSource::kCalibration;
     Mat3 soft_iron_b = Mat3::Identity();  ///< dimensionless, body frame
     Vec3 offset_b = Vec3::Zero();         ///< mag units, body frame (the vehicle's hard iron)
     Vec3 offset_std_b = Vec3::Zero();     ///< mag units
@@ -22,6 +30,9 @@ struct VehicleCorrection {
     double residual_rel = 0.0;             ///< fit residual RMS, fraction of the field
     double predicted_heading_std = 0.0;    ///< rad, the heading error the fit leaves (1 sigma)
     bool vertical_from_reference = false;  ///< offset_b.z from the reference's vertical field
+    /// rad, learnt only: the mounting's yaw misalignment (GNSS course minus the IMU's heading) and
+    /// its std; a std of 0 says it was never estimated.
+    double misalignment = 0.0, misalignment_std = 0.0;
 
     /// The correction in the sensor frame: corrected = soft_iron_s (m~ - hard_iron - offset_s).
     Mat3 softIronSensor() const { return mounting.transpose() * soft_iron_b * mounting; }

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <optional>
 
 #include "common/imu_sample.hpp"
 #include "estimation/calibration.hpp"
@@ -190,6 +191,14 @@ public:
     const Calibration& calibration() const { return calibration_; }
     /// The last calibration given or produced by the procedure: what reset() returns to.
     const Calibration& storedCalibration() const { return stored_calibration_; }
+    /// While the learnt vehicle correction is the one applied: the stored calibration with it in
+    /// place of the stored vehicle correction, what the next start should begin from.
+    std::optional<Calibration> learntCalibration() const {
+        if (!learning_applied_) return std::nullopt;
+        Calibration learnt = stored_calibration_;
+        learnt.vehicle = calibration_.vehicle;
+        return learnt;
+    }
     bool onlineHardIronEnabled() const;
     /// Times the online hard-iron estimate changed the calibration.
     int onlineHardIronApplied() const { return online_hard_iron_applied_; }

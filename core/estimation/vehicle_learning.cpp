@@ -13,6 +13,9 @@ namespace {
 constexpr int kOffset = 0;  // o_x, o_y, o_z
 constexpr int kSoft = 3;    // a_xx, a_xy, a_yy
 constexpr int kMisalignment = 6;
+// rad: the least std a kept misalignment starts with (a mounting settles on its screws); below
+// heading_observation_max_misalignment_std's default, so the courses steer the heading from the start.
+constexpr double kMisalignmentStdFloor = 0.0087;
 
 }  // namespace
 
@@ -56,7 +59,13 @@ void VehicleLearning::start(const VehicleCorrection& prior, double field_intensi
         P_.diagonal().segment<3>(kSoft).setConstant(params_.initial_soft_iron_std *
                                                     params_.initial_soft_iron_std);
     }
-    P_(kMisalignment, kMisalignment) = params_.initial_misalignment_std * params_.initial_misalignment_std;
+    // A misalignment learnt before (a kept learnt correction) holds while the mounting does.
+    double misalignment_std = params_.initial_misalignment_std;
+    if (prior.valid && prior.misalignment_std > 0.0) {
+        x_(kMisalignment) = prior.misalignment;
+        misalignment_std = std::clamp(prior.misalignment_std, kMisalignmentStdFloor, misalignment_std);
+    }
+    P_(kMisalignment, kMisalignment) = misalignment_std * misalignment_std;
     speed_ = 0.0;
     fix_age_ = 1e9;
     straight_time_ = 0.0;
@@ -264,6 +273,9 @@ VehicleCorrection VehicleLearning::correction(const Mat3& mounting) const {
     c.mounting = mounting;
     c.predicted_heading_std = estimate_.predicted_heading_std;
     c.vertical_from_reference = vertical_known_;
+    c.source = VehicleCorrectionSource::kLearnt;
+    c.misalignment = estimate_.misalignment;
+    c.misalignment_std = estimate_.misalignment_std;
     return c;
 }
 

@@ -49,8 +49,9 @@ namespace maghead::estimation {
 /// while a disturbance lasted, power lines along a straight road look like the car's iron): the
 /// offset, soft iron and misalignment get their initial uncertainty back and are learnt again.
 /// Process: o walks by offset_walk_rel F / sqrt(s) (the car's iron drifts, cargo moves).
-/// The prior is the in-vehicle calibration when there is one (its stds), else o = 0 with
-/// initial_offset_rel F, K = I with initial_soft_iron_std; delta = 0 with
+/// The prior is the vehicle correction in use when there is one (its stds: an in-vehicle
+/// calibration, or a learnt correction kept from an earlier drive with its misalignment), else
+/// o = 0 with initial_offset_rel F, K = I with initial_soft_iron_std; delta = 0 with
 /// initial_misalignment_std. Without GNSS, delta keeps its prior: nothing observes it.
 /// No I/O, no clocks, no allocation.
 struct VehicleLearningParams {
@@ -145,7 +146,8 @@ public:
     double lastCourseVariance() const { return last_course_variance_; }
 
     const VehicleLearningEstimate& estimate() const { return estimate_; }
-    /// The learnt correction as stage 2 applies it (on top of `prior`'s vertical leak row).
+    /// The learnt correction as stage 2 applies it (on top of `prior`'s vertical leak row), with
+    /// the misalignment, as a calibration file keeps it for the next start.
     VehicleCorrection correction(const Mat3& mounting) const;
     /// The learnt correction is good enough to use: its predicted heading error is below
     /// apply_heading_std, and it has been held against an outside heading (a GNSS course) or

@@ -7,7 +7,9 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "common/angles.hpp"
@@ -29,7 +31,14 @@ struct Drive {
     bool learning = true;
     bool apply_misalignment = false;
     double mount_yaw_deg = 0.0;  ///< the IMU turned about the vehicle's vertical (maghead-sim --mount-yaw)
+    /// The car's iron (device units), instead of the seed's: the same car on another drive.
+    std::optional<sim::CarIron> car_iron;
+    /// A vehicle correction kept from an earlier drive, on top of the bench stage 1.
+    std::optional<VehicleCorrection> kept_vehicle;
 };
+
+/// The first part of a drive, scored from its first estimate in kHeading (driving, undisturbed).
+constexpr double kEarlyS = 150.0;
 
 struct Result {
     double rmse_deg = 0.0, max_deg = 0.0;
@@ -46,7 +55,18 @@ struct Result {
     long before_scored = 0;
     /// The whole drive (undisturbed): the learnt correction's coming included.
     double whole_within_3_sigma = 0.0;
+    /// The first kEarlyS s: RMSE, |error| <= 3 heading_std, median std.
+    double early_rmse_deg = 0.0, early_within_3_sigma = 0.0, early_median_std_deg = 0.0;
+    std::optional<Calibration> kept;  ///< Estimator::learntCalibration() at the end
+    sim::CarIron car_iron;            ///< the car's iron as simulated
 };
+
+double median(std::vector<double> values) {
+    if (values.empty()) return 0.0;
+    const auto middle = values.begin() + static_cast<std::ptrdiff_t>(values.size() / 2);
+    std::nth_element(values.begin(), middle, values.end());
+    return *middle;
+}
 
 /// The drive (maghead-sim --car-iron, the default vehicle route of the seed), scored on its
 /// second half (drive and stops, undisturbed), against the vehicle's heading turned by the
@@ -56,6 +76,12 @@ Result run(const Drive& d) {
     sim_params.scenario = sim::Scenario::vehicle;
     sim_params.seed = d.seed;
     sim_params.car_iron.enabled = true;
+    const double field_units = sim::Simulator(sim_params).earthField_nT().intensity / sim_params.mag_unit_nT;
+    if (d.car_iron) {
+        sim_params.car_iron.hard_iron_rel = d.car_iron->hard_iron / field_units;
+        sim_params.car_iron.soft_iron = d.car_iron->soft_iron;
+        sim_params.car_iron.drive_field_rel = d.car_iron->drive_field / field_units;
+    }
     const double mount_yaw = degToRad(d.mount_yaw_deg);
     sim_params.imu[0].R_bs = rotationAboutDown(mount_yaw) * sim_params.imu[0].R_bs;
     sim::Simulator simulator(sim_params);
@@ -80,6 +106,7 @@ Result run(const Drive& d) {
         bench.acc_bias = frame.imu[0].accel_bias;
         bench.field_intensity = params.reference.intensity;
         bench.field_inclination = params.reference.inclination;
+        if (d.kept_vehicle) bench.vehicle = *d.kept_vehicle;
         estimator.setCalibration(bench);
     }
     const double duration = simulator.duration_s();
@@ -87,7 +114,9 @@ Result run(const Drive& d) {
     Result r;
     double sum_sq = 0.0;
     long covered = 0, mag_readings = 0, mag_used = 0, before_covered = 0, whole_covered = 0, whole_scored = 0;
-    std::vector<double> before_stds_deg;
+    std::vector<double> before_stds_deg, early_stds_deg;
+    double early_sum_sq = 0.0, first_scored_t = -1.0;
+    long early_covered = 0;
     do {
         ImuSample sample = frame.imu[0].sample;
         // The device's GNSS velocity rides on the sample it came with, as from the Xbus stream.
@@ -102,6 +131,12 @@ Result run(const Drive& d) {
             std::abs(radToDeg(wrapRadPi(out.heading_true - frame.truth.heading_rad - expected_offset)));
         whole_covered += error <= 3.0 * radToDeg(out.heading_std);
         ++whole_scored;
+        if (first_scored_t < 0.0) first_scored_t = frame.truth.t_s;
+        if (frame.truth.t_s - first_scored_t < kEarlyS) {
+            early_sum_sq += error * error;
+            early_covered += error <= 3.0 * radToDeg(out.heading_std);
+            early_stds_deg.push_back(radToDeg(out.heading_std));
+        }
         if (!out.learning_applied) {
             const double std_deg = radToDeg(out.heading_std);
             before_covered += error <= 3.0 * std_deg;
@@ -126,11 +161,13 @@ Result run(const Drive& d) {
         static_cast<double>(whole_covered) / static_cast<double>(std::max(1L, whole_scored));
     r.before_within_3_sigma =
         static_cast<double>(before_covered) / static_cast<double>(std::max(1L, r.before_scored));
-    if (!before_stds_deg.empty()) {
-        const auto middle = before_stds_deg.begin() + static_cast<std::ptrdiff_t>(before_stds_deg.size() / 2);
-        std::nth_element(before_stds_deg.begin(), middle, before_stds_deg.end());
-        r.before_median_std_deg = *middle;
-    }
+    r.before_median_std_deg = median(before_stds_deg);
+    const double early_scored = static_cast<double>(std::max<std::size_t>(1, early_stds_deg.size()));
+    r.early_rmse_deg = std::sqrt(early_sum_sq / early_scored);
+    r.early_within_3_sigma = static_cast<double>(early_covered) / early_scored;
+    r.early_median_std_deg = median(early_stds_deg);
+    r.kept = estimator.learntCalibration();
+    r.car_iron = simulator.carIron();
     r.learnt = estimator.output().learning;
     r.applied = estimator.output().learning_applied;
     return r;
@@ -231,5 +268,45 @@ TEST_CASE("before and as the learnt correction comes into use the published std 
         REQUIRE(r.before_scored > 1000);
         CHECK(r.before_within_3_sigma >= 0.99);
         CHECK(r.whole_within_3_sigma >= 0.99);  // the learnt correction's coming included
+    }
+}
+
+TEST_CASE("a learnt correction kept from one drive serves the same car's next drive from its start",
+          "[vehicle_learning][sim]") {
+    // What magheadd keeps in the calibration file (calibration.save_learnt) and loads at the next
+    // start: the second drive (another route, the same car and mounting) begins from it.
+    for (const auto& [first_seed, next_seed] : {std::pair{31u, 35u}, std::pair{34u, 36u}}) {
+        Drive first;
+        first.seed = first_seed;
+        first.mount_yaw_deg = 2.0;
+        const Result learnt = run(first);
+        INFO("first drive, seed " << first_seed << ": " << describe(learnt));
+        REQUIRE(learnt.kept);
+        const VehicleCorrection& kept = learnt.kept->vehicle;
+        CHECK(kept.source == VehicleCorrectionSource::kLearnt);
+        CHECK(kept.valid);
+        CHECK(std::abs(radToDeg(kept.misalignment) + 2.0) <= 3.0 * radToDeg(kept.misalignment_std) + 0.1);
+        CHECK(kept.misalignment_std < degToRad(1.0));
+
+        Drive next;
+        next.seed = next_seed;
+        next.mount_yaw_deg = 2.0;
+        next.car_iron = learnt.car_iron;
+        const Result scratch = run(next);
+        next.kept_vehicle = kept;
+        const Result resumed = run(next);
+        INFO("next drive, seed " << next_seed << ", from scratch: early RMSE " << scratch.early_rmse_deg
+                                 << " deg, median std " << scratch.early_median_std_deg << " deg; "
+                                 << describe(scratch));
+        INFO("from the kept correction: early RMSE "
+             << resumed.early_rmse_deg << " deg, " << 100.0 * resumed.early_within_3_sigma
+             << " % within 3 sigma, median std " << resumed.early_median_std_deg << " deg; "
+             << describe(resumed));
+        // From its start the heading is as good as the first drive left it, and says so.
+        CHECK(resumed.early_rmse_deg < 1.0);
+        CHECK(resumed.early_within_3_sigma >= 0.99);
+        CHECK(resumed.early_median_std_deg < 0.25 * scratch.early_median_std_deg);
+        CHECK(resumed.rmse_deg < 1.0);
+        CHECK(resumed.whole_within_3_sigma >= 0.99);
     }
 }
