@@ -97,6 +97,24 @@ std::string readVehicle(const YAML::Node& node, estimation::VehicleCorrection& v
     }
     vehicle.predicted_heading_std = degToRad(heading_std_deg);
     vehicle.vertical_from_reference = node["vertical_from_reference"].as<bool>(false);
+    if (const YAML::Node source = node["source"]; source) {
+        const std::string name = source.IsScalar() ? source.as<std::string>() : std::string();
+        if (name == "learnt")
+            vehicle.source = estimation::VehicleCorrectionSource::kLearnt;
+        else if (name != "calibration")
+            return "vehicle.source: expected calibration or learnt";
+    }
+    double misalignment_deg = 0.0, misalignment_std_deg = 0.0;
+    for (const auto& [key, target] : {std::pair{"misalignment_deg", &misalignment_deg},
+                                      std::pair{"misalignment_std_deg", &misalignment_std_deg}}) {
+        if (node[key] &&
+            (!YAML::convert<double>::decode(node[key], *target) || !(std::abs(*target) <= 180.0)))
+            return std::string("vehicle.") + key + ": expected a number within -180 to 180";
+    }
+    if (misalignment_std_deg < 0.0)
+        return "vehicle.misalignment_std_deg: a standard deviation is not negative";
+    vehicle.misalignment = degToRad(misalignment_deg);
+    vehicle.misalignment_std = degToRad(misalignment_std_deg);
     vehicle.mounting = *mounting;
     vehicle.soft_iron_b = *soft_iron;
     vehicle.valid = true;
@@ -182,6 +200,12 @@ std::string emit(const std::map<std::uint64_t, CalibrationRecord>& records) {
             out << YAML::Key << "predicted_heading_std_deg" << YAML::Value
                 << radToDeg(v.predicted_heading_std);
             out << YAML::Key << "vertical_from_reference" << YAML::Value << v.vertical_from_reference;
+            out << YAML::Key << "source" << YAML::Value
+                << (v.source == estimation::VehicleCorrectionSource::kLearnt ? "learnt" : "calibration");
+            if (v.misalignment_std > 0.0) {
+                out << YAML::Key << "misalignment_deg" << YAML::Value << radToDeg(v.misalignment);
+                out << YAML::Key << "misalignment_std_deg" << YAML::Value << radToDeg(v.misalignment_std);
+            }
             out << YAML::EndMap;
         }
         out << YAML::EndMap;

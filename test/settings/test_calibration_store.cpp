@@ -183,6 +183,34 @@ TEST_CASE("a vehicle calibration reads back exactly with its mounting", "[calibr
     std::filesystem::remove_all(folder);
 }
 
+TEST_CASE("a learnt vehicle correction reads back as learnt with its misalignment", "[calibration-store]") {
+    const auto folder = freshFolder("vehicle-learnt");
+    const std::string path = (folder / "calibration.yaml").string();
+    CalibrationRecord record = sampleRecord(0x03701234, 0.0);
+    record.vehicle = sampleVehicle();
+    record.vehicle.source = maghead::estimation::VehicleCorrectionSource::kLearnt;
+    record.vehicle.misalignment = -0.0612;
+    record.vehicle.misalignment_std = 0.0031;
+    CalibrationRecord fitted = sampleRecord(0x0370ABCD, 0.0);
+    fitted.vehicle = sampleVehicle();
+    REQUIRE(saveCalibration(path, record).empty());
+    REQUIRE(saveCalibration(path, fitted).empty());
+    const auto back = findCalibration(path, 0x03701234);
+    REQUIRE(back.record);
+    CHECK(back.record->vehicle.source == maghead::estimation::VehicleCorrectionSource::kLearnt);
+    CHECK(back.record->vehicle.misalignment == Approx(-0.0612).epsilon(1e-12));
+    CHECK(back.record->vehicle.misalignment_std == Approx(0.0031).epsilon(1e-12));
+    // A fit of circles has no misalignment, and says where it came from.
+    const auto other = findCalibration(path, 0x0370ABCD);
+    REQUIRE(other.record);
+    CHECK(other.record->vehicle.source == maghead::estimation::VehicleCorrectionSource::kCalibration);
+    CHECK(other.record->vehicle.misalignment_std == 0.0);
+    const std::string text = formatCalibrationFile(*other.record);
+    CHECK(text.find("source: calibration") != std::string::npos);
+    CHECK(text.find("misalignment") == std::string::npos);
+    std::filesystem::remove_all(folder);
+}
+
 TEST_CASE("an implausible vehicle calibration is named and not used", "[calibration-store]") {
     const auto folder = freshFolder("vehicle-bad");
     const auto path = folder / "calibration.yaml";
@@ -208,6 +236,18 @@ TEST_CASE("an implausible vehicle calibration is named and not used", "[calibrat
                  "      offset: [0, 40, 0]\n      offset_std: [0, 0, 0]\n      soft_iron_std: [0, 0, 0]\n"
                  "      residual_rel: 0.01\n      predicted_heading_std_deg: 0.5\n",
                  "vehicle.offset: not plausible"},
+             Case{"      mounting: [1, 0, 0, 0, 1, 0, 0, 0, 1]\n      soft_iron: [1, 0, 0, 0, 1, 0, 0, 0, "
+                  "1]\n" +
+                      good_rest + "      source: guessed\n",
+                  "vehicle.source: expected calibration or learnt"},
+             Case{"      mounting: [1, 0, 0, 0, 1, 0, 0, 0, 1]\n      soft_iron: [1, 0, 0, 0, 1, 0, 0, 0, "
+                  "1]\n" +
+                      good_rest + "      source: learnt\n      misalignment_deg: 400\n",
+                  "vehicle.misalignment_deg: expected a number within -180 to 180"},
+             Case{"      mounting: [1, 0, 0, 0, 1, 0, 0, 0, 1]\n      soft_iron: [1, 0, 0, 0, 1, 0, 0, 0, "
+                  "1]\n" +
+                      good_rest + "      source: learnt\n      misalignment_std_deg: -1\n",
+                  "vehicle.misalignment_std_deg: a standard deviation is not negative"},
          }) {
         writeText(path, vehicleFile(c.lines));
         const auto lookup = findCalibration(path.string(), 0x03701234);
