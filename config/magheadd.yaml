@@ -86,6 +86,8 @@ calibration:
   file: /var/lib/magheadd/calibration.yaml  # results of the hard-iron procedure, per device id
   load_at_start: true       # apply this device's calibration from the file at start
   save_on_success: true     # write a successful calibration to the file (atomically)
+  save_learnt: true         # vehicle mode: keep the car's iron learnt while driving there too,
+                            # so that the next start begins from it
   procedure:
     # Hold each axis up, still, in turn (maghead-calibrate guides it).
     # hold_s: 30.0            # still time per pose, s (the paper: 120)

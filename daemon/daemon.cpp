@@ -136,6 +136,11 @@ int Daemon::run() {
     stopConsumer();
     for (auto& thread : threads_) thread.join();
     threads_.clear();
+    {
+        // The LCM thread may have ended before the estimator asked for its last save.
+        LcmPublisher publisher(lcm_, config_.lcm.channel_prefix);
+        serveFileWork(publisher);
+    }
     spdlog::info(
         "stopped: {} frames, {} samples estimated, {} checksum errors, {} bytes discarded, {} lost samples, "
         "{} queue overruns, {} reconnects",
@@ -227,6 +232,7 @@ void Daemon::estimatorThread() {
     // file is read on the LCM thread (never here, which may run SCHED_FIFO); the lookup comes back
     // as a kApplyCalibration command.
     std::optional<std::uint64_t> calibrated_device = preloaded_device_;
+    if (preloaded_device_) pipeline_->setDeviceId(*preloaded_device_);  // what its results are saved under
     const bool identifies_itself = device_.kind == DeviceSpec::Kind::serial ||
                                    device_.kind == DeviceSpec::Kind::tty ||
                                    device_.kind == DeviceSpec::Kind::tcp;
@@ -442,6 +448,8 @@ void Daemon::estimatorThread() {
             publisher.publish(calibration_channel, calibration_msg);
         }
         if (step.calibration_succeeded && config_.calibration.save_on_success) requestSave(device_id);
+        if (step.learnt_to_save)
+            requestFileWork({FileWork::Kind::save_learnt, device_id, pipeline_->learntRecord(), {}});
 
         const long long now_ns = steadyTimeNs();
         last_sample_ns_.store(now_ns, std::memory_order_relaxed);
@@ -455,6 +463,9 @@ void Daemon::estimatorThread() {
             period_start_ns = now_ns;
         }
     }
+    // What the drive taught of the car's iron, for the next start (served once the threads end).
+    if (auto learnt = pipeline_->finalLearntRecord(wallTimeUs()))
+        requestFileWork({FileWork::Kind::save_learnt, learnt->device_id, std::move(learnt), {}});
     estimator_done_.store(true);
 }
 
@@ -539,6 +550,10 @@ void Daemon::serveFileWork(LcmPublisher& publisher) {
             postCommand(std::move(apply));
             continue;
         }
+        if (item.kind == FileWork::Kind::save_learnt) {
+            saveLearnt(*item.result);
+            continue;
+        }
         maghead::calibration_t& reply = item.reply;
         bool saved = false;
         if (!item.result) {
@@ -560,6 +575,17 @@ void Daemon::serveFileWork(LcmPublisher& publisher) {
         reply.utime = wallTimeUs();
         publisher.publish(publisher.channel("CALIBRATION"), reply);
     }
+}
+
+void Daemon::saveLearnt(const settings::CalibrationRecord& record) {
+    const std::string device = settings::formatDeviceId(record.device_id);
+    if (const std::string error = settings::saveCalibration(config_.calibration.file, record);
+        !error.empty()) {
+        spdlog::error("the vehicle correction learnt for device {} was not kept: {}", device, error);
+        return;
+    }
+    spdlog::info("vehicle correction learnt for device {} (predicted heading error {:.2f} deg) kept in {}",
+                 device, radToDeg(record.vehicle.predicted_heading_std), config_.calibration.file);
 }
 
 void Daemon::publishStatus() {

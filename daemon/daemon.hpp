@@ -61,7 +61,9 @@ inline constexpr int kRefuseCommand = -2;
 /// File work the estimator thread hands to the LCM thread, so that no file is read or written,
 /// and no fsync waited for, on the thread that may run SCHED_FIFO.
 struct FileWork {
-    enum class Kind { load, save } kind = Kind::load;
+    /// save_learnt: a vehicle correction learnt while driving, kept for the next start; logged,
+    /// not answered (no command asked for it).
+    enum class Kind { load, save, save_learnt } kind = Kind::load;
     std::uint64_t device_id = 0;
     std::optional<settings::CalibrationRecord> result;  ///< save: what to save (none: nothing succeeded)
     maghead::calibration_t reply;                       ///< save: the report to answer with
@@ -108,6 +110,8 @@ private:
     void requestFileWork(FileWork work);
     /// On the LCM thread: reads or saves the calibration file as asked, answers saves.
     void serveFileWork(LcmPublisher& publisher);
+    /// Keeps a learnt vehicle correction in the calibration file, and logs how that went.
+    void saveLearnt(const settings::CalibrationRecord& record);
     /// Applies what the calibration file holds for the device (or says why nothing), logged.
     void applyCalibrationLookup(std::uint64_t device_id, const settings::CalibrationLookup& lookup);
     /// Counts a message that was not well-formed, and logs it (rate-limited).

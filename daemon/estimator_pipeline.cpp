@@ -87,6 +87,28 @@ void EstimatorPipeline::updateDeclination(const QueuedSample& sample) {
 
 void EstimatorPipeline::applyCalibration(const CalibrationRecord& record) {
     estimator_.setCalibration(settings::toEstimatorCalibration(record));
+    kept_learnt_std_ = std::numeric_limits<double>::infinity();
+}
+
+bool EstimatorPipeline::keepLearnt(double factor, std::int64_t utime) {
+    const estimation::EstimatorOutput& out = estimator_.output();
+    if (!config_.calibration.save_learnt || device_id_ == 0 || !out.learning_applied) return false;
+    const estimation::VehicleCorrection& stored = estimator_.storedCalibration().vehicle;
+    const double kept = std::min(kept_learnt_std_, stored.valid && stored.madeWith(params_.heading.mounting)
+                                                       ? stored.predicted_heading_std
+                                                       : std::numeric_limits<double>::infinity());
+    const double learnt_std = out.learning.predicted_heading_std;
+    if (!(learnt_std < factor * kept)) return false;
+    const std::optional<estimation::Calibration> learnt = estimator_.learntCalibration();
+    if (!learnt) return false;
+    kept_learnt_std_ = learnt_std;
+    learnt_record_ = settings::toRecord(*learnt, device_id_, settings::isoUtc(utime));
+    return true;
+}
+
+std::optional<CalibrationRecord> EstimatorPipeline::finalLearntRecord(std::int64_t utime) {
+    if (!keepLearnt(1.0, utime)) return std::nullopt;
+    return learnt_record_;
 }
 
 void EstimatorPipeline::startVehicleCalibration() {
@@ -128,6 +150,7 @@ bool EstimatorPipeline::updateVehicleCalibration(const QueuedSample& sample, Cal
     if (progress.step == VehicleCalibrationStep::kDone) {
         report.step = estimation::CalibrationStep::kDone;
         estimator_.setCalibration(result);
+        kept_learnt_std_ = std::numeric_limits<double>::infinity();
         result_ = settings::toRecord(result, device_id_, settings::isoUtc(sample.host_utime));
         succeeded = true;
         std::snprintf(
@@ -240,6 +263,7 @@ EstimatorPipeline::Step EstimatorPipeline::process(const QueuedSample& sample, H
                        updateVehicleCalibration(sample, calibration, step.calibration_succeeded);
     if (out.calibration_finished && out.calibration.step == estimation::CalibrationStep::kDone) {
         step.calibration_succeeded = true;
+        kept_learnt_std_ = std::numeric_limits<double>::infinity();
         result_ = settings::toRecord(estimator_.storedCalibration(), device_id_,
                                      settings::isoUtc(sample.host_utime));
     }
@@ -274,6 +298,8 @@ EstimatorPipeline::Step EstimatorPipeline::process(const QueuedSample& sample, H
     heading.learning_applied = out.learning_applied;
     heading.misalignment_applied = out.misalignment_applied;
     step.heading = true;
+    // Kept when it comes into use and each time its predicted error halves: a few saves a drive.
+    step.learnt_to_save = keepLearnt(0.5, sample.host_utime);
     return step;
 }
 

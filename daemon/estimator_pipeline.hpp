@@ -6,6 +6,7 @@
 // Magnetic Model at the device's position when it reports one.
 
 #include <cstdint>
+#include <limits>
 #include <optional>
 #include <string>
 
@@ -77,9 +78,12 @@ public:
         bool calibration = false;                  ///< `calibration` holds a report to publish
         bool calibration_succeeded = false;        ///< the procedure finished well on this sample
         double calibration_heading_std_deg = 0.0;  ///< the calibration's part of the heading std
+        /// learntRecord() holds a learnt vehicle correction worth keeping (calibration.save_learnt)
+        bool learnt_to_save = false;
     };
     /// One sample. Writes only fixed-size fields of the reports (no allocation) except the
-    /// calibration report's text, which changes only when the procedure's state does.
+    /// calibration report's text, which changes only when the procedure's state does, and the
+    /// learnt record, made only when it is to be saved.
     Step process(const QueuedSample& sample, HeadingReport& heading, CalibrationReport& calibration);
 
     void setDeviceId(std::uint64_t device_id) { device_id_ = device_id; }
@@ -95,6 +99,15 @@ public:
     void resetFilter();
     /// The last successful calibration of this run, as the file stores it.
     std::optional<CalibrationRecord> calibrationResult() const { return result_; }
+    /// The calibration in use with the vehicle correction learnt while driving, as the file
+    /// stores it: made when process() says learnt_to_save. The learnt correction in use is kept
+    /// once it predicts half the heading error of the one kept (the stored vehicle correction, or
+    /// the one last kept in this run; at once when there is none); a calibration applied or made
+    /// starts this again.
+    const std::optional<CalibrationRecord>& learntRecord() const { return learnt_record_; }
+    /// At the end of a run: the learnt correction in use when it predicts a smaller heading error
+    /// than the one kept; nothing otherwise.
+    std::optional<CalibrationRecord> finalLearntRecord(std::int64_t utime);
 
 private:
     void updateDeclination(const QueuedSample& sample);
@@ -103,6 +116,9 @@ private:
     /// The vehicle procedure's sample; true when `calibration` holds a report to publish.
     bool updateVehicleCalibration(const QueuedSample& sample, CalibrationReport& calibration,
                                   bool& succeeded);
+    /// Makes learntRecord() when the learnt correction in use predicts a heading error below
+    /// `factor` times the kept one's.
+    bool keepLearnt(double factor, std::int64_t utime);
 
     Config config_;
     estimation::EstimatorParams params_;
@@ -122,6 +138,8 @@ private:
     Eigen::Vector3d rest_mag_sum_ = Eigen::Vector3d::Zero();
     double rest_mag_sq_sum_ = 0.0;
     std::optional<CalibrationRecord> result_;
+    std::optional<CalibrationRecord> learnt_record_;
+    double kept_learnt_std_ = std::numeric_limits<double>::infinity();  // rad, kept in this run
     estimation::VehicleCalibration vehicle_calibration_;
     int last_reported_sectors_ = -1;
 };

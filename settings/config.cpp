@@ -248,6 +248,7 @@ const std::vector<KeySpec>& schema() {
         stringKey("calibration.file", CONFIG_FIELD(calibration.file), false),
         boolKey("calibration.load_at_start", CONFIG_FIELD(calibration.load_at_start)),
         boolKey("calibration.save_on_success", CONFIG_FIELD(calibration.save_on_success)),
+        boolKey("calibration.save_learnt", CONFIG_FIELD(calibration.save_learnt)),
         // The procedure (calibration_procedure.hpp) and its stage-1 filter (hard_iron_filter.hpp).
         realKey("calibration.procedure.hold_s", CONFIG_FIELD(calibration.procedure.hold_s), 1.0, 600.0),
         realKey("calibration.procedure.max_interruption_s",

@@ -85,6 +85,9 @@ struct CalibrationConfig {
     std::string file = "/var/lib/magheadd/calibration.yaml";  ///< results, keyed by device id
     bool load_at_start = true;    ///< apply the file's calibration for this device at start
     bool save_on_success = true;  ///< write a successful calibration to the file
+    /// Vehicle mode: keep the vehicle correction learnt while driving in the file (when it comes
+    /// into use, each time its predicted heading error halves, and at the end of the run).
+    bool save_learnt = true;
     estimation::CalibrationProcedureParams procedure;   ///< the hard-iron procedure's poses and bounds
     estimation::HardIronFilterParams hard_iron_filter;  ///< its filter, stage 1
 };
