@@ -7,6 +7,7 @@
 #include <cstdlib>
 #include <fstream>
 #include <functional>
+#include <optional>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -16,6 +17,7 @@
 #include "column_file.hpp"
 #include "common/angles.hpp"
 #include "heading_error.hpp"
+#include "sim/csv.hpp"
 #include "sim/simulator.hpp"
 #include "truth_table.hpp"
 
@@ -445,4 +447,93 @@ TEST_CASE("maghead-offline --calibrate-vehicle on a simulated car-park drive wit
                 declination + " --out " + kTmp + "x.csv") == 0);
     CHECK(lastLog().find("was made with mounting [1, 0, 0, 0, -1, 0, 0, 0, -1]") != std::string::npos);
     CHECK(lastLog().find("no longer applies") != std::string::npos);
+}
+
+TEST_CASE("maghead-offline --save-calibration keeps the vehicle correction learnt on a drive for the next",
+          "[offline][vehicle_learning]") {
+    // A car drive with GNSS (the interchange CSV's vel_n, vel_e), the car's iron and no calibration:
+    // the learning finds the iron; what it kept starts the same car's next drive.
+    auto write = [](std::uint64_t seed, const std::optional<maghead::sim::CarIron>& iron,
+                    const std::string& csv) {
+        maghead::sim::SimParams params;
+        params.seed = seed;
+        params.car_iron.enabled = true;
+        maghead::sim::Simulator probe(params);
+        const double field_units = probe.earthField_nT().intensity / params.mag_unit_nT;
+        if (iron) {
+            params.car_iron.hard_iron_rel = iron->hard_iron / field_units;
+            params.car_iron.soft_iron = iron->soft_iron;
+            params.car_iron.drive_field_rel = iron->drive_field / field_units;
+        }
+        maghead::sim::Simulator simulator(params);
+        SimRecording recording;
+        std::ofstream out(csv);
+        out << maghead::sim::interchangeCsvHeader() << "\n";
+        maghead::sim::Frame frame;
+        char line[512];
+        while (simulator.next(frame)) {
+            // In device units (a.u., as the calibration file keeps them): 1000 "nT per unit" writes
+            // them unscaled; read with --mag-unit au.
+            const std::size_t n = maghead::sim::formatInterchangeCsvRow(
+                frame, 0, 1000.0, simulator.earthField_nT().declination_rad, line);
+            out.write(line, static_cast<std::streamsize>(n)) << "\n";
+            recording.heading_deg.push_back(maghead::radToDeg(frame.truth.heading_rad));
+            const auto kind = simulator.phases()[static_cast<std::size_t>(frame.truth.phase)].kind;
+            recording.scored.push_back(kind == maghead::sim::PhaseKind::drive && !frame.truth.disturbed);
+        }
+        return std::pair{recording, simulator.carIron()};
+    };
+    // The first 150 s of driving: where a drive that starts knowing nothing of the car is wrong.
+    auto early_rmse = [](const std::string& output, const SimRecording& truth) {
+        const auto heading = readColumns(output, kOutputColumns)["heading_deg"];
+        REQUIRE(heading.size() == truth.heading_deg.size());
+        double sum = 0.0;
+        long count = 0;
+        for (std::size_t i = 0; i < heading.size() && count < 15000; ++i) {
+            if (!truth.scored[i] || !std::isfinite(heading[i])) continue;
+            const double e = std::remainder(heading[i] - truth.heading_deg[i], 360.0);
+            sum += e * e;
+            ++count;
+        }
+        REQUIRE(count == 15000);
+        return std::sqrt(sum / static_cast<double>(count));
+    };
+    const auto [first_truth, iron] = write(34, std::nullopt, kTmp + "learn_first.csv");
+    // The World Magnetic Model's field where the simulator drives, in device units.
+    const maghead::sim::SimParams defaults;
+    const auto field = maghead::sim::Simulator(defaults).earthField_nT();
+    const std::string place = " --mag-unit au --device-id 037003F8 --field-intensity " +
+                              std::to_string(field.intensity / defaults.mag_unit_nT) + " --inclination-deg " +
+                              std::to_string(maghead::radToDeg(field.inclination_rad)) +
+                              " --declination-deg " +
+                              std::to_string(maghead::radToDeg(field.declination_rad));
+    const std::string kept = kTmp + "learnt.yaml";
+    const int learnt = run("--csv " + kTmp + "learn_first.csv" + place + " --save-calibration " + kept +
+                           " --out " + kTmp + "learn_first_out.csv");
+    INFO(lastLog());
+    REQUIRE(learnt == 0);
+    CHECK(lastLog().find("the learnt correction (predicted heading std ") != std::string::npos);
+    const auto lookup = maghead::settings::findCalibration(kept, 0x037003F8);
+    REQUIRE(lookup.record);
+    CHECK(lookup.record->vehicle.source == maghead::estimation::VehicleCorrectionSource::kLearnt);
+    CHECK_FALSE(lookup.record->sensor_calibrated);  // no stage 1: the vehicle's offset holds all of it
+
+    const auto [next_truth, same_iron] = write(36, iron, kTmp + "learn_next.csv");
+    CHECK(same_iron.hard_iron.isApprox(iron.hard_iron));
+    REQUIRE(run("--csv " + kTmp + "learn_next.csv" + place + " --out " + kTmp + "learn_scratch.csv") == 0);
+    REQUIRE(run("--csv " + kTmp + "learn_next.csv" + place + " --calibration " + kept + " --out " + kTmp +
+                "learn_resumed.csv") == 0);
+    const double scratch = early_rmse(kTmp + "learn_scratch.csv", next_truth);
+    const double resumed = early_rmse(kTmp + "learn_resumed.csv", next_truth);
+    INFO("the next drive's first 150 s of driving: RMSE " << scratch << " deg from scratch, " << resumed
+                                                          << " deg from the kept correction");
+    CHECK(resumed < 1.0);
+    CHECK(resumed < 0.5 * scratch);
+
+    // Nothing learnt (learning off, no procedure): nothing saved, and said.
+    std::ofstream(kTmp + "no_learning.yaml") << "vehicle_learning:\n  enabled: false\n";
+    CHECK(run("--csv " + kTmp + "learn_next.csv" + place + " --config " + kTmp + "no_learning.yaml" +
+              " --save-calibration " + kTmp + "nothing.yaml --out " + kTmp + "x.csv") == 1);
+    CHECK(lastLog().find("--save-calibration: nothing to save") != std::string::npos);
+    CHECK_FALSE(std::ifstream(kTmp + "nothing.yaml").good());
 }

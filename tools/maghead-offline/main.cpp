@@ -48,7 +48,8 @@ estimation
   --calibration FILE        use a stored calibration (magheadd's calibration file): the
                             sensor's and, made with the same mounting, the vehicle's
   --save-calibration FILE   add the calibration found by --calibrate or --calibrate-vehicle
-                            to such a file
+                            to such a file; without either, the vehicle correction learnt
+                            while driving (vehicle mode), when it came into use
   --device-id ID            its record for this device (hex; default: the capture's
                             DeviceId, else the file's only record)
   --config FILE             magheadd's YAML configuration (its estimation and
@@ -203,8 +204,6 @@ int main(int argc, char** argv) {
         if (given.date) reference.date = given.date;
         if (opt.csv.empty() == opt.xbus.empty()) throw UsageError("give exactly one of --csv and --xbus");
         if (opt.out.empty()) throw UsageError("--out is required");
-        if (!opt.calibration_out.empty() && !opt.calibrate && !opt.calibrate_vehicle)
-            throw UsageError("--save-calibration needs --calibrate or --calibrate-vehicle");
         if (opt.calibrate && opt.calibrate_vehicle)
             throw UsageError(
                 "--calibrate and --calibrate-vehicle exclude each other (calibrate the sensor first)");
@@ -319,6 +318,19 @@ int main(int argc, char** argv) {
                 estimator.output().learning_applied ? "applied" : "not applied",
                 radToDeg(learnt.misalignment), radToDeg(learnt.misalignment_std),
                 estimator.output().misalignment_applied ? "applied to the heading" : "not applied");
+        }
+        if (!opt.calibration_out.empty() && !opt.calibrate && !opt.calibrate_vehicle) {
+            const std::optional<estimation::Calibration> learnt = estimator.learntCalibration();
+            if (!learnt) {
+                std::cerr << "maghead-offline: --save-calibration: nothing to save: no procedure ran and no "
+                             "vehicle correction learnt while driving came into use\n";
+                return 1;
+            }
+            saveCalibrationFile(opt.calibration_out, *learnt, device_id);
+            std::fprintf(
+                stderr,
+                "vehicle learning: the learnt correction (predicted heading std %.2f deg) kept in %s\n",
+                radToDeg(learnt->vehicle.predicted_heading_std), opt.calibration_out.c_str());
         }
         if (opt.calibrate) {
             const estimation::CalibrationProgress& progress = estimator.output().calibration;
