@@ -49,6 +49,16 @@ maghead::settings::CalibrationRecord simulatedSensorRecord() {
     return record;
 }
 
+// maghead-sim's byte stream for `scenario` (its options), as fast as it goes, in the test's folder.
+std::string simulatedCapture(const TestDirectory& directory, const std::string& name,
+                             std::vector<std::string> scenario) {
+    const std::string capture = directory.path + "/" + name;
+    scenario.insert(scenario.end(), {"--fast", "--out", capture});
+    const auto sim = runToEnd(binPath("maghead-sim"), scenario);
+    REQUIRE(sim.exit_code == 0);
+    return capture;
+}
+
 // A pseudo-terminal whose slave side stands for a device; we hold the master.
 struct Pty {
     Pty() {
@@ -169,10 +179,8 @@ TEST_CASE("a real capture replays through the daemon as imu_sample_t messages", 
 
 TEST_CASE("a file: capture names no device: --device-id finds its calibration record", "[magheadd][replay]") {
     const TestDirectory directory("device-id");
-    const std::string capture = directory.path + "/parked.bin";
-    const auto sim = runToEnd(binPath("maghead-sim"), {"--scenario", "parked", "--hold", "5", "--seed", "5",
-                                                       "--fast", "--out", capture});
-    REQUIRE(sim.exit_code == 0);
+    const std::string capture =
+        simulatedCapture(directory, "parked.bin", {"--scenario", "parked", "--hold", "5", "--seed", "5"});
     const std::string calibration_file = directory.path + "/calibration.yaml";
     maghead::settings::CalibrationRecord record = simulatedSensorRecord();
     REQUIRE(maghead::settings::saveCalibration(calibration_file, record).empty());
@@ -283,10 +291,8 @@ TEST_CASE(
     "the car's iron with only the sensor's calibration: magheadd says once that the heading is gyro-only",
     "[magheadd][replay]") {
     const TestDirectory directory("gyro-only");
-    const std::string capture = directory.path + "/car.bin";
-    const auto sim = runToEnd(binPath("maghead-sim"), {"--scenario", "car-park", "--car-iron", "--seed", "1",
-                                                       "--fast", "--out", capture});
-    REQUIRE(sim.exit_code == 0);
+    const std::string capture =
+        simulatedCapture(directory, "car.bin", {"--scenario", "car-park", "--car-iron", "--seed", "1"});
     const std::string calibration_file = directory.path + "/calibration.yaml";
     maghead::settings::CalibrationRecord record = simulatedSensorRecord();
     // A vehicle calibration made with the MTi upside down: not this car's mounting.
@@ -365,10 +371,8 @@ TEST_CASE(
     "the car's iron learnt on one drive is kept in the calibration file and the next start begins from it",
     "[magheadd][replay]") {
     const TestDirectory directory("learnt-kept");
-    const std::string capture = directory.path + "/drive.bin";
-    const auto sim = runToEnd(binPath("maghead-sim"), {"--scenario", "vehicle", "--car-iron", "--seed", "34",
-                                                       "--mount-yaw", "2", "--fast", "--out", capture});
-    REQUIRE(sim.exit_code == 0);
+    const std::string capture = simulatedCapture(
+        directory, "drive.bin", {"--scenario", "vehicle", "--car-iron", "--seed", "34", "--mount-yaw", "2"});
     const std::string calibration_file = directory.path + "/calibration.yaml";
     const maghead::settings::CalibrationRecord bench = simulatedSensorRecord();
     REQUIRE(maghead::settings::saveCalibration(calibration_file, bench).empty());
