@@ -59,6 +59,30 @@ std::string formatMatrix(const Eigen::Matrix3d& m) {
 // +-8 G, about 16 a.u.); the biases are those of a working MEMS sensor, with a wide margin. A value
 // outside is a broken or forged file, not a calibration to apply.
 constexpr double kMaxFieldAu = 16.0;
+constexpr double kNanoTeslaPerAu = 50'000.0;  // the MTi's range, 8 G, is about 16 a.u.
+
+double nanoTeslaPer(MagUnit unit) {
+    switch (unit) {
+        case MagUnit::kMicroTesla:
+            return 1000.0;
+        case MagUnit::kNanoTesla:
+            return 1.0;
+        case MagUnit::kDevice:
+            break;
+    }
+    return kNanoTeslaPerAu;  // for the plausibility bounds only: a.u. convert into nothing
+}
+
+// The bound on a magnetic value of the record, in its unit.
+double maxField(MagUnit unit) {
+    return kMaxFieldAu * kNanoTeslaPerAu / nanoTeslaPer(unit);
+}
+
+std::string boundText(MagUnit unit) {
+    char text[48];
+    std::snprintf(text, sizeof text, "%g %s", maxField(unit), toString(unit).data());
+    return text;
+}
 constexpr double kMaxAccelBias = 5.0;  // m/s^2
 constexpr double kMaxGyroBias = 0.5;   // rad/s
 
@@ -66,7 +90,7 @@ constexpr double kMaxGyroBias = 0.5;   // rad/s
 // beyond these a record is broken or forged.
 constexpr double kMaxSoftIronEntry = 3.0;
 
-std::string readVehicle(const YAML::Node& node, estimation::VehicleCorrection& vehicle) {
+std::string readVehicle(const YAML::Node& node, MagUnit unit, estimation::VehicleCorrection& vehicle) {
     if (!node.IsMap()) return "vehicle: expected a mapping";
     const auto mounting = readMatrix(node["mounting"]);
     if (!mounting) return "vehicle.mounting: expected 9 finite numbers";
@@ -82,8 +106,8 @@ std::string readVehicle(const YAML::Node& node, estimation::VehicleCorrection& v
           std::pair{"soft_iron_std", &vehicle.soft_iron_std}}) {
         const auto vector = readVector(node[key]);
         if (!vector) return std::string("vehicle.") + key + ": expected 3 finite numbers";
-        if (vector->cwiseAbs().maxCoeff() > kMaxFieldAu)
-            return std::string("vehicle.") + key + ": not plausible (at most 16 a.u.)";
+        if (vector->cwiseAbs().maxCoeff() > maxField(unit))
+            return std::string("vehicle.") + key + ": not plausible (at most " + boundText(unit) + ")";
         *target = *vector;
     }
     if (vehicle.offset_std_b.minCoeff() < 0.0 || vehicle.soft_iron_std.minCoeff() < 0.0)
@@ -123,16 +147,29 @@ std::string readVehicle(const YAML::Node& node, estimation::VehicleCorrection& v
 
 std::string readRecord(const YAML::Node& node, CalibrationRecord& record) {
     if (!node.IsMap()) return "expected a mapping";
+    if (const YAML::Node unit = node["mag_unit"]; unit) {
+        const std::string name = unit.IsScalar() ? unit.as<std::string>() : std::string();
+        bool known = false;
+        for (const MagUnit each : {MagUnit::kDevice, MagUnit::kMicroTesla, MagUnit::kNanoTesla})
+            if (name == toString(each)) {
+                record.mag_unit = each;
+                known = true;
+            }
+        if (!known) return "mag_unit: expected au, uT or nT";
+    }
+    const double max_field = maxField(record.mag_unit);
+    const char* const unit_name = toString(record.mag_unit).data();
     struct VectorField {
         const char* key;
         Eigen::Vector3d* target;
         double limit;
         const char* unit;
     };
-    for (const VectorField& field : {VectorField{"hard_iron", &record.hard_iron, kMaxFieldAu, "a.u."},
-                                     VectorField{"hard_iron_std", &record.hard_iron_std, kMaxFieldAu, "a.u."},
-                                     VectorField{"accel_bias", &record.accel_bias, kMaxAccelBias, "m/s^2"},
-                                     VectorField{"gyro_bias", &record.gyro_bias, kMaxGyroBias, "rad/s"}}) {
+    for (const VectorField& field :
+         {VectorField{"hard_iron", &record.hard_iron, max_field, unit_name},
+          VectorField{"hard_iron_std", &record.hard_iron_std, max_field, unit_name},
+          VectorField{"accel_bias", &record.accel_bias, kMaxAccelBias, "m/s^2"},
+          VectorField{"gyro_bias", &record.gyro_bias, kMaxGyroBias, "rad/s"}}) {
         const auto vector = readVector(node[field.key]);
         if (!vector) return std::string(field.key) + ": expected 3 finite numbers";
         if (vector->cwiseAbs().maxCoeff() > field.limit) {
@@ -150,11 +187,11 @@ std::string readRecord(const YAML::Node& node, CalibrationRecord& record) {
         if (node[key] && (!YAML::convert<double>::decode(node[key], *target) || !std::isfinite(*target)))
             return std::string(key) + ": expected a finite number";
     }
-    if (record.field_intensity < 0.0 || record.field_intensity > kMaxFieldAu)
-        return "field_intensity: not plausible (0 to 16 a.u.)";
+    if (record.field_intensity < 0.0 || record.field_intensity > max_field)
+        return "field_intensity: not plausible (0 to " + boundText(record.mag_unit) + ")";
     if (std::abs(record.field_inclination_deg) > 90.0) return "field_inclination_deg: not within -90 to 90";
     if (node["sensor_calibrated"]) record.sensor_calibrated = node["sensor_calibrated"].as<bool>(true);
-    if (node["vehicle"]) return readVehicle(node["vehicle"], record.vehicle);
+    if (node["vehicle"]) return readVehicle(node["vehicle"], record.mag_unit, record.vehicle);
     if (!record.sensor_calibrated) return "sensor_calibrated: false, but no vehicle calibration either";
     return {};
 }
@@ -172,6 +209,7 @@ std::string emit(const std::map<std::uint64_t, CalibrationRecord>& records) {
     for (const auto& [device_id, record] : records) {
         out << YAML::Key << formatDeviceId(device_id) << YAML::Value << YAML::BeginMap;
         out << YAML::Key << "created_utc" << YAML::Value << record.created_utc;
+        out << YAML::Key << "mag_unit" << YAML::Value << std::string(toString(record.mag_unit));
         auto vector = [&](const char* key, const Eigen::Vector3d& v) {
             out << YAML::Key << key << YAML::Value << YAML::Flow << YAML::BeginSeq << v.x() << v.y() << v.z()
                 << YAML::EndSeq;
@@ -365,6 +403,32 @@ std::optional<std::uint64_t> parseDeviceId(std::string_view text) {
     return id;
 }
 
+std::string_view toString(MagUnit unit) {
+    switch (unit) {
+        case MagUnit::kMicroTesla:
+            return "uT";
+        case MagUnit::kNanoTesla:
+            return "nT";
+        case MagUnit::kDevice:
+            break;
+    }
+    return "au";
+}
+
+std::optional<CalibrationRecord> inUnit(const CalibrationRecord& record, MagUnit unit) {
+    if (record.mag_unit == unit) return record;
+    if (record.mag_unit == MagUnit::kDevice || unit == MagUnit::kDevice) return std::nullopt;
+    const double scale = nanoTeslaPer(record.mag_unit) / nanoTeslaPer(unit);
+    CalibrationRecord converted = record;
+    converted.mag_unit = unit;
+    converted.hard_iron *= scale;
+    converted.hard_iron_std *= scale;
+    converted.field_intensity *= scale;
+    converted.vehicle.offset_b *= scale;
+    converted.vehicle.offset_std_b *= scale;
+    return converted;
+}
+
 std::string formatDeviceId(std::uint64_t device_id) {
     return xbus::formatDeviceId(device_id, device_id > 0xFFFFFFFFull ? 8 : 4);
 }
@@ -418,6 +482,12 @@ CalibrationLookup findCalibration(const std::string& path, std::uint64_t device_
     const auto found = file.records.find(device_id);
     if (found == file.records.end())
         return {std::nullopt, "no calibration for device " + formatDeviceId(device_id) + " in " + path};
+    if (found->second.mag_unit != MagUnit::kDevice)
+        return {std::nullopt,
+                "the calibration of device " + formatDeviceId(device_id) + " in " + path + " is in " +
+                    std::string(toString(found->second.mag_unit)) +
+                    " (maghead-offline's, of a recording in that unit); the device reads in au, "
+                    "which do not convert"};
     return {found->second, {}};
 }
 

@@ -17,8 +17,16 @@
 
 namespace maghead::settings {
 
+/// The unit of a record's magnetic values (hard iron, field intensity, the vehicle's offset): the
+/// device's own arbitrary unit (a.u., what an MTi reports and magheadd reads), or the tesla unit
+/// a recording was given in (maghead-offline --mag-unit, for any other IMU).
+enum class MagUnit : std::uint8_t { kDevice, kMicroTesla, kNanoTesla };
+/// "au", "uT", "nT": as the file and --mag-unit write them.
+std::string_view toString(MagUnit unit);
+
 struct CalibrationRecord {
     std::uint64_t device_id = 0;
+    MagUnit mag_unit = MagUnit::kDevice;                      ///< written as `mag_unit`; absent: au
     std::string created_utc;                                  ///< ISO 8601, when the procedure finished
     Eigen::Vector3d hard_iron = Eigen::Vector3d::Zero();      ///< a.u., sensor frame
     Eigen::Vector3d hard_iron_std = Eigen::Vector3d::Zero();  ///< 1-sigma, a.u.
@@ -51,7 +59,8 @@ CalibrationFile readCalibrationFile(const std::string& path);
 CalibrationFile parseCalibrationFile(const std::string& text, const std::string& path);
 
 /// The record for one device, or the reason there is none ("no calibration for device 03701234
-/// in FILE", or the file's error).
+/// in FILE", or the file's error). For an Xsens device: a record in tesla (maghead-offline's, of
+/// another IMU's recording) is none, and the reason says so.
 struct [[nodiscard]] CalibrationLookup {
     std::optional<CalibrationRecord> record;
     std::string reason;
@@ -71,6 +80,10 @@ std::string formatCalibrationFile(const CalibrationRecord& record);
 estimation::Calibration toEstimatorCalibration(const CalibrationRecord& record);
 CalibrationRecord toRecord(const estimation::Calibration& calibration, std::uint64_t device_id,
                            std::string created_utc);
+
+/// The record with its magnetic values in `unit`: uT and nT convert into each other; a.u. (a
+/// device's own scale) into nothing. Empty when it cannot be converted.
+std::optional<CalibrationRecord> inUnit(const CalibrationRecord& record, MagUnit unit);
 
 /// Empty when the record's vehicle calibration (if any) was made with `mounting` (R_bs, the
 /// configured estimator.mounting); otherwise why it no longer applies, naming both mountings.

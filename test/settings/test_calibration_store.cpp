@@ -274,3 +274,53 @@ TEST_CASE("a record that could not be read back is not saved", "[calibration-sto
     CHECK_FALSE(std::filesystem::exists(path));
     std::filesystem::remove_all(folder);
 }
+
+TEST_CASE("a record keeps its magnetometer's unit: bounds in that unit, uT and nT convert, au do not",
+          "[calibration-store]") {
+    const auto folder = freshFolder("units");
+    const std::string path = (folder / "calibration.yaml").string();
+    // Another IMU's recording in uT: a hard iron of 40 uT is plausible there, 40 a.u. (2000 uT) not.
+    CalibrationRecord record = sampleRecord(0x03701234, 0.0);
+    record.mag_unit = MagUnit::kMicroTesla;
+    record.hard_iron = {40.0, -12.0, 3.0};
+    record.hard_iron_std = {0.2, 0.2, 0.3};
+    record.field_intensity = 51.3;
+    record.vehicle = sampleVehicle();
+    record.vehicle.offset_b = {20.0, -5.0, 0.0};
+    REQUIRE(saveCalibration(path, record).empty());
+    const auto file = readCalibrationFile(path);
+    REQUIRE(file.error.empty());
+    const CalibrationRecord& back = file.records.at(0x03701234);
+    CHECK(back.mag_unit == MagUnit::kMicroTesla);
+    CHECK(back.hard_iron == record.hard_iron);
+    CHECK(formatCalibrationFile(back).find("mag_unit: uT") != std::string::npos);
+
+    const auto in_nt = inUnit(back, MagUnit::kNanoTesla);
+    REQUIRE(in_nt);
+    CHECK(in_nt->mag_unit == MagUnit::kNanoTesla);
+    CHECK(in_nt->hard_iron.isApprox(1000.0 * record.hard_iron));
+    CHECK(in_nt->hard_iron_std.isApprox(1000.0 * record.hard_iron_std));
+    CHECK(in_nt->field_intensity == Approx(51300.0));
+    CHECK(in_nt->vehicle.offset_b.isApprox(1000.0 * record.vehicle.offset_b));
+    CHECK(in_nt->vehicle.soft_iron_b == record.vehicle.soft_iron_b);  // dimensionless
+    CHECK(in_nt->gyro_bias == record.gyro_bias);
+    CHECK_FALSE(inUnit(back, MagUnit::kDevice));
+    CHECK_FALSE(inUnit(sampleRecord(1, 0.0), MagUnit::kMicroTesla));
+    // An MTi reads in a.u.: magheadd's lookup names the unit instead of applying it.
+    const auto lookup = findCalibration(path, 0x03701234);
+    CHECK_FALSE(lookup.record);
+    CHECK(lookup.reason.find("is in uT") != std::string::npos);
+
+    // The bounds follow the unit; an unknown unit is named.
+    CalibrationRecord in_au = record;
+    in_au.mag_unit = MagUnit::kDevice;
+    CHECK(saveCalibration(path, in_au).find("hard_iron: 40 is not plausible (at most 16 au)") !=
+          std::string::npos);
+    writeText(folder / "bad.yaml",
+              "format: magheadd-calibration-1\ndevices:\n  03701234:\n    mag_unit: gauss\n"
+              "    hard_iron: [0, 0, 0]\n    hard_iron_std: [0, 0, 0]\n"
+              "    accel_bias: [0, 0, 0]\n    gyro_bias: [0, 0, 0]\n");
+    const auto bad = findCalibration((folder / "bad.yaml").string(), 0x03701234);
+    CHECK(bad.reason.find("mag_unit: expected au, uT or nT") != std::string::npos);
+    std::filesystem::remove_all(folder);
+}

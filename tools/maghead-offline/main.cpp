@@ -221,7 +221,7 @@ int main(int argc, char** argv) {
     try {
         const InputRecording rec = opt.csv.empty() ? readXbus(opt.xbus) : readCsv(opt.csv);
         const MagUnit unit =
-            config.mag_unit.value_or(opt.csv.empty() ? MagUnit::kArbitrary : MagUnit::kMicroTesla);
+            config.mag_unit.value_or(opt.csv.empty() ? MagUnit::kDevice : MagUnit::kMicroTesla);
         auto& ref = config.reference;
         estimation::EstimatorParams params = config.estimator;
         params.calibrate_first = opt.calibrate;
@@ -258,7 +258,8 @@ int main(int argc, char** argv) {
         estimation::Calibration loaded;
         if (!opt.calibration_in.empty()) {
             std::string warning;
-            loaded = loadCalibrationFile(opt.calibration_in, device_id, params.heading.mounting, warning);
+            loaded =
+                loadCalibrationFile(opt.calibration_in, device_id, params.heading.mounting, unit, warning);
             if (!warning.empty()) std::cerr << "maghead-offline: " << warning << "\n";
             estimator.setCalibration(loaded);
         }
@@ -266,7 +267,8 @@ int main(int argc, char** argv) {
             const estimation::Calibration found = calibrateVehicle(rec, loaded, params, unit);
             if (!found.vehicle.valid) return 1;
             estimator.setCalibration(found);
-            if (!opt.calibration_out.empty()) saveCalibrationFile(opt.calibration_out, found, device_id);
+            if (!opt.calibration_out.empty())
+                saveCalibrationFile(opt.calibration_out, found, device_id, unit);
         }
 
         std::vector<estimation::EstimatorOutput> outputs(rec.samples.size());
@@ -326,7 +328,7 @@ int main(int argc, char** argv) {
                              "vehicle correction learnt while driving came into use\n";
                 return 1;
             }
-            saveCalibrationFile(opt.calibration_out, *learnt, device_id);
+            saveCalibrationFile(opt.calibration_out, *learnt, device_id, unit);
             std::fprintf(
                 stderr,
                 "vehicle learning: the learnt correction (predicted heading std %.2f deg) kept in %s\n",
@@ -347,7 +349,7 @@ int main(int argc, char** argv) {
                           << estimator.calibrationInstruction() << "\n";
                 return 1;
             }
-            if (!opt.calibration_out.empty()) saveCalibrationFile(opt.calibration_out, c, device_id);
+            if (!opt.calibration_out.empty()) saveCalibrationFile(opt.calibration_out, c, device_id, unit);
         }
     } catch (const UsageError& error) {
         std::cerr << "maghead-offline: " << error.what() << "\n";

@@ -9,7 +9,7 @@ namespace maghead::offline {
 
 const std::vector<std::pair<std::string, MagUnit>>& magUnitNames() {
     static const std::vector<std::pair<std::string, MagUnit>> names = {
-        {"uT", MagUnit::kMicroTesla}, {"nT", MagUnit::kNanoTesla}, {"au", MagUnit::kArbitrary}};
+        {"uT", MagUnit::kMicroTesla}, {"nT", MagUnit::kNanoTesla}, {"au", MagUnit::kDevice}};
     return names;
 }
 
@@ -19,7 +19,7 @@ std::optional<double> nanoTeslaPerUnit(MagUnit unit) {
             return 1000.0;
         case MagUnit::kNanoTesla:
             return 1.0;
-        case MagUnit::kArbitrary:
+        case MagUnit::kDevice:
             return std::nullopt;
     }
     return std::nullopt;
@@ -51,7 +51,8 @@ void loadConfigFile(const std::string& path, ToolConfig& config) {
 }
 
 estimation::Calibration loadCalibrationFile(const std::string& path, std::optional<std::uint64_t> device_id,
-                                            const Eigen::Matrix3d& mounting, std::string& warning) {
+                                            const Eigen::Matrix3d& mounting, MagUnit unit,
+                                            std::string& warning) {
     const settings::CalibrationFile file = settings::readCalibrationFile(path);
     if (!file.error.empty()) throw UsageError(file.error);
     if (!file.exists) throw UsageError("cannot read calibration file " + path);
@@ -67,19 +68,26 @@ estimation::Calibration loadCalibrationFile(const std::string& path, std::option
         throw UsageError(path + " holds " + std::to_string(file.records.size()) + " calibrations (devices" +
                          ids + ") and the input names no device: give --device-id");
     }
-    estimation::Calibration calibration = settings::toEstimatorCalibration(record->second);
-    warning = settings::checkVehicleMounting(record->second, mounting);
+    const std::optional<settings::CalibrationRecord> converted = settings::inUnit(record->second, unit);
+    if (!converted)
+        throw UsageError(path + ": the calibration of device " + settings::formatDeviceId(record->first) +
+                         " is in " + std::string(settings::toString(record->second.mag_unit)) +
+                         ", the input in " + std::string(settings::toString(unit)) +
+                         " (--mag-unit): au are a device's own and do not convert");
+    estimation::Calibration calibration = settings::toEstimatorCalibration(*converted);
+    warning = settings::checkVehicleMounting(*converted, mounting);
     if (!warning.empty()) calibration.vehicle = estimation::VehicleCorrection{};
     return calibration;
 }
 
 void saveCalibrationFile(const std::string& path, const estimation::Calibration& calibration,
-                         std::optional<std::uint64_t> device_id) {
+                         std::optional<std::uint64_t> device_id, MagUnit unit) {
     const auto now_us = std::chrono::duration_cast<std::chrono::microseconds>(
                             std::chrono::system_clock::now().time_since_epoch())
                             .count();
-    const settings::CalibrationRecord record =
+    settings::CalibrationRecord record =
         settings::toRecord(calibration, device_id.value_or(0), settings::isoUtc(now_us));
+    record.mag_unit = unit;
     if (const std::string error = settings::saveCalibration(path, record); !error.empty())
         throw UsageError(error);
 }

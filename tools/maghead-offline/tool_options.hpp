@@ -10,6 +10,7 @@
 #include <utility>
 #include <vector>
 
+#include "calibration_store.hpp"
 #include "estimation/calibration.hpp"
 #include "estimation/estimator.hpp"
 
@@ -19,7 +20,7 @@ struct UsageError : std::runtime_error {
     using std::runtime_error::runtime_error;
 };
 
-enum class MagUnit { kMicroTesla, kNanoTesla, kArbitrary };
+using settings::MagUnit;
 /// The words of --mag-unit: "uT", "nT", "au".
 const std::vector<std::pair<std::string, MagUnit>>& magUnitNames();
 /// nT per magnetometer unit; empty for arbitrary units (the scale comes from the data).
@@ -43,14 +44,16 @@ struct ToolConfig {
 /// inclination, WMM position and date, intensity). Problems raise UsageError, one per line.
 void loadConfigFile(const std::string& path, ToolConfig& config);
 
-/// The calibration of `device_id` in a magheadd calibration file; with no device id (a CSV
-/// input), the file's only record. UsageError when there is none or the choice is ambiguous.
+/// The calibration of `device_id` in a magheadd calibration file, in the input's `unit`; with no
+/// device id (a CSV input), the file's only record. UsageError when there is none, the choice is
+/// ambiguous, or the record's unit does not convert into `unit` (a.u. into tesla or back).
 /// A vehicle calibration made with another mounting than `mounting` is dropped, and `warning`
 /// says why.
 estimation::Calibration loadCalibrationFile(const std::string& path, std::optional<std::uint64_t> device_id,
-                                            const Eigen::Matrix3d& mounting, std::string& warning);
-/// Adds or replaces the device's record (device id 0 when unknown), atomically.
+                                            const Eigen::Matrix3d& mounting, MagUnit unit,
+                                            std::string& warning);
+/// Adds or replaces the device's record (device id 0 when unknown), in the input's `unit`, atomically.
 void saveCalibrationFile(const std::string& path, const estimation::Calibration& calibration,
-                         std::optional<std::uint64_t> device_id);
+                         std::optional<std::uint64_t> device_id, MagUnit unit);
 
 }  // namespace maghead::offline
