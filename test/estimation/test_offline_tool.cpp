@@ -453,8 +453,9 @@ TEST_CASE("maghead-offline --save-calibration keeps the vehicle correction learn
           "[offline][vehicle_learning]") {
     // A car drive with GNSS (the interchange CSV's vel_n, vel_e), the car's iron and no calibration:
     // the learning finds the iron; what it kept starts the same car's next drive.
+    // mag in uT (mag_scale 1000: in nT).
     auto write = [](std::uint64_t seed, const std::optional<maghead::sim::CarIron>& iron,
-                    const std::string& csv) {
+                    const std::string& csv, double mag_scale = 1.0) {
         maghead::sim::SimParams params;
         params.seed = seed;
         params.car_iron.enabled = true;
@@ -472,10 +473,8 @@ TEST_CASE("maghead-offline --save-calibration keeps the vehicle correction learn
         maghead::sim::Frame frame;
         char line[512];
         while (simulator.next(frame)) {
-            // In device units (a.u., as the calibration file keeps them): 1000 "nT per unit" writes
-            // them unscaled; read with --mag-unit au.
             const std::size_t n = maghead::sim::formatInterchangeCsvRow(
-                frame, 0, 1000.0, simulator.earthField_nT().declination_rad, line);
+                frame, 0, mag_scale * params.mag_unit_nT, simulator.earthField_nT().declination_rad, line);
             out.write(line, static_cast<std::streamsize>(n)) << "\n";
             recording.heading_deg.push_back(maghead::radToDeg(frame.truth.heading_rad));
             const auto kind = simulator.phases()[static_cast<std::size_t>(frame.truth.phase)].kind;
@@ -499,24 +498,30 @@ TEST_CASE("maghead-offline --save-calibration keeps the vehicle correction learn
         return std::sqrt(sum / static_cast<double>(count));
     };
     const auto [first_truth, iron] = write(34, std::nullopt, kTmp + "learn_first.csv");
-    // The World Magnetic Model's field where the simulator drives, in device units.
-    const maghead::sim::SimParams defaults;
-    const auto field = maghead::sim::Simulator(defaults).earthField_nT();
-    const std::string place = " --mag-unit au --device-id 037003F8 --field-intensity " +
-                              std::to_string(field.intensity / defaults.mag_unit_nT) + " --inclination-deg " +
-                              std::to_string(maghead::radToDeg(field.inclination_rad)) +
-                              " --declination-deg " +
-                              std::to_string(maghead::radToDeg(field.declination_rad));
+    // The World Magnetic Model's field where the simulator drives, in uT as the recording.
+    const auto field = maghead::sim::Simulator(maghead::sim::SimParams{}).earthField_nT();
+    const std::string place =
+        " --device-id 037003F8 --field-intensity " + std::to_string(field.intensity / 1000.0) +
+        " --inclination-deg " + std::to_string(maghead::radToDeg(field.inclination_rad)) +
+        " --declination-deg " + std::to_string(maghead::radToDeg(field.declination_rad));
     const std::string kept = kTmp + "learnt.yaml";
     const int learnt = run("--csv " + kTmp + "learn_first.csv" + place + " --save-calibration " + kept +
                            " --out " + kTmp + "learn_first_out.csv");
     INFO(lastLog());
     REQUIRE(learnt == 0);
     CHECK(lastLog().find("the learnt correction (predicted heading std ") != std::string::npos);
-    const auto lookup = maghead::settings::findCalibration(kept, 0x037003F8);
-    REQUIRE(lookup.record);
-    CHECK(lookup.record->vehicle.source == maghead::estimation::VehicleCorrectionSource::kLearnt);
-    CHECK_FALSE(lookup.record->sensor_calibrated);  // no stage 1: the vehicle's offset holds all of it
+    const auto file = maghead::settings::readCalibrationFile(kept);
+    REQUIRE(file.error.empty());
+    REQUIRE(file.records.count(0x037003F8) == 1);
+    const maghead::settings::CalibrationRecord& record = file.records.at(0x037003F8);
+    CHECK(record.vehicle.source == maghead::estimation::VehicleCorrectionSource::kLearnt);
+    CHECK_FALSE(record.sensor_calibrated);  // no stage 1: the vehicle's offset holds all of it
+    CHECK(record.mag_unit == maghead::settings::MagUnit::kMicroTesla);  // the recording's unit
+    // The car's iron is larger than 16 uT here: in uT, not the device's a.u., it is plausible.
+    CHECK(record.vehicle.offset_b.head<2>().norm() > 16.0);
+    // An MTi's daemon does not take it: its magnetometer reads in a.u.
+    CHECK_THAT(maghead::settings::findCalibration(kept, 0x037003F8).reason,
+               Catch::Contains("is in uT (maghead-offline's, of a recording in that unit)"));
 
     const auto [next_truth, same_iron] = write(36, iron, kTmp + "learn_next.csv");
     CHECK(same_iron.hard_iron.isApprox(iron.hard_iron));
@@ -529,6 +534,19 @@ TEST_CASE("maghead-offline --save-calibration keeps the vehicle correction learn
                                                           << " deg from the kept correction");
     CHECK(resumed < 1.0);
     CHECK(resumed < 0.5 * scratch);
+    // The same file read by a run in nT converts; one in the device's a.u. cannot.
+    const std::string in_nt =
+        " --device-id 037003F8 --mag-unit nT --field-intensity " + std::to_string(field.intensity) +
+        " --inclination-deg " + std::to_string(maghead::radToDeg(field.inclination_rad)) +
+        " --declination-deg " + std::to_string(maghead::radToDeg(field.declination_rad));
+    write(36, iron, kTmp + "learn_next_nt.csv", 1000.0);
+    REQUIRE(run("--csv " + kTmp + "learn_next_nt.csv" + in_nt + " --calibration " + kept + " --out " + kTmp +
+                "learn_resumed_nt.csv") == 0);
+    CHECK(early_rmse(kTmp + "learn_resumed_nt.csv", next_truth) < 1.0);
+    CHECK(run("--csv " + kTmp + "learn_next.csv" + place + " --mag-unit au --calibration " + kept +
+              " --out " + kTmp + "x.csv") == 2);
+    CHECK(lastLog().find("the calibration of device 037003F8 is in uT, the input in au (--mag-unit)") !=
+          std::string::npos);
 
     // Nothing learnt (learning off, no procedure): nothing saved, and said.
     std::ofstream(kTmp + "no_learning.yaml") << "vehicle_learning:\n  enabled: false\n";
