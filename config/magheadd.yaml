@@ -15,7 +15,8 @@ device:
   sample_rate_hz: 100       # inertial outputs, Hz: a divisor of 10000 (100, 200, 400, ...)
   mag_rate_hz: 100          # magnetic field, Hz (the MTi-G710 gives at most 100)
   precision: float32        # float32 | fp1220 | fp1632 | float64
-  gnss_outputs: true        # also ask for the position (4 Hz), for the magnetic model; false for an MTi without GNSS
+  gnss_outputs: true        # also ask for the GNSS position, velocity and UTC (4 Hz): the magnetic model,
+                            # learning while driving, time stamps; false for an MTi without GNSS
   silence_timeout_s: 1.0    # no frame for this long: the device is taken as gone and reopened
   reconnect_min_s: 0.25     # first wait before reopening, s; doubles after each failure ...
   reconnect_max_s: 8.0      # ... up to this, s

@@ -37,7 +37,8 @@ void sleepUnlessStopped(double seconds, const std::atomic<bool>& stop) {
 }
 
 // What the estimator needs from the device, at the configured rates and precision. The device's
-// own orientation (the paper's reference) and its GNSS position (for the World Magnetic Model)
+// own orientation (the paper's reference), its GNSS position (for the World Magnetic Model), its
+// GNSS velocity (the course that learning while driving holds the car's iron against) and UTC
 // come along when the product has them; a device without a GNSS ignores those ids.
 xbus::OutputConfiguration outputConfiguration(const settings::DeviceConfig& device) {
     const auto precision = static_cast<std::uint16_t>(device.precision);
@@ -57,6 +58,7 @@ xbus::OutputConfiguration outputConfiguration(const settings::DeviceConfig& devi
     add(xbus::DataId::Quaternion, precision, rate);  // ENU, as the device's own filter reports it
     if (device.gnss_outputs) {
         add(xbus::DataId::LatLon, precision, kGnssRateHz);
+        add(xbus::DataId::VelocityXYZ, precision, kGnssRateHz);  // ENU, as the device reports it by default
         add(xbus::DataId::UtcTime, 0, kGnssRateHz);
     }
     return configuration;
@@ -163,8 +165,7 @@ std::string DeviceLink::Impl::run(const std::atomic<bool>& stop, const Deliver& 
             if (std::string failure = setUp(stop, deliver); !failure.empty()) {
                 if (stop.load()) return {};
                 if (failed_opens++ == 0)
-                    spdlog::warn("{}: setup failed: {}; retrying with backoff", config.device.path,
-                                 failure);
+                    spdlog::warn("{}: setup failed: {}; retrying with backoff", config.device.path, failure);
                 else
                     spdlog::debug("{}: setup failed: {} (attempt {})", config.device.path, failure,
                                   failed_opens);

@@ -34,7 +34,9 @@ struct DeviceConfig {
     int sample_rate_hz = 100;      ///< inertial outputs and time, Hz
     int mag_rate_hz = 100;         ///< magnetic field, Hz (the MTi-G710 gives at most 100)
     xbus::Precision precision = xbus::Precision::Float32;  ///< float32 | fp1220 | fp1632 | float64
-    bool gnss_outputs = true;        ///< also ask for LatLon (4 Hz): the MTi-G710 GNSS position, for the WMM
+    /// also ask for LatLon, VelocityXYZ and UtcTime (4 Hz): the MTi-G710's GNSS position (for the
+    /// WMM), velocity (for learning while driving) and time
+    bool gnss_outputs = true;
     double silence_timeout_s = 1.0;  ///< no frame for this long: the device is gone, reopen
     double reconnect_min_s = 0.25;   ///< first backoff after a failure, s
     double reconnect_max_s = 8.0;    ///< backoff cap, s
