@@ -116,6 +116,16 @@ void Estimator::carryCalibrationError() {
 
 void Estimator::setCalibration(const Calibration& calibration) {
     if (phase_ == EstimatorPhase::kHeading) carryCalibrationError();
+    // A field learnt from the data before any calibration was learnt from uncorrected readings (a
+    // car's iron in them): the calibration's field replaces what the configuration did not give.
+    if (phase_ == EstimatorPhase::kHeading && reference_from_data_ && calibration.field_intensity > 0.0) {
+        HeadingReference reference = heading_.reference();
+        if (!(params_.reference.intensity > 0.0)) reference.intensity = calibration.field_intensity;
+        if (!std::isfinite(params_.reference.inclination))
+            reference.inclination = calibration.field_inclination;
+        heading_.setReference(reference);
+        reference_from_data_ = false;
+    }
     calibration_ = calibration;
     // Also the online hard iron's base: an estimate near it restores it (updateOnlineHardIron).
     stored_calibration_ = calibration;
@@ -412,6 +422,7 @@ EstimatorOutput Estimator::computeOutput(const ImuSample& sample) {
                                         ? params_.reference.inclination
                                         : std::asin(std::clamp(-m.dot(up) / m.norm(), -1.0, 1.0));
             startHeading(reference, sample, nullptr);
+            reference_from_data_ = true;
         }
     }
 

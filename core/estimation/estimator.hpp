@@ -159,7 +159,8 @@ public:
 
     /// Use a stored calibration (instead of, or before, running the procedure). Its vehicle
     /// correction applies to every magnetometer sample before stage 2 when it was made with
-    /// heading.mounting, and is dropped otherwise (vehicleCorrectionApplied() says which).
+    /// heading.mounting, and is dropped otherwise (vehicleCorrectionApplied() says which). While
+    /// the heading runs on a field learnt from the data, the calibration's field replaces it.
     void setCalibration(const Calibration& calibration);
     bool vehicleCorrectionApplied() const { return vehicle_applied_; }
     /// Starts (or restarts) the calibration procedure; stage 2 resumes once it is done.
@@ -241,6 +242,7 @@ private:
     EstimatorPhase phase_ = EstimatorPhase::kLearningReference;
     std::int64_t last_time_us_ = 0;
     bool started_ = false;
+    bool reference_from_data_ = false;  // the heading's field was learnt from uncalibrated readings
     // Learning the field: sums over the current rest (sensor frame, corrected).
     Vec3 learn_acc_sum_ = Vec3::Zero();
     Vec3 learn_mag_sum_ = Vec3::Zero();

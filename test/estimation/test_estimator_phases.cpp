@@ -154,6 +154,42 @@ TEST_CASE("reset during a calibration, or with calibrate_first, restarts the hea
     CHECK(estimator.phase() == EstimatorPhase::kLearningReference);
 }
 
+TEST_CASE("a calibration that comes after the field was learnt from uncorrected readings brings its field",
+          "[estimator][phases]") {
+    // magheadd applies a device's calibration once the file is read, some samples into the
+    // stream: a fast replay or a slow disk can let the first rest teach the field before that,
+    // with the hard iron in it (here 0.5 of the field: the norm 1.39 where the field is 1.0).
+    const Calibration stored = storedCalibration();
+    SyntheticSensor sensor = sensorWith(stored);
+    sensor.hard_iron = Vec3(0.5, 0.0, 0.3);
+    Calibration calibration = stored;
+    calibration.hard_iron = sensor.hard_iron;
+    SyntheticRun run(sensor, Quat::Identity(), 5);
+    run.hold(3.0);
+    run.turn(Vec3(0.0, 0.0, 1.0), 1.0, 2.0);
+    run.hold(3.0);
+    Estimator estimator(EstimatorParams{});
+    const std::size_t applied_at = 200;  // 2 s: after the first rest's 1 s
+    int used_after = 0, with_field = 0;
+    for (std::size_t i = 0; i < run.samples().size(); ++i) {
+        if (i == applied_at) {
+            REQUIRE(estimator.phase() == EstimatorPhase::kHeading);
+            CHECK(std::abs(estimator.reference().intensity - (sensor.field_n + sensor.hard_iron).norm()) <
+                  0.01);
+            estimator.setCalibration(calibration);
+            CHECK(estimator.reference().intensity == calibration.field_intensity);
+            CHECK(estimator.reference().inclination == calibration.field_inclination);
+        }
+        const EstimatorOutput& out = estimator.update(run.samples()[i].sample);
+        if (i < applied_at + 100 || !run.samples()[i].sample.has_mag) continue;
+        used_after += out.mag_status == MagStatus::kUsed;
+        with_field += std::abs(out.mag_norm_ratio - 1.0) < 0.05;
+    }
+    const int after = static_cast<int>(run.samples().size() - applied_at - 100);
+    CHECK(with_field > 0.95 * after);
+    CHECK(used_after > 0.9 * after);
+}
+
 TEST_CASE("the published magnetometer diagnostics are the ones the gates decided on", "[estimator][phases]") {
     Estimator estimator(EstimatorParams{});
     const Calibration stored = storedCalibration();
