@@ -448,7 +448,7 @@ void Daemon::estimatorThread() {
             publisher.publish(calibration_channel, calibration_msg);
         }
         if (step.calibration_succeeded && config_.calibration.save_on_success) requestSave(device_id);
-        if (step.learnt_to_save)
+        if (step.learnt_to_save && identifies_itself)
             requestFileWork({FileWork::Kind::save_learnt, device_id, pipeline_->learntRecord(), {}});
 
         const long long now_ns = steadyTimeNs();
@@ -464,7 +464,8 @@ void Daemon::estimatorThread() {
         }
     }
     // What the drive taught of the car's iron, for the next start (served once the threads end).
-    if (auto learnt = pipeline_->finalLearntRecord(wallTimeUs()))
+    // A replay (file:, lcm:) keeps nothing: it runs a drive again, and the file is the live device's.
+    if (auto learnt = pipeline_->finalLearntRecord(wallTimeUs()); learnt && identifies_itself)
         requestFileWork({FileWork::Kind::save_learnt, learnt->device_id, std::move(learnt), {}});
     estimator_done_.store(true);
 }

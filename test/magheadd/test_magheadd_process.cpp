@@ -6,7 +6,6 @@
 #include <catch2/catch.hpp>
 #include <lcm/lcm-cpp.hpp>
 
-#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <thread>
@@ -14,10 +13,7 @@
 
 #include "calibration_store.hpp"
 #include "child_process.hpp"
-#include "common/angles.hpp"
-#include "config.hpp"
 #include "lcm_collector.hpp"
-#include "maghead/heading_t.hpp"
 #include "maghead/imu_sample_t.hpp"
 #include "maghead/status_t.hpp"
 
@@ -314,114 +310,24 @@ TEST_CASE(
     CHECK_THAT(run.err, Catch::Contains("the heading is from the gyro alone"));
 }
 
-namespace {
-
-// The HEADING messages of one run (the replay is fast: UDP may lose some; each is matched by its
-// device time), and the run itself.
-struct Replay {
-    maghead::test::RunResult run;
-    std::vector<maghead::heading_t> headings;
-};
-
-Replay replayCollectingHeadings(const std::vector<std::string>& args) {
-    lcm::LCM lcm(kLcmUrl);
-    REQUIRE(lcm.good());
-    Collector<maghead::heading_t> headings;
-    lcm.subscribe("MAGHEAD_HEADING", &Collector<maghead::heading_t>::onMessage, &headings);
-    ChildProcess daemon(binPath("magheadd"), args);
-    std::optional<int> exit_code;
-    const auto deadline = std::chrono::steady_clock::now() + 120s;  // bounded
-    while (!exit_code && std::chrono::steady_clock::now() < deadline) {
-        lcm.handleTimeout(100);
-        exit_code = daemon.waitExit(0ms);
-    }
-    while (lcm.handleTimeout(200) > 0) {
-    }
-    Replay replay;
-    replay.run.exit_code = exit_code;
-    replay.run.err = daemon.err();
-    replay.headings = std::move(headings.messages);
-    return replay;
-}
-
-// The median heading_std_deg of the headings in the first `seconds` of device time.
-double earlyMedianStdDeg(const std::vector<maghead::heading_t>& headings, double seconds,
-                         std::size_t& count) {
-    std::vector<double> stds;
-    if (headings.empty()) return 0.0;
-    std::int64_t start = headings.front().device_time_us;
-    for (const auto& h : headings) start = std::min(start, h.device_time_us);
-    for (const auto& h : headings)
-        if (static_cast<double>(h.device_time_us - start) < seconds * 1e6) stds.push_back(h.heading_std_deg);
-    count = stds.size();
-    if (stds.empty()) return 0.0;
-    std::nth_element(stds.begin(), stds.begin() + static_cast<std::ptrdiff_t>(stds.size() / 2), stds.end());
-    return stds[stds.size() / 2];
-}
-
-std::size_t countOf(const std::string& text, const std::string& what) {
-    std::size_t count = 0;
-    for (auto at = text.find(what); at != std::string::npos; at = text.find(what, at + 1)) ++count;
-    return count;
-}
-
-}  // namespace
-
-TEST_CASE(
-    "the car's iron learnt on one drive is kept in the calibration file and the next start begins from it",
-    "[magheadd][replay]") {
-    const TestDirectory directory("learnt-kept");
+TEST_CASE("a replayed drive keeps nothing it learnt: the calibration file is the live device's",
+          "[magheadd][replay]") {
+    const TestDirectory directory("learnt-replay");
     const std::string capture = simulatedCapture(
         directory, "drive.bin", {"--scenario", "vehicle", "--car-iron", "--seed", "34", "--mount-yaw", "2"});
     const std::string calibration_file = directory.path + "/calibration.yaml";
-    const maghead::settings::CalibrationRecord bench = simulatedSensorRecord();
-    REQUIRE(maghead::settings::saveCalibration(calibration_file, bench).empty());
+    REQUIRE(maghead::settings::saveCalibration(calibration_file, simulatedSensorRecord()).empty());
+    const auto before = maghead::settings::readCalibrationFile(calibration_file);
     const std::string config =
         writeConfig(directory.path, "calibration:\n  file: " + calibration_file + "\n");
-    const std::vector<std::string> args{"-c",     config,        "--device", "file:" + capture,
-                                        "--fast", "--device-id", "037003F8", "--lcm-url",
-                                        kLcmUrl};
-
-    const Replay first = replayCollectingHeadings(args);
-    INFO(first.run.err);
-    REQUIRE(first.run.exit_code == 0);
-    // Kept when it came into use and as it improved: a few saves, not one per sample.
-    const std::string kept = "vehicle correction learnt for device 037003F8 (predicted heading error ";
-    const std::size_t saves = countOf(first.run.err, kept);
-    CHECK(saves >= 1);
-    CHECK(saves <= 8);
-    CHECK_THAT(first.run.err, Catch::Contains("kept in " + calibration_file));
-    const auto lookup = maghead::settings::findCalibration(calibration_file, 0x037003F8);
-    REQUIRE(lookup.record);
-    const maghead::estimation::VehicleCorrection& vehicle = lookup.record->vehicle;
-    REQUIRE(vehicle.valid);
-    CHECK(vehicle.source == maghead::estimation::VehicleCorrectionSource::kLearnt);
-    CHECK(maghead::radToDeg(vehicle.predicted_heading_std) < 3.0);
-    // The misalignment, the course minus the IMU's heading: -2 deg.
-    CHECK(std::abs(maghead::radToDeg(vehicle.misalignment) + 2.0) <=
-          3.0 * maghead::radToDeg(vehicle.misalignment_std) + 0.1);
-    // The sensor's own calibration is kept as it was.
-    CHECK(lookup.record->sensor_calibrated);
-    CHECK(lookup.record->hard_iron == bench.hard_iron);
-    CHECK(maghead::settings::checkVehicleMounting(
-              *lookup.record, maghead::settings::Config{}.mounting.rotation_body_from_sensor)
-              .empty());
-
-    const Replay next = replayCollectingHeadings(args);
-    INFO(next.run.err);
-    REQUIRE(next.run.exit_code == 0);
-    CHECK_THAT(next.run.err,
-               Catch::Contains("loaded from " + calibration_file + " (with a vehicle calibration)"));
-    // From its start the heading knows the car's iron, and its std says so; the first start's
-    // std spanned what the learning did not know yet.
-    std::size_t first_count = 0, next_count = 0;
-    const double first_std = earlyMedianStdDeg(first.headings, 60.0, first_count);
-    const double next_std = earlyMedianStdDeg(next.headings, 60.0, next_count);
-    INFO("first 60 s: median heading std " << first_std << " deg over " << first_count
-                                           << " headings received; next start " << next_std << " deg over "
-                                           << next_count);
-    REQUIRE(first_count >= 100);
-    REQUIRE(next_count >= 100);
-    CHECK(next_std < 2.0);
-    CHECK(next_std < 0.25 * first_std);
+    const auto run = runToEnd(binPath("magheadd"), {"-c", config, "--device", "file:" + capture, "--fast",
+                                                    "--device-id", "037003F8", "--lcm-url", kLcmUrl});
+    INFO(run.err);
+    CHECK(run.exit_code == 0);
+    CHECK_THAT(run.err, Catch::Contains("calibration for device 037003F8 loaded"));
+    CHECK_THAT(run.err, !Catch::Contains("kept in"));
+    const auto after = maghead::settings::readCalibrationFile(calibration_file);
+    REQUIRE(after.records.count(0x037003F8) == 1);
+    CHECK_FALSE(after.records.at(0x037003F8).vehicle.valid);
+    CHECK(after.records.at(0x037003F8).created_utc == before.records.at(0x037003F8).created_utc);
 }

@@ -11,6 +11,7 @@
 #include <iterator>
 #include <map>
 #include <memory>
+#include <numbers>
 #include <sstream>
 #include <thread>
 #include <vector>
@@ -73,7 +74,8 @@ double angleDifferenceDeg(double a, double b) {
 }
 
 // One run: simulator on a pty with `sim_args`, magheadd on it with `daemon_yaml`, collected until
-// the simulator's scenario ends (bounded by `limit`).
+// the simulator's scenario ends (bounded by `limit`); its calibration file is `calibration_file`,
+// or a new one of its own.
 struct Run {
     Received received;
     std::string daemon_log;
@@ -82,7 +84,8 @@ struct Run {
 };
 
 Run runChain(const std::vector<std::string>& sim_args, const std::string& daemon_yaml,
-             const std::vector<std::string>& daemon_args = {}, std::chrono::seconds limit = 60s) {
+             const std::vector<std::string>& daemon_args = {}, std::chrono::seconds limit = 60s,
+             const std::string& calibration_file = {}) {
     Run run;
     const TestDirectory directory("chain");
     const std::string link = directory.path + "/mti";
@@ -92,7 +95,10 @@ Run runChain(const std::vector<std::string>& sim_args, const std::string& daemon
     REQUIRE(maghead::test::waitForPath(link));
 
     const std::string config = directory.path + "/magheadd.yaml";
-    std::ofstream(config) << "calibration:\n  file: " << directory.path << "/calibration.yaml\n"
+    std::ofstream(config) << "calibration:\n  file: "
+                          << (calibration_file.empty() ? directory.path + "/calibration.yaml"
+                                                       : calibration_file)
+                          << "\n"
                           << daemon_yaml;
     lcm::LCM lcm(kLcmUrl);
     REQUIRE(lcm.good());
@@ -486,4 +492,78 @@ TEST_CASE(
     CHECK(saved.record->vehicle.valid);
     CHECK(saved.record->sensor_calibrated);
     CHECK(saved.record->hard_iron == record.hard_iron);  // the sensor's part kept
+}
+
+TEST_CASE(
+    "the car's iron learnt on one drive is kept in the calibration file and the next start begins from it",
+    "[magheadd][sim]") {
+    // The emulated MTi-G710 in a car with its own iron (and its GNSS velocity, which magheadd asks
+    // for), 40 times real time; the sensor's bench calibration in the file.
+    const TestDirectory directory("learnt-kept");
+    const std::string calibration_file = directory.path + "/calibration.yaml";
+    maghead::settings::CalibrationRecord bench;
+    bench.device_id = 0x037003F8;
+    bench.hard_iron = {0.36, -0.28, 0.52};
+    bench.field_intensity = 1.11;
+    bench.field_inclination_deg = 63.6;
+    REQUIRE(maghead::settings::saveCalibration(calibration_file, bench).empty());
+    const std::vector<std::string> drive{"--scenario",  "vehicle", "--car-iron", "--seed", "34",
+                                         "--mount-yaw", "2",       "--speed",    "40"};
+    // --device-id: the device's calibration applies from its first sample (at 40 times real time
+    // the file's lookup would come 4 s of the drive late, after the field was learnt without it).
+    const std::vector<std::string> device_id{"--device-id", "037003F8"};
+    const Run first = runChain(drive, "", device_id, 60s, calibration_file);
+    INFO(first.daemon_log);
+    REQUIRE(first.daemon_exit == 0);
+    // Kept as it came into use and as it improved: a few times, not once per sample.
+    const std::string kept = "vehicle correction learnt for device 037003F8 (predicted heading error ";
+    std::size_t saves = 0;
+    for (auto at = first.daemon_log.find(kept); at != std::string::npos;
+         at = first.daemon_log.find(kept, at + 1))
+        ++saves;
+    CHECK(saves >= 2);
+    CHECK(saves <= 8);
+    const auto lookup = maghead::settings::findCalibration(calibration_file, 0x037003F8);
+    REQUIRE(lookup.record);
+    const maghead::estimation::VehicleCorrection& vehicle = lookup.record->vehicle;
+    REQUIRE(vehicle.valid);
+    CHECK(vehicle.source == maghead::estimation::VehicleCorrectionSource::kLearnt);
+    CHECK(vehicle.predicted_heading_std < 3.0 * std::numbers::pi / 180.0);
+    // The misalignment, the course minus the IMU's heading: -2 deg.
+    CHECK(std::abs(vehicle.misalignment * 180.0 / std::numbers::pi + 2.0) <=
+          3.0 * vehicle.misalignment_std * 180.0 / std::numbers::pi + 0.1);
+    CHECK(lookup.record->sensor_calibrated);  // the sensor's own calibration kept as it was
+    CHECK(lookup.record->hard_iron == bench.hard_iron);
+
+    const Run next = runChain(drive, "", device_id, 60s, calibration_file);
+    INFO(next.daemon_log);
+    REQUIRE(next.daemon_exit == 0);
+    CHECK_THAT(next.daemon_log,
+               Catch::Contains("loaded from " + calibration_file + " (with a vehicle calibration)"));
+    // From its start the heading knows the car's iron, and its std says so; the first start's
+    // spanned what the learning did not know yet. Matched by device time: UDP may lose a few.
+    auto early_median_std = [](const std::vector<maghead::heading_t>& headings, std::size_t& count) {
+        std::vector<double> stds;
+        if (!headings.empty()) {
+            std::int64_t start = headings.front().device_time_us;
+            for (const auto& h : headings) start = std::min(start, h.device_time_us);
+            for (const auto& h : headings)
+                if (h.device_time_us - start < 60'000'000) stds.push_back(h.heading_std_deg);
+        }
+        count = stds.size();
+        if (stds.empty()) return 0.0;
+        std::nth_element(stds.begin(), stds.begin() + static_cast<std::ptrdiff_t>(stds.size() / 2),
+                         stds.end());
+        return stds[stds.size() / 2];
+    };
+    std::size_t first_count = 0, next_count = 0;
+    const double first_std = early_median_std(first.received.headings, first_count);
+    const double next_std = early_median_std(next.received.headings, next_count);
+    INFO("first 60 s of headings: median heading std " << first_std << " deg over " << first_count
+                                                       << " received; next start " << next_std << " deg over "
+                                                       << next_count);
+    REQUIRE(first_count >= 1000);
+    REQUIRE(next_count >= 1000);
+    CHECK(next_std < 2.0);
+    CHECK(next_std < 0.25 * first_std);
 }
