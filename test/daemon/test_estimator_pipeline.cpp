@@ -4,8 +4,11 @@
 #include <catch2/catch.hpp>
 
 #include <cmath>
+#include <string>
+#include <vector>
 
 #include "common/angles.hpp"
+#include "estimation/calibration.hpp"
 #include "estimator_pipeline.hpp"
 #include "geomag/wmm.hpp"
 #include "sim/simulator.hpp"
@@ -109,4 +112,77 @@ TEST_CASE("the device's GNSS position moves the declination and leaves the magne
     // The filter runs against magnetic north: the position changed nothing in it.
     CHECK(run.headings == still.headings);
     CHECK(run.last_magnetic_deg == still.last_magnetic_deg);
+}
+
+namespace {
+
+// A car drive with its own iron and GNSS through `pipeline` (seed 34, the sensor's bench record
+// applied): the predicted heading errors of the learnt records it asked to keep, in order.
+std::vector<double> keptStds(EstimatorPipeline& pipeline, std::uint64_t device_id) {
+    maghead::sim::SimParams params;
+    params.seed = 34;
+    params.car_iron.enabled = true;
+    maghead::sim::Simulator sim(params);
+    maghead::settings::CalibrationRecord bench;
+    bench.device_id = device_id;
+    maghead::sim::Frame frame;
+    REQUIRE(sim.next(frame));
+    bench.hard_iron = frame.imu[0].hard_iron;
+    bench.field_intensity = sim.earthField_nT().intensity / params.mag_unit_nT;
+    bench.field_inclination_deg = radToDeg(sim.earthField_nT().inclination_rad);
+    pipeline.setDeviceId(device_id);
+    pipeline.applyCalibration(bench);
+    HeadingReport heading;
+    CalibrationReport calibration;
+    std::vector<double> kept;
+    do {
+        QueuedSample sample;
+        sample.imu = frame.imu[0].sample;
+        sample.imu.has_gnss_velocity = frame.gnss.valid;
+        sample.imu.gnss_velocity_ne = frame.gnss.vel_ned_mps.head<2>();
+        sample.host_utime = 1'765'000'000'000'000 + sample.imu.device_time_us;
+        if (!pipeline.process(sample, heading, calibration).learnt_to_save) continue;
+        REQUIRE(pipeline.learntRecord());
+        CHECK(pipeline.learntRecord()->device_id == device_id);
+        CHECK(pipeline.learntRecord()->vehicle.source ==
+              maghead::estimation::VehicleCorrectionSource::kLearnt);
+        CHECK(pipeline.learntRecord()->hard_iron == bench.hard_iron);  // the sensor's part as applied
+        kept.push_back(pipeline.learntRecord()->vehicle.predicted_heading_std);
+    } while (sim.next(frame));
+    return kept;
+}
+
+}  // namespace
+
+TEST_CASE(
+    "a learnt correction is kept as it comes into use, each time its error halves, and at the end if better",
+    "[daemon][pipeline][vehicle_learning]") {
+    maghead::settings::Config config;
+    EstimatorPipeline pipeline(config);
+    const std::vector<double> kept = keptStds(pipeline, 0x037003F8);
+    INFO("kept with predicted heading errors (deg):" << [&] {
+        std::string text;
+        for (const double s : kept) text += " " + std::to_string(radToDeg(s));
+        return text;
+    }());
+    REQUIRE(kept.size() >= 2);
+    CHECK(kept.size() <= 8);
+    CHECK(kept.front() < degToRad(3.0));  // apply_heading_std: it is in use
+    for (std::size_t i = 1; i < kept.size(); ++i) CHECK(kept[i] < 0.5 * kept[i - 1]);
+    // At the end: kept again only when better than the last kept, and then never twice.
+    const auto last = pipeline.finalLearntRecord(1'765'000'000'000'000);
+    if (last) CHECK(last->vehicle.predicted_heading_std < kept.back());
+    CHECK_FALSE(pipeline.finalLearntRecord(1'765'000'000'000'000));
+    // A calibration applied starts it again, from the stored vehicle correction's error.
+    maghead::settings::CalibrationRecord stored = *pipeline.learntRecord();
+    pipeline.applyCalibration(stored);
+    CHECK_FALSE(pipeline.finalLearntRecord(1'765'000'000'000'000));  // not yet in use again
+
+    // Off, or a device without an id: nothing is kept.
+    config.calibration.save_learnt = false;
+    EstimatorPipeline off(config);
+    CHECK(keptStds(off, 0x037003F8).empty());
+    config.calibration.save_learnt = true;
+    EstimatorPipeline unnamed(config);
+    CHECK(keptStds(unnamed, 0).empty());
 }
