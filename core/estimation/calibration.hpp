@@ -6,17 +6,18 @@
 
 namespace maghead::estimation {
 
-/// What the in-vehicle calibration (VehicleCalibration) hands to stage 2: the car's iron in the
-/// body frame b, on top of the sensor's stage-1 hard iron. With m_b = R_bs (m~ - hard_iron), the
-/// corrected field is soft_iron_b (m_b - offset_b). soft_iron_b's upper-left 2x2 is the level
-/// soft iron circles observe, its third row takes out the part of the horizontal field that
-/// leaks into the vertical axis; its third column stays (0, 0, 1): the vertical field's own
-/// scale and its leak into the horizontal axes do not turn with the car on a level road.
+/// Where a vehicle correction came from.
 enum class VehicleCorrectionSource : std::uint8_t {
     kCalibration,  ///< the in-vehicle calibration's fit of circles driven
     kLearnt,       ///< learning while driving (VehicleLearning), held against GNSS courses
 };
 
+/// What the in-vehicle calibration (VehicleCalibration), or learning while driving, hands to stage 2: the
+/// car's iron in the body frame b, on top of the sensor's stage-1 hard iron. With m_b = R_bs (m~ -
+/// hard_iron), the corrected field is soft_iron_b (m_b - offset_b). soft_iron_b's upper-left 2x2 is the level
+/// soft iron circles observe, its third row takes out the part of the horizontal field that
+/// leaks into the vertical axis; its third column stays (0, 0, 1): the vertical field's own
+/// scale and its leak into the horizontal axes do not turn with the car on a level road.
 struct VehicleCorrection {
     bool valid = false;
     VehicleCorrectionSource source = VehicleCorrectionSource::kCalibration;

@@ -63,7 +63,8 @@ void VehicleLearning::start(const VehicleCorrection& prior, double field_intensi
     double misalignment_std = params_.initial_misalignment_std;
     if (prior.valid && prior.misalignment_std > 0.0) {
         x_(kMisalignment) = prior.misalignment;
-        misalignment_std = std::clamp(prior.misalignment_std, kMisalignmentStdFloor, misalignment_std);
+        misalignment_std =
+            std::min(std::max(prior.misalignment_std, kMisalignmentStdFloor), misalignment_std);
     }
     P_(kMisalignment, kMisalignment) = misalignment_std * misalignment_std;
     speed_ = 0.0;

@@ -310,3 +310,30 @@ TEST_CASE("a learnt correction kept from one drive serves the same car's next dr
         CHECK(resumed.whole_within_3_sigma >= 0.99);
     }
 }
+
+TEST_CASE("a kept misalignment starts the learning with its value and a std of at least 0.5 deg",
+          "[vehicle_learning]") {
+    VehicleCorrection kept;
+    kept.valid = true;
+    kept.source = VehicleCorrectionSource::kLearnt;
+    kept.misalignment = degToRad(-2.0);
+    kept.misalignment_std = degToRad(0.1);
+    VehicleLearning learning;
+    learning.start(kept, 1.1, degToRad(63.6), true);
+    CHECK(learning.estimate().misalignment == Approx(degToRad(-2.0)));
+    CHECK(learning.estimate().misalignment_std == Approx(0.0087));  // a mounting settles on its screws
+    kept.misalignment_std = degToRad(3.0);
+    learning.start(kept, 1.1, degToRad(63.6), true);
+    CHECK(learning.estimate().misalignment_std == Approx(degToRad(3.0)));
+    // Never wider than the configured prior, nor narrower when that is tighter than the floor.
+    VehicleLearningParams tight;
+    tight.initial_misalignment_std = degToRad(0.2);
+    VehicleLearning narrow(tight);
+    narrow.start(kept, 1.1, degToRad(63.6), true);
+    CHECK(narrow.estimate().misalignment_std == Approx(degToRad(0.2)));
+    // Never estimated (std 0): the prior's.
+    kept.misalignment_std = 0.0;
+    learning.start(kept, 1.1, degToRad(63.6), true);
+    CHECK(learning.estimate().misalignment == 0.0);
+    CHECK(learning.estimate().misalignment_std == Approx(VehicleLearningParams{}.initial_misalignment_std));
+}
