@@ -61,16 +61,9 @@ std::string formatMatrix(const Eigen::Matrix3d& m) {
 constexpr double kMaxFieldAu = 16.0;
 constexpr double kNanoTeslaPerAu = 50'000.0;  // the MTi's range, 8 G, is about 16 a.u.
 
+// For the plausibility bounds, a.u. taken at their nominal size (they convert into nothing).
 double nanoTeslaPer(MagUnit unit) {
-    switch (unit) {
-        case MagUnit::kMicroTesla:
-            return 1000.0;
-        case MagUnit::kNanoTesla:
-            return 1.0;
-        case MagUnit::kDevice:
-            break;
-    }
-    return kNanoTeslaPerAu;  // for the plausibility bounds only: a.u. convert into nothing
+    return nanoTeslaPerUnit(unit).value_or(kNanoTeslaPerAu);
 }
 
 // The bound on a magnetic value of the record, in its unit.
@@ -413,6 +406,18 @@ std::string_view toString(MagUnit unit) {
             break;
     }
     return "au";
+}
+
+std::optional<double> nanoTeslaPerUnit(MagUnit unit) {
+    switch (unit) {
+        case MagUnit::kMicroTesla:
+            return 1000.0;
+        case MagUnit::kNanoTesla:
+            return 1.0;
+        case MagUnit::kDevice:
+            break;
+    }
+    return std::nullopt;
 }
 
 std::optional<CalibrationRecord> inUnit(const CalibrationRecord& record, MagUnit unit) {

@@ -23,6 +23,8 @@ namespace maghead::settings {
 enum class MagUnit : std::uint8_t { kDevice, kMicroTesla, kNanoTesla };
 /// "au", "uT", "nT": as the file and --mag-unit write them.
 std::string_view toString(MagUnit unit);
+/// nT per unit; empty for au (a device's own scale, which the data give).
+std::optional<double> nanoTeslaPerUnit(MagUnit unit);
 
 struct CalibrationRecord {
     std::uint64_t device_id = 0;

@@ -16,12 +16,14 @@
 #include "lcm_collector.hpp"
 #include "maghead/imu_sample_t.hpp"
 #include "maghead/status_t.hpp"
+#include "simulated_device.hpp"
 
 using namespace std::chrono_literals;
 using maghead::test::binPath;
 using maghead::test::ChildProcess;
 using maghead::test::Collector;
 using maghead::test::runToEnd;
+using maghead::test::simulatedSensorRecord;
 using maghead::test::TestDirectory;
 
 namespace {
@@ -34,17 +36,6 @@ std::string writeConfig(const std::string& folder, const std::string& text) {
     return path;
 }
 
-// The calibration of maghead-sim's device (its id, its default hard iron, the field at its default
-// place), as the bench procedure finds it.
-maghead::settings::CalibrationRecord simulatedSensorRecord() {
-    maghead::settings::CalibrationRecord record;
-    record.device_id = 0x037003F8;
-    record.hard_iron = {0.36, -0.28, 0.52};
-    record.field_intensity = 1.11;
-    record.field_inclination_deg = 63.6;
-    return record;
-}
-
 // maghead-sim's byte stream for `scenario` (its options), as fast as it goes, in the test's folder.
 std::string simulatedCapture(const TestDirectory& directory, const std::string& name,
                              std::vector<std::string> scenario) {
@@ -53,6 +44,18 @@ std::string simulatedCapture(const TestDirectory& directory, const std::string& 
     const auto sim = runToEnd(binPath("maghead-sim"), scenario);
     REQUIRE(sim.exit_code == 0);
     return capture;
+}
+
+// magheadd on `capture` as fast as it goes, as device 037003F8, with `record` the only one of its
+// calibration file (directory/calibration.yaml).
+maghead::test::RunResult replayWithRecord(const TestDirectory& directory, const std::string& capture,
+                                          const maghead::settings::CalibrationRecord& record) {
+    const std::string calibration_file = directory.path + "/calibration.yaml";
+    REQUIRE(maghead::settings::saveCalibration(calibration_file, record).empty());
+    const std::string config =
+        writeConfig(directory.path, "calibration:\n  file: " + calibration_file + "\n");
+    return runToEnd(binPath("magheadd"), {"-c", config, "--device", "file:" + capture, "--fast",
+                                          "--device-id", "037003F8", "--lcm-url", kLcmUrl});
 }
 
 // A pseudo-terminal whose slave side stands for a device; we hold the master.
@@ -289,16 +292,11 @@ TEST_CASE(
     const TestDirectory directory("gyro-only");
     const std::string capture =
         simulatedCapture(directory, "car.bin", {"--scenario", "car-park", "--car-iron", "--seed", "1"});
-    const std::string calibration_file = directory.path + "/calibration.yaml";
     maghead::settings::CalibrationRecord record = simulatedSensorRecord();
     // A vehicle calibration made with the MTi upside down: not this car's mounting.
     record.vehicle.valid = true;
     record.vehicle.mounting = Eigen::Vector3d(1.0, 1.0, 1.0).asDiagonal();
-    REQUIRE(maghead::settings::saveCalibration(calibration_file, record).empty());
-    const std::string config =
-        writeConfig(directory.path, "calibration:\n  file: " + calibration_file + "\n");
-    const auto run = runToEnd(binPath("magheadd"), {"-c", config, "--device", "file:" + capture, "--fast",
-                                                    "--device-id", "037003F8", "--lcm-url", kLcmUrl});
+    const auto run = replayWithRecord(directory, capture, record);
     INFO(run.err);
     CHECK(run.exit_code == 0);
     CHECK_THAT(run.err, Catch::Contains("was made with mounting [1, 0, 0, 0, 1, 0, 0, 0, 1]") &&
@@ -315,13 +313,8 @@ TEST_CASE("a replayed drive keeps nothing it learnt: the calibration file is the
     const TestDirectory directory("learnt-replay");
     const std::string capture = simulatedCapture(
         directory, "drive.bin", {"--scenario", "vehicle", "--car-iron", "--seed", "34", "--mount-yaw", "2"});
+    const auto run = replayWithRecord(directory, capture, simulatedSensorRecord());
     const std::string calibration_file = directory.path + "/calibration.yaml";
-    REQUIRE(maghead::settings::saveCalibration(calibration_file, simulatedSensorRecord()).empty());
-    const auto before = maghead::settings::readCalibrationFile(calibration_file);
-    const std::string config =
-        writeConfig(directory.path, "calibration:\n  file: " + calibration_file + "\n");
-    const auto run = runToEnd(binPath("magheadd"), {"-c", config, "--device", "file:" + capture, "--fast",
-                                                    "--device-id", "037003F8", "--lcm-url", kLcmUrl});
     INFO(run.err);
     CHECK(run.exit_code == 0);
     CHECK_THAT(run.err, Catch::Contains("calibration for device 037003F8 loaded"));
@@ -329,5 +322,5 @@ TEST_CASE("a replayed drive keeps nothing it learnt: the calibration file is the
     const auto after = maghead::settings::readCalibrationFile(calibration_file);
     REQUIRE(after.records.count(0x037003F8) == 1);
     CHECK_FALSE(after.records.at(0x037003F8).vehicle.valid);
-    CHECK(after.records.at(0x037003F8).created_utc == before.records.at(0x037003F8).created_utc);
+    CHECK(after.records.at(0x037003F8).created_utc == simulatedSensorRecord().created_utc);
 }

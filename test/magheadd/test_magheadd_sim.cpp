@@ -22,6 +22,7 @@
 #include "maghead/heading_t.hpp"
 #include "maghead/status_t.hpp"
 #include "readme_recipe.hpp"
+#include "simulated_device.hpp"
 #include "truth_table.hpp"
 
 using namespace std::chrono_literals;
@@ -463,13 +464,8 @@ TEST_CASE(
     ChildProcess sim(binPath("maghead-sim"), {"--scenario", "car-park", "--car-iron", "--seed", "3",
                                               "--speed", "10", "--pty", "--pty-link", link});
     REQUIRE(maghead::test::waitForPath(link));
-    // The sensor's own calibration from the bench (maghead-sim's device, its hard iron, the field).
     const std::string calibration_file = directory.path + "/calibration.yaml";
-    maghead::settings::CalibrationRecord record;
-    record.device_id = 0x037003F8;
-    record.hard_iron = {0.36, -0.28, 0.52};
-    record.field_intensity = 1.11;
-    record.field_inclination_deg = 63.6;
+    const maghead::settings::CalibrationRecord record = maghead::test::simulatedSensorRecord();
     REQUIRE(maghead::settings::saveCalibration(calibration_file, record).empty());
     const std::string config = directory.path + "/magheadd.yaml";
     std::ofstream(config) << "calibration:\n  file: " << calibration_file << "\n";
@@ -501,11 +497,7 @@ TEST_CASE(
     // for), 40 times real time; the sensor's bench calibration in the file.
     const TestDirectory directory("learnt-kept");
     const std::string calibration_file = directory.path + "/calibration.yaml";
-    maghead::settings::CalibrationRecord bench;
-    bench.device_id = 0x037003F8;
-    bench.hard_iron = {0.36, -0.28, 0.52};
-    bench.field_intensity = 1.11;
-    bench.field_inclination_deg = 63.6;
+    const maghead::settings::CalibrationRecord bench = maghead::test::simulatedSensorRecord();
     REQUIRE(maghead::settings::saveCalibration(calibration_file, bench).empty());
     const std::vector<std::string> drive{"--scenario",  "vehicle", "--car-iron", "--seed", "34",
                                          "--mount-yaw", "2",       "--speed",    "40"};

@@ -13,18 +13,6 @@ const std::vector<std::pair<std::string, MagUnit>>& magUnitNames() {
     return names;
 }
 
-std::optional<double> nanoTeslaPerUnit(MagUnit unit) {
-    switch (unit) {
-        case MagUnit::kMicroTesla:
-            return 1000.0;
-        case MagUnit::kNanoTesla:
-            return 1.0;
-        case MagUnit::kDevice:
-            return std::nullopt;
-    }
-    return std::nullopt;
-}
-
 void loadConfigFile(const std::string& path, ToolConfig& config) {
     const settings::ConfigResult loaded = settings::loadConfig(path);
     if (!loaded.ok()) {

@@ -23,8 +23,7 @@ struct UsageError : std::runtime_error {
 using settings::MagUnit;
 /// The words of --mag-unit: "uT", "nT", "au".
 const std::vector<std::pair<std::string, MagUnit>>& magUnitNames();
-/// nT per magnetometer unit; empty for arbitrary units (the scale comes from the data).
-std::optional<double> nanoTeslaPerUnit(MagUnit unit);
+using settings::nanoTeslaPerUnit;
 
 /// Where the field reference comes from, before the WMM and the data fill the gaps.
 struct ReferenceOverrides {
