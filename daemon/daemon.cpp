@@ -236,19 +236,25 @@ void Daemon::estimatorThread() {
     const bool identifies_itself = device_.kind == DeviceSpec::Kind::serial ||
                                    device_.kind == DeviceSpec::Kind::tty ||
                                    device_.kind == DeviceSpec::Kind::tcp;
+    // Returns whether the file was asked.
     auto requestCalibration = [&](std::uint64_t device_id) {
         calibrated_device = device_id;
-        if (!config_.calibration.load_at_start) return;
-        if (device_id == 0 && identifies_itself) return;  // its id comes with the identification
+        if (!config_.calibration.load_at_start) return false;
+        if (device_id == 0 && identifies_itself) return false;  // its id comes with the identification
         if (device_id == 0) {
             // An lcm: replay names its device with its first message; a capture never does.
-            if (device_.kind != DeviceSpec::Kind::file) return;
+            if (device_.kind != DeviceSpec::Kind::file) return false;
             spdlog::warn("{} names no device: running uncalibrated (--device-id says which device it is)",
                          config_.device.path);
-            return;
+            return false;
         }
         requestFileWork({FileWork::Kind::load, device_id, {}, {}});
+        return true;
     };
+    // A new device's first samples wait in the ring for its lookup, so that none is estimated
+    // without the calibration the file holds for it (the field and the heading would start from
+    // the uncalibrated data, and carry that error long after).
+    std::optional<std::uint64_t> awaiting_lookup;
     // What the commands changed in the estimator, published on APPLIED stamped with the sample
     // they came before (the next one processed), so that maghead-replay does it at the same place.
     struct Applied {
@@ -261,6 +267,7 @@ void Daemon::estimatorThread() {
     maghead::applied_t applied_msg{};
     auto applyLookup = [&](PendingCommand& command) {
         if (command.device_id != calibrated_device) return;  // for a device that is gone
+        if (command.device_id == awaiting_lookup) awaiting_lookup.reset();
         applyCalibrationLookup(command.device_id, command.lookup);
         if (command.lookup.record)
             applied.push_back({maghead::applied_t::ACTION_APPLY_CALIBRATION, std::move(command.argument)});
@@ -311,13 +318,7 @@ void Daemon::estimatorThread() {
         return consumer_stop_.load(std::memory_order_acquire) ||
                has_commands_.load(std::memory_order_acquire);
     };
-    for (;;) {
-        const bool got_sample = queue_.waitPop(sample, wake_for);
-        const std::uint64_t device_id = counters_.device_id.load(std::memory_order_relaxed);
-        if (calibrated_device != device_id) {
-            pipeline_->setDeviceId(device_id);
-            requestCalibration(device_id);
-        }
+    auto takeCommands = [&](std::uint64_t device_id) {
         while (has_commands_.load(std::memory_order_acquire) && takeCommand(command)) {
             switch (command.command) {
                 case maghead::command_t::CMD_START_CALIBRATION:
@@ -395,6 +396,30 @@ void Daemon::estimatorThread() {
                 default:
                     refuse(device_id, command,
                            "command " + std::to_string(command.command) + " refused: unknown command");
+            }
+        }
+    };
+    for (;;) {
+        const bool got_sample = queue_.waitPop(sample, wake_for);
+        const std::uint64_t device_id = counters_.device_id.load(std::memory_order_relaxed);
+        if (calibrated_device != device_id) {
+            pipeline_->setDeviceId(device_id);
+            if (requestCalibration(device_id)) awaiting_lookup = device_id;
+        }
+        takeCommands(device_id);
+        if (got_sample && awaiting_lookup) {
+            // Bounded: at most kLookupHold, and never more than half the ring's samples held.
+            const long long hold_until_ns = steadyTimeNs() + kLookupHold.count();
+            while (awaiting_lookup && steadyTimeNs() < hold_until_ns && queue_.size() < kQueueCapacity / 2 &&
+                   !consumer_stop_.load(std::memory_order_acquire)) {
+                std::this_thread::sleep_for(kLookupPollInterval);
+                takeCommands(device_id);
+            }
+            if (awaiting_lookup) {
+                spdlog::warn(
+                    "no answer from {} for device {} in time: estimating uncalibrated until it comes",
+                    config_.calibration.file, settings::formatDeviceId(*awaiting_lookup));
+                awaiting_lookup.reset();
             }
         }
         if (!got_sample) {

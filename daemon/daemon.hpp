@@ -93,6 +93,10 @@ private:
     // Without the kernel filter, how often the LCM thread takes the commands that arrived: at
     // 2 kHz about 40 of our own messages queue up meanwhile, well inside the receive buffer.
     static constexpr std::chrono::milliseconds kCommandPollInterval{10};
+    // How long a new device's first samples wait for its calibration lookup (the LCM thread
+    // answers within its 100 ms wait), and how often the estimator looks meanwhile.
+    static constexpr std::chrono::nanoseconds kLookupHold{std::chrono::milliseconds{500}};
+    static constexpr std::chrono::milliseconds kLookupPollInterval{1};
     // How often the status thread looks at the clock and at stop_: it ends within this of SIGTERM.
     static constexpr std::chrono::milliseconds kStatusPollInterval{50};
 

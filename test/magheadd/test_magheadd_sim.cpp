@@ -501,10 +501,9 @@ TEST_CASE(
     REQUIRE(maghead::settings::saveCalibration(calibration_file, bench).empty());
     const std::vector<std::string> drive{"--scenario",  "vehicle", "--car-iron", "--seed", "34",
                                          "--mount-yaw", "2",       "--speed",    "40"};
-    // --device-id: the device's calibration applies from its first sample (at 40 times real time
-    // the file's lookup would come 4 s of the drive late, after the field was learnt without it).
-    const std::vector<std::string> device_id{"--device-id", "037003F8"};
-    const Run first = runChain(drive, "", device_id, 60s, calibration_file);
+    // The device names itself; its first samples wait for the file's answer (at 40 times real
+    // time the LCM thread's 100 ms to answer are 4 s of the drive).
+    const Run first = runChain(drive, "", {}, 60s, calibration_file);
     INFO(first.daemon_log);
     REQUIRE(first.daemon_exit == 0);
     // Kept as it came into use and as it improved: a few times, not once per sample.
@@ -527,9 +526,10 @@ TEST_CASE(
     CHECK(lookup.record->sensor_calibrated);  // the sensor's own calibration kept as it was
     CHECK(lookup.record->hard_iron == bench.hard_iron);
 
-    const Run next = runChain(drive, "", device_id, 60s, calibration_file);
+    const Run next = runChain(drive, "", {}, 60s, calibration_file);
     INFO(next.daemon_log);
     REQUIRE(next.daemon_exit == 0);
+    CHECK_THAT(next.daemon_log, !Catch::Contains("estimating uncalibrated until it comes"));
     CHECK_THAT(next.daemon_log,
                Catch::Contains("loaded from " + calibration_file + " (with a vehicle calibration)"));
     // From its start the heading knows the car's iron, and its std says so; the first start's
