@@ -298,7 +298,23 @@ TEST_CASE("maghead-report names the file and line of bad input and exits 2", "[t
                                             "--calibration", dir + "one.yaml", "--out", dir + "one"});
     INFO(one.err);
     REQUIRE(one.exit_code == 0);
-    CHECK(slurp(dir + "one/index.html").find("hard iron [0.25, -0.5, 0.125]") != std::string::npos);
+    CHECK(slurp(dir + "one/index.html").find("hard iron [0.25, -0.5, 0.125] au") != std::string::npos);
+    // A record keeps its unit: a uT record against an input in nT is converted; the Xsens
+    // arbitrary unit against nT cannot be.
+    std::ofstream(dir + "micro.yaml") << "format: magheadd-calibration-1\ndevices:\n  037003F8:\n"
+                                      << "    mag_unit: uT\n"
+                                      << record;
+    const auto nano = runToEnd(kBin + "/maghead-report",
+                               {"--offline", dir + "run.csv", "--input", dir + "in.csv", "--calibration",
+                                dir + "micro.yaml", "--mag-unit", "nT", "--out", dir + "nano"});
+    INFO(nano.err);
+    REQUIRE(nano.exit_code == 0);
+    CHECK(slurp(dir + "nano/index.html").find("hard iron [250, -500, 125] nT") != std::string::npos);
+    const auto mixed = runToEnd(kBin + "/maghead-report",
+                                {"--offline", dir + "run.csv", "--input", dir + "in.csv", "--calibration",
+                                 dir + "one.yaml", "--mag-unit", "nT", "--out", dir + "mixed"});
+    CHECK(mixed.exit_code == 2);
+    CHECK(mixed.err.find("the record is in au, the input in nT") != std::string::npos);
     const auto two =
         runToEnd(kBin + "/maghead-report", {"--offline", dir + "run.csv", "--input", dir + "in.csv",
                                             "--calibration", dir + "two.yaml", "--out", dir + "two"});
