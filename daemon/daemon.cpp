@@ -55,7 +55,11 @@ bool sameFile(const std::string& a, const std::string& b) {
 Daemon::Daemon(Config config, RunOptions run_options)
     : config_(std::move(config)), run_options_(std::move(run_options)), lcm_(config_.lcm.url) {
     parseDeviceSpec(config_.device.path, device_);  // validated before we get here
-    pipeline_ = std::make_unique<EstimatorPipeline>(config_);
+    // A replay (file:, lcm:) keeps nothing it learnt: it runs a drive again, and the calibration
+    // file is the live device's.
+    Config pipeline_config = config_;
+    pipeline_config.calibration.save_learnt = config_.calibration.save_learnt && identifiesItself();
+    pipeline_ = std::make_unique<EstimatorPipeline>(pipeline_config);
     if (device_.kind != DeviceSpec::Kind::lcm)
         link_ = std::make_unique<DeviceLink>(
             config_, device_, run_options_.fast_replay, counters_,
@@ -233,9 +237,7 @@ void Daemon::estimatorThread() {
     // as a kApplyCalibration command.
     std::optional<std::uint64_t> calibrated_device = preloaded_device_;
     if (preloaded_device_) pipeline_->setDeviceId(*preloaded_device_);  // what its results are saved under
-    const bool identifies_itself = device_.kind == DeviceSpec::Kind::serial ||
-                                   device_.kind == DeviceSpec::Kind::tty ||
-                                   device_.kind == DeviceSpec::Kind::tcp;
+    const bool identifies_itself = identifiesItself();
     // Returns whether the file was asked.
     auto requestCalibration = [&](std::uint64_t device_id) {
         calibrated_device = device_id;
@@ -473,7 +475,7 @@ void Daemon::estimatorThread() {
             publisher.publish(calibration_channel, calibration_msg);
         }
         if (step.calibration_succeeded && config_.calibration.save_on_success) requestSave(device_id);
-        if (step.learnt_to_save && identifies_itself)
+        if (step.learnt_to_save)
             requestFileWork({FileWork::Kind::save_learnt, device_id, pipeline_->learntRecord(), {}});
 
         const long long now_ns = steadyTimeNs();
@@ -489,8 +491,7 @@ void Daemon::estimatorThread() {
         }
     }
     // What the drive taught of the car's iron, for the next start (served once the threads end).
-    // A replay (file:, lcm:) keeps nothing: it runs a drive again, and the file is the live device's.
-    if (auto learnt = pipeline_->finalLearntRecord(wallTimeUs()); learnt && identifies_itself)
+    if (auto learnt = pipeline_->finalLearntRecord(wallTimeUs()))
         requestFileWork({FileWork::Kind::save_learnt, learnt->device_id, std::move(learnt), {}});
     estimator_done_.store(true);
 }
@@ -535,6 +536,11 @@ void Daemon::statusThread() {
         if (steadyTimeNs() - last_status_ns_ >= kNsPerSecond) publishStatus();
     }
     publishStatus();  // the final totals
+}
+
+bool Daemon::identifiesItself() const {
+    return device_.kind == DeviceSpec::Kind::serial || device_.kind == DeviceSpec::Kind::tty ||
+           device_.kind == DeviceSpec::Kind::tcp;
 }
 
 void Daemon::requestFileWork(FileWork work) {

@@ -111,6 +111,8 @@ private:
     bool takeCommand(PendingCommand& command);
     void onCommand(const lcm::ReceiveBuffer* buffer, const std::string& channel);
     void onLcmSample(const lcm::ReceiveBuffer* buffer, const std::string& channel);
+    /// A live device (serial, tty, tcp): it says which device it is, and what is learnt on it is kept.
+    bool identifiesItself() const;
     void requestFileWork(FileWork work);
     /// On the LCM thread: reads or saves the calibration file as asked, answers saves.
     void serveFileWork(LcmPublisher& publisher);
