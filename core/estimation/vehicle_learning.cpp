@@ -74,6 +74,7 @@ void VehicleLearning::start(const VehicleCorrection& prior, double field_intensi
     yaw_rate_lp_ = 0.0;
     undisturbed_time_ = 0.0;
     have_circle_heading_ = false;
+    have_stretch_field_ = false;
     const VehicleLearningEstimate counts = estimate_;
     estimate_ = VehicleLearningEstimate{};
     estimate_.course_updates = counts.course_updates;
@@ -129,6 +130,21 @@ bool VehicleLearning::disturbed(const Vec3& m) const {
     return vertical_error * vertical_error > params_.disturbance_nis * vertical_variance;
 }
 
+bool VehicleLearning::changedOnStretch(const Vec3& m, double heading) {
+    if (!estimate_.straight) return false;
+    if (!have_stretch_field_) {
+        stretch_field_ = m.head<2>();
+        stretch_heading_ = heading;
+        have_stretch_field_ = true;
+        return false;
+    }
+    // Two readings' noise, and what the heading turned since (a straight road is not quite).
+    const double sigma_m = params_.mag_noise_rel * field_;
+    const double turned = horizontal_ * wrapRadPi(heading - stretch_heading_);
+    const double tolerance = params_.disturbance_nis * 2.0 * sigma_m * sigma_m + turned * turned;
+    return (m.head<2>() - stretch_field_).squaredNorm() > tolerance;
+}
+
 bool VehicleLearning::update(const ImuSample& sample, const Vec3& mag_b, bool has_mag, const Mat3& c_level,
                              double heading, double yaw_rate, bool at_rest, double dt, double declination) {
     if (!estimate_.running) return false;
@@ -152,7 +168,8 @@ bool VehicleLearning::update(const ImuSample& sample, const Vec3& mag_b, bool ha
     const Vec3& m = mag_b;
     const double tilt = std::acos(std::clamp(c_level(2, 2), -1.0, 1.0));
     bool usable = has_mag && tilt <= params_.max_tilt;
-    if (usable && disturbed(m)) {
+    if (!estimate_.straight) have_stretch_field_ = false;
+    if (usable && (disturbed(m) || changedOnStretch(m, heading))) {
         undisturbed_time_ = 0.0;
         ++estimate_.disturbed_readings;
         if (!at_rest) disturbed_time_ += dt;

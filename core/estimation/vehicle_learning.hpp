@@ -43,10 +43,12 @@ namespace maghead::estimation {
 /// A field not fixed to the car (power lines, a parked car beside, steel in the road) would be
 /// taken for the car's iron: each magnetometer reading is first held against the field the
 /// estimate predicts, its level norm H and vertical Z, with the estimate's own uncertainty
-/// (a NIS test at disturbance_nis); a reading that fails keeps every observation out until the
-/// readings have passed for holdoff_s. Each update has its own NIS gate too. A field that fails
-/// the check for relearn_after_s of driving is not a disturbance but a wrong estimate (one learnt
-/// while a disturbance lasted, power lines along a straight road look like the car's iron): the
+/// (a NIS test at disturbance_nis), and on a straight stretch against the level field at the
+/// stretch's start (two readings' noise and what the heading turned since, at disturbance_nis),
+/// which holds however uncertain the estimate still is; a reading that fails keeps every
+/// observation out until the readings have passed for holdoff_s. Each update has its own NIS gate too. A
+/// field that fails the check for relearn_after_s of driving is not a disturbance but a wrong estimate (one
+/// learnt while a disturbance lasted, power lines along a straight road look like the car's iron): the
 /// offset, soft iron and misalignment get their initial uncertainty back and are learnt again.
 /// Process: o walks by offset_walk_rel F / sqrt(s) (the car's iron drifts, cargo moves).
 /// The prior is the vehicle correction in use when there is one (its stds: an in-vehicle
@@ -169,6 +171,9 @@ private:
     void refreshEstimate();
     /// The field check: the reading m (levelled, body) departs from the field the estimate predicts.
     bool disturbed(const Vec3& m) const;
+    /// On a straight stretch the level field stays what it was at its start, whatever the
+    /// estimate knows: a reading that departs from it is a field not fixed to the car.
+    bool changedOnStretch(const Vec3& m, double heading);
     Eigen::Matrix2d A() const;
 
     VehicleLearningParams params_;
@@ -184,6 +189,9 @@ private:
     double yaw_rate_lp_ = 0.0, last_circle_heading_ = 0.0, undisturbed_time_ = 0.0, disturbed_time_ = 0.0;
     Covariance initial_P_ = Covariance::Zero();
     bool have_circle_heading_ = false;
+    Eigen::Vector2d stretch_field_ = Eigen::Vector2d::Zero();  // the level field at the stretch's start
+    double stretch_heading_ = 0.0;
+    bool have_stretch_field_ = false;
     double last_course_ = 0.0, last_course_variance_ = 0.0;
 };
 

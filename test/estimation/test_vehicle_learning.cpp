@@ -337,3 +337,20 @@ TEST_CASE("a kept misalignment starts the learning with its value and a std of a
     CHECK(learning.estimate().misalignment == 0.0);
     CHECK(learning.estimate().misalignment_std == Approx(VehicleLearningParams{}.initial_misalignment_std));
 }
+
+TEST_CASE("a power line met while the learning is still uncertain is not taken for the car's iron",
+          "[vehicle_learning][sim]") {
+    // Seed 23 meets a power line 50 s into the drive, when the estimate's own uncertainty still
+    // lets the disturbance pass the field check: the course updates took it for the car's iron
+    // (misalignment 35 +- 3.5 deg where it is 0) and the relearning after it ended 2 deg off with a
+    // std of 0.7 deg. On the straight road the field stays what it was, whatever the estimate knows.
+    Drive d;
+    d.seed = 23;
+    const Result r = run(d);
+    INFO(describe(r));
+    CHECK(r.applied);
+    CHECK(r.learnt.relearned == 0);
+    CHECK(r.rmse_deg < 1.0);
+    CHECK(r.whole_within_3_sigma >= 0.99);
+    CHECK(std::abs(radToDeg(r.learnt.misalignment)) <= 3.0 * radToDeg(r.learnt.misalignment_std) + 0.1);
+}
