@@ -46,10 +46,11 @@ namespace maghead::estimation {
 /// (a NIS test at disturbance_nis), and on a straight stretch against the level field at the
 /// stretch's start (two readings' noise and what the heading turned since, at disturbance_nis),
 /// which holds however uncertain the estimate still is; a reading that fails keeps every
-/// observation out until the readings have passed for holdoff_s. Each update has its own NIS gate too. A
-/// field that fails the check for relearn_after_s of driving is not a disturbance but a wrong estimate (one
-/// learnt while a disturbance lasted, power lines along a straight road look like the car's iron): the
-/// offset, soft iron and misalignment get their initial uncertainty back and are learnt again.
+/// observation out until the readings have passed for holdoff_s. Each update has its own NIS gate
+/// too. A field that fails the check for relearn_after_s of driving is not a disturbance but a
+/// wrong estimate (one learnt while a disturbance lasted, power lines along a straight road look
+/// like the car's iron): the offset, soft iron and misalignment get their initial uncertainty
+/// back and are learnt again.
 /// Process: o walks by offset_walk_rel F / sqrt(s) (the car's iron drifts, cargo moves).
 /// The prior is the vehicle correction in use when there is one (its stds: an in-vehicle
 /// calibration, or a learnt correction kept from an earlier drive with its misalignment), else
