@@ -237,12 +237,11 @@ void Daemon::estimatorThread() {
     // as a kApplyCalibration command.
     std::optional<std::uint64_t> calibrated_device = preloaded_device_;
     if (preloaded_device_) pipeline_->setDeviceId(*preloaded_device_);  // what its results are saved under
-    const bool identifies_itself = identifiesItself();
     // Returns whether the file was asked.
     auto requestCalibration = [&](std::uint64_t device_id) {
         calibrated_device = device_id;
         if (!config_.calibration.load_at_start) return false;
-        if (device_id == 0 && identifies_itself) return false;  // its id comes with the identification
+        if (device_id == 0 && identifiesItself()) return false;  // its id comes with the identification
         if (device_id == 0) {
             // An lcm: replay names its device with its first message; a capture never does.
             if (device_.kind != DeviceSpec::Kind::file) return false;
