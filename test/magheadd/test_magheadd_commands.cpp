@@ -116,37 +116,6 @@ std::size_t occurrences(const std::string& text, const std::string& needle) {
     return count;
 }
 
-}  // namespace
-
-TEST_CASE("maghead-calibrate runs the procedure on a live magheadd over LCM and the daemon saves when asked",
-          "[magheadd][commands][calibration]") {
-    const TestDirectory directory("lcm-calibration");
-    const std::string configured = directory.path + "/configured.yaml";
-    // The emulated MTi held with x, y and z up in turn, four times real time; the daemon needs 8 s per pose.
-    LiveDaemon live(
-        directory, {"--scenario", "calibration", "--hold", "12", "--speed", "4", "--seed", "3"},
-        "calibration:\n  file: " + configured + "\n  save_on_success: false\n  procedure:\n    hold_s: 8\n");
-    ChildProcess calibrate(binPath("maghead-calibrate"),
-                           {"--lcm-url", kLcmUrl, "--save", configured, "--timeout", "90"});
-    const auto exit_code = calibrate.waitExit(120s);
-    INFO(calibrate.transcript());
-    INFO(live.daemon->err());
-    REQUIRE(exit_code == 0);
-    // It told the person which axis to point up, and the daemon answered the save with where it wrote.
-    CHECK(calibrate.out().find("axis points up") != std::string::npos);
-    CHECK(calibrate.out().find("calibration done") != std::string::npos);
-    CHECK(calibrate.out().find("magheadd: calibration of device 037003F8 saved to " + configured) !=
-          std::string::npos);
-    const auto file = maghead::settings::readCalibrationFile(configured);
-    REQUIRE(file.error.empty());
-    REQUIRE(file.records.count(kSimDeviceId) == 1);
-    const auto& record = file.records.at(kSimDeviceId);
-    CHECK(record.hard_iron.norm() > 0.1);  // the emulated MTi has a hard iron of about 0.7 of the field
-    CHECK(record.hard_iron_std.maxCoeff() < 0.01);
-}
-
-namespace {
-
 // A pose as maghead-calibrate words it ("Z axis pointing up", "X axis points down") and as
 // maghead-sim --follow takes it ("z up", "x down"); empty when the line names none.
 std::string poseNamedIn(const std::string& line) {
@@ -166,29 +135,110 @@ std::vector<std::string> linesStartingWith(const std::string& text, const std::s
     return lines;
 }
 
+// The emulated MTi as the person holding it: it lies with z up, takes each pose it is told (on
+// its stdin, a FIFO) and says on stderr when it holds one. doAsTold() reads maghead-calibrate's
+// words, tells the emulator, and checks every instruction against what the emulator holds. Paced
+// by the instructions, not by the clock, so a slow machine only takes longer.
+struct PersonWithDevice {
+    PersonWithDevice(const TestDirectory& directory, const std::string& seed)
+        : requests(directory.path + "/poses"), link(directory.path + "/mti") {
+        REQUIRE(::mkfifo(requests.c_str(), 0600) == 0);
+        to_person = ::open(requests.c_str(), O_RDWR);  // read-write: opening never waits
+        REQUIRE(to_person >= 0);
+        ChildProcess::Options options;
+        options.stdin_path = requests;
+        sim = std::make_unique<ChildProcess>(
+            std::vector<std::string>{binPath("maghead-sim"), "--scenario", "calibration", "--follow",
+                                     "--hold", "300", "--speed", "4", "--seed", seed, "--pty", "--pty-link",
+                                     link},
+            options);
+        REQUIRE(maghead::test::waitForPath(link));
+    }
+    ~PersonWithDevice() { ::close(to_person); }
+
+    struct Session {
+        std::vector<std::string> told;      // poses the person was told to take, in order
+        std::vector<std::string> measured;  // poses the daemon measured, in order
+        std::vector<std::string> mismatches;
+    };
+    // Until maghead-calibrate exits or `timeout` passes.
+    Session doAsTold(ChildProcess& calibrate, std::chrono::seconds timeout) {
+        Session session;
+        auto& [told, measured, mismatches] = session;
+        std::size_t instructions_seen = 0;
+        const auto deadline = std::chrono::steady_clock::now() + timeout;
+        while (calibrate.running() && std::chrono::steady_clock::now() < deadline) {
+            const std::vector<std::string> instructions = linesStartingWith(calibrate.out(), ">> ");
+            const std::vector<std::string> holds = linesStartingWith(sim->err(), "maghead-sim: holding ");
+            const std::string held = holds.empty() ? "" : holds.back().substr(0, holds.back().find(" from"));
+            for (; instructions_seen < instructions.size(); ++instructions_seen) {
+                const std::string& words = instructions[instructions_seen];
+                const std::string pose = poseNamedIn(words);
+                if (words.rfind("keep still: measuring with the ", 0) == 0) {
+                    // Measuring: the pose it names is the one the device holds.
+                    if (pose != held) mismatches.push_back("'" + words + "' while the device holds " + held);
+                    if (measured.empty() || measured.back() != pose) measured.push_back(pose);
+                } else if (!pose.empty() && (told.empty() || told.back() != pose)) {
+                    // Asked for a pose: a new one, never one held and done before.
+                    if (std::find(told.begin(), told.end(), pose) != told.end())
+                        mismatches.push_back("'" + words + "': that pose was held before");
+                    told.push_back(pose);
+                    if (told.size() == 1 && pose == held) continue;  // already lying so: keep still
+                    const std::string line = pose + "\n";
+                    REQUIRE(::write(to_person, line.data(), line.size()) ==
+                            static_cast<ssize_t>(line.size()));
+                }
+            }
+            std::this_thread::sleep_for(50ms);
+        }
+        return session;
+    }
+
+    std::string requests, link;
+    int to_person = -1;
+    std::unique_ptr<ChildProcess> sim;
+};
+
 }  // namespace
+
+TEST_CASE("maghead-calibrate runs the procedure on a live magheadd over LCM and the daemon saves when asked",
+          "[magheadd][commands][calibration]") {
+    const TestDirectory directory("lcm-calibration");
+    const std::string configured = directory.path + "/configured.yaml",
+                      config = directory.path + "/magheadd.yaml";
+    PersonWithDevice person(directory, "3");
+    std::ofstream(config) << "calibration:\n  file: " << configured
+                          << "\n  save_on_success: false\n  procedure:\n    hold_s: 8\n";
+    ChildProcess daemon(binPath("magheadd"), {"-c", config, "--device", person.link, "--lcm-url", kLcmUrl});
+    ChildProcess calibrate(binPath("maghead-calibrate"),
+                           {"--lcm-url", kLcmUrl, "--save", configured, "--timeout", "150"});
+    person.doAsTold(calibrate, 170s);
+    const auto exit_code = calibrate.waitExit(5s);
+    INFO(calibrate.transcript());
+    INFO(daemon.err());
+    REQUIRE(exit_code == 0);
+    // It told the person which axis to point up, and the daemon answered the save with where it wrote.
+    CHECK(calibrate.out().find("axis points up") != std::string::npos);
+    CHECK(calibrate.out().find("calibration done") != std::string::npos);
+    CHECK(calibrate.out().find("magheadd: calibration of device 037003F8 saved to " + configured) !=
+          std::string::npos);
+    const auto file = maghead::settings::readCalibrationFile(configured);
+    REQUIRE(file.error.empty());
+    REQUIRE(file.records.count(kSimDeviceId) == 1);
+    const auto& record = file.records.at(kSimDeviceId);
+    CHECK(record.hard_iron.norm() > 0.1);  // the emulated MTi has a hard iron of about 0.7 of the field
+    CHECK(record.hard_iron_std.maxCoeff() < 0.01);
+}
 
 TEST_CASE("a person doing what maghead-calibrate says (the README's recipe) finishes on the first try",
           "[magheadd][commands][calibration]") {
-    // The emulated MTi is the person: it lies with z up, takes each pose it is told (on its
-    // stdin, a FIFO) and says on stderr when it holds one. The test reads maghead-calibrate's
-    // words, tells the emulator, and checks every instruction against what the emulator holds.
     const TestDirectory directory("guided-calibration");
-    const std::string requests = directory.path + "/poses";
-    REQUIRE(::mkfifo(requests.c_str(), 0600) == 0);
-    const int to_person = ::open(requests.c_str(), O_RDWR);  // read-write: opening never waits
-    REQUIRE(to_person >= 0);
-    const std::string link = directory.path + "/mti", config = directory.path + "/magheadd.yaml";
+    PersonWithDevice person(directory, "11");
+    const std::string config = directory.path + "/magheadd.yaml";
     const std::string configured = directory.path + "/calibration.yaml";
-    ChildProcess::Options sim_options;
-    sim_options.stdin_path = requests;
-    ChildProcess sim({binPath("maghead-sim"), "--scenario", "calibration", "--follow", "--hold", "300",
-                      "--speed", "4", "--seed", "11", "--pty", "--pty-link", link},
-                     sim_options);
-    REQUIRE(maghead::test::waitForPath(link));
     std::ofstream(config) << "calibration:\n  file: " << configured
                           << "\n  save_on_success: false\n  procedure:\n    hold_s: 8\n";
-    ChildProcess daemon(binPath("magheadd"), {"-c", config, "--device", link, "--lcm-url", kLcmUrl});
+    ChildProcess daemon(binPath("magheadd"), {"-c", config, "--device", person.link, "--lcm-url", kLcmUrl});
     // The README's recipe, as written, with a bound on its time.
     const auto recipe = maghead::test::readmeRecipe(MAGHEAD_SOURCE_DIR, "### Calibration");
     REQUIRE(recipe.size() == 1);
@@ -197,41 +247,10 @@ TEST_CASE("a person doing what maghead-calibrate says (the README's recipe) fini
     calibrate_argv.insert(calibrate_argv.end(), {"--timeout", "150"});
     ChildProcess calibrate(calibrate_argv);
 
-    std::vector<std::string> told;      // poses the person was told to take, in order
-    std::vector<std::string> measured;  // poses the daemon measured, in order
-    std::vector<std::string> mismatches;
-    std::size_t instructions_seen = 0;
-    const auto deadline = std::chrono::steady_clock::now() + 170s;
-    while (calibrate.running() && std::chrono::steady_clock::now() < deadline) {
-        const std::vector<std::string> instructions = linesStartingWith(calibrate.out(), ">> ");
-        const std::vector<std::string> holds = linesStartingWith(sim.err(), "maghead-sim: holding ");
-        const std::string held = holds.empty() ? "" : holds.back().substr(0, holds.back().find(" from"));
-        for (; instructions_seen < instructions.size(); ++instructions_seen) {
-            const std::string& words = instructions[instructions_seen];
-            const std::string pose = poseNamedIn(words);
-            if (words.rfind("keep still: measuring with the ", 0) == 0) {
-                // Measuring: the pose it names is the one the device holds.
-                if (pose != held) mismatches.push_back("'" + words + "' while the device holds " + held);
-                if (measured.empty() || measured.back() != pose) measured.push_back(pose);
-            } else if (!pose.empty() && (told.empty() || told.back() != pose)) {
-                // Asked for a pose: a new one, never one held and done before.
-                if (std::find(told.begin(), told.end(), pose) != told.end())
-                    mismatches.push_back("'" + words + "': that pose was held before");
-                if (told.empty() && pose == held) {
-                    told.push_back(pose);  // already lying so: keep still
-                    continue;
-                }
-                told.push_back(pose);
-                const std::string line = pose + "\n";
-                REQUIRE(::write(to_person, line.data(), line.size()) == static_cast<ssize_t>(line.size()));
-            }
-        }
-        std::this_thread::sleep_for(50ms);
-    }
+    const auto [told, measured, mismatches] = person.doAsTold(calibrate, 170s);
     const auto exit_code = calibrate.waitExit(5s);
-    ::close(to_person);
     INFO(calibrate.transcript());
-    INFO(sim.err());
+    INFO(person.sim->err());
     INFO(daemon.err());
     CHECK(mismatches.empty());
     for (const std::string& m : mismatches) UNSCOPED_INFO(m);

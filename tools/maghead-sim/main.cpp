@@ -278,8 +278,15 @@ public:
         }
         return true;
     }
-    /// An unplug: the host sees the line go away.
+    /// An unplug, or the end: the host sees the line go away, and the link with it (as udev
+    /// removes /dev/serial/by-id/...). Left behind, it would lead the host to whichever pty
+    /// the kernel numbers alike next, another program's.
     void close() {
+        if (is_pty_ && fd_ >= 0 && !link_.empty()) {
+            char target[256];
+            const ssize_t n = ::readlink(link_.c_str(), target, sizeof target - 1);
+            if (n > 0 && std::string(target, static_cast<std::size_t>(n)) == path_) ::unlink(link_.c_str());
+        }
         if (fd_ >= 0 && fd_ != STDOUT_FILENO) ::close(fd_);
         if (slave_fd_ >= 0) ::close(slave_fd_);
         fd_ = slave_fd_ = -1;
