@@ -1,5 +1,6 @@
 target_sources(maghead_core PRIVATE
   static_detector.cpp
+  hold_detector.cpp
   hard_iron_filter.cpp
   heading_filter.cpp
   calibration_procedure.cpp

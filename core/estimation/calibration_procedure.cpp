@@ -41,12 +41,14 @@ const char* toString(CalibrationFailure failure) {
 
 CalibrationProcedure::CalibrationProcedure(const CalibrationProcedureParams& params,
                                            const HardIronFilterParams& filter_params)
-    : params_(params), filter_(filter_params) {
+    : params_(params), filter_(filter_params), hand_(params.hand) {
     reset();
 }
 
 void CalibrationProcedure::reset() {
     filter_.reset();
+    hand_.reset();
+    trembling_s_ = 0.0;
     step_ = CalibrationStep::kHoldStill;
     failure_ = CalibrationFailure::kNone;
     requested_axis_ = 2;
@@ -113,6 +115,10 @@ std::string CalibrationProcedure::instruction() const {
                               std::to_string(params_.min_poses) + ")";
     switch (step_) {
         case CalibrationStep::kHoldStill:
+            if (trembling())
+                return "the device trembles too much to count as still (held by hand?): rest it on something "
+                       "steady with its " +
+                       axis + count;
             return (interrupted_holds_ > 0 ? "the device moved: " : "") +
                    std::string("hold the device still with its ") + axis + count;
         case CalibrationStep::kHolding:
@@ -207,6 +213,10 @@ CalibrationStep CalibrationProcedure::update(const ImuSample& sample, bool at_re
     started_ = true;
     last_time_us_ = sample.device_time_us;
     elapsed_ += dt;
+    // Still by hand but never static: a hand's tremor is more than the static detector allows
+    // (its noise scales are a fixture's), and the person should know why no hold starts.
+    const bool held = sample.has_acc && sample.has_gyr && hand_.update(sample.acc, sample.gyr, dt);
+    trembling_s_ = held && !at_rest ? trembling_s_ + dt : 0.0;
 
     filter_.update(sample, at_rest);
     if (elapsed_ > params_.timeout_s) {

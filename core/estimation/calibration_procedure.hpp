@@ -6,6 +6,7 @@
 #include "common/imu_sample.hpp"
 #include "estimation/calibration.hpp"
 #include "estimation/hard_iron_filter.hpp"
+#include "estimation/hold_detector.hpp"
 
 namespace maghead::estimation {
 
@@ -70,6 +71,8 @@ struct CalibrationProcedureParams {
     double intensity_tolerance_rel = 0.3;  ///< |F_learnt / F_expected - 1| at most. Default 0.3
     double max_acc_bias = 0.5;             ///< m/s^2. Default 0.5
     double max_gyr_bias = 0.1;             ///< rad/s. Default 0.1
+    HoldDetectorParams hand;               ///< to tell a trembling hand from motion
+    double trembling_s = 3.0;              ///< s still by hand and never static before saying so. Default 3
 };
 
 class CalibrationProcedure {
@@ -77,7 +80,7 @@ public:
     explicit CalibrationProcedure(const CalibrationProcedureParams& params = {},
                                   const HardIronFilterParams& filter_params = {});
 
-    /// One sample and the detector's verdict; returns the step after it.
+    /// One sample and the static detector's verdict; returns the step after it.
     CalibrationStep update(const ImuSample& sample, bool at_rest);
 
     CalibrationStep step() const { return step_; }
@@ -90,6 +93,9 @@ public:
     const Vec3& countedPoseUp(int i) const { return poses_[i]; }
     /// Holds that the device's motion interrupted for longer than max_interruption_s.
     int interruptedHolds() const { return interrupted_holds_; }
+    /// No hold starts because the device, still by hand, trembles more than the static detector
+    /// allows (for trembling_s at least).
+    bool trembling() const { return trembling_s_ >= params_.trembling_s; }
     const CalibrationProcedureParams& params() const { return params_; }
     double holdTime() const { return hold_time_; }
     double elapsed() const { return elapsed_; }
@@ -116,6 +122,8 @@ private:
     static constexpr int kMaxPoses = 16;
     CalibrationProcedureParams params_;
     HardIronFilter filter_;
+    HoldDetector hand_;
+    double trembling_s_ = 0.0;  // still by hand (HoldDetector) and not static, this long
     CalibrationStep step_ = CalibrationStep::kHoldStill;
     CalibrationFailure failure_ = CalibrationFailure::kNone;
     int requested_axis_ = 2;
