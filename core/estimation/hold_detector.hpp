@@ -7,11 +7,12 @@ namespace maghead::estimation {
 /// A device held still by hand. The static detector is for a fixture or a vehicle at rest: a
 /// hand's 4-12 Hz tremor is several times its noise scales, so a hand-held device is never
 /// static to it. This one asks whether the device keeps its attitude: the tremor averages out
-/// over a window, a turn or a slow creep does not. Held when, with both averaged
-/// over window_s (first order), the rate is below max_rate and the specific force within
-/// gravity_tolerance of g; left at once when, averaged over the short leave_window_s, the rate
-/// exceeds max_turn_rate or the up direction is max_tilt from where it was when the hold began
-/// (the long average lags a turn that starts by a second or more).
+/// over a window, a turn or a slow creep does not. Held when, with both averaged over window_s
+/// (first order), the rate is below max_rate and the specific force within gravity_tolerance of
+/// g; left when, averaged over the short leave_window_s, the rate exceeds max_turn_rate or the up
+/// direction is max_tilt from where it was when the hold began. A turn that starts slowly still
+/// counts as held for its first moments (0.7 s of maghead-sim's 8 s turns): a diagnosis, not
+/// rest for a filter.
 struct HoldDetectorParams {
     double window_s = 1.0;           ///< s, the averaging time constant. Default 1
     double max_rate = 0.02;          ///< rad/s, |mean w| at most (bias included). Default 0.02

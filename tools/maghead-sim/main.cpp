@@ -42,7 +42,8 @@ Output (one of; default stdout):
   --out FILE            write the byte stream to FILE (the device starts streaming at once)
   --pty                 create a pseudo-terminal, print its path on stdout, and act as the
                         device on it (WakeUp, acks, configuration, then streaming)
-  --pty-link PATH       with --pty: also keep a symlink PATH to it (follows an unplug)
+  --pty-link PATH       with --pty: also keep a symlink PATH to it (follows an unplug,
+                        removed at the end)
   --out2 FILE           two-imu: the second IMU's stream (default FILE.imu2; with --pty a
                         second pty is created and printed on the next line)
   --truth FILE          truth CSV (t_s, device_time_us, host_time_us, heading_deg, q_nb, ...)
