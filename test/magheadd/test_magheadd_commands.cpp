@@ -212,10 +212,12 @@ TEST_CASE("maghead-calibrate runs the procedure on a live magheadd over LCM and 
     ChildProcess daemon(binPath("magheadd"), {"-c", config, "--device", person.link, "--lcm-url", kLcmUrl});
     ChildProcess calibrate(binPath("maghead-calibrate"),
                            {"--lcm-url", kLcmUrl, "--save", configured, "--timeout", "150"});
-    person.doAsTold(calibrate, 170s);
+    const PersonWithDevice::Session session = person.doAsTold(calibrate, 170s);
     const auto exit_code = calibrate.waitExit(5s);
     INFO(calibrate.transcript());
     INFO(daemon.err());
+    for (const std::string& m : session.mismatches) UNSCOPED_INFO(m);
+    CHECK(session.mismatches.empty());
     REQUIRE(exit_code == 0);
     // It told the person which axis to point up, and the daemon answered the save with where it wrote.
     CHECK(calibrate.out().find("axis points up") != std::string::npos);
