@@ -31,6 +31,8 @@ std::int8_t toLcm(estimation::MagStatus status) {
             return maghead::heading_t::MAG_REJECTED_INNOVATION;
         case MagStatus::kNotInitialized:
             return maghead::heading_t::MAG_USED;  // it set the initial heading
+        case MagStatus::kWithheld:
+            return maghead::heading_t::MAG_WITHHELD;
     }
     return maghead::heading_t::MAG_ABSENT;
 }

@@ -32,6 +32,8 @@ const char* toString(MagStatus status) {
             return "rejected_innovation";
         case MagStatus::kNotInitialized:
             return "not_initialized";
+        case MagStatus::kWithheld:
+            return "withheld";
     }
     return "unknown";
 }
@@ -249,7 +251,8 @@ void HeadingFilter::applyUpdate(const KalmanInnovation<kStates, M>& innovation) 
     }
 }
 
-bool HeadingFilter::updateHeading(double heading_magnetic, double variance, double nis_threshold) {
+bool HeadingFilter::updateHeading(double heading_magnetic, double variance, double nis_threshold,
+                                  double shared_variance) {
     if (!state_.initialized) return false;
     Eigen::Matrix<double, 1, 1> z, R;
     z(0) = wrapRadPi(heading_magnetic - headingMagnetic());
@@ -257,8 +260,26 @@ bool HeadingFilter::updateHeading(double heading_magnetic, double variance, doub
     const KalmanInnovation<kStates, 1> in =
         innovation<kStates, 1, 3>(state_.P, kPhi, headingJacobian(), R, z);
     if (!in.ok || in.nis > nis_threshold) return false;
-    applyUpdate<1>(in);
+    const double variance_before = headingVariance();
+    applyUpdate<1>(in);  // scales the carried std by 1 - K
+    if (shared_variance > 0.0 && variance_before > 0.0) {
+        const double gain = 1.0 - std::min(1.0, headingVariance() / variance_before);
+        const double carried = std::sqrt(state_.carried_heading_var) + gain * std::sqrt(shared_variance);
+        state_.carried_heading_var = carried * carried;
+    }
     return true;
+}
+
+void HeadingFilter::withholdMagnetometer(bool withheld) {
+    if (withheld && !state_.mag_withheld) state_.mag.clear();  // taken against a heading led from outside now
+    state_.mag_withheld = withheld;
+}
+
+void HeadingFilter::absorbHeadingError(double variance) {
+    if (!state_.initialized) return;
+    constexpr int kHeading = kPhi + 2;  // phi is in n (NED): its down component is the heading
+    state_.P(kHeading, kHeading) += state_.carried_heading_var + std::max(variance, 0.0);
+    state_.carried_heading_var = 0.0;
 }
 
 Eigen::Matrix2d HeadingFilter::accLevelJacobian() const {
@@ -333,6 +354,7 @@ MagStatus HeadingFilter::magUpdate(const Vec3& mag_b, double dt) {
     last_mag_norm_ratio_ = F > 0.0 ? norm / F : std::numeric_limits<double>::quiet_NaN();
     last_mag_dip_sin_ = norm > 0.0 ? m_n.z() / norm : std::numeric_limits<double>::quiet_NaN();
     state_.since_disturbed += dt;
+    if (state_.mag_withheld) return MagStatus::kWithheld;
     if (params_.gate_norm && F > 0.0 && std::abs(norm - F) > params_.gate_norm_rel * F) {
         state_.nis_reject_time = 0.0;
         state_.since_disturbed = 0.0;

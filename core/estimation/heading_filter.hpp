@@ -19,6 +19,7 @@ enum class MagStatus : std::uint8_t {
     kRejectedDip = 3,         ///< dip angle too far from the reference inclination
     kRejectedInnovation = 4,  ///< innovation test (NIS) failed
     kNotInitialized = 5,      ///< the filter had no attitude yet (this sample initialised it)
+    kWithheld = 6,            ///< not used: an outside heading leads (withholdMagnetometer)
 };
 const char* toString(MagStatus status);
 
@@ -209,6 +210,7 @@ public:
         ObservationBatch<3> mag;
         /// rad^2: a heading error P does not hold (carryHeadingError), as the updates leave it.
         double carried_heading_var = 0.0;
+        bool mag_withheld = false;  ///< withholdMagnetometer
     };
 
     explicit HeadingFilter(const HeadingFilterParams& params = {});
@@ -225,7 +227,21 @@ public:
     /// An outside observation of the heading (magnetic, rad) with its variance (rad^2): the GNSS
     /// course on straight road (VehicleLearning). Not used (false) when its NIS exceeds
     /// nis_threshold: the filter's heading and the observation disagree beyond both their stds.
-    bool updateHeading(double heading_magnetic, double variance, double nis_threshold);
+    /// `shared_variance`: an error every such observation has in common (a mounting
+    /// misalignment), which repeating them does not average away; the gain is not computed with
+    /// it, it is carried (carryHeadingError) as a fully correlated error: the carried std moves
+    /// toward its std by the gain, sigma_c <- (1 - K) sigma_c + K sigma_shared.
+    bool updateHeading(double heading_magnetic, double variance, double nis_threshold,
+                       double shared_variance = 0.0);
+
+    /// While withheld, magnetometer readings are judged (the published diagnostics) but not used
+    /// (kWithheld): an outside heading leads, the magnetometer's calibration being known to be
+    /// worse. initialize() and reset() use it again.
+    void withholdMagnetometer(bool withheld);
+    bool magnetometerWithheld() const { return state_.mag_withheld; }
+    /// The carried heading error and `variance` more (rad^2) become part of P's heading, so that
+    /// the observations that follow weigh the heading by all it may be off.
+    void absorbHeadingError(double variance);
 
     /// Starts from a known attitude (body to NED, magnetic north), e.g. stage 1's.
     void initialize(const Quat& q_nb, std::int64_t time_us);

@@ -282,3 +282,54 @@ TEST_CASE("a heading error the covariance does not hold is carried until the upd
     CHECK(worst_tracking < 0.2);  // and the carried part went with it
     CHECK(radToDeg(filter.carriedHeadingStd()) < 0.1);
 }
+
+TEST_CASE("an error every outside heading shares is carried, not averaged away by repeating them",
+          "[estimation][stage2]") {
+    // Courses that all hold the same misalignment: 200 of them, each with 1 deg of its own noise.
+    const double shared_std = degToRad(10.0), own_std = degToRad(1.0), course = degToRad(40.0);
+    for (const bool shared : {true, false}) {
+        HeadingFilter filter = filterSureOf(0.0);
+        filter.absorbHeadingError(degToRad(30.0) * degToRad(30.0));  // as the first course finds it
+        for (int i = 0; i < 200; ++i)
+            REQUIRE(filter.updateHeading(course, own_std * own_std, 16.27,
+                                         shared ? shared_std * shared_std : 0.0));
+        const double published = std::hypot(filter.headingStd(), filter.carriedHeadingStd());
+        INFO("shared " << shared << ": heading " << radToDeg(filter.headingMagnetic()) << " deg, own std "
+                       << radToDeg(filter.headingStd()) << " deg, carried "
+                       << radToDeg(filter.carriedHeadingStd()) << " deg");
+        CHECK(radToDeg(std::abs(filter.headingMagnetic() - course)) < 0.1);  // the courses lead
+        CHECK(radToDeg(filter.headingStd()) < 0.2);                          // their own noise averages
+        if (shared) {
+            CHECK(published >= 0.95 * shared_std);  // the shared error does not
+            CHECK(published <= 1.05 * shared_std);
+        } else {
+            CHECK(filter.carriedHeadingStd() == 0.0);
+        }
+    }
+}
+
+TEST_CASE("a withheld magnetometer is judged but moves nothing until it is used again",
+          "[estimation][stage2]") {
+    const Mat3 R_bs = Eigen::Vector3d(1.0, -1.0, -1.0).asDiagonal();
+    const double true_heading = degToRad(30.0), held = degToRad(50.0);
+    SyntheticRun run(unitFieldSensor(), Quat(rotationAboutDown(true_heading)) * Quat(R_bs), 11);
+    run.hold(4.0);
+    HeadingFilterParams params;
+    params.gate_nis = false;
+    HeadingFilter filter = filterSureOf(held, params);
+    filter.absorbHeadingError(degToRad(30.0) * degToRad(30.0));  // would follow the field at once
+    filter.withholdMagnetometer(true);
+    const auto& samples = run.samples();
+    const std::size_t half = samples.size() / 2;
+    for (std::size_t i = 0; i < half; ++i)
+        REQUIRE(filter.update(samples[i].sample, true) == MagStatus::kWithheld);
+    CHECK(radToDeg(std::abs(wrapRadPi(filter.headingMagnetic() - held))) < 0.5);
+    CHECK(filter.lastMagNormRatio() == Approx(1.0).margin(0.05));  // the reading is still judged
+    filter.withholdMagnetometer(false);
+    for (std::size_t i = half; i < samples.size(); ++i)
+        REQUIRE(filter.update(samples[i].sample, true) == MagStatus::kUsed);
+    CHECK(radToDeg(std::abs(wrapRadPi(filter.headingMagnetic() - true_heading))) < 1.0);
+    filter.withholdMagnetometer(true);
+    filter.initialize(Quat(rotationAboutDown(held)), 0);  // a new start uses the magnetometer again
+    CHECK_FALSE(filter.magnetometerWithheld());
+}

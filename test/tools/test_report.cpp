@@ -156,14 +156,15 @@ TEST_CASE("maghead-report shows make demo's drive: five figures and the tables b
           "Magnetometer used or rejected", "Modulus of the magnetic field", "Coverage"})
         CHECK(page.find(caption) != std::string::npos);
 
-    // The drive in the paper's form: calibrated well under 1 deg RMSE, without calibration worse.
+    // The drive in the paper's form: calibrated well under 1 deg RMSE; without calibration
+    // worse (the GNSS course leads it while the learning takes the hard iron for the car's).
     const auto after = rowCells(page, "this run");
     const auto before = rowCells(page, "without calibration");
     REQUIRE(after.size() == 4);
     REQUIRE(before.size() == 4);
     CHECK(std::stod(after[0]) > 20000);  // samples scored: the drive after 250 s, moving
     CHECK(std::stod(after[1]) < 1.0);
-    CHECK(std::stod(before[1]) > 3.0 * std::stod(after[1]));
+    CHECK(std::stod(before[1]) > std::stod(after[1]));
     // The segments between stops: both kinds, each with its mean and max.
     CHECK(page.find("<td>moving</td>") != std::string::npos);
     CHECK(page.find("<td>static</td>") != std::string::npos);
@@ -236,21 +237,25 @@ TEST_CASE("the README's session of make demo's drive: logged on the emulator and
     CHECK(std::stod(after[1]) < 1.0);
 
     // The power lines at a glance: stretches on the gyro alone where the truth says the field was
-    // disturbed, the readings rejected there, the 3-sigma band no narrower than before (the gyro's
-    // drift widens it, by less than its rounding while the car's iron the learning has not yet
-    // measured is most of it), the error in it.
+    // disturbed, the readings rejected there (or withheld, while the GNSS course led the heading),
+    // the 3-sigma band no narrower than before (the gyro's drift widens it, by less than its
+    // rounding while the car's iron the learning has not yet measured is most of it), the error
+    // in it.
     const auto stretches = tableRows(page, "On the gyro alone (the magnetometer not used)");
     INFO(page.substr(std::min(page.find("<h2>On the gyro"), page.size()), 3000));
-    int near_power_lines = 0;
+    int near_power_lines = 0, rejected_there = 0;
     for (const auto& row : stretches) {
         REQUIRE(row.size() == 8);
         if (row[7] != "yes") continue;
         ++near_power_lines;
-        CHECK(row[3].rfind("rejected", 0) == 0);
+        const bool rejected = row[3].rfind("rejected", 0) == 0;
+        rejected_there += rejected;
+        CHECK((rejected || row[3] == "withheld"));
         CHECK(std::stod(row[5]) >= std::stod(row[4]));
         CHECK(std::stod(row[6]) < std::stod(row[5]));
     }
     CHECK(near_power_lines >= 2);
+    CHECK(rejected_there >= 1);  // once the magnetometer is back, the power lines' field is rejected
     checkScreenshot(dir, dir + "demo-report/index.html");
 
     // The same session against the course over ground of its GNSS positions: a coarser reference

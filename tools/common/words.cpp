@@ -33,6 +33,8 @@ std::string_view magStatusWords(std::int8_t mag_status) {
             return "rejected: innov";
         case heading_t::MAG_RECOVERING:
             return "recovering";
+        case heading_t::MAG_WITHHELD:
+            return "withheld: course leads";
         default:
             return "unknown";
     }

@@ -22,7 +22,8 @@ STAGES = {heading_t.STAGE_ALIGNING: "aligning", heading_t.STAGE_CALIBRATING: "ca
 MAG_STATUS = {heading_t.MAG_USED: "used", heading_t.MAG_ABSENT: "absent",
               heading_t.MAG_REJECTED_NORM: "rejected: norm", heading_t.MAG_REJECTED_DIP: "rejected: dip",
               heading_t.MAG_REJECTED_INNOVATION: "rejected: innovation",
-              heading_t.MAG_RECOVERING: "recovering"}
+              heading_t.MAG_RECOVERING: "recovering",
+              heading_t.MAG_WITHHELD: "withheld: the GNSS course leads"}
 
 
 def main():

@@ -286,6 +286,8 @@ const char* magStatusWord(std::int8_t status) {
             return estimation::toString(MagStatus::kRejectedInnovation);
         case heading_t::MAG_RECOVERING:
             return "recovering";
+        case heading_t::MAG_WITHHELD:
+            return estimation::toString(MagStatus::kWithheld);
     }
     return "unknown";
 }
