@@ -662,11 +662,12 @@ void Daemon::publishStatus() {
         logged_gyro_only_ = status.gyro_only;
         if (status.gyro_only)
             spdlog::warn(
-                "magnetometer unusable since device time {:.1f} s ({}): the heading is from the gyro alone",
+                "no magnetometer reading or GNSS course used since device time {:.1f} s ({}): the heading is "
+                "from the gyro alone",
                 static_cast<double>(status.gyro_only_since_us) * 1e-6,
                 estimation::toString(gyro_only_reason));
         else
-            spdlog::info("magnetometer in use again");
+            spdlog::info("the heading is observed again (magnetometer or GNSS course)");
     }
     status.learning = counters_.learning.load();
     status.learning_applied = counters_.learning_applied.load();

@@ -110,6 +110,7 @@ double Estimator::calibrationHeadingStd() const {
 }
 
 void Estimator::carryCalibrationError() {
+    if (heading_.magnetometerWithheld()) return;  // the heading holds none of the magnetometer's error
     const double part = calibrationHeadingStd();
     heading_.carryHeadingError(part * part);
 }
@@ -162,16 +163,24 @@ void Estimator::updateLearning(const ImuSample& raw) {
     const bool course = learning_.update(raw, mag_b, raw.has_mag, c_level, headingOf(c_nb), yaw_rate,
                                          output_.is_static, last_dt_, reference.declination);
     const VehicleLearningEstimate& learnt = learning_.estimate();
+    bool course_used = false;
     if (course &&
         learnt.misalignment_std <= params_.vehicle_learning.heading_observation_max_misalignment_std) {
         // The vehicle's course is the IMU's heading plus the misalignment, as far as it is known;
         // gated as the magnetometer is: a course that disagrees with a heading the filter is
         // sure of says that the misalignment is wrong, not the heading.
-        heading_.updateHeading(
+        course_used = heading_.updateHeading(
             learning_.lastCourse() - reference.declination - learnt.misalignment,
             learning_.lastCourseVariance() + learnt.misalignment_std * learnt.misalignment_std,
             params_.heading.gate_nis_threshold);
+    } else if (course && !vehicle_applied_) {
+        course_used = leadByCourse();
     }
+    if (course_used) {  // the heading is not the gyro's alone
+        last_heading_observation_us_ = raw.device_time_us;
+        last_mag_rejection_ = MagStatus::kNoSample;
+    }
+    releaseCourseLead();
     // The learnt correction is used once it predicts a better heading than the one in use; when
     // the learning starts again (a wrong estimate), the stored calibration is back meanwhile.
     if (learning_applied_ && !learning_.converged()) {
@@ -184,11 +193,43 @@ void Estimator::updateLearning(const ImuSample& raw) {
     const double in_use = vehicle_applied_ ? calibration_.vehicle.predicted_heading_std : 1e9;
     if (learning_.converged() && (learning_applied_ || learnt.predicted_heading_std < in_use)) {
         if (!learning_applied_) carryCalibrationError();
+        heading_.withholdMagnetometer(false);
         calibration_.vehicle = learning_.correction(mounting);
         applyVehicleCorrection(calibration_.vehicle);
         heading_.setCalibration(calibration_);
         learning_applied_ = true;
     }
+}
+
+double Estimator::magnetometerHeadingStd() const {
+    return std::hypot(calibrationHeadingStd(), mean_dip_mismatch_);
+}
+
+bool Estimator::leadByCourse() {
+    // The misalignment as nobody has measured it yet: it is the same in every course.
+    const double misalignment_std = params_.vehicle_learning.initial_misalignment_std;
+    const double shared = misalignment_std * misalignment_std;
+    const double course_variance = learning_.lastCourseVariance();
+    if (!heading_.magnetometerWithheld()) {
+        const double mag_std = magnetometerHeadingStd();
+        const double carried = heading_.carriedHeadingStd();
+        if (mag_std * mag_std + carried * carried <= course_variance + shared) return false;
+        // The magnetometer's calibration error becomes the filter's, so that the course can
+        // replace the heading it gave.
+        heading_.absorbHeadingError(mag_std * mag_std);
+        heading_.withholdMagnetometer(true);
+    }
+    return heading_.updateHeading(learning_.lastCourse() - heading_.reference().declination, course_variance,
+                                  params_.heading.gate_nis_threshold, shared);
+}
+
+void Estimator::releaseCourseLead() {
+    if (!heading_.magnetometerWithheld()) return;
+    // Without courses (no fix, no straight road) the gyro's drift grows the filter's own std
+    // until the magnetometer, iron and all, is the better of the two. The misalignment's prior,
+    // carried, is a bound the course and the heading share, not an error that grows.
+    if (vehicle_applied_ || magnetometerHeadingStd() < heading_.headingStd())
+        heading_.withholdMagnetometer(false);
 }
 
 void Estimator::applyMisalignment(EstimatorOutput& out) const {
@@ -268,7 +309,7 @@ void Estimator::startHeading(const HeadingReference& reference, const ImuSample&
     heading_.setCalibration(calibration_);
     heading_.setReference(reference);
     heading_.reset();
-    last_mag_used_us_ = sample.device_time_us;
+    last_heading_observation_us_ = sample.device_time_us;
     last_mag_rejection_ = MagStatus::kNoSample;
     mean_dip_mismatch_ = 0.0;
     if (q_ns_magnetic != nullptr) {
@@ -433,7 +474,7 @@ EstimatorOutput Estimator::computeOutput(const ImuSample& sample) {
                 trackDipMismatch(dt);
                 [[fallthrough]];
             case MagStatus::kNotInitialized:
-                last_mag_used_us_ = sample.device_time_us;
+                last_heading_observation_us_ = sample.device_time_us;
                 last_mag_rejection_ = MagStatus::kNoSample;
                 break;
             case MagStatus::kNoSample:
@@ -441,10 +482,10 @@ EstimatorOutput Estimator::computeOutput(const ImuSample& sample) {
             default:
                 last_mag_rejection_ = out.mag_status;
         }
-        out.gyro_only = static_cast<double>(sample.device_time_us - last_mag_used_us_) * 1e-6 >
+        out.gyro_only = static_cast<double>(sample.device_time_us - last_heading_observation_us_) * 1e-6 >
                         params_.mag_health.gyro_only_after_s;
         if (out.gyro_only) {
-            out.gyro_only_since_us = last_mag_used_us_;
+            out.gyro_only_since_us = last_heading_observation_us_;
             out.gyro_only_reason = last_mag_rejection_;
         }
         if (heading_.initialized()) {
@@ -456,8 +497,11 @@ EstimatorOutput Estimator::computeOutput(const ImuSample& sample) {
             out.heading_true = wrapRadPi(out.heading_magnetic + heading_.reference().declination);
             // The calibration's part: the one in use, the distortion it left, and what a replaced
             // one left in the heading.
+            // While the course leads, the heading holds none of the magnetometer's errors.
             out.calibration_heading_std =
-                std::hypot(calibrationHeadingStd(), mean_dip_mismatch_, heading_.carriedHeadingStd());
+                heading_.magnetometerWithheld()
+                    ? heading_.carriedHeadingStd()
+                    : std::hypot(magnetometerHeadingStd(), heading_.carriedHeadingStd());
             out.heading_std = std::hypot(heading_.headingStd(), out.calibration_heading_std);
             out.roll = heading_.roll();
             out.pitch = heading_.pitch();

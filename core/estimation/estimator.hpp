@@ -130,10 +130,11 @@ struct EstimatorOutput {
     double mag_norm_ratio = kNaN;   ///< |m - b| / F, NaN without a magnetometer reading in kHeading
     double mag_dip_error = kNaN;    ///< the field's dip in the filter's attitude minus I, rad
     double mag_nis = kNaN;          ///< NIS of the reading, NaN when not computed
-    /// In kHeading: no magnetometer reading used for more than mag_health.gyro_only_after_s, so
-    /// the heading comes from the gyro alone since gyro_only_since_us (the device time of the
-    /// last reading used, or of the filter's start), for gyro_only_reason: the last rejection's
-    /// reason, kNoSample when no reading came.
+    /// In kHeading: no magnetometer reading (nor GNSS course) used for more than
+    /// mag_health.gyro_only_after_s, so the heading comes from the gyro alone since
+    /// gyro_only_since_us (the device time of the last one used, or of the filter's start), for
+    /// gyro_only_reason: the last rejection's reason (kWithheld while the course leads), kNoSample
+    /// when no reading came.
     bool gyro_only = false;
     std::int64_t gyro_only_since_us = 0;
     MagStatus gyro_only_reason = MagStatus::kNoSample;
@@ -214,6 +215,16 @@ private:
     double calibrationHeadingStd() const;
     /// Before the correction in use is replaced: its error stays in the heading for a while.
     void carryCalibrationError();
+    /// What the magnetometer's heading may be off by: its calibration's error and the distortion
+    /// the used readings' dip shows.
+    double magnetometerHeadingStd() const;
+    /// A GNSS course while no vehicle correction is in use: when the magnetometer's calibration
+    /// (the car's iron not yet learnt) is worse than the course with the misalignment's prior,
+    /// the course leads the heading and the magnetometer is withheld, until a vehicle correction
+    /// is in use or the gyro's drift makes the magnetometer the better (releaseCourseLead).
+    /// True when the course was used.
+    bool leadByCourse();
+    void releaseCourseLead();
     /// Follows the used readings' dip mismatch (dip_mismatch_time_s).
     void trackDipMismatch(double dt);
     void updateOnlineHardIron(const ImuSample& sample, bool at_rest);
@@ -255,7 +266,7 @@ private:
     Mat3 vehicle_soft_iron_s_ = Mat3::Identity();
     Vec3 vehicle_offset_s_ = Vec3::Zero();
     // The magnetometer's health in kHeading.
-    std::int64_t last_mag_used_us_ = 0;
+    std::int64_t last_heading_observation_us_ = 0;  // the last magnetometer reading or GNSS course used
     MagStatus last_mag_rejection_ = MagStatus::kNoSample;
     double mean_dip_mismatch_ = 0.0;  // rad, over the used readings (dip_mismatch_time_s)
     // Learning while driving.

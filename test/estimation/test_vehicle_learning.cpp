@@ -27,6 +27,7 @@ enum class Stage1 { kBench, kNone };
 struct Drive {
     std::uint64_t seed = 31;
     bool gnss = true;
+    double gnss_until_s = 1e9;  ///< s of the drive after which no GNSS velocity comes
     Stage1 stage1 = Stage1::kBench;
     bool learning = true;
     bool apply_misalignment = false;
@@ -57,6 +58,13 @@ struct Result {
     double whole_within_3_sigma = 0.0;
     /// The first kEarlyS s: RMSE, |error| <= 3 heading_std, median std.
     double early_rmse_deg = 0.0, early_within_3_sigma = 0.0, early_median_std_deg = 0.0;
+    /// Magnetometer readings withheld (the GNSS course leading) before and after the learnt
+    /// correction came into use, and the samples scored while withheld: RMSE, |error| <= 3 std.
+    long withheld_before = 0, withheld_after = 0, led_scored = 0;
+    double led_rmse_deg = 0.0, led_within_3_sigma = 0.0;
+    /// The iron's heading error (VehicleLearningEstimate::uncorrected_heading_error) when the
+    /// course first led, deg.
+    double iron_error_when_led_deg = 0.0;
     std::optional<Calibration> kept;  ///< Estimator::learntCalibration() at the end
     sim::CarIron car_iron;            ///< the car's iron as simulated
 };
@@ -115,14 +123,20 @@ Result run(const Drive& d) {
     double sum_sq = 0.0;
     long covered = 0, mag_readings = 0, mag_used = 0, before_covered = 0, whole_covered = 0, whole_scored = 0;
     std::vector<double> before_stds_deg, early_stds_deg;
-    double early_sum_sq = 0.0, first_scored_t = -1.0;
-    long early_covered = 0;
+    double early_sum_sq = 0.0, first_scored_t = -1.0, led_sum_sq = 0.0;
+    long early_covered = 0, led_covered = 0;
     do {
         ImuSample sample = frame.imu[0].sample;
         // The device's GNSS velocity rides on the sample it came with, as from the Xbus stream.
-        sample.has_gnss_velocity = d.gnss && frame.gnss.valid;
+        sample.has_gnss_velocity = d.gnss && frame.gnss.valid && frame.truth.t_s < d.gnss_until_s;
         sample.gnss_velocity_ne = frame.gnss.vel_ned_mps.head<2>();
+        const bool applied_before = estimator.output().learning_applied;  // as this sample meets it
         const EstimatorOutput& out = estimator.update(sample);
+        if (out.mag_status == MagStatus::kWithheld) {
+            if (r.withheld_before + r.withheld_after == 0)
+                r.iron_error_when_led_deg = radToDeg(out.learning.uncorrected_heading_error);
+            ++(applied_before ? r.withheld_after : r.withheld_before);
+        }
         const auto& phase = simulator.phases()[static_cast<std::size_t>(frame.truth.phase)];
         const bool driving = phase.kind == sim::PhaseKind::drive || phase.kind == sim::PhaseKind::stop;
         if (!driving || frame.truth.disturbed || !out.valid || out.phase != EstimatorPhase::kHeading)
@@ -136,6 +150,11 @@ Result run(const Drive& d) {
             early_sum_sq += error * error;
             early_covered += error <= 3.0 * radToDeg(out.heading_std);
             early_stds_deg.push_back(radToDeg(out.heading_std));
+        }
+        if (out.mag_status == MagStatus::kWithheld) {
+            led_sum_sq += error * error;
+            led_covered += error <= 3.0 * radToDeg(out.heading_std);
+            ++r.led_scored;
         }
         if (!out.learning_applied) {
             const double std_deg = radToDeg(out.heading_std);
@@ -166,6 +185,8 @@ Result run(const Drive& d) {
     r.early_rmse_deg = std::sqrt(early_sum_sq / early_scored);
     r.early_within_3_sigma = static_cast<double>(early_covered) / early_scored;
     r.early_median_std_deg = median(early_stds_deg);
+    r.led_rmse_deg = std::sqrt(led_sum_sq / static_cast<double>(std::max(1L, r.led_scored)));
+    r.led_within_3_sigma = static_cast<double>(led_covered) / static_cast<double>(std::max(1L, r.led_scored));
     r.kept = estimator.learntCalibration();
     r.car_iron = simulator.carIron();
     r.learnt = estimator.output().learning;
@@ -185,7 +206,11 @@ std::string describe(const Result& r) {
            std::to_string(radToDeg(r.learnt.predicted_heading_std)) + " deg, misalignment " +
            std::to_string(radToDeg(r.learnt.misalignment)) + " +- " +
            std::to_string(radToDeg(r.learnt.misalignment_std)) + " deg, applied " +
-           (r.applied ? "yes" : "no");
+           (r.applied ? "yes" : "no") + "; magnetometer withheld " + std::to_string(r.withheld_before) +
+           " readings before, " + std::to_string(r.withheld_after) + " after; while withheld RMSE " +
+           std::to_string(r.led_rmse_deg) + " deg, " + std::to_string(100.0 * r.led_within_3_sigma) +
+           " % within 3 sigma over " + std::to_string(r.led_scored) + " samples; the iron's error then " +
+           std::to_string(r.iron_error_when_led_deg) + " deg";
 }
 
 }  // namespace
@@ -268,6 +293,47 @@ TEST_CASE("before and as the learnt correction comes into use the published std 
         REQUIRE(r.before_scored > 1000);
         CHECK(r.before_within_3_sigma >= 0.99);
         CHECK(r.whole_within_3_sigma >= 0.99);  // the learnt correction's coming included
+    }
+}
+
+TEST_CASE("until the car's iron is learnt the GNSS course leads the heading and the magnetometer waits",
+          "[vehicle_learning][sim]") {
+    // Seeds 41 to 44, run once the design was settled on the eval's drives 901 to 905; 43 and 44
+    // with the IMU turned on its mount by a misalignment the course's prior (0 +- 10 deg) does not know.
+    for (const auto& [seed, yaw_deg] : {std::pair{41u, 0.0}, {42u, 0.0}, {43u, 6.0}, {44u, -6.0}}) {
+        Drive d;
+        d.seed = seed;
+        d.mount_yaw_deg = yaw_deg;
+        const Result r = run(d);
+        INFO("seed " << seed << ", mount yaw " << yaw_deg << " deg: " << describe(r));
+        CHECK(r.withheld_before > 1000);  // the course led
+        CHECK(r.withheld_after == 0);     // the learnt correction brought the magnetometer back
+        CHECK(r.applied);
+        // Off by the misalignment the course holds, which nobody knows yet, and no more (the
+        // magnetometer's error then, as the learning saw it, is in the message); and the
+        // published std says so.
+        CHECK(r.led_rmse_deg <= std::abs(yaw_deg) + 1.0);
+        CHECK(r.led_within_3_sigma >= 0.99);
+        CHECK(r.whole_within_3_sigma >= 0.99);
+    }
+}
+
+TEST_CASE(
+    "a GNSS lost while the course leads: the std covers the gyro's drift until the magnetometer is back",
+    "[vehicle_learning][sim]") {
+    for (const std::uint64_t seed : {45u, 46u}) {
+        Drive d;
+        d.seed = seed;
+        d.gnss_until_s = 60.0;  // the course has led for a few stretches, then no fix
+        const Result r = run(d);
+        INFO("seed " << seed << ": " << describe(r));
+        CHECK(r.withheld_before > 1000);
+        CHECK(r.led_within_3_sigma >= 0.99);
+        CHECK(r.whole_within_3_sigma >= 0.99);
+        // The drive's turns finish what its few courses began: the magnetometer is back with it.
+        CHECK(r.applied);
+        CHECK(r.withheld_after == 0);
+        CHECK(r.rmse_deg < 3.0);
     }
 }
 

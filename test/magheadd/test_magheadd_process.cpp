@@ -301,7 +301,7 @@ TEST_CASE(
     CHECK(run.exit_code == 0);
     CHECK_THAT(run.err, Catch::Contains("was made with mounting [1, 0, 0, 0, 1, 0, 0, 0, 1]") &&
                             Catch::Contains("no longer applies"));
-    const std::string said = "magnetometer unusable since device time";
+    const std::string said = "no magnetometer reading or GNSS course used since device time";
     const auto first = run.err.find(said);
     REQUIRE(first != std::string::npos);
     CHECK(run.err.find(said, first + 1) == std::string::npos);
