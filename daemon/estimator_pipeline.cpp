@@ -113,12 +113,8 @@ std::optional<CalibrationRecord> EstimatorPipeline::finalLearntRecord(std::int64
 
 void EstimatorPipeline::startVehicleCalibration() {
     const estimation::Calibration& sensor = estimator_.storedCalibration();
-    estimation::VehicleReference reference;
-    reference.intensity =
-        params_.reference.intensity > 0.0 ? params_.reference.intensity : sensor.field_intensity;
-    reference.inclination = std::isfinite(params_.reference.inclination) ? params_.reference.inclination
-                                                                         : sensor.field_inclination;
-    vehicle_calibration_.start(sensor, params_.heading.mounting, reference);
+    vehicle_calibration_.start(sensor, params_.heading.mounting,
+                               estimation::vehicleCalibrationReference(params_, sensor));
     last_reported_sectors_ = -1;
     last_report_us_ = 0;
 }

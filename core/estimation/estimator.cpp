@@ -20,6 +20,15 @@ const char* toString(EstimatorPhase phase) {
     return "unknown";
 }
 
+VehicleReference vehicleCalibrationReference(const EstimatorParams& params, const Calibration& sensor) {
+    VehicleReference reference;
+    reference.intensity =
+        params.reference.intensity > 0.0 ? params.reference.intensity : sensor.field_intensity;
+    reference.inclination =
+        std::isfinite(params.reference.inclination) ? params.reference.inclination : sensor.field_inclination;
+    return reference;
+}
+
 Estimator::Estimator(const EstimatorParams& params)
     : params_(params),
       detector_(params.detector),

@@ -83,6 +83,10 @@ struct EstimatorParams {
     VehicleLearningParams vehicle_learning;        ///< learning while driving (vehicle mode)
 };
 
+/// The field the in-vehicle procedure fits to: the configured one where set, else the one the
+/// sensor calibration (stage 1) measured.
+VehicleReference vehicleCalibrationReference(const EstimatorParams& params, const Calibration& sensor);
+
 /// The estimator's phases. Every change goes through Estimator::enterPhase():
 ///
 ///   kLearningReference --reference known--> kHeading

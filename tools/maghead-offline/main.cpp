@@ -104,12 +104,8 @@ estimation::Calibration calibrateVehicle(const InputRecording& rec, const estima
     estimation::VehicleCalibrationParams vehicle_params = params.vehicle_calibration;
     vehicle_params.nt_per_unit = nanoTeslaPerUnit(unit).value_or(0.0);
     estimation::VehicleCalibration calibration(vehicle_params);
-    estimation::VehicleReference reference;
-    reference.intensity =
-        params.reference.intensity > 0.0 ? params.reference.intensity : stage1.field_intensity;
-    reference.inclination =
-        std::isfinite(params.reference.inclination) ? params.reference.inclination : stage1.field_inclination;
-    calibration.start(stage1, params.heading.mounting, reference);
+    calibration.start(stage1, params.heading.mounting,
+                      estimation::vehicleCalibrationReference(params, stage1));
     for (const ImuSample& sample : rec.samples) {
         calibration.update(sample);
         if (calibration.progress().step != estimation::VehicleCalibrationStep::kCollecting) break;
