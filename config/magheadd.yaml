@@ -165,6 +165,7 @@ vehicle_learning:
   # gnss_velocity_std: 0.1             # the receiver's velocity noise per axis, m/s
   # course_std_floor_deg: 1.0          # the course's std at least (lane changes, lever arm), deg
   # initial_misalignment_std_deg: 10.0 # what is assumed of the mounting's yaw before learning, deg
+  #                                     # (also the std a heading led by the GNSS course carries)
 
 online_hard_iron:
   # The hard iron estimated while the sensor turns (a magnet fixed to the board, found without a
