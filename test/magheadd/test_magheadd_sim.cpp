@@ -315,7 +315,8 @@ TEST_CASE("the README's record-and-replay recipe, run as written, gives the live
     // UDP may lose a datagram on a busy machine (on the way to the logger, the replaying daemon or
     // us): compare what was received, matched by device time, and bound the loss. Without a loss
     // on the way in, every replayed heading is the live one to the bit; after one, the filter has
-    // seen one sample less and agrees to far below the heading's uncertainty.
+    // seen one sample less and agrees to far below the heading's uncertainty (a tenth of it: on
+    // the gyro alone a missed sample's turn stays in the heading).
     std::map<std::int64_t, const maghead::heading_t*> live_by_time;
     for (const auto& heading : live.received.headings) live_by_time[heading.device_time_us] = &heading;
     CHECK(replayed.headings.size() >= live.received.headings.size() * 99 / 100);
@@ -327,7 +328,8 @@ TEST_CASE("the README's record-and-replay recipe, run as written, gives the live
         const double difference = std::abs(heading.heading_true_deg - found->second->heading_true_deg);
         identical += difference == 0.0 && heading.heading_std_deg == found->second->heading_std_deg &&
                      heading.stage == found->second->stage;
-        close += std::min(difference, 360.0 - difference) < 0.05;
+        close +=
+            std::min(difference, 360.0 - difference) < std::max(0.05, 0.1 * found->second->heading_std_deg);
     }
     CHECK(matched >= live.received.headings.size() * 98 / 100);
     CHECK(close == matched);
