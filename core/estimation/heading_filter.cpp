@@ -282,6 +282,32 @@ void HeadingFilter::absorbHeadingError(double variance) {
     state_.carried_heading_var = 0.0;
 }
 
+void HeadingFilter::realignHeading() {
+    if (!state_.initialized) return;
+    state_.realign_heading = true;
+    state_.mag.clear();
+}
+
+void HeadingFilter::realignOnto(const Vec3& m_n, double sigma) {
+    // Turned about the vertical onto the reading, exactly: a linear update of a large heading
+    // error would move the tilt by its second order.
+    setAttitude(Quat(rotationAboutDown(-std::atan2(m_n.y(), m_n.x()))) * state_.q_nb);
+    const double horizontal = std::hypot(m_n.x(), m_n.y());
+    const double reading_std = horizontal > 0.0 ? sigma / horizontal : params_.initial_heading_std;
+    // Tilt and gyro bias keep their values, not their certainty: they were learnt against the
+    // readings as they were before.
+    constexpr int kAttitudeAndBias = kBias + 3;
+    Covariance& P = state_.P;
+    P.topRows<kAttitudeAndBias>().setZero();
+    P.leftCols<kAttitudeAndBias>().setZero();
+    const double tilt_var = params_.initial_tilt_std * params_.initial_tilt_std;
+    const double bias_var = params_.initial_bias_std * params_.initial_bias_std;
+    P.diagonal().head<kAttitudeAndBias>() << tilt_var, tilt_var, reading_std * reading_std, bias_var,
+        bias_var, bias_var;
+    state_.carried_heading_var = 0.0;
+    state_.realign_heading = false;
+}
+
 Eigen::Matrix2d HeadingFilter::accLevelJacobian() const {
     // In the n frame (z rotated by C, R isotropic so unchanged): z = C f_b - (-g_n) = [(-g_n) x] phi.
     // Its down row is zero in H (tilt cannot change the vertical), so two rows carry it all:
@@ -374,6 +400,10 @@ MagStatus HeadingFilter::magUpdate(const Vec3& mag_b, double dt) {
     if (vehicle && state_.since_disturbed < params_.mag_holdoff_s) return state_.disturbed_reason;
     // In the n frame (z rotated by C, R isotropic so unchanged): z = C m_b - m_n = [m_n x] phi.
     const double sigma = params_.mag_noise_rel * (F > 0.0 ? F : norm);
+    if (state_.realign_heading) {
+        realignOnto(m_n, sigma);
+        return MagStatus::kUsed;
+    }
     const double dnorm = F > 0.0 ? norm - F : 0.0;
     const double dvert = m_n.z() - field_n_.z();
     const double inflation = vehicle ? params_.mag_disturbance_inflation : 0.0;

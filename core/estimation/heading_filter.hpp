@@ -210,7 +210,8 @@ public:
         ObservationBatch<3> mag;
         /// rad^2: a heading error P does not hold (carryHeadingError), as the updates leave it.
         double carried_heading_var = 0.0;
-        bool mag_withheld = false;  ///< withholdMagnetometer
+        bool mag_withheld = false;     ///< withholdMagnetometer
+        bool realign_heading = false;  ///< realignHeading
     };
 
     explicit HeadingFilter(const HeadingFilterParams& params = {});
@@ -242,6 +243,11 @@ public:
     /// The carried heading error and `variance` more (rad^2) become part of P's heading, so that
     /// the observations that follow weigh the heading by all it may be off.
     void absorbHeadingError(double variance);
+    /// The next magnetometer reading that passes the gates sets the heading: the attitude turned
+    /// about the vertical onto it, P's heading that reading's noise, the carried error gone, and
+    /// tilt and gyro bias as uncertain as at the start (their values kept). For a correction
+    /// changed under the filter by more than its updates can take.
+    void realignHeading();
 
     /// Starts from a known attitude (body to NED, magnetic north), e.g. stage 1's.
     void initialize(const Quat& q_nb, std::int64_t time_us);
@@ -306,6 +312,7 @@ private:
     /// After nis_lockout_s: the heading and the gyro bias back to their initial uncertainty,
     /// uncorrelated with the rest, so that the forced update can move them.
     void reopenHeading();
+    void realignOnto(const Vec3& m_n, double sigma);  ///< realignHeading, on a reading (n frame)
     /// The accepted magnetometer residuals as one update (mag_interval_s); empties them.
     void flushMagBatch();
     /// The magnetometer's R in n for a per-axis variance (mag_tilt_noise_rel in free mode).

@@ -333,3 +333,51 @@ TEST_CASE("a withheld magnetometer is judged but moves nothing until it is used 
     filter.initialize(Quat(rotationAboutDown(held)), 0);  // a new start uses the magnetometer again
     CHECK_FALSE(filter.magnetometerWithheld());
 }
+
+TEST_CASE("a realigned heading is set by the next reading that passes the gates, the tilt left as it was",
+          "[estimation][stage2]") {
+    const Mat3 R_bs = Eigen::Vector3d(1.0, -1.0, -1.0).asDiagonal();
+    const double true_heading = degToRad(30.0), held = degToRad(70.0);
+    SyntheticRun run(unitFieldSensor(), Quat(rotationAboutDown(true_heading)) * Quat(R_bs), 11);
+    run.hold(6.0);
+    HeadingFilterParams params;
+    params.gate_nis = false;
+    HeadingFilter filter = filterSureOf(held, params);
+    filter.carryHeadingError(degToRad(5.0) * degToRad(5.0));
+    filter.realignHeading();
+    const auto& samples = run.samples();
+
+    // A reading off the field (a parked car beside) does not realign it, nor do the readings of
+    // the hold-off after it.
+    ImuSample disturbed = samples[0].sample;
+    disturbed.mag *= 1.5;
+    CHECK(filter.update(disturbed, true) == MagStatus::kRejectedNorm);
+    std::size_t next = 1;
+    double roll = filter.roll(), pitch = filter.pitch();
+    for (; next < samples.size(); ++next) {
+        roll = filter.roll();
+        pitch = filter.pitch();
+        if (filter.update(samples[next].sample, true) == MagStatus::kUsed) break;
+        REQUIRE(radToDeg(std::abs(wrapRadPi(filter.headingMagnetic() - held))) < 0.1);
+    }
+    REQUIRE(next + 1 < samples.size());
+    const double error_deg = radToDeg(std::abs(wrapRadPi(filter.headingMagnetic() - true_heading)));
+    INFO("after the first reading: heading error " << error_deg << " deg, std "
+                                                   << radToDeg(filter.headingStd()) << " deg");
+    CHECK(error_deg < 1.0);  // 40 deg at once, no linear update's share
+    CHECK(radToDeg(std::abs(filter.roll() - roll)) < 0.01);
+    CHECK(radToDeg(std::abs(filter.pitch() - pitch)) < 0.01);
+    CHECK(radToDeg(filter.headingStd()) > 0.1);  // one reading's noise
+    CHECK(radToDeg(filter.headingStd()) < 3.0);
+    CHECK(filter.carriedHeadingStd() == 0.0);  // the heading is the reading's now
+    const HeadingFilter::State& state = filter.state();
+    CHECK(state.P(3, 3) == Approx(params.initial_bias_std * params.initial_bias_std));
+    CHECK(state.P(0, 0) == Approx(params.initial_tilt_std * params.initial_tilt_std));
+
+    // Once only: the readings that follow update it as usual, and average their noise.
+    const double std_after_first = filter.headingStd();
+    for (std::size_t i = next + 1; i < samples.size(); ++i)
+        REQUIRE(filter.update(samples[i].sample, true) == MagStatus::kUsed);
+    CHECK(filter.headingStd() < 0.5 * std_after_first);
+    CHECK(radToDeg(std::abs(wrapRadPi(filter.headingMagnetic() - true_heading))) < 0.5);
+}
