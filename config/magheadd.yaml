@@ -159,6 +159,8 @@ vehicle_learning:
   # course minus the IMU's heading) is estimated and reported in status_t.
   # enabled: true                      # learn while driving
   # apply_misalignment: false          # turn the published heading by the misalignment (the vehicle's heading)
+  # calibrate_from_turns: true         # fit the car's iron to the drive's turns, as the in-vehicle
+  #                                     # calibration does, while no vehicle correction is in use
   # min_speed_mps: 4.0                 # slower: the course is not used, m/s
   # max_yaw_rate_deg_s: 1.7            # faster turning: not straight road, deg/s
   # straight_s: 3.0                    # straight this long before the course is used, s

@@ -321,6 +321,7 @@ const std::vector<KeySpec>& schema() {
         // Learning while driving (vehicle_learning.hpp).
         boolKey("vehicle_learning.enabled", CONFIG_FIELD(vehicle_learning.enabled)),
         boolKey("vehicle_learning.apply_misalignment", CONFIG_FIELD(vehicle_learning.apply_misalignment)),
+        boolKey("vehicle_learning.calibrate_from_turns", CONFIG_FIELD(vehicle_learning.calibrate_from_turns)),
         realKey("vehicle_learning.min_speed_mps", CONFIG_FIELD(vehicle_learning.min_speed_mps), 0.5, 100.0),
         degreesKey("vehicle_learning.max_yaw_rate_deg_s", CONFIG_FIELD(vehicle_learning.max_yaw_rate), 0.01,
                    30.0),

@@ -35,6 +35,7 @@ Estimator::Estimator(const EstimatorParams& params)
       procedure_(params.procedure, params.stage1),
       heading_(params.heading),
       learning_(params.vehicle_learning),
+      turn_calibration_(params.vehicle_calibration),
       online_hard_iron_(params.online_hard_iron.filter) {
     calibration_progress_ = procedure_.progress();
     enterPhase(params_.calibrate_first ? EstimatorPhase::kCalibrating : EstimatorPhase::kLearningReference);
@@ -144,6 +145,7 @@ void Estimator::setCalibration(const Calibration& calibration) {
     // A new calibration is a new prior: the learning starts again from it.
     learning_.stop();
     learning_applied_ = false;
+    turn_calibration_.stop();
 }
 
 void Estimator::applyVehicleCorrection(const VehicleCorrection& vehicle) {
@@ -154,13 +156,12 @@ void Estimator::applyVehicleCorrection(const VehicleCorrection& vehicle) {
 
 void Estimator::updateLearning(const ImuSample& raw) {
     if (!learningEnabled() || phase_ != EstimatorPhase::kHeading || !heading_.initialized()) return;
+    calibrateFromTurns(raw);
     const HeadingReference& reference = heading_.reference();
     if (!learning_.running()) {
         VehicleCorrection prior;
         if (vehicle_applied_) prior = calibration_.vehicle;
-        const bool vertical_known =
-            params_.reference.intensity > 0.0 && std::isfinite(params_.reference.inclination);
-        learning_.start(prior, reference.intensity, reference.inclination, vertical_known);
+        learning_.start(prior, reference.intensity, reference.inclination, verticalKnown());
     }
     const Mat3& mounting = params_.heading.mounting;
     const Mat3 c_nb = heading_.attitude().toRotationMatrix();
@@ -208,6 +209,36 @@ void Estimator::updateLearning(const ImuSample& raw) {
         heading_.setCalibration(calibration_);
         learning_applied_ = true;
     }
+}
+
+void Estimator::calibrateFromTurns(const ImuSample& raw) {
+    if (!params_.vehicle_learning.calibrate_from_turns || vehicle_applied_) {
+        if (turn_calibration_.progress().step != VehicleCalibrationStep::kIdle) turn_calibration_.stop();
+        return;
+    }
+    const HeadingReference& reference = heading_.reference();
+    if (turn_calibration_.progress().step != VehicleCalibrationStep::kCollecting) {
+        // Not started, or failed (too few turns in its time, too much tilt, a disturbance, a fit
+        // out of bounds): the drive's next turns are another try.
+        Calibration sensor = calibration_;
+        sensor.vehicle = VehicleCorrection{};
+        turn_calibration_.start(sensor, params_.heading.mounting,
+                                {reference.intensity, reference.inclination});
+    }
+    turn_calibration_.update(raw);
+    if (turn_calibration_.progress().step != VehicleCalibrationStep::kDone) return;
+    const VehicleCorrection& found = turn_calibration_.result().vehicle;
+    if (!(found.predicted_heading_std < params_.vehicle_learning.apply_heading_std)) return;
+    // The heading may be off by all the uncorrected iron gave it (tens of deg): the first reading
+    // corrected sets it.
+    heading_.withholdMagnetometer(false);
+    heading_.realignHeading();
+    calibration_.vehicle = found;
+    applyVehicleCorrection(calibration_.vehicle);
+    heading_.setCalibration(calibration_);
+    learning_.start(found, reference.intensity, reference.inclination, verticalKnown());
+    learning_applied_ = true;
+    turn_calibration_.stop();
 }
 
 double Estimator::magnetometerHeadingStd() const {

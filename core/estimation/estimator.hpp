@@ -236,11 +236,19 @@ private:
 
     EstimatorOutput computeOutput(const ImuSample& sample);
     bool anyCalibration() const { return calibration_.valid || vehicle_applied_; }
+    /// The reference's vertical part is given (configured or the WMM), not learnt from the data.
+    bool verticalKnown() const {
+        return params_.reference.intensity > 0.0 && std::isfinite(params_.reference.inclination);
+    }
     bool learningEnabled() const {
         return params_.vehicle_learning.enabled && params_.heading.mode == MotionMode::kVehicle;
     }
     /// Learning while driving on this sample (raw: before the vehicle correction), after stage 2.
     void updateLearning(const ImuSample& raw);
+    /// While no vehicle correction is in use: the in-vehicle calibration's fit on the drive's own
+    /// turns (vehicle_learning.calibrate_from_turns); once done, the learning starts again from
+    /// it and it is the correction in use, as a learnt one.
+    void calibrateFromTurns(const ImuSample& raw);
     /// The applied vehicle correction, in the sensor frame as update() uses it.
     void applyVehicleCorrection(const VehicleCorrection& vehicle);
     /// The output turned by the learnt misalignment (apply_misalignment).
@@ -276,6 +284,7 @@ private:
     // Learning while driving.
     VehicleLearning learning_;
     bool learning_applied_ = false;
+    VehicleCalibration turn_calibration_;
     double last_dt_ = 0.0;
     // Online hard iron.
     OnlineHardIron online_hard_iron_;

@@ -60,6 +60,10 @@ namespace maghead::estimation {
 struct VehicleLearningParams {
     /// Learn while driving (vehicle mode only). Default true
     bool enabled = true;
+    /// While no vehicle correction is in use, fit the car's iron to the drive's own turns as the
+    /// in-vehicle calibration does (every 45 deg sector turned through both ways) and use the fit
+    /// once done. Default true
+    bool calibrate_from_turns = true;
     /// Turn the published heading by the estimated misalignment (the vehicle's heading instead of
     /// the IMU's). Default false
     bool apply_misalignment = false;

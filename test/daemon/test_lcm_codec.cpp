@@ -170,6 +170,7 @@ TEST_CASE("a magnetometer the car's iron puts out of the gate: heading_t says gy
     maghead::settings::Config config;
     config.geomagnetic.latitude_deg = sim_params.latitude_deg;
     config.geomagnetic.longitude_deg = sim_params.longitude_deg;
+    config.vehicle_learning.calibrate_from_turns = false;  // the circles would fit the car's iron
     EstimatorPipeline pipeline(config);
     maghead::sim::Frame frame;
     REQUIRE(sim.next(frame));

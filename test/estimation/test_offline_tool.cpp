@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <functional>
 #include <optional>
@@ -410,14 +411,38 @@ TEST_CASE("maghead-offline --calibrate-vehicle on a simulated car-park drive wit
     REQUIRE(run("--csv " + kTmp + "car_bench.csv --calibrate --save-calibration " + sensor + declination +
                 " --out " + kTmp + "x.csv") == 0);
 
-    // The sensor's calibration alone: the car's iron puts the field outside the norm gate.
-    REQUIRE(run("--csv " + kTmp + "car_drive.csv --calibration " + sensor + declination + " --out " + kTmp +
-                "car_sensor_only.csv") == 0);
+    // The sensor's calibration alone, nothing learnt from the drive: the car's iron puts the field
+    // outside the norm gate.
+    {
+        std::ofstream config(kTmp + "no_learning.yaml");
+        config << "vehicle_learning:\n  enabled: false\n";
+    }
+    REQUIRE(run("--csv " + kTmp + "car_drive.csv --calibration " + sensor + declination + " --config " +
+                kTmp + "no_learning.yaml --out " + kTmp + "car_sensor_only.csv") == 0);
     const CarScore sensor_only = scoreAfterCircles(kTmp + "car_sensor_only.csv", truth);
     INFO("sensor calibration only: RMSE " << sensor_only.rmse << " max " << sensor_only.max << " used "
                                           << sensor_only.mag_used);
     CHECK(sensor_only.mag_used < 0.9);
     CHECK(sensor_only.rmse > 1.0);
+
+    // With the defaults, without a procedure and without GNSS: the drive's circles are fitted as
+    // they come (vehicle_learning.calibrate_from_turns), and the fit is in use after them.
+    const std::string turns_file = kTmp + "car_turns.yaml";
+    std::filesystem::remove(turns_file);
+    REQUIRE(run("--csv " + kTmp + "car_drive.csv --calibration " + sensor + declination +
+                " --save-calibration " + turns_file + " --out " + kTmp + "car_from_turns.csv") == 0);
+    const CarScore from_turns = scoreAfterCircles(kTmp + "car_from_turns.csv", truth);
+    INFO("calibrated from the drive's turns: RMSE " << from_turns.rmse << " max " << from_turns.max
+                                                    << " used " << from_turns.mag_used);
+    CHECK(from_turns.rmse <= 1.0);
+    CHECK(from_turns.max <= 3.0);
+    CHECK(from_turns.mag_used >= 0.9);
+    // Kept as a learnt correction, for the next start.
+    const auto turns = maghead::settings::readCalibrationFile(turns_file);
+    REQUIRE(turns.error.empty());
+    REQUIRE(turns.records.count(0) == 1);
+    CHECK(turns.records.at(0).vehicle.valid);
+    CHECK(turns.records.at(0).vehicle.source == maghead::estimation::VehicleCorrectionSource::kLearnt);
 
     REQUIRE(run("--csv " + kTmp + "car_drive.csv --calibration " + sensor + " --calibrate-vehicle" +
                 declination + " --save-calibration " + both + " --out " + kTmp + "car_vehicle.csv") == 0);

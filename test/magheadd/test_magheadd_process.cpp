@@ -49,11 +49,12 @@ std::string simulatedCapture(const TestDirectory& directory, const std::string& 
 // magheadd on `capture` as fast as it goes, as device 037003F8, with `record` the only one of its
 // calibration file (directory/calibration.yaml).
 maghead::test::RunResult replayWithRecord(const TestDirectory& directory, const std::string& capture,
-                                          const maghead::settings::CalibrationRecord& record) {
+                                          const maghead::settings::CalibrationRecord& record,
+                                          const std::string& more_config = "") {
     const std::string calibration_file = directory.path + "/calibration.yaml";
     REQUIRE(maghead::settings::saveCalibration(calibration_file, record).empty());
     const std::string config =
-        writeConfig(directory.path, "calibration:\n  file: " + calibration_file + "\n");
+        writeConfig(directory.path, "calibration:\n  file: " + calibration_file + "\n" + more_config);
     return runToEnd(binPath("magheadd"), {"-c", config, "--device", "file:" + capture, "--fast",
                                           "--device-id", "037003F8", "--lcm-url", kLcmUrl});
 }
@@ -296,7 +297,9 @@ TEST_CASE(
     // A vehicle calibration made with the MTi upside down: not this car's mounting.
     record.vehicle.valid = true;
     record.vehicle.mounting = Eigen::Vector3d(1.0, 1.0, 1.0).asDiagonal();
-    const auto run = replayWithRecord(directory, capture, record);
+    // Nor is the car's iron fitted to the drive's circles (which would end the gyro-only episode).
+    const auto run =
+        replayWithRecord(directory, capture, record, "vehicle_learning:\n  calibrate_from_turns: false\n");
     INFO(run.err);
     CHECK(run.exit_code == 0);
     CHECK_THAT(run.err, Catch::Contains("was made with mounting [1, 0, 0, 0, 1, 0, 0, 0, 1]") &&

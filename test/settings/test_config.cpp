@@ -217,7 +217,7 @@ TEST_CASE("the vehicle calibration's and the gyro-only keys reach the estimator 
 TEST_CASE("the learning-while-driving keys reach the estimator and are checked", "[config]") {
     const auto result = parseConfig(
         "vehicle_learning:\n  enabled: false\n  apply_misalignment: true\n  min_speed_mps: 6\n"
-        "  max_yaw_rate_deg_s: 2\n  initial_misalignment_std_deg: 5\n",
+        "  max_yaw_rate_deg_s: 2\n  initial_misalignment_std_deg: 5\n  calibrate_from_turns: false\n",
         "car.yaml");
     for (const auto& problem : result.problems) UNSCOPED_INFO(problem.toString());
     REQUIRE(result.ok());
@@ -225,6 +225,7 @@ TEST_CASE("the learning-while-driving keys reach the estimator and are checked",
         maghead::settings::estimatorParams(result.config).vehicle_learning;
     CHECK_FALSE(learning.enabled);
     CHECK(learning.apply_misalignment);
+    CHECK_FALSE(learning.calibrate_from_turns);
     CHECK(learning.min_speed_mps == 6.0);
     CHECK(learning.max_yaw_rate == Approx(2.0 * M_PI / 180.0));
     CHECK(learning.initial_misalignment_std == Approx(5.0 * M_PI / 180.0));
@@ -232,6 +233,7 @@ TEST_CASE("the learning-while-driving keys reach the estimator and are checked",
     const maghead::estimation::VehicleLearningParams defaults;
     CHECK(defaults.enabled);  // on by default
     CHECK_FALSE(defaults.apply_misalignment);
+    CHECK(defaults.calibrate_from_turns);
     CHECK(firstProblem("vehicle_learning:\n  apply_misalignment: sometimes\n")
               .find("test.yaml:2: vehicle_learning.apply_misalignment: ") == 0);
     CHECK(firstProblem("vehicle_learning:\n  min_speed_mps: 0\n") ==
