@@ -229,8 +229,9 @@ void Estimator::calibrateFromTurns(const ImuSample& raw) {
     if (turn_calibration_.progress().step != VehicleCalibrationStep::kDone) return;
     const VehicleCorrection& found = turn_calibration_.result().vehicle;
     if (!(found.predicted_heading_std < params_.vehicle_learning.apply_heading_std)) return;
-    // The heading may be off by all the uncorrected iron gave it (tens of deg): the first reading
-    // corrected sets it.
+    // The heading may be off by all the uncorrected iron gave it (tens of deg): it says so until
+    // the first reading corrected (past the gates' hold-off) sets it.
+    carryCalibrationError();
     heading_.withholdMagnetometer(false);
     heading_.realignHeading();
     calibration_.vehicle = found;
