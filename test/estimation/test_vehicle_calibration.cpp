@@ -245,7 +245,9 @@ struct CarRun {
     bool since_constant = true;  ///< and the same start
 };
 
-CarRun runCar(std::uint64_t seed, bool with_vehicle) {
+/// with_vehicle: the in-vehicle procedure's result applied from the start; from_turns: the
+/// estimator's own fit of the drive's turns (vehicle_learning.calibrate_from_turns).
+CarRun runCar(std::uint64_t seed, bool with_vehicle, bool from_turns) {
     sim::SimParams params;
     params.scenario = sim::Scenario::car_park;
     params.seed = seed;
@@ -264,6 +266,7 @@ CarRun runCar(std::uint64_t seed, bool with_vehicle) {
     sensor.field_inclination = simulator.earthField_nT().inclination_rad;
     EstimatorParams estimator_params;
     estimator_params.reference.declination = simulator.earthField_nT().declination_rad;
+    estimator_params.vehicle_learning.calibrate_from_turns = from_turns;
     Calibration applied = sensor;
     if (with_vehicle) {
         VehicleCalibration calibration;
@@ -311,13 +314,20 @@ TEST_CASE(
     "stage 2 with the vehicle calibration on a car-park drive; without it the heading is labelled gyro-only",
     "[vehicle_calibration][sim]") {
     // Seed 1: the car whose iron the sensor calibration alone leaves entirely to the gyro.
-    const CarRun sensor_only = runCar(1, false);
+    const CarRun sensor_only = runCar(1, false, false);
     INFO("sensor calibration only: " << sensor_only.rmse_deg << " deg RMSE, gyro-only "
                                      << sensor_only.gyro_only_fraction);
     CHECK(sensor_only.gyro_only_fraction > 0.99);
     CHECK(sensor_only.reason_field);
     CHECK(sensor_only.since_constant);
-    const CarRun vehicle = runCar(1, true);
+    // The same with the defaults: the estimator fits the circles itself as they are driven.
+    const CarRun from_turns = runCar(1, false, true);
+    INFO("calibrated from the turns: " << from_turns.rmse_deg << " / " << from_turns.max_deg
+                                       << " deg, gyro-only " << from_turns.gyro_only_fraction);
+    CHECK(from_turns.rmse_deg <= 1.0);
+    CHECK(from_turns.max_deg <= 3.0);
+    CHECK(from_turns.gyro_only_fraction < 0.01);
+    const CarRun vehicle = runCar(1, true, true);
     INFO("with the vehicle calibration: " << vehicle.rmse_deg << " / " << vehicle.max_deg
                                           << " deg, gyro-only " << vehicle.gyro_only_fraction);
     CHECK(vehicle.rmse_deg <= 1.0);
