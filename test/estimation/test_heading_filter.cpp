@@ -39,6 +39,20 @@ HeadingFilter filterSureOf(double heading, const HeadingFilterParams& params = {
     return filter;
 }
 
+/// The sensor held level (its z axis up) at true_heading for `seconds`.
+SyntheticRun levelHold(double true_heading, double seconds) {
+    const Mat3 R_bs = Eigen::Vector3d(1.0, -1.0, -1.0).asDiagonal();
+    SyntheticRun run(unitFieldSensor(), Quat(rotationAboutDown(true_heading)) * Quat(R_bs), 11);
+    run.hold(seconds);
+    return run;
+}
+
+HeadingFilterParams withoutNisGate() {
+    HeadingFilterParams params;
+    params.gate_nis = false;
+    return params;
+}
+
 HeadingFilter filterAt(const Quat& q_nb, const Vec3& bias) {
     HeadingFilter filter;
     HeadingReference reference;
@@ -310,13 +324,9 @@ TEST_CASE("an error every outside heading shares is carried, not averaged away b
 
 TEST_CASE("a withheld magnetometer is judged but moves nothing until it is used again",
           "[estimation][stage2]") {
-    const Mat3 R_bs = Eigen::Vector3d(1.0, -1.0, -1.0).asDiagonal();
     const double true_heading = degToRad(30.0), held = degToRad(50.0);
-    SyntheticRun run(unitFieldSensor(), Quat(rotationAboutDown(true_heading)) * Quat(R_bs), 11);
-    run.hold(4.0);
-    HeadingFilterParams params;
-    params.gate_nis = false;
-    HeadingFilter filter = filterSureOf(held, params);
+    const SyntheticRun run = levelHold(true_heading, 4.0);
+    HeadingFilter filter = filterSureOf(held, withoutNisGate());
     filter.absorbHeadingError(degToRad(30.0) * degToRad(30.0));  // would follow the field at once
     filter.withholdMagnetometer(true);
     const auto& samples = run.samples();
@@ -336,12 +346,9 @@ TEST_CASE("a withheld magnetometer is judged but moves nothing until it is used 
 
 TEST_CASE("a realigned heading is set by the next reading that passes the gates, the tilt left as it was",
           "[estimation][stage2]") {
-    const Mat3 R_bs = Eigen::Vector3d(1.0, -1.0, -1.0).asDiagonal();
     const double true_heading = degToRad(30.0), held = degToRad(70.0);
-    SyntheticRun run(unitFieldSensor(), Quat(rotationAboutDown(true_heading)) * Quat(R_bs), 11);
-    run.hold(6.0);
-    HeadingFilterParams params;
-    params.gate_nis = false;
+    const SyntheticRun run = levelHold(true_heading, 6.0);
+    const HeadingFilterParams params = withoutNisGate();
     HeadingFilter filter = filterSureOf(held, params);
     filter.carryHeadingError(degToRad(5.0) * degToRad(5.0));
     filter.realignHeading();

@@ -384,6 +384,14 @@ CarScore scoreAfterCircles(const std::string& path, const SimRecording& truth) {
     return score;
 }
 
+/// Issue 14's goal after the circles.
+void checkCarGoal(const char* what, const CarScore& score) {
+    INFO(what << ": RMSE " << score.rmse << " max " << score.max << " used " << score.mag_used);
+    CHECK(score.rmse <= 1.0);
+    CHECK(score.max <= 3.0);
+    CHECK(score.mag_used >= 0.9);
+}
+
 }  // namespace
 
 TEST_CASE("maghead-offline --calibrate-vehicle on a simulated car-park drive with the car's iron",
@@ -431,12 +439,7 @@ TEST_CASE("maghead-offline --calibrate-vehicle on a simulated car-park drive wit
     std::filesystem::remove(turns_file);
     REQUIRE(run("--csv " + kTmp + "car_drive.csv --calibration " + sensor + declination +
                 " --save-calibration " + turns_file + " --out " + kTmp + "car_from_turns.csv") == 0);
-    const CarScore from_turns = scoreAfterCircles(kTmp + "car_from_turns.csv", truth);
-    INFO("calibrated from the drive's turns: RMSE " << from_turns.rmse << " max " << from_turns.max
-                                                    << " used " << from_turns.mag_used);
-    CHECK(from_turns.rmse <= 1.0);
-    CHECK(from_turns.max <= 3.0);
-    CHECK(from_turns.mag_used >= 0.9);
+    checkCarGoal("calibrated from the drive's turns", scoreAfterCircles(kTmp + "car_from_turns.csv", truth));
     // Kept as a learnt correction, for the next start.
     const auto turns = maghead::settings::readCalibrationFile(turns_file);
     REQUIRE(turns.error.empty());
@@ -449,11 +452,7 @@ TEST_CASE("maghead-offline --calibrate-vehicle on a simulated car-park drive wit
     INFO(lastLog());
     CHECK(lastLog().find("vehicle calibration: done") != std::string::npos);
     const CarScore vehicle = scoreAfterCircles(kTmp + "car_vehicle.csv", truth);
-    INFO("after the vehicle calibration: RMSE " << vehicle.rmse << " max " << vehicle.max << " used "
-                                                << vehicle.mag_used);
-    CHECK(vehicle.rmse <= 1.0);
-    CHECK(vehicle.max <= 3.0);
-    CHECK(vehicle.mag_used >= 0.9);
+    checkCarGoal("after the vehicle calibration", vehicle);
 
     // Stored with the sensor's calibration: loading both gives the same run.
     const auto file = maghead::settings::readCalibrationFile(both);

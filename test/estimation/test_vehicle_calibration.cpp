@@ -308,6 +308,15 @@ CarRun runCar(std::uint64_t seed, bool with_vehicle, bool from_turns) {
     return run;
 }
 
+/// Issue 14's goal after the circles, the heading not labelled gyro-only.
+void checkMeetsGoal(const char* what, const CarRun& run) {
+    INFO(what << ": " << run.rmse_deg << " / " << run.max_deg << " deg, gyro-only "
+              << run.gyro_only_fraction);
+    CHECK(run.rmse_deg <= 1.0);
+    CHECK(run.max_deg <= 3.0);
+    CHECK(run.gyro_only_fraction < 0.01);
+}
+
 }  // namespace
 
 TEST_CASE(
@@ -321,16 +330,6 @@ TEST_CASE(
     CHECK(sensor_only.reason_field);
     CHECK(sensor_only.since_constant);
     // The same with the defaults: the estimator fits the circles itself as they are driven.
-    const CarRun from_turns = runCar(1, false, true);
-    INFO("calibrated from the turns: " << from_turns.rmse_deg << " / " << from_turns.max_deg
-                                       << " deg, gyro-only " << from_turns.gyro_only_fraction);
-    CHECK(from_turns.rmse_deg <= 1.0);
-    CHECK(from_turns.max_deg <= 3.0);
-    CHECK(from_turns.gyro_only_fraction < 0.01);
-    const CarRun vehicle = runCar(1, true, true);
-    INFO("with the vehicle calibration: " << vehicle.rmse_deg << " / " << vehicle.max_deg
-                                          << " deg, gyro-only " << vehicle.gyro_only_fraction);
-    CHECK(vehicle.rmse_deg <= 1.0);
-    CHECK(vehicle.max_deg <= 3.0);
-    CHECK(vehicle.gyro_only_fraction < 0.01);
+    checkMeetsGoal("calibrated from the turns", runCar(1, false, true));
+    checkMeetsGoal("with the vehicle calibration", runCar(1, true, true));
 }
