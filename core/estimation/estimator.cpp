@@ -154,6 +154,12 @@ void Estimator::applyVehicleCorrection(const VehicleCorrection& vehicle) {
     vehicle_offset_s_ = vehicle_applied_ ? vehicle.offsetSensor() : Vec3::Zero();
 }
 
+void Estimator::useVehicleCorrection(const VehicleCorrection& vehicle) {
+    calibration_.vehicle = vehicle;
+    applyVehicleCorrection(vehicle);
+    heading_.setCalibration(calibration_);
+}
+
 void Estimator::updateLearning(const ImuSample& raw) {
     if (!learningEnabled() || phase_ != EstimatorPhase::kHeading || !heading_.initialized()) return;
     calibrateFromTurns(raw);
@@ -195,18 +201,14 @@ void Estimator::updateLearning(const ImuSample& raw) {
     // the learning starts again (a wrong estimate), the stored calibration is back meanwhile.
     if (learning_applied_ && !learning_.converged()) {
         carryCalibrationError();
-        calibration_.vehicle = stored_calibration_.vehicle;
-        applyVehicleCorrection(calibration_.vehicle);
-        heading_.setCalibration(calibration_);
+        useVehicleCorrection(stored_calibration_.vehicle);
         learning_applied_ = false;
     }
     const double in_use = vehicle_applied_ ? calibration_.vehicle.predicted_heading_std : 1e9;
     if (learning_.converged() && (learning_applied_ || learnt.predicted_heading_std < in_use)) {
         if (!learning_applied_) carryCalibrationError();
         heading_.withholdMagnetometer(false);
-        calibration_.vehicle = learning_.correction(mounting);
-        applyVehicleCorrection(calibration_.vehicle);
-        heading_.setCalibration(calibration_);
+        useVehicleCorrection(learning_.correction(mounting));
         learning_applied_ = true;
     }
 }
@@ -234,9 +236,7 @@ void Estimator::calibrateFromTurns(const ImuSample& raw) {
     carryCalibrationError();
     heading_.withholdMagnetometer(false);
     heading_.realignHeading();
-    calibration_.vehicle = found;
-    applyVehicleCorrection(calibration_.vehicle);
-    heading_.setCalibration(calibration_);
+    useVehicleCorrection(found);
     learning_.start(found, reference.intensity, reference.inclination, verticalKnown());
     learning_applied_ = true;
     turn_calibration_.stop();

@@ -251,6 +251,8 @@ private:
     void calibrateFromTurns(const ImuSample& raw);
     /// The applied vehicle correction, in the sensor frame as update() uses it.
     void applyVehicleCorrection(const VehicleCorrection& vehicle);
+    /// `vehicle` becomes the correction in use, the heading filter's too.
+    void useVehicleCorrection(const VehicleCorrection& vehicle);
     /// The output turned by the learnt misalignment (apply_misalignment).
     void applyMisalignment(EstimatorOutput& out) const;
 
