@@ -185,7 +185,8 @@ def main():
         if not args.no_fusion:
             runners["Fusion"] = lambda: filters.run_fusion(rec)
         if offline.exists():
-            runners["ours"] = lambda: filters.run_ours(rec, offline, out_dir, mode=mode)
+            runners["ours"] = lambda: filters.run_ours(rec, offline, out_dir, mode=mode,
+                                                      timing_runs=filters.TIMING_RUNS)
         for name, run in runners.items():
             try:
                 quat, cost, *rest = run()

@@ -24,7 +24,12 @@ class CostPerSample:
     how: str  # what was timed
 
 
-def run_vqf(rec, repeats=3):
+# Fresh runs timed per recording, for VQF and for ours alike; the fastest counts (the others met
+# a busy machine).
+TIMING_RUNS = 3
+
+
+def run_vqf(rec, repeats=TIMING_RUNS):
     """VQF 9-D (gyr + acc + mag). Its quaternion already rotates sensor vectors into ENU with y
     towards magnetic north. updateBatch loops over the samples in VQF's C++ code, so the time
     of the call over the sample count is the C++ core's cost (best of `repeats` fresh runs)."""
@@ -38,7 +43,7 @@ def run_vqf(rec, repeats=3):
         out = vqf.updateBatch(rec.gyr, rec.acc, rec.mag)
         best = min(best, time.perf_counter() - start)
         quat = out["quat9D"]
-    return quat, CostPerSample(best / len(rec) * 1e9, "VQF C++ core: updateBatch time / samples, best of 3")
+    return quat, CostPerSample(best / len(rec) * 1e9, f"VQF C++ core: updateBatch time / samples, best of {repeats}")
 
 
 def run_fusion(rec):
@@ -82,14 +87,14 @@ class OursFailed(RuntimeError):
         self.log = log
 
 
-def run_ours(rec, offline_binary, out_dir, mode="free", mag_unit="uT", extra_args=(), name=None):
+def run_ours(rec, offline_binary, out_dir, mode="free", mag_unit="uT", extra_args=(), name=None, timing_runs=1):
     """maghead-offline on the recording's CSV, with extra_args after the common options: quaternion
     sensor to ENU against magnetic north, cost, and an OursOutput. A recording that states its
     declination (a simulated drive, whose GNSS velocity is against true north) gives it to ours, as
     magheadd's magnetic model would, and ours' true heading is turned back to magnetic for the score. Its output
     goes to OUT_DIR/NAME.maghead.csv (NAME: the recording's name by default). Cost: the figure
-    maghead-offline prints itself ('N ns/sample' or 'N us per sample'), else its wall time over the
-    sample count, said so. Raises OursFailed when maghead-offline fails."""
+    maghead-offline prints itself ('N ns/sample' or 'N us per sample'; the best of TIMING_RUNS fresh
+    estimators, as VQF's is the best of its runs), else its wall time over the sample count, said so. Raises OursFailed when maghead-offline fails."""
     out_csv = Path(out_dir) / f"{name or rec.name}.maghead.csv"
     # maghead-offline reads CSV: a column file (data/broad) is written out as one for the run.
     in_csv = Path(rec.path)
@@ -99,7 +104,7 @@ def run_ours(rec, offline_binary, out_dir, mode="free", mag_unit="uT", extra_arg
         recordings.write_csv(rec, in_csv)
     declination = [] if rec.declination_deg is None else ["--declination-deg", repr(rec.declination_deg)]
     command = [str(offline_binary), "--csv", str(in_csv), "--mag-unit", mag_unit, "--frame", "enu",
-               "--mode", mode, *declination, *extra_args, "--out", str(out_csv)]
+               "--mode", mode, *declination, "--timing-runs", str(timing_runs), *extra_args, "--out", str(out_csv)]
     # MAGHEAD_EVAL_OURS_ARGS: more maghead-offline options for every recording (e.g. --config
     # FILE with tuning keys), for experiments; the table then says so.
     command += shlex.split(os.environ.get("MAGHEAD_EVAL_OURS_ARGS", ""))
@@ -127,7 +132,7 @@ def run_ours(rec, offline_binary, out_dir, mode="free", mag_unit="uT", extra_arg
     if match:
         value, unit = float(match.group(1)), match.group(2).lower()
         ns = value if unit == "ns" else value * 1e3
-        cost = CostPerSample(ns, "maghead-offline's own timing")
+        cost = CostPerSample(ns, f"maghead-offline's own timing of its estimator loop, best of {timing_runs}")
     else:
         cost = CostPerSample(wall / len(rec) * 1e9, "maghead-offline wall time / samples (includes start-up and file I/O)")
     return quat, cost, OursOutput(heading_std, mag_status, proc.stderr)

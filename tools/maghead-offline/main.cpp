@@ -57,6 +57,10 @@ estimation
 reference field (default: learnt from the data: calibration, else the first rest)
   --declination-deg D  --inclination-deg I  --field-intensity F (magnetometer units)
   --lat DEG --lon DEG [--date YYYY-MM-DD|decimal-year]   World Magnetic Model 2025
+timing
+  --timing-runs N           run the estimation N times on fresh estimators and report the
+                            fastest run's cost per sample (default 1), as a benchmark takes
+                            the best of several runs
   --version                 print the version and exit
   -h, --help                this text
 )";
@@ -95,6 +99,7 @@ struct Options {
     bool calibrate = false;
     bool calibrate_vehicle = false;
     bool enu = false;
+    long timing_runs = 1;  ///< the estimation repeated on fresh estimators; the fastest is reported
 };
 
 /// The in-vehicle calibration on the start of the recording, reported on stderr. Its result
@@ -174,6 +179,7 @@ int main(int argc, char** argv) {
         command_line.number("--lat", &given.latitude_deg, -90.0, 90.0);
         command_line.number("--lon", &given.longitude_deg, -180.0, 180.0);
         command_line.text("--date", &given.date);
+        command_line.integer("--timing-runs", &opt.timing_runs, 1, 100);
         command_line.versionAndHelp(&version, &help);
         if (!command_line.parse(argc, argv)) throw UsageError(command_line.error());
         if (help) {
@@ -249,53 +255,77 @@ int main(int argc, char** argv) {
         if (ref.field_intensity) params.reference.intensity = *ref.field_intensity;
         if (ref.inclination_deg) params.reference.inclination = degToRad(*ref.inclination_deg);
 
-        estimation::Estimator estimator(params);
         const std::optional<std::uint64_t> device_id = opt.device_id ? opt.device_id : rec.device_id;
+        std::optional<estimation::Calibration> start_calibration;
         estimation::Calibration loaded;
         if (!opt.calibration_in.empty()) {
             std::string warning;
             loaded =
                 loadCalibrationFile(opt.calibration_in, device_id, params.heading.mounting, unit, warning);
             if (!warning.empty()) std::cerr << "maghead-offline: " << warning << "\n";
-            estimator.setCalibration(loaded);
+            start_calibration = loaded;
         }
         if (opt.calibrate_vehicle) {
             const estimation::Calibration found = calibrateVehicle(rec, loaded, params, unit);
             if (!found.vehicle.valid) return 1;
-            estimator.setCalibration(found);
+            start_calibration = found;
             if (!opt.calibration_out.empty())
                 saveCalibrationFile(opt.calibration_out, found, device_id, unit);
         }
 
-        std::vector<estimation::EstimatorOutput> outputs(rec.samples.size());
-        const auto start = std::chrono::steady_clock::now();
-        for (std::size_t i = 0; i < rec.samples.size(); ++i) outputs[i] = estimator.update(rec.samples[i]);
-        const auto stop = std::chrono::steady_clock::now();
-        const double ns = std::chrono::duration<double, std::nano>(stop - start).count() /
-                          static_cast<double>(rec.samples.size());
+        // Each timing run starts a fresh estimator; the last run's rows are written. A row keeps
+        // only what the file takes, so the timing is the estimator's, not the copying of its
+        // whole output (the learning's state and the calibration's progress) into memory.
+        struct Row {
+            estimation::Quat q;  ///< as written: q_nb_true, or sensor to ENU
+            double heading_true, heading_std, roll, pitch;
+            const char* status;
+            bool valid, is_static;
+        };
+        estimation::Mat3 enu_from_ned;
+        enu_from_ned << 0, 1, 0, 1, 0, 0, 0, 0, -1;
+        const estimation::Quat q_enu_ned(enu_from_ned);
+        std::optional<estimation::Estimator> estimator;
+        std::vector<Row> rows(rec.samples.size());
+        double ns = 0.0;
+        for (long run = 0; run < opt.timing_runs; ++run) {
+            estimator.emplace(params);
+            if (start_calibration) estimator->setCalibration(*start_calibration);
+            const auto start = std::chrono::steady_clock::now();
+            for (std::size_t i = 0; i < rec.samples.size(); ++i) {
+                const estimation::EstimatorOutput& o = estimator->update(rec.samples[i]);
+                rows[i] =
+                    Row{opt.enu ? q_enu_ned * o.q_ns_true : o.q_nb_true,
+                        o.heading_true,
+                        o.heading_std,
+                        o.roll,
+                        o.pitch,
+                        o.phase == estimation::EstimatorPhase::kHeading ? estimation::toString(o.mag_status)
+                                                                        : estimation::toString(o.phase),
+                        o.valid,
+                        o.is_static};
+            }
+            const auto stop = std::chrono::steady_clock::now();
+            const double run_ns = std::chrono::duration<double, std::nano>(stop - start).count() /
+                                  static_cast<double>(rec.samples.size());
+            ns = run == 0 ? run_ns : std::min(ns, run_ns);
+        }
 
         std::ofstream out(opt.out);
         if (!out) throw UsageError("cannot write " + opt.out);
         out << "t_s,qw,qx,qy,qz,heading_deg,heading_std_deg,roll_deg,pitch_deg,is_static,mag_status\n";
-        const estimation::Quat q_bs(params.heading.mounting);
-        estimation::Mat3 enu_from_ned;
-        enu_from_ned << 0, 1, 0, 1, 0, 0, 0, 0, -1;
-        const estimation::Quat q_enu_ned(enu_from_ned);
         char line[512];
-        for (std::size_t i = 0; i < outputs.size(); ++i) {
-            const auto& o = outputs[i];
-            const char* status = o.phase == estimation::EstimatorPhase::kHeading
-                                     ? estimation::toString(o.mag_status)
-                                     : estimation::toString(o.phase);
+        for (std::size_t i = 0; i < rows.size(); ++i) {
+            const Row& o = rows[i];
             if (!o.valid) {
                 std::snprintf(line, sizeof line, "%.6f,nan,nan,nan,nan,nan,nan,nan,nan,%d,%s\n", rec.t_s[i],
-                              o.is_static ? 1 : 0, status);
+                              o.is_static ? 1 : 0, o.status);
             } else {
-                const estimation::Quat q = opt.enu ? (q_enu_ned * o.q_ns_true).normalized() : o.q_nb_true;
+                const estimation::Quat q = opt.enu ? o.q.normalized() : o.q;
                 std::snprintf(line, sizeof line, "%.6f,%.9f,%.9f,%.9f,%.9f,%.4f,%.4f,%.4f,%.4f,%d,%s\n",
                               rec.t_s[i], q.w(), q.x(), q.y(), q.z(), wrapDeg360(radToDeg(o.heading_true)),
                               radToDeg(o.heading_std), radToDeg(o.roll), radToDeg(o.pitch),
-                              o.is_static ? 1 : 0, status);
+                              o.is_static ? 1 : 0, o.status);
             }
             out << line;
         }
@@ -303,7 +333,8 @@ int main(int argc, char** argv) {
         if (!out) throw UsageError("error writing " + opt.out);
 
         std::cerr << "maghead-offline: " << rec.description << "; " << ns << " ns/sample\n";
-        if (const estimation::VehicleLearningEstimate& learnt = estimator.output().learning; learnt.running) {
+        if (const estimation::VehicleLearningEstimate& learnt = estimator->output().learning;
+            learnt.running) {
             std::fprintf(
                 stderr,
                 "vehicle learning: %lld course observations, %lld circle; offset (body) [%.4f %.4f %.4f] "
@@ -313,12 +344,12 @@ int main(int argc, char** argv) {
                 learnt.offset_b.x(), learnt.offset_b.y(), learnt.offset_b.z(), learnt.offset_std_b.x(),
                 learnt.offset_std_b.y(), learnt.offset_std_b.z(), learnt.soft_iron.x(), learnt.soft_iron.y(),
                 learnt.soft_iron.z(), radToDeg(learnt.predicted_heading_std),
-                estimator.output().learning_applied ? "applied" : "not applied",
+                estimator->output().learning_applied ? "applied" : "not applied",
                 radToDeg(learnt.misalignment), radToDeg(learnt.misalignment_std),
-                estimator.output().misalignment_applied ? "applied to the heading" : "not applied");
+                estimator->output().misalignment_applied ? "applied to the heading" : "not applied");
         }
         if (!opt.calibration_out.empty() && !opt.calibrate && !opt.calibrate_vehicle) {
-            const std::optional<estimation::Calibration> learnt = estimator.learntCalibration();
+            const std::optional<estimation::Calibration> learnt = estimator->learntCalibration();
             if (!learnt) {
                 std::cerr << "maghead-offline: --save-calibration: nothing to save: no procedure ran and no "
                              "vehicle correction learnt while driving came into use\n";
@@ -331,8 +362,8 @@ int main(int argc, char** argv) {
                 radToDeg(learnt->vehicle.predicted_heading_std), opt.calibration_out.c_str());
         }
         if (opt.calibrate) {
-            const estimation::CalibrationProgress& progress = estimator.output().calibration;
-            const auto c = estimator.calibrationResult();
+            const estimation::CalibrationProgress& progress = estimator->output().calibration;
+            const auto c = estimator->calibrationResult();
             std::cerr << "calibration: " << estimation::toString(progress.step);
             if (progress.step == estimation::CalibrationStep::kFailed)
                 std::cerr << " (" << estimation::toString(progress.failure) << ")";
@@ -342,7 +373,7 @@ int main(int argc, char** argv) {
                       << radToDeg(c.field_inclination) << " deg\n";
             if (progress.step != estimation::CalibrationStep::kDone) {
                 std::cerr << "maghead-offline: calibration did not finish: "
-                          << estimator.calibrationInstruction() << "\n";
+                          << estimator->calibrationInstruction() << "\n";
                 return 1;
             }
             if (!opt.calibration_out.empty()) saveCalibrationFile(opt.calibration_out, c, device_id, unit);
