@@ -8,6 +8,16 @@
 
 namespace maghead::estimation {
 
+namespace {
+
+// sqrt(a^2 + b^2) of two angles: std::hypot's guard against overflow costs per sample, and
+// angles cannot overflow.
+double rootSumSquare(double a, double b) {
+    return std::sqrt(a * a + b * b);
+}
+
+}  // namespace
+
 const char* toString(EstimatorPhase phase) {
     switch (phase) {
         case EstimatorPhase::kCalibrating:
@@ -90,8 +100,7 @@ void Estimator::trackDipMismatch(double dt) {
 }
 
 double Estimator::calibrationHeadingStd() const {
-    const HeadingReference& reference = heading_.reference();
-    const double horizontal = reference.intensity * std::cos(reference.inclination);
+    const double horizontal = heading_.horizontalIntensity();
     if (!(horizontal > 0.0)) return std::numbers::pi / 2.0;
     if (vehicle_applied_ || learning_.running()) {
         // The car's iron: what the vehicle fit in use leaves or, until there is one, what the
@@ -99,16 +108,16 @@ double Estimator::calibrationHeadingStd() const {
         // it (a car's iron can pass the norm gate and turn the heading by degrees the filter's own
         // std knows nothing of). Either takes all of the hard iron without stage 1.
         const double stage1 =
-            calibration_.valid ? std::atan2(calibration_.hard_iron_std.maxCoeff(), horizontal) : 0.0;
+            calibration_.valid ? std::atan(calibration_.hard_iron_std.maxCoeff() / horizontal) : 0.0;
         const VehicleLearningEstimate& learnt = learning_.estimate();
         const double vehicle =
             vehicle_applied_ ? calibration_.vehicle.predicted_heading_std
-                             : std::hypot(learnt.uncorrected_heading_error, learnt.predicted_heading_std);
-        return std::min(std::hypot(stage1, vehicle), std::numbers::pi / 2.0);
+                             : rootSumSquare(learnt.uncorrected_heading_error, learnt.predicted_heading_std);
+        return std::min(rootSumSquare(stage1, vehicle), std::numbers::pi / 2.0);
     }
-    double sigma_b = calibration_.valid
-                         ? calibration_.hard_iron_std.maxCoeff()
-                         : params_.calibration_uncertainty.uncalibrated_hard_iron_rel * reference.intensity;
+    double sigma_b = calibration_.valid ? calibration_.hard_iron_std.maxCoeff()
+                                        : params_.calibration_uncertainty.uncalibrated_hard_iron_rel *
+                                              heading_.reference().intensity;
     // A converged online estimate measures the hard iron actually there: the applied one is off by
     // at most the distance to it and its own std.
     if (onlineHardIronEnabled() && online_hard_iron_.converged()) {
@@ -116,7 +125,7 @@ double Estimator::calibrationHeadingStd() const {
                                 online_hard_iron_.hardIronStd().maxCoeff();
         sigma_b = std::min(sigma_b, measured);
     }
-    return std::atan2(sigma_b, horizontal);
+    return std::atan(sigma_b / horizontal);  // horizontal > 0: atan2's quadrants are not needed
 }
 
 void Estimator::carryCalibrationError() {
@@ -170,13 +179,14 @@ void Estimator::updateLearning(const ImuSample& raw) {
         learning_.start(prior, reference.intensity, reference.inclination, verticalKnown());
     }
     const Mat3& mounting = params_.heading.mounting;
-    const Mat3 c_nb = heading_.attitude().toRotationMatrix();
-    const Mat3 c_level = rotationAboutDown(-headingOf(c_nb)) * c_nb;
+    const Mat3& c_nb = heading_.attitudeMatrix();
+    const double heading = heading_.headingMagnetic();
+    const Mat3 c_level = rotationAboutDown(-heading) * c_nb;
     const Vec3 mag_b = mounting * (raw.mag - calibration_.hard_iron);
     double yaw_rate = 0.0;
     if (raw.has_gyr)
         yaw_rate = (c_nb * (mounting * (raw.gyr - calibration_.gyr_bias) - heading_.residualGyrBias())).z();
-    const bool course = learning_.update(raw, mag_b, raw.has_mag, c_level, headingOf(c_nb), yaw_rate,
+    const bool course = learning_.update(raw, mag_b, raw.has_mag, c_level, heading, yaw_rate,
                                          output_.is_static, last_dt_, reference.declination);
     const VehicleLearningEstimate& learnt = learning_.estimate();
     bool course_used = false;
@@ -243,7 +253,7 @@ void Estimator::calibrateFromTurns(const ImuSample& raw) {
 }
 
 double Estimator::magnetometerHeadingStd() const {
-    return std::hypot(calibrationHeadingStd(), mean_dip_mismatch_);
+    return rootSumSquare(calibrationHeadingStd(), mean_dip_mismatch_);
 }
 
 bool Estimator::leadByCourse() {
@@ -281,7 +291,7 @@ void Estimator::applyMisalignment(EstimatorOutput& out) const {
     // The vehicle's axes are the IMU's turned by delta about down.
     const Quat turn(rotationAboutDown(delta));
     out.q_nb_true = (out.q_nb_true * turn).normalized();
-    out.heading_std = std::hypot(out.heading_std, learnt.misalignment_std);
+    out.heading_std = rootSumSquare(out.heading_std, learnt.misalignment_std);
     out.misalignment_applied = true;
 }
 
@@ -387,14 +397,14 @@ const EstimatorOutput& Estimator::update(const ImuSample& sample) {
         ImuSample corrected = sample;
         const Vec3& b = calibration_.hard_iron;
         corrected.mag = vehicle_soft_iron_s_ * (sample.mag - b - vehicle_offset_s_) + b;
-        output_ = computeOutput(corrected);
+        computeOutput(corrected, output_);
     } else {
-        output_ = computeOutput(sample);
+        computeOutput(sample, output_);
     }
     if (procedure_ran) calibration_progress_ = procedure_.progress();
     output_.calibration = calibration_progress_;
     updateLearning(sample);
-    output_.learning = learning_.estimate();
+    if (learningEnabled()) output_.learning = learning_.estimate();  // else never started: the default
     output_.learning_applied = learning_applied_;
     if (output_.valid && params_.vehicle_learning.apply_misalignment && learning_.running() &&
         phase_ == EstimatorPhase::kHeading)
@@ -402,7 +412,7 @@ const EstimatorOutput& Estimator::update(const ImuSample& sample) {
     return output_;
 }
 
-EstimatorOutput Estimator::computeOutput(const ImuSample& sample) {
+void Estimator::computeOutput(const ImuSample& sample, EstimatorOutput& out) {
     double dt = 0.0;
     if (started_) dt = std::max(0.0, static_cast<double>(sample.device_time_us - last_time_us_) * 1e-6);
     if (sample.time_gap_us > 0) {
@@ -430,7 +440,7 @@ EstimatorOutput Estimator::computeOutput(const ImuSample& sample) {
     bool at_rest = detector_.isStatic();
     if (sample.has_acc && sample.has_gyr) at_rest = detector_.update(sample.acc, sample.gyr - gyr_bias, dt);
 
-    EstimatorOutput out;
+    out = EstimatorOutput{};
     out.device_time_us = sample.device_time_us;
     out.is_static = at_rest;
     if (onlineHardIronEnabled()) {
@@ -476,15 +486,14 @@ EstimatorOutput Estimator::computeOutput(const ImuSample& sample) {
             }
             out.phase = phase_;
             out.mag_status = sample.has_mag ? MagStatus::kNotInitialized : MagStatus::kNoSample;
-            return out;
+            return;
         }
     }
 
     if (phase_ == EstimatorPhase::kLearningReference) {
-        const bool known = params_.reference.intensity > 0.0 && std::isfinite(params_.reference.inclination);
         HeadingReference reference;
         reference.declination = params_.reference.declination;
-        if (known) {
+        if (verticalKnown()) {
             reference.intensity = params_.reference.intensity;
             reference.inclination = params_.reference.inclination;
             startHeading(reference, sample, nullptr);
@@ -542,8 +551,8 @@ EstimatorOutput Estimator::computeOutput(const ImuSample& sample) {
             out.calibration_heading_std =
                 heading_.magnetometerWithheld()
                     ? heading_.carriedHeadingStd()
-                    : std::hypot(magnetometerHeadingStd(), heading_.carriedHeadingStd());
-            out.heading_std = std::hypot(heading_.headingStd(), out.calibration_heading_std);
+                    : rootSumSquare(magnetometerHeadingStd(), heading_.carriedHeadingStd());
+            out.heading_std = rootSumSquare(heading_.headingStd(), out.calibration_heading_std);
             out.roll = heading_.roll();
             out.pitch = heading_.pitch();
             out.roll_std = heading_.rollStd();
@@ -561,7 +570,6 @@ EstimatorOutput Estimator::computeOutput(const ImuSample& sample) {
     out.hard_iron = calibration_.hard_iron;
     if (phase_ != EstimatorPhase::kHeading) out.gyr_bias = calibration_.gyr_bias;
     out.phase = phase_;
-    return out;
 }
 
 }  // namespace maghead::estimation

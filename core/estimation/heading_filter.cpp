@@ -51,7 +51,7 @@ void HeadingFilter::reset() {
     last_mag_status_ = MagStatus::kNoSample;
     last_mag_nis_ = std::numeric_limits<double>::quiet_NaN();
     last_mag_norm_ratio_ = std::numeric_limits<double>::quiet_NaN();
-    last_mag_dip_sin_ = std::numeric_limits<double>::quiet_NaN();
+    last_mag_dip_error_ = std::numeric_limits<double>::quiet_NaN();
 }
 
 void HeadingFilter::setReference(const HeadingReference& reference) {
@@ -367,10 +367,6 @@ void HeadingFilter::reopenHeading() {
     P.block<3, 3>(kBias, kBias).diagonal().setConstant(params_.initial_bias_std * params_.initial_bias_std);
 }
 
-double HeadingFilter::lastMagDipError() const {
-    return std::asin(std::clamp(last_mag_dip_sin_, -1.0, 1.0)) - reference_.inclination;
-}
-
 MagStatus HeadingFilter::magUpdate(const Vec3& mag_b, double dt) {
     last_mag_nis_ = std::numeric_limits<double>::quiet_NaN();  // until computed (heading_t.mag_nis)
     const double F = reference_.intensity;
@@ -378,7 +374,9 @@ MagStatus HeadingFilter::magUpdate(const Vec3& mag_b, double dt) {
     // What the gates judge, kept for the output: the published diagnostics are the decision's.
     const Vec3 m_n = c_nb_ * mag_b;
     last_mag_norm_ratio_ = F > 0.0 ? norm / F : std::numeric_limits<double>::quiet_NaN();
-    last_mag_dip_sin_ = norm > 0.0 ? m_n.z() / norm : std::numeric_limits<double>::quiet_NaN();
+    last_mag_dip_error_ = norm > 0.0
+                              ? std::asin(std::clamp(m_n.z() / norm, -1.0, 1.0)) - reference_.inclination
+                              : std::numeric_limits<double>::quiet_NaN();
     state_.since_disturbed += dt;
     if (state_.mag_withheld) return MagStatus::kWithheld;
     if (params_.gate_norm && F > 0.0 && std::abs(norm - F) > params_.gate_norm_rel * F) {

@@ -220,6 +220,8 @@ public:
     const Calibration& calibration() const { return calibration_; }
     void setReference(const HeadingReference& reference);
     const HeadingReference& reference() const { return reference_; }
+    /// The reference field's horizontal intensity, F cos I (mag units).
+    double horizontalIntensity() const { return field_n_.x(); }
 
     /// One sample (sensor frame, raw). `at_rest`: the detector's verdict.
     /// Returns what happened to the magnetometer reading.
@@ -253,16 +255,17 @@ public:
     void initialize(const Quat& q_nb, std::int64_t time_us);
 
     bool initialized() const { return state_.initialized; }
-    Quat attitude() const { return state_.q_nb; }  ///< q_nb, magnetic north
-    Quat attitudeTrue() const;                     ///< q_nb, true north
-    Quat sensorAttitudeTrue() const;               ///< q_ns = q_nb(true) * q_bs
-    double headingMagnetic() const;                ///< rad, (-pi, pi]
-    double headingTrue() const;                    ///< rad, (-pi, pi]
-    double headingStd() const;                     ///< rad
-    double roll() const;                           ///< rad
-    double pitch() const;                          ///< rad
-    double rollStd() const;                        ///< rad, first order
-    double pitchStd() const;                       ///< rad, first order
+    Quat attitude() const { return state_.q_nb; }         ///< q_nb, magnetic north
+    const Mat3& attitudeMatrix() const { return c_nb_; }  ///< q_nb as the rotation matrix C_nb
+    Quat attitudeTrue() const;                            ///< q_nb, true north
+    Quat sensorAttitudeTrue() const;                      ///< q_ns = q_nb(true) * q_bs
+    double headingMagnetic() const;                       ///< rad, (-pi, pi]
+    double headingTrue() const;                           ///< rad, (-pi, pi]
+    double headingStd() const;                            ///< rad
+    double roll() const;                                  ///< rad
+    double pitch() const;                                 ///< rad
+    double rollStd() const;                               ///< rad, first order
+    double pitchStd() const;                              ///< rad, first order
     /// A heading error the covariance does not hold (variance, rad^2): a correction replaced under
     /// the filter, whose error stays in the heading until the updates move it. Each update leaves
     /// of it what it leaves of the heading's own variance (a scalar update leaves 1 - K of any
@@ -277,7 +280,7 @@ public:
     /// |m| / F of the last magnetometer reading, as the norm gate saw it (NaN before one).
     double lastMagNormRatio() const { return last_mag_norm_ratio_; }
     /// Its dip in the filter's attitude minus the reference inclination, rad, as the dip gate saw it.
-    double lastMagDipError() const;
+    double lastMagDipError() const { return last_mag_dip_error_; }
 
     const State& state() const { return state_; }
     void setState(const State& state);
@@ -333,7 +336,7 @@ private:
     };
     std::optional<Reacquire> reacquire_;  ///< after a long gap: the bias to keep at the re-initialisation
     double last_mag_norm_ratio_ = std::numeric_limits<double>::quiet_NaN();
-    double last_mag_dip_sin_ = std::numeric_limits<double>::quiet_NaN();
+    double last_mag_dip_error_ = std::numeric_limits<double>::quiet_NaN();
     double dip_sin_high_ = 2.0;  ///< sin(I + gate_dip_rad), the dip gate's bounds on m_z / |m|
     double dip_sin_low_ = -2.0;  ///< sin(I - gate_dip_rad)
     State state_;
