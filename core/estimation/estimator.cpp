@@ -336,6 +336,10 @@ void Estimator::setReference(const ReferenceParams& reference) {
     if (reference.intensity > 0.0) r.intensity = reference.intensity;
     if (std::isfinite(reference.inclination)) r.inclination = reference.inclination;
     r.declination = reference.declination;
+    // A fit of the turns collected against another field would correct onto that field: the
+    // next sample starts it again (calibrateFromTurns).
+    const HeadingReference& before = heading_.reference();
+    if (r.intensity != before.intensity || r.inclination != before.inclination) turn_calibration_.stop();
     heading_.setReference(r);
 }
 

@@ -246,8 +246,10 @@ struct CarRun {
 };
 
 /// with_vehicle: the in-vehicle procedure's result applied from the start; from_turns: the
-/// estimator's own fit of the drive's turns (vehicle_learning.calibrate_from_turns).
-CarRun runCar(std::uint64_t seed, bool with_vehicle, bool from_turns) {
+/// estimator's own fit of the drive's turns (vehicle_learning.calibrate_from_turns);
+/// field_known_at_s > 0: the reference field's intensity is 20 % off until then (the drive's
+/// first guess), and right from then on (setReference, as a new position's WMM would).
+CarRun runCar(std::uint64_t seed, bool with_vehicle, bool from_turns, double field_known_at_s = 0.0) {
     sim::SimParams params;
     params.scenario = sim::Scenario::car_park;
     params.seed = seed;
@@ -267,6 +269,13 @@ CarRun runCar(std::uint64_t seed, bool with_vehicle, bool from_turns) {
     EstimatorParams estimator_params;
     estimator_params.reference.declination = simulator.earthField_nT().declination_rad;
     estimator_params.vehicle_learning.calibrate_from_turns = from_turns;
+    ReferenceParams known_field = estimator_params.reference;
+    known_field.intensity = sensor.field_intensity;
+    known_field.inclination = sensor.field_inclination;
+    if (field_known_at_s > 0.0) {
+        estimator_params.reference.intensity = 0.8 * sensor.field_intensity;
+        estimator_params.reference.inclination = sensor.field_inclination;
+    }
     Calibration applied = sensor;
     if (with_vehicle) {
         VehicleCalibration calibration;
@@ -289,7 +298,12 @@ CarRun runCar(std::uint64_t seed, bool with_vehicle, bool from_turns) {
     double sum = 0.0;
     long n = 0, gyro_only = 0;
     std::int64_t first_since = -1;
+    bool field_known = !(field_known_at_s > 0.0);
     for (const sim::Frame& f : frames) {
+        if (!field_known && f.truth.t_s >= field_known_at_s) {
+            estimator.setReference(known_field);
+            field_known = true;
+        }
         const EstimatorOutput& out = estimator.update(f.imu[0].sample);
         if (f.truth.t_s < route_from_s || f.truth.disturbed || !out.valid) continue;
         const double e = radToDeg(wrapRadPi(out.heading_true - f.truth.heading_rad));
@@ -332,4 +346,11 @@ TEST_CASE(
     // The same with the defaults: the estimator fits the circles itself as they are driven.
     checkMeetsGoal("calibrated from the turns", runCar(1, false, true));
     checkMeetsGoal("with the vehicle calibration", runCar(1, true, true));
+}
+
+TEST_CASE("a reference field that changes while the turns are fitted starts the fit again on it",
+          "[vehicle_calibration][sim]") {
+    // Seed 1's fit is done at 104 s; one that kept its first 20 s against the wrong field corrects
+    // onto that field, and the norm gate then refuses every reading (5 deg, all gyro-only).
+    checkMeetsGoal("the field right from 20 s", runCar(1, false, true, 20.0));
 }
