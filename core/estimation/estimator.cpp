@@ -122,7 +122,7 @@ double Estimator::calibrationHeadingStd() const {
     // at most the distance to it and its own std.
     if (onlineHardIronEnabled() && online_hard_iron_.converged()) {
         const double measured = (online_hard_iron_.hardIron() - calibration_.hard_iron).norm() +
-                                online_hard_iron_.hardIronStd().maxCoeff();
+                                online_hard_iron_.maxHardIronStd();
         sigma_b = std::min(sigma_b, measured);
     }
     return std::atan(sigma_b / horizontal);  // horizontal > 0: atan2's quadrants are not needed

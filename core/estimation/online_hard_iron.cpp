@@ -50,7 +50,7 @@ double OnlineHardIron::residualRms() const {
 OnlineHardIronQuality OnlineHardIron::conditions() const {
     if (!state_.initialized) return OnlineHardIronQuality::kNotInitialized;
     if (state_.reject_fraction > params_.converged_reject_fraction) return OnlineHardIronQuality::kDisturbed;
-    if (hardIronStd().maxCoeff() > params_.converged_std_rel * state_.field_scale)
+    if (maxHardIronStd() > params_.converged_std_rel * state_.field_scale)
         return OnlineHardIronQuality::kLowCoverage;
     if (state_.mean_nis > params_.residual_nis) return OnlineHardIronQuality::kHighResidual;
     return OnlineHardIronQuality::kConverged;

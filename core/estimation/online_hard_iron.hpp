@@ -1,6 +1,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <cmath>
 #include <cstdint>
 
 #include "common/imu_sample.hpp"
@@ -133,6 +134,8 @@ public:
     bool initialized() const { return state_.initialized; }
     Vec3 hardIron() const { return state_.hard_iron; }
     Vec3 hardIronStd() const { return state_.P.block<3, 3>(3, 3).diagonal().cwiseSqrt(); }
+    /// hardIronStd().maxCoeff() with one square root (read on every sample).
+    double maxHardIronStd() const { return std::sqrt(state_.P.block<3, 3>(3, 3).diagonal().maxCoeff()); }
     Eigen::Matrix3d hardIronCovariance() const { return state_.P.block<3, 3>(3, 3); }
     /// The Earth field as the sensor sees it now (h), its intensity and that intensity's std.
     Vec3 fieldInSensorFrame() const { return state_.field_s; }

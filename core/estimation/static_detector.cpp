@@ -57,7 +57,7 @@ bool StaticDetector::update(const Vec3& acc, const Vec3& gyr, double dt_s) {
     gyr_sum_ += gyr;
     acc_sq_sum_ += acc.squaredNorm();
     gyr_sq_sum_ += gyr.squaredNorm();
-    next_ = (next_ + 1) % window_size_;
+    if (++next_ == window_size_) next_ = 0;  // no integer division per sample
 
     // Running sums drift by rounding; rebuild them once per window (O(1) amortised).
     if (++samples_since_resum_ >= window_size_ && count_ == window_size_) {
