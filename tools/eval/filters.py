@@ -102,6 +102,8 @@ def run_ours(rec, offline_binary, out_dir, mode="free", mag_unit="uT", extra_arg
     if in_csv.suffix != ".csv":
         written = in_csv = Path(out_dir) / f"{rec.name}.input.csv"
         recordings.write_csv(rec, in_csv)
+        if timing_runs > 1:
+            os.sync()  # its 10 MB written back now, not on the other core while ours is timed
     declination = [] if rec.declination_deg is None else ["--declination-deg", repr(rec.declination_deg)]
     command = [str(offline_binary), "--csv", str(in_csv), "--mag-unit", mag_unit, "--frame", "enu",
                "--mode", mode, *declination, "--timing-runs", str(timing_runs), *extra_args, "--out", str(out_csv)]
