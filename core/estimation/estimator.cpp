@@ -125,7 +125,12 @@ double Estimator::calibrationHeadingStd() const {
                                 online_hard_iron_.maxHardIronStd();
         sigma_b = std::min(sigma_b, measured);
     }
-    return std::atan(sigma_b / horizontal);  // horizontal > 0: atan2's quadrants are not needed
+    const double ratio = sigma_b / horizontal;  // horizontal > 0: atan2's quadrants are not needed
+    if (ratio != calibration_ratio_) {
+        calibration_ratio_ = ratio;
+        calibration_angle_ = std::atan(ratio);
+    }
+    return calibration_angle_;
 }
 
 void Estimator::carryCalibrationError() {
@@ -252,8 +257,9 @@ void Estimator::calibrateFromTurns(const ImuSample& raw) {
     turn_calibration_.stop();
 }
 
-double Estimator::magnetometerHeadingStd() const {
-    return rootSumSquare(calibrationHeadingStd(), mean_dip_mismatch_);
+double Estimator::magnetometerHeadingVariance() const {
+    const double calibration = calibrationHeadingStd();
+    return calibration * calibration + mean_dip_mismatch_ * mean_dip_mismatch_;
 }
 
 bool Estimator::leadByCourse() {
@@ -262,12 +268,11 @@ bool Estimator::leadByCourse() {
     const double shared = misalignment_std * misalignment_std;
     const double course_variance = learning_.lastCourseVariance();
     if (!heading_.magnetometerWithheld()) {
-        const double mag_std = magnetometerHeadingStd();
-        const double carried = heading_.carriedHeadingStd();
-        if (mag_std * mag_std + carried * carried <= course_variance + shared) return false;
+        const double mag_variance = magnetometerHeadingVariance();
+        if (mag_variance + heading_.carriedHeadingVariance() <= course_variance + shared) return false;
         // The magnetometer's calibration error becomes the filter's, so that the course can
         // replace the heading it gave.
-        heading_.absorbHeadingError(mag_std * mag_std);
+        heading_.absorbHeadingError(mag_variance);
         heading_.withholdMagnetometer(true);
     }
     return heading_.updateHeading(learning_.lastCourse() - heading_.reference().declination, course_variance,
@@ -279,7 +284,7 @@ void Estimator::releaseCourseLead() {
     // Without courses (no fix, no straight road) the gyro's drift grows the filter's own std
     // until the magnetometer, iron and all, is the better of the two. The misalignment's prior,
     // carried, is a bound the course and the heading share, not an error that grows.
-    if (vehicle_applied_ || magnetometerHeadingStd() < heading_.headingStd())
+    if (vehicle_applied_ || magnetometerHeadingVariance() < heading_.headingVariance())
         heading_.withholdMagnetometer(false);
 }
 
@@ -550,13 +555,14 @@ void Estimator::computeOutput(const ImuSample& sample, EstimatorOutput& out) {
             // headingTrue() without a second atan2
             out.heading_true = wrapRadPi(out.heading_magnetic + heading_.reference().declination);
             // The calibration's part: the one in use, the distortion it left, and what a replaced
-            // one left in the heading.
-            // While the course leads, the heading holds none of the magnetometer's errors.
-            out.calibration_heading_std =
-                heading_.magnetometerWithheld()
-                    ? heading_.carriedHeadingStd()
-                    : rootSumSquare(magnetometerHeadingStd(), heading_.carriedHeadingStd());
-            out.heading_std = rootSumSquare(heading_.headingStd(), out.calibration_heading_std);
+            // one left in the heading. While the course leads, the heading holds none of the
+            // magnetometer's errors. Summed as variances: one square root each, neither waiting
+            // for the other.
+            const double calibration_variance =
+                heading_.carriedHeadingVariance() +
+                (heading_.magnetometerWithheld() ? 0.0 : magnetometerHeadingVariance());
+            out.calibration_heading_std = std::sqrt(calibration_variance);
+            out.heading_std = std::sqrt(heading_.headingVariance() + calibration_variance);
             out.roll = heading_.roll();
             out.pitch = heading_.pitch();
             out.roll_std = heading_.rollStd();

@@ -219,9 +219,9 @@ private:
     double calibrationHeadingStd() const;
     /// Before the correction in use is replaced: its error stays in the heading for a while.
     void carryCalibrationError();
-    /// What the magnetometer's heading may be off by: its calibration's error and the distortion
-    /// the used readings' dip shows.
-    double magnetometerHeadingStd() const;
+    /// What the magnetometer's heading may be off by, rad^2: its calibration's error and the
+    /// distortion the used readings' dip shows.
+    double magnetometerHeadingVariance() const;
     /// A GNSS course while no vehicle correction is in use: when the magnetometer's calibration
     /// (the car's iron not yet learnt) is worse than the course with the misalignment's prior,
     /// the course leads the heading and the magnetometer is withheld, until a vehicle correction
@@ -284,6 +284,10 @@ private:
     std::int64_t last_heading_observation_us_ = 0;  // the last magnetometer reading or GNSS course used
     MagStatus last_mag_rejection_ = MagStatus::kNoSample;
     double mean_dip_mismatch_ = 0.0;  // rad, over the used readings (dip_mismatch_time_s)
+    // calibrationHeadingStd()'s last hard iron over horizontal field and its atan: the ratio moves
+    // with the online hard iron's updates, a few times a second, and is read on every sample.
+    mutable double calibration_ratio_ = std::numeric_limits<double>::quiet_NaN();
+    mutable double calibration_angle_ = std::numeric_limits<double>::quiet_NaN();
     // Learning while driving.
     VehicleLearning learning_;
     bool learning_applied_ = false;

@@ -274,6 +274,7 @@ public:
         if (state_.initialized) state_.carried_heading_var += variance;
     }
     double carriedHeadingStd() const { return std::sqrt(state_.carried_heading_var); }  ///< rad
+    double carriedHeadingVariance() const { return state_.carried_heading_var; }        ///< rad^2
     Vec3 residualGyrBias() const { return state_.residual_gyr_bias; }
     MagStatus lastMagStatus() const { return last_mag_status_; }
     double lastMagNis() const { return last_mag_nis_; }
