@@ -177,6 +177,7 @@ def main():
     filter_names = ["ours", "VQF"] + ([] if args.no_fusion else ["Fusion"])
     rows = []
     costs = {}
+    rec_costs = {}  # recording -> filter -> ns per sample, measured one after the other
     consistency = {}  # recording -> (share within 3 sigma, median sigma) of ours
     for rec, mode in items:
         scored = metrics.scored_mask(rec.moving, rec.q_ref)
@@ -199,6 +200,7 @@ def main():
             results[name] = metrics.rmse_and_max(errors[name], scored)
             if cost is not None:
                 costs.setdefault(name, []).append((cost, len(rec)))
+                rec_costs.setdefault(rec.title, {})[name] = cost.ns
         rows.append((rec, int(scored.sum()), results))
         png = out_dir / f"{rec.name}_heading_error.png"
         plot(rec, errors, scored, png)
@@ -241,6 +243,12 @@ def main():
         print(f"  {name:<6} {mean_ns / 1000:8.3f} us  ({entries[0][0].how}; mean over {total_samples} samples)")
     if "ours" not in costs:
         print("  ours   -        (maghead-offline not available)")
+    else:
+        print("  per recording, ours and VQF timed one after the other (ns; ours / VQF):")
+        for title, by_filter in rec_costs.items():
+            if "ours" in by_filter and "VQF" in by_filter:
+                print(f"    {title[:46]:<46} {by_filter['ours']:8.1f} {by_filter['VQF']:8.1f}  "
+                      f"{by_filter['ours'] / by_filter['VQF']:5.2f}")
     if not args.no_fusion:
         print("  Fusion -        (run from a Python loop: its time would measure Python, not Fusion)")
 
