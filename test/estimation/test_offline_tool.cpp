@@ -258,6 +258,21 @@ std::string slurp(const std::string& path) {
     return text.str();
 }
 
+TEST_CASE("maghead-offline --timing-runs: each run on a fresh estimator, the rows of one run",
+          "[offline][timing]") {
+    // An estimator carried from one run into the next would start the next already calibrated
+    // (the online hard iron, the gyro bias) and write other rows.
+    const std::string input = broadCsv("05_undisturbed_slow_rotation_with_breaks_B");
+    REQUIRE(run("--csv " + input + " --mode free --out " + kTmp + "once.csv") == 0);
+    REQUIRE(run("--csv " + input + " --mode free --timing-runs 3 --out " + kTmp + "thrice.csv") == 0);
+    CHECK(lastLog().find(" ns/sample") != std::string::npos);
+    const std::string once = slurp(kTmp + "once.csv");
+    CHECK(once.size() > 100000);
+    CHECK(slurp(kTmp + "thrice.csv") == once);
+    CHECK(run("--csv " + input + " --timing-runs 0 --out " + kTmp + "x.csv") == 2);
+    CHECK(lastLog().find("--timing-runs") != std::string::npos);
+}
+
 TEST_CASE("maghead-offline takes magheadd's configuration: the same run as the same options",
           "[offline][config]") {
     const std::string input = broadCsv("05_undisturbed_slow_rotation_with_breaks_B");
