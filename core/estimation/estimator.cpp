@@ -406,9 +406,9 @@ const EstimatorOutput& Estimator::update(const ImuSample& sample) {
         ImuSample corrected = sample;
         const Vec3& b = calibration_.hard_iron;
         corrected.mag = vehicle_soft_iron_s_ * (sample.mag - b - vehicle_offset_s_) + b;
-        computeOutput(corrected, output_);
+        computeOutput(corrected);
     } else {
-        computeOutput(sample, output_);
+        computeOutput(sample);
     }
     if (procedure_ran) calibration_progress_ = procedure_.progress();
     output_.calibration = calibration_progress_;
@@ -421,7 +421,7 @@ const EstimatorOutput& Estimator::update(const ImuSample& sample) {
     return output_;
 }
 
-void Estimator::computeOutput(const ImuSample& sample, EstimatorOutput& out) {
+void Estimator::computeOutput(const ImuSample& sample) {
     double dt = 0.0;
     if (started_) dt = std::max(0.0, static_cast<double>(sample.device_time_us - last_time_us_) * 1e-6);
     if (sample.time_gap_us > 0) {
@@ -449,6 +449,7 @@ void Estimator::computeOutput(const ImuSample& sample, EstimatorOutput& out) {
     bool at_rest = detector_.isStatic();
     if (sample.has_acc && sample.has_gyr) at_rest = detector_.update(sample.acc, sample.gyr - gyr_bias, dt);
 
+    EstimatorOutput& out = output_;
     out = EstimatorOutput{};
     out.device_time_us = sample.device_time_us;
     out.is_static = at_rest;

@@ -234,8 +234,8 @@ private:
     void updateOnlineHardIron(const ImuSample& sample, bool at_rest);
     void startHeading(const HeadingReference& reference, const ImuSample& sample, const Quat* q_ns_magnetic);
 
-    /// This sample's estimate into `out` (output_): the detector, both stages, what they say.
-    void computeOutput(const ImuSample& sample, EstimatorOutput& out);
+    /// This sample's estimate into output_: the detector, both stages, what they say.
+    void computeOutput(const ImuSample& sample);
     bool anyCalibration() const { return calibration_.valid || vehicle_applied_; }
     /// The reference's vertical part is given (configured or the WMM), not learnt from the data.
     bool verticalKnown() const {

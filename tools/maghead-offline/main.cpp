@@ -8,6 +8,7 @@
 #include <ctime>
 #include <fstream>
 #include <iostream>
+#include <limits>
 #include <string>
 #include <utility>
 #include <vector>
@@ -287,7 +288,7 @@ int main(int argc, char** argv) {
         const estimation::Quat q_enu_ned(enu_from_ned);
         std::optional<estimation::Estimator> estimator;
         std::vector<Row> rows(rec.samples.size());
-        double ns = 0.0;
+        double ns = std::numeric_limits<double>::infinity();
         for (long run = 0; run < opt.timing_runs; ++run) {
             estimator.emplace(params);
             if (start_calibration) estimator->setCalibration(*start_calibration);
@@ -308,7 +309,7 @@ int main(int argc, char** argv) {
             const auto stop = std::chrono::steady_clock::now();
             const double run_ns = std::chrono::duration<double, std::nano>(stop - start).count() /
                                   static_cast<double>(rec.samples.size());
-            ns = run == 0 ? run_ns : std::min(ns, run_ns);
+            ns = std::min(ns, run_ns);
         }
 
         std::ofstream out(opt.out);
