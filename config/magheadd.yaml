@@ -126,6 +126,8 @@ heading:
                             # held to zero with this std at each window's end, m/s (0 = off)
   # mag_interval_s: 0.02    # magnetometer samples, each gated alone, averaged over this long
                             # into one update, s (0 = every sample)
+  # rest_interval_s: 0.02   # at rest, the zero-rate and accelerometer observations averaged
+                            # over this long into one update each, s (0 = every sample)
   # gate_norm: true         # reject a magnetometer sample whose |m| is off the reference ...
   # gate_norm_rel: 0.06     # ... by more than this fraction of the field
   # gate_dip: true          # reject one whose dip angle is off the reference ...

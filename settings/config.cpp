@@ -289,6 +289,7 @@ const std::vector<KeySpec>& schema() {
         realKey("heading.free_velocity_std", CONFIG_FIELD(heading.free_velocity_std), 0.0, 100.0),
         realKey("heading.mag_tilt_noise_rel", CONFIG_FIELD(heading.mag_tilt_noise_rel), 1e-4, 10.0),
         realKey("heading.mag_interval_s", CONFIG_FIELD(heading.mag_interval_s), 0.0, 1.0),
+        realKey("heading.rest_interval_s", CONFIG_FIELD(heading.rest_interval_s), 0.0, 1.0),
         boolKey("heading.gate_norm", CONFIG_FIELD(heading.gate_norm)),
         realKey("heading.gate_norm_rel", CONFIG_FIELD(heading.gate_norm_rel), 1e-3, 1.0),
         boolKey("heading.gate_dip", CONFIG_FIELD(heading.gate_dip)),

@@ -99,6 +99,9 @@ void HeadingFilter::bridgeGap(double gap_s) {
     // The batches hold residuals from before the gap, against an attitude that no longer holds.
     state_.mag.clear();
     state_.free_acc.clear();
+    state_.rest_gyr.clear();
+    state_.rest_acc.clear();
+    state_.rest_time = 0.0;
     Covariance& P = state_.P;
     const double turned = params_.gap_rate_std * gap_s;
     const double heading_var = P(kPhi + 2, kPhi + 2) + turned * turned;
@@ -245,6 +248,8 @@ void HeadingFilter::applyUpdate(const KalmanInnovation<kStates, M>& innovation) 
     // z = H phi and phi is now phi - dphi, so each loses H dphi (first order).
     state_.mag.correct(field_n_.cross(dphi));
     state_.free_acc.correct(accLevelJacobian() * dphi.head<2>());
+    state_.rest_acc.correct(accLevelJacobian() * dphi.head<2>());
+    state_.rest_gyr.correct(dx.template segment<3>(kBias));  // z = w - b_r: H = [0 I 0]
     if (variance_before > 0.0) {
         const double left = std::min(1.0, headingVariance() / variance_before);
         state_.carried_heading_var *= left * left;
@@ -286,6 +291,7 @@ void HeadingFilter::realignHeading() {
     if (!state_.initialized) return;
     state_.realign_heading = true;
     state_.mag.clear();
+    state_.rest_acc.clear();  // (C f)_xy turns with the heading
 }
 
 void HeadingFilter::realignOnto(const Vec3& m_n, double sigma) {
@@ -466,6 +472,26 @@ void HeadingFilter::flushFreeAccWindow() {
     }
 }
 
+void HeadingFilter::flushRestRate() {
+    ObservationBatch<3>& rate = state_.rest_gyr;
+    if (rate.empty()) return;
+    // Zero rate: H = [0 I], so P H^T is the bias column block.
+    const Mat33 R = Mat33::Identity() * rate.meanVariance();
+    const Vec3z z = rate.mean();
+    rate.clear();  // before the update, which would correct it
+    const Eigen::Matrix<double, kStates, 3> PHt = state_.P.middleCols<3>(kBias);
+    applyUpdate<3>(innovationOf<kStates, 3>(PHt, PHt.middleRows<3>(kBias), R, z));
+}
+
+void HeadingFilter::flushRestLevel() {
+    ObservationBatch<2>& level = state_.rest_acc;
+    if (level.empty()) return;
+    const double variance = level.meanVariance();
+    const Eigen::Vector2d z = level.mean();
+    level.clear();
+    accLevelUpdate(z, variance);
+}
+
 MagStatus HeadingFilter::update(const ImuSample& sample, bool at_rest) {
     const Mat3& R_bs = params_.mounting;
     const Vec3 gyr_b = R_bs * (sample.gyr - calibration_.gyr_bias);
@@ -509,15 +535,27 @@ MagStatus HeadingFilter::update(const ImuSample& sample, bool at_rest) {
     dt = std::min(dt, params_.max_dt);
     if (sample.has_gyr && dt > 0.0) propagate(gyr_b, dt);
 
+    if (!at_rest &&
+        !(state_.rest_gyr.empty() && state_.rest_acc.empty())) {  // the rest has ended: what it gathered, now
+        flushRestRate();
+        flushRestLevel();
+        state_.rest_time = 0.0;
+    }
     if (at_rest) {
-        if (sample.has_gyr) {  // zero rate: H = [0 I], so P H^T is the bias column block
-            const Mat33 R = Mat33::Identity() * (params_.gyr_rest_std * params_.gyr_rest_std);
-            const Vec3z z = gyr_b - state_.residual_gyr_bias;
-            const Eigen::Matrix<double, kStates, 3> PHt = state_.P.middleCols<3>(kBias);
-            applyUpdate<3>(innovationOf<kStates, 3>(PHt, PHt.middleRows<3>(kBias), R, z));
-        }
+        state_.rest_time += dt;
+        // Due now: the zero rate is used before this sample's level residual is taken, which
+        // then sees its correction exactly (rest_interval_s 0: the updates of every sample).
+        const bool due = state_.rest_time >= params_.rest_interval_s;
+        if (sample.has_gyr)
+            state_.rest_gyr.add(gyr_b - state_.residual_gyr_bias,
+                                params_.gyr_rest_std * params_.gyr_rest_std);
+        if (due) flushRestRate();
         if (sample.has_acc)
-            accLevelUpdate((c_nb_ * acc_b).head<2>(), params_.acc_rest_std * params_.acc_rest_std);
+            state_.rest_acc.add((c_nb_ * acc_b).head<2>(), params_.acc_rest_std * params_.acc_rest_std);
+        if (due) {
+            flushRestLevel();
+            state_.rest_time = 0.0;
+        }
         if (usesVelocity()) {  // at rest the velocity is zero, and known
             state_.velocity.setZero();
             state_.P.middleRows<2>(kVel).setZero();

@@ -144,6 +144,12 @@ struct HeadingFilterParams {
     /// update. Both batches lose what any update in between corrected (z -= H dphi), so nothing is
     /// counted twice. 0: every sample. Default 0.02
     double mag_interval_s = 0.02;
+    /// s, the rest observations' batch: the zero-rate residuals (w_b - b_r) and the accelerometer's
+    /// level residuals (C f)_xy at rest are averaged and used as one update each, R = std^2 / n,
+    /// at most this long after the last one and when the rest ends. What a still sensor's
+    /// observations say over 20 ms is what they say one by one, to first order; one by one they
+    /// were most of a rest sample's cost. 0: every sample. Default 0.02
+    double rest_interval_s = 0.02;
     double initial_tilt_std = 0.05;     ///< rad. Default 0.05
     double initial_heading_std = 0.2;   ///< rad. Default 0.2
     double initial_bias_std = 0.002;    ///< rad/s, residual after stage 1. Default 0.002
@@ -208,6 +214,10 @@ public:
         double level_time = 0.0;      ///< vehicle mode: s of motion since the last level update
         /// Magnetometer samples accepted, not yet used (mag_interval_s): C m - m_n.
         ObservationBatch<3> mag;
+        /// At rest, not yet used (rest_interval_s): w_b - b_r in rad/s, and (C f)_xy in m/s^2.
+        ObservationBatch<3> rest_gyr;
+        ObservationBatch<2> rest_acc;
+        double rest_time = 0.0;  ///< s at rest since the rest observations were last used
         /// rad^2: a heading error P does not hold (carryHeadingError), as the updates leave it.
         double carried_heading_var = 0.0;
         bool mag_withheld = false;     ///< withholdMagnetometer
@@ -324,6 +334,10 @@ private:
     /// The free-mode accelerometer window as one tilt update, R from its scatter
     /// (free_acc_interval_s); empties it.
     void flushFreeAccWindow();
+    /// The rest observations gathered since their last use (rest_interval_s) as one update
+    /// each, the zero rate first; each empties its batch.
+    void flushRestRate();
+    void flushRestLevel();
 
     HeadingFilterParams params_;
     Calibration calibration_;

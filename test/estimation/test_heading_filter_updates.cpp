@@ -2,6 +2,7 @@
 // into the n frame, H restricted to the states it touches, closed-form S^-1). These tests hold
 // each of them against the textbook EKF step computed densely from the filter's own b-frame
 // predictions and Jacobians (whose finite-difference test is in test_heading_filter.cpp).
+#include <array>
 #include <catch2/catch.hpp>
 #include <cmath>
 
@@ -46,12 +47,13 @@ HeadingFilter startedFilter(const HeadingFilterParams& params, const Quat& q_nb)
 /// velocity: free mode's velocity bound on (free_velocity_std); off, the window and magnetometer
 /// updates are tested alone (the velocity update has its own test).
 HeadingFilter filterWithPrior(MotionMode mode, double free_acc_interval_s = 0.0, double mag_interval_s = 0.0,
-                              bool velocity = false) {
+                              bool velocity = false, double rest_interval_s = 0.0) {
     HeadingFilterParams params;
     params.mode = mode;
     if (!velocity) params.free_velocity_std = 0.0;
     params.free_acc_interval_s = free_acc_interval_s;
     params.mag_interval_s = mag_interval_s;
+    params.rest_interval_s = rest_interval_s;
     params.level_interval_s = 0.0;  // vehicle mode: the level observation on every sample
     params.gate_nis = false;
     HeadingFilter filter = startedFilter(params, quatFromRotationVector(Vec3(0.2, -0.3, 2.1)));
@@ -406,6 +408,122 @@ TEST_CASE("stage 2 rest updates (zero rate, then accelerometer) equal the textbo
     const Vec3 z_acc = kMounting * sample.acc - ref.predictAcc();
     textbookUpdate<3>(ref, ref.accJacobian(), ref.params().acc_rest_std, z_acc);
     requireSameState(fast, ref);
+}
+
+namespace {
+
+/// A gyro-only sample: in free mode, moving, it only propagates (no accelerometer window, no
+/// magnetometer).
+ImuSample gyroOnly(const ImuSample& sample) {
+    ImuSample gyro = sample;
+    gyro.has_acc = gyro.has_mag = false;
+    return gyro;
+}
+
+/// A rest sample 10 ms * (k + 1) after the prior's time: the gyro reads the bias and a small
+/// rate, the accelerometer gravity tilted by (0.5 + k) deg.
+ImuSample restSample(const HeadingFilter& filter, int k, bool gyro, bool accel) {
+    ImuSample sample = sampleAt(1000000 + 10000 * (k + 1));
+    sample.gyr = kMounting.transpose() * filter.residualGyrBias() + Vec3(4e-3, -2e-3, 3e-3 * (1 - k));
+    const Vec3 axis = k == 0 ? Vec3(0.1, 0.9, 0.2) : Vec3(-0.7, 0.3, 0.5);
+    sample.acc = kMounting.transpose() *
+                 (Eigen::AngleAxisd(degToRad(0.5 + k), axis.normalized()) * filter.predictAcc());
+    sample.has_gyr = gyro;
+    sample.has_acc = accel;
+    return sample;
+}
+
+Eigen::Matrix<double, 3, kStates> zeroRateJacobian() {
+    Eigen::Matrix<double, 3, kStates> H = Eigen::Matrix<double, 3, kStates>::Zero();
+    H.middleCols<3>(kBias).setIdentity();
+    return H;
+}
+
+/// The accelerometer's level residual (C f)_xy as the body-frame textbook update: (C f)_xy is
+/// f_b - C^T (-g_n) rotated into n less its down row, which the tilt does not change (a zero
+/// row of H_n), so any value there says nothing.
+void textbookLevelUpdate(HeadingFilter& ref, const Eigen::Vector2d& level, double std) {
+    const Mat3 C = ref.attitude().toRotationMatrix();
+    textbookUpdate<3>(ref, ref.accJacobian(), std, Vec3(C.transpose() * Vec3(level.x(), level.y(), 0.0)));
+}
+
+Eigen::Vector2d levelResidual(const HeadingFilter& filter, const ImuSample& sample) {
+    return (filter.attitude().toRotationMatrix() * kMounting * sample.acc).head<2>();
+}
+
+}  // namespace
+
+TEST_CASE(
+    "stage 2 zero-rate observations averaged over rest_interval_s equal one textbook update of "
+    "their mean with R = gyr_rest_std^2 / n; the accelerometer's that follows sees it",
+    "[estimation][stage2]") {
+    HeadingFilter fast = filterWithPrior(MotionMode::kFree, 0.5, 0.0, false, 0.02);
+    HeadingFilter ref = fast;
+    const ImuSample first = restSample(fast, 0, true, false);
+    const ImuSample second = restSample(fast, 1, true, true);
+    fast.update(first, true);
+    ref.update(first, false);  // gyro only, moving: the same propagation, nothing else
+    Vec3 rate_sum = kMounting * first.gyr - ref.residualGyrBias();
+    CHECK(angleBetween(fast.attitude(), ref.attitude()) == 0.0);  // 10 ms: gathered, not yet used
+    CHECK(fast.state().P == ref.state().P);
+    fast.update(second, true);
+    ref.update(gyroOnly(second), false);
+    rate_sum += kMounting * second.gyr - ref.residualGyrBias();
+    REQUIRE(rate_sum.norm() > 1e-3);  // the mean is not zero: the update moves the state
+    textbookUpdate<3>(ref, zeroRateJacobian(), ref.params().gyr_rest_std / std::sqrt(2.0),
+                      Vec3(rate_sum / 2.0));
+    textbookLevelUpdate(ref, levelResidual(ref, second), ref.params().acc_rest_std);
+    requireSameState(fast, ref);
+}
+
+TEST_CASE(
+    "stage 2 accelerometer observations at rest averaged over rest_interval_s equal one "
+    "textbook update of their mean with R = acc_rest_std^2 / n",
+    "[estimation][stage2]") {
+    HeadingFilter fast = filterWithPrior(MotionMode::kFree, 0.5, 0.0, false, 0.02);
+    HeadingFilter ref = fast;
+    Eigen::Vector2d level_sum = Eigen::Vector2d::Zero();
+    for (int k = 0; k < 2; ++k) {  // no gyro: the attitude is not propagated between them
+        const ImuSample sample = restSample(fast, k, false, true);
+        level_sum += levelResidual(ref, sample);
+        fast.update(sample, true);
+        if (k == 0) CHECK(fast.state().P == ref.state().P);  // 10 ms: gathered, not yet used
+    }
+    textbookLevelUpdate(ref, level_sum / 2.0, ref.params().acc_rest_std / std::sqrt(2.0));
+    requireSameState(fast, ref);
+}
+
+TEST_CASE(
+    "stage 2 rest observations gathered are used when the rest ends, the accelerometer's "
+    "residual losing the zero rate's correction once",
+    "[estimation][stage2]") {
+    HeadingFilter fast = filterWithPrior(MotionMode::kFree, 0.5, 0.0, false, 0.02);
+    HeadingFilter ref = fast;
+    const ImuSample at_rest = restSample(fast, 0, true, true);
+    const ImuSample moving = gyroOnly(restSample(fast, 1, true, false));
+    fast.update(at_rest, true);
+    ref.update(gyroOnly(at_rest), false);
+    const Vec3 rate = kMounting * at_rest.gyr - ref.residualGyrBias();
+    const Eigen::Vector2d level = levelResidual(ref, at_rest);
+    const Quat captured = ref.attitude();
+    fast.update(moving, false);  // moving: it propagates, then the rest's sample is used
+    ref.update(moving, false);
+    const Quat before = ref.attitude();
+    textbookUpdate<3>(ref, zeroRateJacobian(), ref.params().gyr_rest_std, rate);
+    const double rate_turn = angleBetween(before, ref.attitude());
+    // The level residual was taken before the zero rate's update turned the attitude: taken
+    // again now, as one-by-one updates would.
+    const Vec3 f_n_then = captured.toRotationMatrix() * (kMounting * at_rest.acc);
+    const Vec3 f_n_now = (ref.attitude() * before.conjugate()).toRotationMatrix() * f_n_then;
+    textbookLevelUpdate(ref, f_n_now.head<2>(), ref.params().acc_rest_std);
+    const double difference = angleBetween(fast.attitude(), ref.attitude());
+    INFO("the zero rate turned the attitude by " << rate_turn << " rad; batched and reference differ by "
+                                                 << difference << " rad (level residual " << level.transpose()
+                                                 << ")");
+    REQUIRE(rate_turn > 1e-3);
+    CHECK(difference < 1e-2 * rate_turn);  // first order: the correction counted once
+    CHECK(fast.state().rest_gyr.empty());
+    CHECK(fast.state().rest_acc.empty());
 }
 
 TEST_CASE("stage 2 level pseudo-observation (vehicle mode) equals the textbook update",

@@ -107,6 +107,8 @@ heading:
   # free_max_rate: 20.0     # ... and the rate below this, rad/s
   # mag_interval_s: 0.02    # magnetometer samples, each gated alone, averaged over this long
                             # into one update, s (0 = every sample)
+  # rest_interval_s: 0.02   # at rest, the zero-rate and accelerometer observations averaged
+                            # over this long into one update each, s (0 = every sample)
   # gate_norm: true         # reject a magnetometer sample whose |m| is off the reference ...
   # gate_norm_rel: 0.06     # ... by more than this fraction of the field
   # gate_dip: true          # reject one whose dip angle is off the reference ...
