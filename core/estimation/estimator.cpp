@@ -341,10 +341,14 @@ void Estimator::setReference(const ReferenceParams& reference) {
     if (reference.intensity > 0.0) r.intensity = reference.intensity;
     if (std::isfinite(reference.inclination)) r.inclination = reference.inclination;
     r.declination = reference.declination;
-    // A fit of the turns collected against another field would correct onto that field: the
-    // next sample starts it again (calibrateFromTurns).
+    // A fit of the turns collected against another field, and a learning that models it, would
+    // correct onto that field: the next sample starts both again (calibrateFromTurns,
+    // updateLearning), the learning from the correction in use.
     const HeadingReference& before = heading_.reference();
-    if (r.intensity != before.intensity || r.inclination != before.inclination) turn_calibration_.stop();
+    if (r.intensity != before.intensity || r.inclination != before.inclination) {
+        turn_calibration_.stop();
+        learning_.stop();
+    }
     heading_.setReference(r);
 }
 

@@ -174,7 +174,8 @@ public:
     /// procedure was running.
     bool abortCalibration();
     /// A new reference field (e.g. the WMM at a new GNSS position). Fields <= 0 / NaN keep
-    /// learning from the data as in ReferenceParams.
+    /// learning from the data as in ReferenceParams. A changed intensity or inclination starts
+    /// the fit of the turns and the learning while driving again on it.
     void setReference(const ReferenceParams& reference);
     /// A new declination (rad): turns the true heading and attitude from the next sample on and
     /// changes nothing else (the filter runs against magnetic north).

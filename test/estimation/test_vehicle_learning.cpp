@@ -36,6 +36,9 @@ struct Drive {
     std::optional<sim::CarIron> car_iron;
     /// A vehicle correction kept from an earlier drive, on top of the bench stage 1.
     std::optional<VehicleCorrection> kept_vehicle;
+    /// > 0: the reference field's intensity is 20 % off until this s of the drive, when
+    /// Estimator::setReference gives the right one (a user's first guess, then the model's).
+    double field_right_from_s = 0.0;
 };
 
 /// The first part of a drive, scored from its first estimate in kHeading (driving, undisturbed).
@@ -101,6 +104,8 @@ Result run(const Drive& d) {
     params.reference.declination = field.declination_rad;
     params.vehicle_learning.enabled = d.learning;
     params.vehicle_learning.apply_misalignment = d.apply_misalignment;
+    const ReferenceParams right_field = params.reference;
+    if (d.field_right_from_s > 0.0) params.reference.intensity *= 0.8;
     Estimator estimator(params);
 
     sim::Frame frame;
@@ -125,11 +130,16 @@ Result run(const Drive& d) {
     std::vector<double> before_stds_deg, early_stds_deg;
     double early_sum_sq = 0.0, first_scored_t = -1.0, led_sum_sq = 0.0;
     long early_covered = 0, led_covered = 0;
+    bool field_set = false;
     do {
         ImuSample sample = frame.imu[0].sample;
         // The device's GNSS velocity rides on the sample it came with, as from the Xbus stream.
         sample.has_gnss_velocity = d.gnss && frame.gnss.valid && frame.truth.t_s < d.gnss_until_s;
         sample.gnss_velocity_ne = frame.gnss.vel_ned_mps.head<2>();
+        if (d.field_right_from_s > 0.0 && frame.truth.t_s >= d.field_right_from_s && !field_set) {
+            estimator.setReference(right_field);
+            field_set = true;
+        }
         const bool applied_before = estimator.output().learning_applied;  // as this sample meets it
         const EstimatorOutput& out = estimator.update(sample);
         if (out.mag_status == MagStatus::kWithheld) {
@@ -233,6 +243,21 @@ TEST_CASE("learning with GNSS converges from a wrong start on car drives it was 
     }
     // Without learning the car's iron keeps the magnetometer out, and a wrong start stays.
     CHECK(worst_without > 3.0);
+}
+
+TEST_CASE("a reference field set right while driving starts the learning again on it",
+          "[vehicle_learning][sim]") {
+    // 60 s in: the learning has run against a field 20 % weak since the start. Kept against it,
+    // its correction would scale the readings onto that field, which the norm gate then refuses.
+    Drive d;
+    d.seed = 31;
+    d.field_right_from_s = 60.0;
+    const Result r = run(d);
+    INFO(describe(r));
+    CHECK(r.applied);
+    CHECK(r.rmse_deg < 3.0);
+    CHECK(r.mag_used_fraction > 0.9);
+    CHECK(r.within_3_sigma > 0.9);
 }
 
 TEST_CASE("learning with GNSS converges without any stage-1 calibration", "[vehicle_learning][sim]") {
