@@ -70,6 +70,7 @@ void VehicleLearning::start(const VehicleCorrection& prior, double field_intensi
     speed_ = 0.0;
     fix_age_ = 1e9;
     straight_time_ = 0.0;
+    against_time_ = 0.0;
     vertical_time_ = 0.0;
     yaw_rate_lp_ = 0.0;
     undisturbed_time_ = 0.0;
@@ -158,7 +159,13 @@ bool VehicleLearning::update(const ImuSample& sample, const Vec3& mag_b, bool ha
         course_ = std::atan2(sample.gnss_velocity_ne.y(), sample.gnss_velocity_ne.x());
         fix_age_ = 0.0;
     }
-    const bool fast = fix_age_ <= params_.max_fix_age_s && speed_ >= params_.min_speed_mps;
+    bool fast = fix_age_ <= params_.max_fix_age_s && speed_ >= params_.min_speed_mps;
+    if (fast) {
+        const double off = wrapRadPi(course_ - declination - x_(kMisalignment) - heading);
+        against_time_ = std::abs(off) > 0.5 * std::numbers::pi ? against_time_ + dt : 0.0;
+    }
+    estimate_.reversing = against_time_ > 0.0 && against_time_ <= params_.max_reverse_s;
+    fast = fast && !estimate_.reversing;
     yaw_rate_lp_ += (yaw_rate - yaw_rate_lp_) * std::min(1.0, dt / std::max(params_.yaw_rate_tau_s, 1e-6));
     straight_time_ = fast && std::abs(yaw_rate_lp_) <= params_.max_yaw_rate ? straight_time_ + dt : 0.0;
     estimate_.straight = straight_time_ >= params_.straight_s;

@@ -71,8 +71,14 @@ struct VehicleLearningParams {
     /// rad/s, |turn rate| on straight road, low-passed over yaw_rate_tau_s (a road's vibration
     /// shakes the gyro by several deg/s at 1-15 Hz). Default 0.03 (1.7 deg/s)
     double max_yaw_rate = 0.03;
-    double yaw_rate_tau_s = 1.0;       ///< s. Default 1
-    double straight_s = 3.0;           ///< s of straight road before the course is used. Default 3
+    double yaw_rate_tau_s = 1.0;  ///< s. Default 1
+    double straight_s = 3.0;      ///< s of straight road before the course is used. Default 3
+    /// s. A course more than 90 deg from the heading (the GNSS course less D and delta, against
+    /// the filter's) is a car reversing, out of a parking space before anything is known: no
+    /// course is taken (taken, it leads the heading 180 deg off). Disagreeing for longer than
+    /// this at speed, it is the heading that is wrong (an iron beyond any car's), and the
+    /// courses count again. A car changes direction only through a stop. Default 20
+    double max_reverse_s = 20.0;
     double gnss_velocity_std = 0.1;    ///< m/s per axis, the receiver's. Default 0.1
     double course_std_floor = 0.0175;  ///< rad: lane changes, the antenna's lever arm. Default 0.0175 (1 deg)
     double mag_noise_rel = 0.02;       ///< the levelled field's noise, fraction of F. Default 0.02
@@ -122,6 +128,7 @@ struct VehicleLearningEstimate {
     std::int64_t disturbed_readings = 0;  ///< readings the field check kept out
     int relearned = 0;                    ///< times the field check started the learning again
     bool straight = false;                ///< on straight road at speed now
+    bool reversing = false;               ///< the course is against the heading (max_reverse_s)
 };
 
 class VehicleLearning {
@@ -191,6 +198,7 @@ private:
     bool from_calibration_ = false;  // the prior is an in-vehicle calibration
     double speed_ = 0.0, course_ = 0.0, fix_age_ = 1e9;
     double straight_time_ = 0.0, vertical_time_ = 0.0;
+    double against_time_ = 0.0;  ///< s at speed with the course against the heading, since it last agreed
     double yaw_rate_lp_ = 0.0, last_circle_heading_ = 0.0, undisturbed_time_ = 0.0, disturbed_time_ = 0.0;
     Covariance initial_P_ = Covariance::Zero();
     bool have_circle_heading_ = false;

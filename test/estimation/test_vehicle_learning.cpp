@@ -39,6 +39,9 @@ struct Drive {
     /// > 0: the reference field's intensity is 20 % off until this s of the drive, when
     /// Estimator::setReference gives the right one (a user's first guess, then the model's).
     double field_right_from_s = 0.0;
+    /// > 0: the GNSS velocity reversed for this s from the car's first motion: the receiver of
+    /// a car reversing out of its parking space (the IMU's motion is the simulated one).
+    double reverse_first_s = 0.0;
 };
 
 /// The first part of a drive, scored from its first estimate in kHeading (driving, undisturbed).
@@ -131,11 +134,16 @@ Result run(const Drive& d) {
     double early_sum_sq = 0.0, first_scored_t = -1.0, led_sum_sq = 0.0;
     long early_covered = 0, led_covered = 0;
     bool field_set = false;
+    double moving_from_s = -1.0;
     do {
         ImuSample sample = frame.imu[0].sample;
         // The device's GNSS velocity rides on the sample it came with, as from the Xbus stream.
         sample.has_gnss_velocity = d.gnss && frame.gnss.valid && frame.truth.t_s < d.gnss_until_s;
         sample.gnss_velocity_ne = frame.gnss.vel_ned_mps.head<2>();
+        if (sample.has_gnss_velocity && moving_from_s < 0.0 && sample.gnss_velocity_ne.norm() > 0.5)
+            moving_from_s = frame.truth.t_s;
+        if (moving_from_s >= 0.0 && frame.truth.t_s < moving_from_s + d.reverse_first_s)
+            sample.gnss_velocity_ne = -sample.gnss_velocity_ne;
         if (d.field_right_from_s > 0.0 && frame.truth.t_s >= d.field_right_from_s && !field_set) {
             estimator.setReference(right_field);
             field_set = true;
@@ -258,6 +266,22 @@ TEST_CASE("a reference field set right while driving starts the learning again o
     CHECK(r.rmse_deg < 3.0);
     CHECK(r.mag_used_fraction > 0.9);
     CHECK(r.within_3_sigma > 0.9);
+}
+
+TEST_CASE("a car that reverses out of its parking space first takes no course 180 deg off",
+          "[vehicle_learning][sim]") {
+    for (const std::uint64_t seed : {31u, 32u}) {
+        Drive d;
+        d.seed = seed;
+        d.reverse_first_s = 15.0;  // 15 s at up to the drive's speed: far longer than a car reverses
+        const Result r = run(d);
+        INFO("seed " << seed << ": " << describe(r));
+        CHECK(r.applied);
+        CHECK(r.rmse_deg < 3.0);
+        CHECK(r.within_3_sigma > 0.9);
+        CHECK(r.whole_within_3_sigma > 0.9);
+        CHECK(r.early_rmse_deg < 10.0);
+    }
 }
 
 TEST_CASE("learning with GNSS converges without any stage-1 calibration", "[vehicle_learning][sim]") {
