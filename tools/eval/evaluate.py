@@ -138,12 +138,14 @@ def print_car_drives(build_dir, offline, work_dir):
         print(f"  skipped, {' and '.join(missing)} missing")
         return
     work_dir.mkdir(parents=True, exist_ok=True)
-    results = []
+    results, reversed_scores = [], {}
     for name, args in car_drives.DRIVES:
         for seed in car_drives.SEEDS:
             try:
                 drive = car_drives.make(sim, work_dir, name, args, seed)
                 result = car_drives.run(drive, offline, work_dir)
+                if drive.after_circles_s == 0.0:  # a drive alone: it may start by reversing
+                    reversed_scores[drive.rec.name] = car_drives.run_reversed(drive, offline, work_dir)
             except (RuntimeError, ValueError) as error:
                 print(f"  {name} seed {seed}: skipped, {error}")
                 continue
@@ -151,6 +153,7 @@ def print_car_drives(build_dir, offline, work_dir):
             scored = metrics.scored_mask(drive.rec.moving, drive.rec.q_ref) & drive.after
             plot(drive.rec, result.errors, scored, work_dir / f"{drive.rec.name}_heading_error.png")
     car_drives.print_table(results)
+    car_drives.print_reversing(results, reversed_scores)
     print(f"  Plots: {work_dir}/*_heading_error.png (grey: the circles, rests and no reference)")
 
 
