@@ -535,8 +535,8 @@ MagStatus HeadingFilter::update(const ImuSample& sample, bool at_rest) {
     dt = std::min(dt, params_.max_dt);
     if (sample.has_gyr && dt > 0.0) propagate(gyr_b, dt);
 
-    if (!at_rest &&
-        !(state_.rest_gyr.empty() && state_.rest_acc.empty())) {  // the rest has ended: what it gathered, now
+    // The rest has ended: what it gathered is used now.
+    if (!at_rest && !(state_.rest_gyr.empty() && state_.rest_acc.empty())) {
         flushRestRate();
         flushRestLevel();
         state_.rest_time = 0.0;

@@ -28,7 +28,8 @@ namespace maghead::estimation {
 /// course minus the IMU's heading, so psi = course - D - delta on straight road.
 /// Observations (an EKF, one update each):
 ///   course   on straight road (speed above min_speed_mps, yaw rate below max_yaw_rate for
-///            straight_s): z = m_xy - A H e(course - D - delta) - o_xy, 2 rows, linear in o
+///            straight_s), not reversing (max_reverse_s):
+///            z = m_xy - A H e(course - D - delta) - o_xy, 2 rows, linear in o
 ///            and A (so a wrong start, o off by the car's whole iron, is no linearisation
 ///            trouble); R: the magnetometer's noise plus the course's (gnss_velocity_std /
 ///            speed, at least course_std_floor) along A e'. Observes o, A and delta together once
