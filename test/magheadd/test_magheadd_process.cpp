@@ -288,7 +288,8 @@ TEST_CASE(
 }
 
 TEST_CASE(
-    "the car's iron with only the sensor's calibration: magheadd says once that the heading is gyro-only",
+    "the car's iron with only the sensor's calibration: magheadd says once per episode that the heading is "
+    "gyro-only",
     "[magheadd][replay]") {
     const TestDirectory directory("gyro-only");
     const std::string capture =
@@ -304,10 +305,22 @@ TEST_CASE(
     CHECK(run.exit_code == 0);
     CHECK_THAT(run.err, Catch::Contains("was made with mounting [1, 0, 0, 0, 1, 0, 0, 0, 1]") &&
                             Catch::Contains("no longer applies"));
+    // Said once per episode: each warning after the heading was observed again (a GNSS course on
+    // a straight stretch ends an episode), each naming a later start. How many episodes the
+    // status thread sees depends on how fast the file is replayed, not what it says of each.
     const std::string said = "no magnetometer reading or GNSS course used since device time";
-    const auto first = run.err.find(said);
-    REQUIRE(first != std::string::npos);
-    CHECK(run.err.find(said, first + 1) == std::string::npos);
+    const std::string again = "the heading is observed again";
+    std::size_t at = run.err.find(said);
+    REQUIRE(at != std::string::npos);
+    double last_since_s = -1.0;
+    while (at != std::string::npos) {
+        const double since_s = std::stod(run.err.substr(at + said.size()));
+        CHECK(since_s > last_since_s);
+        last_since_s = since_s;
+        const std::size_t next = run.err.find(said, at + 1);
+        if (next != std::string::npos) CHECK(run.err.find(again, at) < next);
+        at = next;
+    }
     CHECK_THAT(run.err, Catch::Contains("the heading is from the gyro alone"));
 }
 
