@@ -2,7 +2,6 @@
 // into the n frame, H restricted to the states it touches, closed-form S^-1). These tests hold
 // each of them against the textbook EKF step computed densely from the filter's own b-frame
 // predictions and Jacobians (whose finite-difference test is in test_heading_filter.cpp).
-#include <array>
 #include <catch2/catch.hpp>
 #include <cmath>
 
@@ -433,6 +432,12 @@ ImuSample restSample(const HeadingFilter& filter, int k, bool gyro, bool accel) 
     return sample;
 }
 
+/// Free mode, the rest observations batched over 20 ms, the accelerometer's motion window (0.5 s)
+/// and the magnetometer out of the way.
+HeadingFilter restBatchingFilter() {
+    return filterWithPrior(MotionMode::kFree, 0.5, 0.0, false, 0.02);
+}
+
 Eigen::Matrix<double, 3, kStates> zeroRateJacobian() {
     Eigen::Matrix<double, 3, kStates> H = Eigen::Matrix<double, 3, kStates>::Zero();
     H.middleCols<3>(kBias).setIdentity();
@@ -457,7 +462,7 @@ TEST_CASE(
     "stage 2 zero-rate observations averaged over rest_interval_s equal one textbook update of "
     "their mean with R = gyr_rest_std^2 / n; the accelerometer's that follows sees it",
     "[estimation][stage2]") {
-    HeadingFilter fast = filterWithPrior(MotionMode::kFree, 0.5, 0.0, false, 0.02);
+    HeadingFilter fast = restBatchingFilter();
     HeadingFilter ref = fast;
     const ImuSample first = restSample(fast, 0, true, false);
     const ImuSample second = restSample(fast, 1, true, true);
@@ -480,7 +485,7 @@ TEST_CASE(
     "stage 2 accelerometer observations at rest averaged over rest_interval_s equal one "
     "textbook update of their mean with R = acc_rest_std^2 / n",
     "[estimation][stage2]") {
-    HeadingFilter fast = filterWithPrior(MotionMode::kFree, 0.5, 0.0, false, 0.02);
+    HeadingFilter fast = restBatchingFilter();
     HeadingFilter ref = fast;
     Eigen::Vector2d level_sum = Eigen::Vector2d::Zero();
     for (int k = 0; k < 2; ++k) {  // no gyro: the attitude is not propagated between them
@@ -497,7 +502,7 @@ TEST_CASE(
     "stage 2 rest observations gathered are used when the rest ends, the accelerometer's "
     "residual losing the zero rate's correction once",
     "[estimation][stage2]") {
-    HeadingFilter fast = filterWithPrior(MotionMode::kFree, 0.5, 0.0, false, 0.02);
+    HeadingFilter fast = restBatchingFilter();
     HeadingFilter ref = fast;
     const ImuSample at_rest = restSample(fast, 0, true, true);
     const ImuSample moving = gyroOnly(restSample(fast, 1, true, false));
