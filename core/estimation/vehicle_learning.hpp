@@ -24,21 +24,25 @@ namespace maghead::estimation {
 /// iron (its rotation part cannot be told from a yaw misalignment, so it has none), o the car's
 /// hard iron (with what of the vertical field the soft iron leaks into x and y). Stage 2 gets
 /// the correction K = A^-1: K (m_xy - o_xy) = H e(psi).
-/// State (7): x = [o_x, o_y, o_z, a_xx, a_xy, a_yy, delta], delta the misalignment: the GNSS
-/// course minus the IMU's heading, so psi = course - D - delta on straight road.
+/// State (7): x = [o_x, o_y, o_z, m_xx, m_xy, m_yx, m_yy], M = H A Rot(delta) the level map
+/// row by row, delta the misalignment: the GNSS course minus the IMU's heading, so
+/// psi = course - D - delta on straight road, and A H e(psi) = M e(course - D). A and delta are
+/// M's polar decomposition (delta makes M Rot(-delta) symmetric); their stds from M's covariance.
 /// Observations (an EKF, one update each):
 ///   course   on straight road (speed above min_speed_mps, yaw rate below max_yaw_rate for
 ///            straight_s), not reversing (max_reverse_s):
-///            z = m_xy - A H e(course - D - delta) - o_xy, 2 rows, linear in o
-///            and A (so a wrong start, o off by the car's whole iron, is no linearisation
-///            trouble); R: the magnetometer's noise plus the course's (gnss_velocity_std /
-///            speed, at least course_std_floor) along A e'. Observes o, A and delta together once
-///            the car has driven straight in a few directions.
+///            z = m_xy - M e(course - D) - o_xy, 2 rows, linear in the whole state (so a
+///            wrong start, o off by the car's whole iron, is no linearisation trouble, and
+///            one heading observes no delta however far the estimate moves); R: the
+///            magnetometer's noise plus the course's (gnss_velocity_std / speed, at least
+///            course_std_floor) along M e'. Observes o, A and delta together once the car has
+///            driven straight in a few directions.
 ///   circle   each time the heading has turned by circle_step_rad, with or without GNSS:
-///            z = |A^-1 (m_xy - o_xy)| - H, the heading left out, so it observes o and K only as
-///            the headings spread (the in-vehicle calibration's ellipse, recursively), never
-///            delta. By the turn, not by the time: a straight road says the same thing for
-///            minutes, and its errors (the car's roll, the drive current's field) with it.
+///            z = |A^-1 (m_xy - o_xy)| - H = H |M^-1 (m_xy - o_xy)| - H, the heading left out,
+///            so it observes o and K only as the headings spread (the in-vehicle calibration's
+///            ellipse, recursively), never delta (until a course is observed, delta stays the
+///            prior's, see holdMisalignmentAtPrior). By the turn, not by the time: a straight road says the
+///            same thing for minutes, and its errors (the car's roll, the drive current's field) with it.
 ///   vertical every vertical_interval_s in motion when the reference field is known:
 ///            z = m_z - o_z - Z.
 /// A field not fixed to the car (power lines, a parked car beside, steel in the road) would be
@@ -179,7 +183,7 @@ public:
 
 private:
     template <int M>
-    void applyUpdate(const Eigen::Matrix<double, M, kStates>& H, const Eigen::Matrix<double, M, M>& R,
+    bool applyUpdate(const Eigen::Matrix<double, M, kStates>& H, const Eigen::Matrix<double, M, M>& R,
                      const Eigen::Matrix<double, M, 1>& z);
     void refreshEstimate();
     /// The field check: the reading m (levelled, body) departs from the field the estimate predicts.
@@ -187,13 +191,29 @@ private:
     /// On a straight stretch the level field stays what it was at its start, whatever the
     /// estimate knows: a reading that departs from it is a field not fixed to the car.
     bool changedOnStretch(const Vec3& m, double heading);
+    /// The state's level map M = H A Rot(delta), 2x2.
+    Eigen::Matrix2d map() const;
+    /// The soft iron A as last decomposed from M.
     Eigen::Matrix2d A() const;
+    struct Decomposition {
+        Eigen::Vector3d a;         ///< A: a_xx, a_xy, a_yy
+        double delta = 0.0;        ///< rad
+        Eigen::Matrix4d jacobian;  ///< of (a_xx, a_xy, a_yy, delta) by M row by row
+    };
+    Decomposition decompose() const;
+    void holdMisalignmentAtPrior();
+    /// The corrected level field's norm |A^-1 (m_xy - o_xy)| and its Jacobian by the state.
+    double levelNorm(const Vec3& m, Eigen::Matrix<double, 1, kStates>& jacobian) const;
 
     VehicleLearningParams params_;
     VehicleLearningEstimate estimate_;
     StateVector x_ = StateVector::Zero();
     Covariance P_ = Covariance::Zero();
-    Mat3 prior_soft_iron_b_ = Mat3::Identity();  // the prior's vertical leak row is kept
+    Mat3 prior_soft_iron_b_ = Mat3::Identity();                   // the prior's vertical leak row is kept
+    Eigen::Vector3d soft_iron_ = Eigen::Vector3d(1.0, 0.0, 1.0);  // A from M, refreshed with the map
+    bool map_changed_ = true;  // M or its covariance changed since A and delta were decomposed
+    double prior_misalignment_ = 0.0, prior_misalignment_variance_ = 0.0;  // rad, rad^2
+    bool misalignment_observed_ = false;  // a course observation has been made since the start
     double field_ = 1.0, horizontal_ = 1.0, vertical_ = 0.0;
     bool vertical_known_ = false;
     bool from_calibration_ = false;  // the prior is an in-vehicle calibration
