@@ -221,10 +221,20 @@ void Estimator::updateLearning(const ImuSample& raw) {
     }
     const double in_use = vehicle_applied_ ? calibration_.vehicle.predicted_heading_std : 1e9;
     if (learning_.converged() && (learning_applied_ || learnt.predicted_heading_std < in_use)) {
+        const bool refining = learning_applied_ && !heading_.magnetometerWithheld();
+        const double before = refining ? calibrationHeadingStd() : 0.0;
         if (!learning_applied_) carryCalibrationError();
         heading_.withholdMagnetometer(false);
         useVehicleCorrection(learning_.correction(mounting));
         learning_applied_ = true;
+        // The heading still holds the error the correction before this one gave, until the
+        // updates move it; of it, the refined one knows the part they share (the learning's
+        // estimates are nested), and the rest is carried. Not carried, the published std fell
+        // with the learning's prediction while the heading lagged (simulated seed 932 reversing
+        // first: 5.3 deg off with a std of 0.6 deg, the correction's prediction 2.6 -> 0.5 deg in
+        // 10 s).
+        const double after = refining ? calibrationHeadingStd() : 0.0;
+        if (before > after) heading_.carryHeadingError(before * before - after * after);
     }
 }
 

@@ -58,6 +58,8 @@ struct Result {
     /// the learning does not know it yet. |error| <= 3 heading_std, and the worst |error| / std.
     double before_within_3_sigma = 0.0;
     double before_worst_ratio = 0.0;
+    /// Once the learnt correction is in use (the whole drive, undisturbed): the worst |error| / std.
+    double applied_worst_ratio = 0.0;
     double before_median_std_deg = 0.0;
     long before_scored = 0;
     /// The whole drive (undisturbed): the learnt correction's coming included.
@@ -180,6 +182,8 @@ Result run(const Drive& d) {
             r.before_worst_ratio = std::max(r.before_worst_ratio, error / std_deg);
             before_stds_deg.push_back(std_deg);
             ++r.before_scored;
+        } else {
+            r.applied_worst_ratio = std::max(r.applied_worst_ratio, error / radToDeg(out.heading_std));
         }
         if (frame.truth.t_s < 0.5 * duration) continue;
         sum_sq += error * error;
@@ -219,7 +223,8 @@ std::string describe(const Result& r) {
            " course updates, before the learnt correction " +
            std::to_string(100.0 * r.before_within_3_sigma) + " % within 3 sigma (worst " +
            std::to_string(r.before_worst_ratio) + " sigma over " + std::to_string(r.before_scored) +
-           " samples, median std " + std::to_string(r.before_median_std_deg) + " deg), the whole drive " +
+           " samples, median std " + std::to_string(r.before_median_std_deg) + " deg), once applied worst " +
+           std::to_string(r.applied_worst_ratio) + " sigma, the whole drive " +
            std::to_string(100.0 * r.whole_within_3_sigma) + " % within 3 sigma, predicted heading std " +
            std::to_string(radToDeg(r.learnt.predicted_heading_std)) + " deg, misalignment " +
            std::to_string(radToDeg(r.learnt.misalignment)) + " +- " +
@@ -343,6 +348,21 @@ TEST_CASE("before and as the learnt correction comes into use the published std 
         CHECK(r.before_within_3_sigma >= 0.99);
         CHECK(r.whole_within_3_sigma >= 0.99);  // the learnt correction's coming included
     }
+}
+
+TEST_CASE("as the learnt correction in use is refined the published std keeps what the one before it left",
+          "[vehicle_learning][sim]") {
+    // Reversing first, seed 45 learns late and fast: the correction's predicted error falls by
+    // degrees in seconds while the heading still holds the error the correction before gave.
+    // When the published std followed the prediction: 95.9 % within 3 sigma, the worst 3.2 sigma.
+    Drive d;
+    d.seed = 45;
+    d.reverse_first_s = 15.0;
+    const Result r = run(d);
+    INFO(describe(r));
+    REQUIRE(r.applied);
+    CHECK(r.whole_within_3_sigma >= 0.99);
+    CHECK(r.applied_worst_ratio < 3.0);
 }
 
 TEST_CASE("until the car's iron is learnt the GNSS course leads the heading and the magnetometer waits",

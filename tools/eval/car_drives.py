@@ -20,7 +20,7 @@ import filters
 import metrics
 import recordings
 
-# Seeds that no test, regression case or tuning used (those use 1 to 14, 21 to 23, 31 to 34, 41,
+# Seeds that no test, regression case or tuning used (those use 1 to 14, 21 to 23, 31 to 34, 41, 45,
 # 51, 61, 62, 64, 71, 99, 100, 110, 150, 201 to 205, 250, 500 and 7919): the car's iron and the
 # route are drawn from the seed, so these are cars nobody chose parameters on.
 SEEDS = (901, 902, 903, 904, 905)
