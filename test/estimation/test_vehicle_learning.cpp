@@ -216,6 +216,15 @@ Result run(const Drive& d) {
     return r;
 }
 
+/// SEED's drive reversing out of its parking space first: 15 s at up to the drive's speed, far
+/// longer than a car reverses.
+Drive reversingFirst(std::uint64_t seed) {
+    Drive d;
+    d.seed = seed;
+    d.reverse_first_s = 15.0;
+    return d;
+}
+
 std::string describe(const Result& r) {
     return "RMSE " + std::to_string(r.rmse_deg) + " deg, max " + std::to_string(r.max_deg) + " deg, " +
            std::to_string(100.0 * r.within_3_sigma) + " % within 3 sigma, mag used " +
@@ -276,10 +285,7 @@ TEST_CASE("a reference field set right while driving starts the learning again o
 TEST_CASE("a car that reverses out of its parking space first takes no course 180 deg off",
           "[vehicle_learning][sim]") {
     for (const std::uint64_t seed : {31u, 32u}) {
-        Drive d;
-        d.seed = seed;
-        d.reverse_first_s = 15.0;  // 15 s at up to the drive's speed: far longer than a car reverses
-        const Result r = run(d);
+        const Result r = run(reversingFirst(seed));
         INFO("seed " << seed << ": " << describe(r));
         CHECK(r.applied);
         CHECK(r.rmse_deg < 3.0);
@@ -355,10 +361,7 @@ TEST_CASE("as the learnt correction in use is refined the published std keeps wh
     // Reversing first, seed 45 learns late and fast: the correction's predicted error falls by
     // degrees in seconds while the heading still holds the error the correction before gave.
     // When the published std followed the prediction: 95.9 % within 3 sigma, the worst 3.2 sigma.
-    Drive d;
-    d.seed = 45;
-    d.reverse_first_s = 15.0;
-    const Result r = run(d);
+    const Result r = run(reversingFirst(45));
     INFO(describe(r));
     REQUIRE(r.applied);
     CHECK(r.whole_within_3_sigma >= 0.99);
