@@ -227,12 +227,10 @@ void Estimator::updateLearning(const ImuSample& raw) {
         heading_.withholdMagnetometer(false);
         useVehicleCorrection(learning_.correction(mounting));
         learning_applied_ = true;
-        // The heading still holds the error the correction before this one gave, until the
-        // updates move it; of it, the refined one knows the part they share (the learning's
-        // estimates are nested), and the rest is carried. Not carried, the published std fell
-        // with the learning's prediction while the heading lagged (simulated seed 932 reversing
-        // first: 5.3 deg off with a std of 0.6 deg, the correction's prediction 2.6 -> 0.5 deg in
-        // 10 s).
+        // The heading still holds the error the correction before this one gave until the
+        // updates move it; the refined one shares part of it (the learning's estimates are
+        // nested), the rest is carried, or the published std would fall with the learning's
+        // prediction (by degrees in seconds) while the heading lags.
         const double after = refining ? calibrationHeadingStd() : 0.0;
         if (before > after) heading_.carryHeadingError(before * before - after * after);
     }

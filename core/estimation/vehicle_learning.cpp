@@ -173,8 +173,8 @@ bool VehicleLearning::applyUpdate(const Eigen::Matrix<double, M, kStates>& H,
 void VehicleLearning::holdMisalignmentAtPrior() {
     // The circles see |A^-1 (m - o)|, whatever the rotation in M; but each made where M then is,
     // their linearisations would together claim to observe it (simulated seed 33 without GNSS:
-    // delta 10.1 +- 4.4 deg where nothing observed it). Until a course has, delta is the prior's,
-    // independent of the rest: set so in A and delta, and carried back onto M.
+    // delta 10.1 +- 4.4 deg where nothing observed it). Until a course has been observed, delta is
+    // the prior's, independent of the rest: set so in A and delta, and carried back onto M.
     using Transform = Eigen::Matrix<double, kStates, kStates>;
     const Decomposition d = decompose();
     Transform to_soft = Transform::Identity();

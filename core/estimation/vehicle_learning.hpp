@@ -41,8 +41,9 @@ namespace maghead::estimation {
 ///            z = |A^-1 (m_xy - o_xy)| - H = H |M^-1 (m_xy - o_xy)| - H, the heading left out,
 ///            so it observes o and K only as the headings spread (the in-vehicle calibration's
 ///            ellipse, recursively), never delta (until a course is observed, delta stays the
-///            prior's, see holdMisalignmentAtPrior). By the turn, not by the time: a straight road says the
-///            same thing for minutes, and its errors (the car's roll, the drive current's field) with it.
+///            prior's, see holdMisalignmentAtPrior). By the turn, not by the time: a straight
+///            road says the same thing for minutes, and its errors (the car's roll, the drive
+///            current's field) with it.
 ///   vertical every vertical_interval_s in motion when the reference field is known:
 ///            z = m_z - o_z - Z.
 /// A field not fixed to the car (power lines, a parked car beside, steel in the road) would be
