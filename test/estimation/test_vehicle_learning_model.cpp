@@ -59,9 +59,9 @@ void driveStraight(VehicleLearning& learning, const CarIron& iron, double psi, d
 
 TEST_CASE("one straight road at one heading does not observe the misalignment", "[vehicle_learning]") {
     // At one heading the car's hard iron takes any misalignment: m = A H e(course - delta) + o
-    // holds for every delta with another o. The learning starts wrong (o = 0, A = I) and moves
-    // far on the first courses; had its observation been linearised where the estimate then
-    // was, the turning Jacobians would claim delta (seed 901 reversing first: 14 +- 4 deg).
+    // holds for every delta with another o. On clean readings like these the learning knew this
+    // before the course observation became linear too; what that change mends is the stray field
+    // of the last test below.
     const CarIron iron;
     std::mt19937 rng(7);
     VehicleLearning learning;
