@@ -99,31 +99,38 @@ void OnlineHardIron::propagate(const Vec3& gyr, bool at_rest, double dt) {
     s.pending_dt += dt;
     if (at_rest) return;  // h held, F = I: only the random walks, added at the next update
     const Vec3 step = (gyr - s.gyr_bias) * dt;
-    // The field turns against the sensor: h_{k+1} = R(step)^T h_k. Composed over the steps
-    // since the last update: F_hh <- Rt F_hh, F_hbg <- Rt F_hbg - [h_{k+1} x] dt (first order).
-    const Mat3 Rt = quatFromRotationVector(step).toRotationMatrix().transpose();
-    s.field_s = Rt * s.field_s;
-    if (s.pending_turn) {
-        s.pending_rotation = (Rt * s.pending_rotation).eval();
-        s.pending_bias_jacobian = (Rt * s.pending_bias_jacobian).eval();
-    } else {
-        s.pending_rotation = Rt;
-        s.pending_turn = true;
-    }
-    s.pending_bias_jacobian.noalias() -= skew(s.field_s) * dt;
+    // The field turns against the sensor: h_{k+1} = R(step)^T h_k, composed since the last update.
+    s.pending_rotation = quatFromRotationVector(-step) * s.pending_rotation;
+    const Eigen::Vector4d q = s.pending_rotation.coeffs();
+    s.pending_moments.noalias() += (dt * q) * q.transpose();
+    s.pending_turn_time += dt;
+    s.pending_turn = true;
     // The angle noise of step k turns h_k across itself; carried to now by the same rotation
     // that carries h_k to h, it stays var (|h|^2 I - h h^T): one scalar sums it exactly.
     s.pending_angle_var += params_.gyr_noise_density * params_.gyr_noise_density * dt +
                            params_.gyr_scale_error * params_.gyr_scale_error * step.squaredNorm();
 }
 
-void OnlineHardIron::applyPropagation() {
-    State& s = state_;
+OnlineHardIron::State OnlineHardIron::propagated() const {
+    State s = state_;
+    applyPropagation(s);
+    return s;
+}
+
+void OnlineHardIron::applyPropagation(State& s) const {
     const double scale = s.field_scale;
     Covariance& P = s.P;
     if (s.pending_turn) {
-        const Mat3& Rt = s.pending_rotation;
-        const Mat3& F_hbg = s.pending_bias_jacobian;
+        const Mat3 Rt = normalizedQuat(s.pending_rotation).toRotationMatrix();
+        s.field_s = Rt * s.field_s;
+        // S^T = sum dt C_k, each C_k = R(q_k) taken as linear in q_k q_k^T (R's unit-q form).
+        const Eigen::Matrix4d& m = s.pending_moments;  // indices 0..3: x y z w
+        const double t = s.pending_turn_time;
+        Mat3 S;
+        S << t - 2.0 * (m(1, 1) + m(2, 2)), 2.0 * (m(0, 1) + m(2, 3)), 2.0 * (m(0, 2) - m(1, 3)),
+            2.0 * (m(0, 1) - m(2, 3)), t - 2.0 * (m(0, 0) + m(2, 2)), 2.0 * (m(1, 2) + m(0, 3)),
+            2.0 * (m(0, 2) + m(1, 3)), 2.0 * (m(1, 2) - m(0, 3)), t - 2.0 * (m(0, 0) + m(1, 1));
+        const Mat3 F_hbg = -skew(s.field_s) * (Rt * S);
         // P <- F P F^T with F = [[Rt 0 F_hbg]; [0 I 0]; [0 0 I]], blockwise: only the h rows
         // and columns change. With r = the new h rows of F P (3 x 9):
         // P_hh = r_h Rt^T + r_g F_hbg^T, P_hb = r_b, P_hg = r_g, and the mirror images.
@@ -147,7 +154,8 @@ void OnlineHardIron::applyPropagation() {
     P.diagonal().segment<3>(3).array() += std::pow(params_.hard_iron_walk_rel * scale, 2) * dt;
     P.diagonal().tail<3>().array() += params_.gyr_bias_walk * params_.gyr_bias_walk * dt;
     s.pending_rotation.setIdentity();
-    s.pending_bias_jacobian.setZero();
+    s.pending_moments.setZero();
+    s.pending_turn_time = 0.0;
     s.pending_angle_var = 0.0;
     s.pending_dt = 0.0;
     s.pending_turn = false;
@@ -235,7 +243,7 @@ void OnlineHardIron::update(const ImuSample& sample, bool at_rest) {
     const bool rest_due =
         !state_.rest_gyr.empty() && (!at_rest || state_.rest_gyr.time >= params_.update_interval_s);
     if (!(sample.has_mag && due) && !rest_due) return;
-    applyPropagation();
+    applyPropagation(state_);
     if (rest_due) restUpdate();
     if (sample.has_mag && due) {
         const double interval = state_.time_since_mag;

@@ -116,10 +116,15 @@ public:
         int reacquisitions = 0;
         double time_since_mag = 0.0;  ///< s since the last magnetometer update
         std::int64_t last_time_us = 0;
-        // Propagation not yet applied to P (P is as of the last update, see update_interval_s):
-        // h_now = pending_rotation h_then, d h_now / d b_g = pending_bias_jacobian.
-        Mat3 pending_rotation = Mat3::Identity();
-        Mat3 pending_bias_jacobian = Mat3::Zero();
+        // Propagation not yet applied to P or to field_s (both as of the last update, see
+        // update_interval_s): h_now = C h_then with C the rotation of pending_rotation, and
+        // d h_now / d b_g = -[h_now x] C S with S = sum over the steps k of C_k^T dt, C_k the
+        // rotation after step k; S comes from the quaternions' dt-weighted second moments (a
+        // rotation matrix is linear in q q^T), so no matrix is formed per step.
+        Quat pending_rotation = Quat::Identity();
+        /// sum dt q_k q_k^T, over q_k's coefficients (x y z w)
+        Eigen::Matrix4d pending_moments = Eigen::Matrix4d::Zero();
+        double pending_turn_time = 0.0;  ///< sum dt over the turning steps
         double pending_angle_var = 0.0;  ///< rad^2, gyro noise accumulated (turns h across itself)
         double pending_dt = 0.0;         ///< s of random walks not yet added
         bool pending_turn = false;       ///< a rotation is pending (else F = I)
@@ -138,7 +143,7 @@ public:
     double maxHardIronStd() const { return std::sqrt(state_.P.block<3, 3>(3, 3).diagonal().maxCoeff()); }
     Eigen::Matrix3d hardIronCovariance() const { return state_.P.block<3, 3>(3, 3); }
     /// The Earth field as the sensor sees it now (h), its intensity and that intensity's std.
-    Vec3 fieldInSensorFrame() const { return state_.field_s; }
+    Vec3 fieldInSensorFrame() const { return state_.pending_rotation * state_.field_s; }
     double fieldIntensity() const { return state_.field_s.norm(); }
     double fieldIntensityStd() const;
     Vec3 gyrBias() const { return state_.gyr_bias; }
@@ -157,6 +162,9 @@ public:
     bool converged() const { return quality() == OnlineHardIronQuality::kConverged; }
 
     const State& state() const { return state_; }
+    /// The state with the pending propagation applied: h and P as of now, what the next update
+    /// starts from.
+    State propagated() const;
     void setState(const State& state) { state_ = state; }
     void reset();
     const OnlineHardIronParams& params() const { return params_; }
@@ -165,8 +173,8 @@ private:
     void initialize(const Vec3& mag);
     void reacquire(const Vec3& mag);
     void propagate(const Vec3& gyr, bool at_rest, double dt);
-    void applyPropagation();  // the pending propagation into P
-    void restUpdate();        // the zero-rate observation from the pending rest samples
+    void applyPropagation(State& s) const;  // the pending propagation into h and P
+    void restUpdate();                      // the zero-rate observation from the pending rest samples
     void magUpdate(const Vec3& mag, double dt);
     OnlineHardIronQuality conditions() const;  // quality() without the settling time
 

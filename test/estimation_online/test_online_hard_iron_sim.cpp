@@ -125,3 +125,50 @@ TEST_CASE("online hard iron: a magnet attached while turning is re-acquired, a b
     CHECK((filter.hardIron() - second).norm() < 0.01);
     CHECK(filter.converged());
 }
+
+TEST_CASE("online hard iron: gyro steps composed until the next update propagate as the steps one by one",
+          "[estimation][online_hard_iron]") {
+    // Between updates the filter composes the steps' rotations and their bias Jacobian from
+    // quaternion moments; B applies each step at once instead (the recursion h_k = R_k^T h_k-1,
+    // F_k = R_k^T F_k-1 - [h_k x] dt, carried out on P step by step).
+    OnlineHardIron composed;
+    const Vec3 field_n(0.45, 0.0, 0.9), hard_iron(0.2, -0.1, 0.3);
+    const double dt = 0.01;
+    Quat q_ns = Quat::Identity();
+    auto sample = [&](int k, const Vec3& rate, bool with_mag) {
+        ImuSample s;
+        s.device_time_us = static_cast<std::int64_t>(k) * 10000;
+        q_ns = (q_ns * quatFromRotationVector(rate * dt)).normalized();
+        s.gyr = rate + Vec3(0.01, -0.02, 0.015);  // a gyro bias for the filter to be unsure of
+        s.mag = q_ns.conjugate() * field_n + hard_iron;
+        s.has_gyr = true;
+        s.has_mag = with_mag;
+        return s;
+    };
+    // Updates with correlations between field, hard iron and gyro bias to carry along.
+    int k = 0;
+    for (; k < 300 || !composed.updated(); ++k)
+        composed.update(sample(k, Vec3(0.8 * std::sin(0.05 * k), 0.6, 0.4 * std::cos(0.03 * k)), true),
+                        false);
+    OnlineHardIron stepwise(composed.params());
+    stepwise.setState(composed.state());
+    // Half a second of fast turning about a wandering axis, no magnetometer: no update is due.
+    for (int j = 0; j < 50; ++j, ++k) {
+        const ImuSample s = sample(k, Vec3(2.0 * std::sin(0.3 * j), 1.5 * std::cos(0.2 * j), 3.0), false);
+        composed.update(s, false);
+        stepwise.update(s, false);
+        stepwise.setState(stepwise.propagated());
+    }
+    const OnlineHardIron::State a = composed.propagated(), b = stepwise.state();
+    const double p_scale = b.P.cwiseAbs().maxCoeff();
+    const double p_error = (a.P - b.P).cwiseAbs().maxCoeff();
+    const double field_error = (a.field_s - b.field_s).norm();
+    INFO("field " << a.field_s.transpose() << " composed, " << b.field_s.transpose()
+                  << " stepwise; P's largest "
+                  << "entry " << p_scale << ", largest difference " << p_error);
+    CHECK(field_error < 1e-12 * b.field_s.norm());
+    CHECK(composed.fieldInSensorFrame().isApprox(b.field_s, 1e-12));
+    // The one term left out of the composition (the bias walk into h, of order walk^2 dt^3 |h|^2)
+    // is far below this; a wrong bias Jacobian (e.g. S for S^T) is far above it.
+    CHECK(p_error < 1e-6 * p_scale);
+}
