@@ -130,10 +130,6 @@ Quat HeadingFilter::attitudeTrue() const {
     return normalizedQuat(q_declination_ * state_.q_nb);
 }
 
-Quat HeadingFilter::sensorAttitudeTrue() const {
-    return normalizedQuat(q_declination_ * state_.q_nb * q_bs_);
-}
-
 double HeadingFilter::headingMagnetic() const {
     return headingOf(c_nb_);
 }
@@ -415,10 +411,18 @@ MagStatus HeadingFilter::magUpdate(const Vec3& mag_b, double dt) {
     const Mat33 R = magCovariance(variance);
     const Vec3z z = m_n - field_n_;
     // NIS of this sample alone: S = H P_aa H^T + R, on the attitude block (H touches only phi).
-    const Mat33 H = skew(field_n_);
-    const Mat33 HP = H * state_.P.block<3, 3>(kPhi, kPhi);
-    Mat33 S_inv;
-    last_mag_nis_ = invertSymmetricPositive<3>(HP * H.transpose() + R, S_inv) ? z.dot(S_inv * z) : -1.0;
+    // H = [m_n x] with m_n = (h, 0, v) (setReference): S's upper triangle in closed form.
+    const double h = field_n_.x(), v = field_n_.z();
+    const auto P_aa = state_.P.block<3, 3>(kPhi, kPhi);
+    Mat33 S;
+    S(0, 0) = v * v * P_aa(1, 1) + R(0, 0);
+    S(0, 1) = v * (h * P_aa(1, 2) - v * P_aa(0, 1));
+    S(0, 2) = -v * h * P_aa(1, 1);
+    S(1, 1) = v * v * P_aa(0, 0) - 2.0 * v * h * P_aa(0, 2) + h * h * P_aa(2, 2) + R(1, 1);
+    S(1, 2) = h * (v * P_aa(0, 1) - h * P_aa(1, 2));
+    S(2, 2) = h * h * P_aa(1, 1) + R(2, 2);
+    Mat33 S_inv;  // invertSymmetricPositive reads the upper triangle only
+    last_mag_nis_ = invertSymmetricPositive<3>(S, S_inv) ? z.dot(S_inv * z) : -1.0;
     if (params_.gate_nis && last_mag_nis_ > params_.gate_nis_threshold) {
         state_.nis_reject_time += dt;
         if (state_.nis_reject_time < params_.nis_lockout_s) return MagStatus::kRejectedInnovation;
@@ -426,7 +430,7 @@ MagStatus HeadingFilter::magUpdate(const Vec3& mag_b, double dt) {
         reopenHeading();
         state_.nis_reject_time = 0.0;
         const Vec3z z_now = c_nb_ * mag_b - field_n_;
-        applyUpdate<3>(innovation<kStates, 3, 3>(state_.P, kPhi, H, R, z_now));
+        applyUpdate<3>(innovation<kStates, 3, 3>(state_.P, kPhi, skew(field_n_), R, z_now));
         return MagStatus::kUsed;
     }
     state_.nis_reject_time = 0.0;
