@@ -268,7 +268,6 @@ public:
     Quat attitude() const { return state_.q_nb; }         ///< q_nb, magnetic north
     const Mat3& attitudeMatrix() const { return c_nb_; }  ///< q_nb as the rotation matrix C_nb
     Quat attitudeTrue() const;                            ///< q_nb, true north
-    Quat sensorAttitudeTrue() const;                      ///< q_ns = q_nb(true) * q_bs
     double headingMagnetic() const;                       ///< rad, (-pi, pi]
     double headingTrue() const;                           ///< rad, (-pi, pi]
     double headingStd() const;                            ///< rad
@@ -276,6 +275,8 @@ public:
     double pitch() const;                                 ///< rad
     double rollStd() const;                               ///< rad, first order
     double pitchStd() const;                              ///< rad, first order
+    /// q_ns = q_nb(true) * q_bs, from the q_nb(true) attitudeTrue() gave.
+    Quat sensorAttitudeFrom(const Quat& q_nb_true) const { return normalizedQuat(q_nb_true * q_bs_); }
     /// A heading error the covariance does not hold (variance, rad^2): a correction replaced under
     /// the filter, whose error stays in the heading until the updates move it. Each update leaves
     /// of it what it leaves of the heading's own variance (a scalar update leaves 1 - K of any
