@@ -5,6 +5,7 @@ drives of car_drives.py (the car's own iron: ours with and without the in-vehicl
 Run through tools/eval/run BUILD_DIR, which prepares the virtual environment."""
 
 import argparse
+import dataclasses
 import os
 import shlex
 import sys
@@ -37,6 +38,8 @@ def parse_args():
                         help="skip the leave-one-out evaluation (81 parameter sets on each BROAD recording)")
     parser.add_argument("--no-car", action="store_true", help="skip the car drives (simulated, with the car's iron)")
     parser.add_argument("--car-only", action="store_true", help="only the car drives (no BROAD, no other drive)")
+    parser.add_argument("--instructions", action="store_true",
+                        help="also count ours' and VQF's instructions per sample with valgrind (about 30 s a recording)")
     return parser.parse_args()
 
 
@@ -62,6 +65,25 @@ def simulated_drives(build_dir, work_dir):
         rec.label = rec.name + (f" ({shlex.join(extra)})" if extra else "")
         drives.append(rec)
     return drives
+
+
+def fastest_costs(rec, offline, out_dir, mode, costs):
+    """COSTS (name -> CostPerSample of the runs already made) with TIMING_ROUNDS - 1 more rounds of
+    VQF's and ours' timing runs in turn: each keeps its fastest."""
+    in_csv, written = filters.input_csv(rec, out_dir)
+    as_csv = dataclasses.replace(rec, path=in_csv)
+    try:
+        for _ in range(filters.TIMING_ROUNDS - 1):
+            again = {"VQF": filters.run_vqf(rec)[1],
+                     "ours": filters.run_ours(as_csv, offline, out_dir, mode=mode, name=f"{rec.name}.timing",
+                                              timing_runs=filters.TIMING_RUNS)[1]}
+            for name, cost in again.items():
+                if name in costs and cost.ns < costs[name].ns:
+                    costs[name] = cost
+    finally:
+        if written is not None:
+            written.unlink()
+    return costs
 
 
 def format_pair(pair):
@@ -182,6 +204,7 @@ def main():
     costs = {}
     rec_costs = {}  # recording -> filter -> ns per sample, measured one after the other
     consistency = {}  # recording -> (share within 3 sigma, median sigma) of ours
+    rec_instructions = {}  # recording -> (ours, VQF) instructions per sample
     for rec, mode in items:
         scored = metrics.scored_mask(rec.moving, rec.q_ref)
         errors, results = {}, {}
@@ -191,6 +214,7 @@ def main():
         if offline.exists():
             runners["ours"] = lambda: filters.run_ours(rec, offline, out_dir, mode=mode,
                                                       timing_runs=filters.TIMING_RUNS)
+        measured = {}
         for name, run in runners.items():
             try:
                 quat, cost, *rest = run()
@@ -202,8 +226,17 @@ def main():
                 consistency[rec.name] = metrics.sigma_coverage(errors[name], rest[0].heading_std, scored)
             results[name] = metrics.rmse_and_max(errors[name], scored)
             if cost is not None:
-                costs.setdefault(name, []).append((cost, len(rec)))
-                rec_costs.setdefault(rec.title, {})[name] = cost.ns
+                measured[name] = cost
+        if "ours" in measured and "VQF" in measured:
+            measured = fastest_costs(rec, offline, out_dir, mode, measured)
+        for name, cost in measured.items():
+            costs.setdefault(name, []).append((cost, len(rec)))
+            rec_costs.setdefault(rec.title, {})[name] = cost.ns
+        if args.instructions and offline.exists():
+            if filters.valgrind_found():
+                rec_instructions[rec.title] = filters.instructions_per_sample(rec, offline, out_dir, mode=mode)
+            else:
+                print("instructions: valgrind not found (Debian: apt-get install valgrind)")
         rows.append((rec, int(scored.sum()), results))
         png = out_dir / f"{rec.name}_heading_error.png"
         plot(rec, errors, scored, png)
@@ -247,13 +280,23 @@ def main():
     if "ours" not in costs:
         print("  ours   -        (maghead-offline not available)")
     else:
-        print("  per recording, ours and VQF timed one after the other (ns; ours / VQF):")
+        print(f"  per recording, ours and VQF timed in turn, {filters.TIMING_ROUNDS} rounds (ns; ours / VQF):")
         for title, by_filter in rec_costs.items():
             if "ours" in by_filter and "VQF" in by_filter:
                 print(f"    {title[:46]:<46} {by_filter['ours']:8.1f} {by_filter['VQF']:8.1f}  "
                       f"{by_filter['ours'] / by_filter['VQF']:5.2f}")
     if not args.no_fusion:
         print("  Fusion -        (run from a Python loop: its time would measure Python, not Fusion)")
+    if rec_instructions:
+        print("  instructions per sample inside ours' Estimator::update and VQF's updateBatch (valgrind"
+              " callgrind; ours, VQF, ours / VQF):")
+        for title, (ours, vqf) in rec_instructions.items():
+            print(f"    {title[:46]:<46} {ours:8.0f} {vqf:8.0f}  {ours / vqf:5.2f}")
+        broad = [rec_instructions[r[0].title] for r in broad_rows if r[0].title in rec_instructions]
+        if broad:
+            ours_mean, vqf_mean = np.mean([o for o, _ in broad]), np.mean([v for _, v in broad])
+            print(f"    {'mean over the BROAD recordings':<46} {ours_mean:8.0f} {vqf_mean:8.0f}  "
+                  f"{ours_mean / vqf_mean:5.2f}")
 
     # VQF against the published figures: a mismatch means frames, units or quaternion order are off.
     print()

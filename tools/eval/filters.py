@@ -5,7 +5,9 @@ CostPerSample or None; ours adds an OursOutput."""
 import re
 import os
 import shlex
+import shutil
 import subprocess
+import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,6 +29,9 @@ class CostPerSample:
 # Fresh runs timed per recording, for VQF and for ours alike; the fastest counts (the others met
 # a busy machine).
 TIMING_RUNS = 3
+# Rounds of those runs per recording, VQF's and ours' in turn, so that both meet the machine's
+# quiet and busy minutes alike; the fastest of all rounds counts.
+TIMING_ROUNDS = 3
 
 
 def run_vqf(rec, repeats=TIMING_RUNS):
@@ -87,6 +92,26 @@ class OursFailed(RuntimeError):
         self.log = log
 
 
+def input_csv(rec, out_dir):
+    """(the CSV maghead-offline reads, the file written for it or None): a column file (data/broad)
+    is written out as one, for the caller to remove after the run."""
+    in_csv = Path(rec.path)
+    if in_csv.suffix == ".csv":
+        return in_csv, None
+    written = Path(out_dir) / f"{rec.name}.input.csv"
+    recordings.write_csv(rec, written)
+    return written, written
+
+
+def _ours_command(rec, offline_binary, in_csv, out_csv, mode, mag_unit, extra_args):
+    declination = [] if rec.declination_deg is None else ["--declination-deg", repr(rec.declination_deg)]
+    command = [str(offline_binary), "--csv", str(in_csv), "--mag-unit", mag_unit, "--frame", "enu",
+               "--mode", mode, *declination, *extra_args, "--out", str(out_csv)]
+    # MAGHEAD_EVAL_OURS_ARGS: more maghead-offline options for every recording (e.g. --config
+    # FILE with tuning keys), for experiments; the table then says so.
+    return command + shlex.split(os.environ.get("MAGHEAD_EVAL_OURS_ARGS", ""))
+
+
 def run_ours(rec, offline_binary, out_dir, mode="free", mag_unit="uT", extra_args=(), name=None, timing_runs=1):
     """maghead-offline on the recording's CSV, with extra_args after the common options: quaternion
     sensor to ENU against magnetic north, cost, and an OursOutput. A recording that states its
@@ -96,20 +121,11 @@ def run_ours(rec, offline_binary, out_dir, mode="free", mag_unit="uT", extra_arg
     maghead-offline prints itself ('N ns/sample' or 'N us per sample'; the best of TIMING_RUNS fresh
     estimators, as VQF's is the best of its runs), else its wall time over the sample count, said so. Raises OursFailed when maghead-offline fails."""
     out_csv = Path(out_dir) / f"{name or rec.name}.maghead.csv"
-    # maghead-offline reads CSV: a column file (data/broad) is written out as one for the run.
-    in_csv = Path(rec.path)
-    written = None
-    if in_csv.suffix != ".csv":
-        written = in_csv = Path(out_dir) / f"{rec.name}.input.csv"
-        recordings.write_csv(rec, in_csv)
-        if timing_runs > 1:
-            os.sync()  # its 10 MB written back now, not on the other core while ours is timed
-    declination = [] if rec.declination_deg is None else ["--declination-deg", repr(rec.declination_deg)]
-    command = [str(offline_binary), "--csv", str(in_csv), "--mag-unit", mag_unit, "--frame", "enu",
-               "--mode", mode, *declination, "--timing-runs", str(timing_runs), *extra_args, "--out", str(out_csv)]
-    # MAGHEAD_EVAL_OURS_ARGS: more maghead-offline options for every recording (e.g. --config
-    # FILE with tuning keys), for experiments; the table then says so.
-    command += shlex.split(os.environ.get("MAGHEAD_EVAL_OURS_ARGS", ""))
+    in_csv, written = input_csv(rec, out_dir)
+    if written is not None and timing_runs > 1:
+        os.sync()  # its 10 MB written back now, not on the other core while ours is timed
+    command = _ours_command(rec, offline_binary, in_csv, out_csv, mode, mag_unit,
+                            ["--timing-runs", str(timing_runs), *extra_args])
     start = time.perf_counter()
     proc = subprocess.run(command, capture_output=True, text=True)
     wall = time.perf_counter() - start
@@ -138,3 +154,53 @@ def run_ours(rec, offline_binary, out_dir, mode="free", mag_unit="uT", extra_arg
     else:
         cost = CostPerSample(wall / len(rec) * 1e9, "maghead-offline wall time / samples (includes start-up and file I/O)")
     return quat, cost, OursOutput(heading_std, mag_status, proc.stderr)
+
+
+def valgrind_found():
+    return shutil.which("valgrind") is not None
+
+
+def _callgrind_instructions(command, function, work_dir):
+    """Instructions executed inside FUNCTION (and what it calls) while COMMAND runs, counted by
+    valgrind's callgrind: the same on a busy machine as on a quiet one."""
+    with tempfile.NamedTemporaryFile(dir=work_dir, suffix=".callgrind") as out:
+        proc = subprocess.run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out.name}",
+                               f"--toggle-collect={function}", *command], capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise RuntimeError(f"valgrind {' '.join(command)} failed ({proc.returncode}):\n{proc.stderr[-2000:]}")
+        for line in Path(out.name).read_text().splitlines():
+            if line.startswith("summary:"):
+                return int(line.split()[1])
+    raise RuntimeError(f"valgrind {' '.join(command)}: no summary line in its output")
+
+
+_VQF_BATCH = """
+import sys
+import numpy as np
+from vqf import VQF
+d = np.load(sys.argv[1])
+VQF(float(d["sample_time"])).updateBatch(d["gyr"], d["acc"], d["mag"])
+"""
+
+
+def instructions_per_sample(rec, offline_binary, out_dir, mode="free"):
+    """(ours, VQF): instructions per sample inside ours' Estimator::update and VQF's updateBatch
+    (its C++ loop over the samples) on REC, the same options as run_ours and run_vqf."""
+    import sys
+
+    out_dir = Path(out_dir)
+    arrays = out_dir / f"{rec.name}.vqf-input.npz"
+    np.savez(arrays, gyr=np.ascontiguousarray(rec.gyr), acc=np.ascontiguousarray(rec.acc),
+             mag=np.ascontiguousarray(rec.mag), sample_time=rec.sample_time)
+    try:
+        vqf = _callgrind_instructions([sys.executable, "-c", _VQF_BATCH, str(arrays)], "VQF::updateBatch(*", out_dir)
+    finally:
+        arrays.unlink()
+    in_csv, written = input_csv(rec, out_dir)
+    command = _ours_command(rec, offline_binary, in_csv, out_dir / f"{rec.name}.counted.maghead.csv", mode, "uT", [])
+    try:
+        ours = _callgrind_instructions(command, "maghead::estimation::Estimator::update(*", out_dir)
+    finally:
+        if written is not None:
+            written.unlink()
+    return ours / len(rec), vqf / len(rec)
