@@ -429,8 +429,7 @@ MagStatus HeadingFilter::magUpdate(const Vec3& mag_b, double dt) {
         flushMagBatch();  // moves the attitude: this sample's residual is taken again
         reopenHeading();
         state_.nis_reject_time = 0.0;
-        const Vec3z z_now = c_nb_ * mag_b - field_n_;
-        applyUpdate<3>(innovation<kStates, 3, 3>(state_.P, kPhi, skew(field_n_), R, z_now));
+        applyUpdate<3>(magInnovation(R, c_nb_ * mag_b - field_n_));
         return MagStatus::kUsed;
     }
     state_.nis_reject_time = 0.0;
@@ -449,12 +448,25 @@ Eigen::Matrix3d HeadingFilter::magCovariance(double variance) const {
     return R;
 }
 
+KalmanInnovation<HeadingFilter::kStates, 3> HeadingFilter::magInnovation(const Mat33& R,
+                                                                         const Vec3& z) const {
+    // H = [m_n x] with m_n = (h, 0, v) (setReference): P H^T and H P H^T from H's four entries.
+    const double h = field_n_.x(), v = field_n_.z();
+    const Covariance& P = state_.P;
+    Eigen::Matrix<double, kStates, 3> PHt;
+    PHt.col(0) = -v * P.col(kPhi + 1);
+    PHt.col(1) = v * P.col(kPhi) - h * P.col(kPhi + 2);
+    PHt.col(2) = h * P.col(kPhi + 1);
+    Mat33 HPHt;
+    HPHt.row(0) = -v * PHt.row(kPhi + 1);
+    HPHt.row(1) = v * PHt.row(kPhi) - h * PHt.row(kPhi + 2);
+    HPHt.row(2) = h * PHt.row(kPhi + 1);
+    return innovationOf<kStates, 3>(PHt, HPHt, R, z);
+}
+
 void HeadingFilter::flushMagBatch() {
     ObservationBatch<3>& batch = state_.mag;
-    if (!batch.empty()) {
-        const Mat33 R = magCovariance(batch.meanVariance());
-        applyUpdate<3>(innovation<kStates, 3, 3>(state_.P, kPhi, skew(field_n_), R, batch.mean()));
-    }
+    if (!batch.empty()) applyUpdate<3>(magInnovation(magCovariance(batch.meanVariance()), batch.mean()));
     batch.clear();
 }
 
