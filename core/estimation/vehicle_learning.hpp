@@ -212,7 +212,7 @@ private:
     Covariance P_ = Covariance::Zero();
     Mat3 prior_soft_iron_b_ = Mat3::Identity();                   // the prior's vertical leak row is kept
     Eigen::Vector3d soft_iron_ = Eigen::Vector3d(1.0, 0.0, 1.0);  // A from M, refreshed with the map
-    bool map_changed_ = true;  // M or its covariance changed since A and delta were decomposed
+    bool map_changed_ = true;  // the state or M's covariance changed since refreshEstimate used them
     double prior_misalignment_ = 0.0, prior_misalignment_variance_ = 0.0;  // rad, rad^2
     bool misalignment_observed_ = false;  // a course observation has been made since the start
     double field_ = 1.0, horizontal_ = 1.0, vertical_ = 0.0;
