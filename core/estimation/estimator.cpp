@@ -169,8 +169,14 @@ void Estimator::applyVehicleCorrection(const VehicleCorrection& vehicle) {
 }
 
 void Estimator::useVehicleCorrection(const VehicleCorrection& vehicle) {
+    // The learnt correction is used anew on every sample, most often refined in its uncertainty
+    // alone (the learning's walk): the sensor-frame correction is formed again only when it moved.
+    const VehicleCorrection& in_use = calibration_.vehicle;
+    const bool moved = !vehicle_applied_ || vehicle.valid != in_use.valid ||
+                       vehicle.soft_iron_b != in_use.soft_iron_b || vehicle.offset_b != in_use.offset_b ||
+                       vehicle.mounting != in_use.mounting;
     calibration_.vehicle = vehicle;
-    applyVehicleCorrection(vehicle);
+    if (moved) applyVehicleCorrection(vehicle);
     heading_.setCalibration(calibration_);
 }
 
