@@ -47,7 +47,7 @@ HeadingFilter::HeadingFilter(const HeadingFilterParams& params) : params_(params
 void HeadingFilter::reset() {
     state_ = State{};
     reacquire_.reset();
-    c_nb_ = state_.q_nb.toRotationMatrix();
+    refreshAttitudeMatrix();
     last_mag_status_ = MagStatus::kNoSample;
     last_mag_nis_ = std::numeric_limits<double>::quiet_NaN();
     last_mag_norm_ratio_ = std::numeric_limits<double>::quiet_NaN();
@@ -68,12 +68,17 @@ void HeadingFilter::setReference(const HeadingReference& reference) {
 
 void HeadingFilter::setState(const State& state) {
     state_ = state;
-    c_nb_ = state_.q_nb.toRotationMatrix();
+    refreshAttitudeMatrix();
 }
 
 void HeadingFilter::setAttitude(const Quat& q_nb) {
     state_.q_nb = normalizedQuat(q_nb);
+    refreshAttitudeMatrix();
+}
+
+void HeadingFilter::refreshAttitudeMatrix() {
     c_nb_ = state_.q_nb.toRotationMatrix();
+    heading_magnetic_known_ = false;
 }
 
 void HeadingFilter::initialize(const Quat& q_nb, std::int64_t time_us) {
@@ -131,7 +136,12 @@ Quat HeadingFilter::attitudeTrue() const {
 }
 
 double HeadingFilter::headingMagnetic() const {
-    return headingOf(c_nb_);
+    // Asked for more than once a sample in vehicle mode (the output, the learning): one atan2.
+    if (!heading_magnetic_known_) {
+        heading_magnetic_ = headingOf(c_nb_);
+        heading_magnetic_known_ = true;
+    }
+    return heading_magnetic_;
 }
 
 double HeadingFilter::headingTrue() const {

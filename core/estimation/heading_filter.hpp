@@ -319,6 +319,7 @@ private:
     void setAttitude(const Quat& q_nb);  ///< q_nb and its rotation matrix, together
     template <int M>
     void applyUpdate(const KalmanInnovation<kStates, M>& innovation);
+    void refreshAttitudeMatrix();  ///< c_nb_ from state_.q_nb (and the heading read off it anew)
     /// H of the accelerometer's level residual z = (C f)_xy on phi_xy (accLevelUpdate, and the
     /// correction of the free-mode window's residuals after an update).
     Eigen::Matrix2d accLevelJacobian() const;
@@ -358,7 +359,9 @@ private:
     double dip_sin_high_ = 2.0;  ///< sin(I + gate_dip_rad), the dip gate's bounds on m_z / |m|
     double dip_sin_low_ = -2.0;  ///< sin(I - gate_dip_rad)
     State state_;
-    Mat3 c_nb_ = Mat3::Identity();  ///< state_.q_nb as a matrix, kept with it (setAttitude)
+    Mat3 c_nb_ = Mat3::Identity();           ///< state_.q_nb as a matrix, kept with it (setAttitude)
+    mutable double heading_magnetic_ = 0.0;  ///< headingOf(c_nb_) once asked, until c_nb_ changes
+    mutable bool heading_magnetic_known_ = false;
     MagStatus last_mag_status_ = MagStatus::kNoSample;
     double last_mag_nis_ = 0.0;
 };
