@@ -30,6 +30,7 @@ OnlineHardIron::OnlineHardIron(const OnlineHardIronParams& params) : params_(par
 
 void OnlineHardIron::reset() {
     state_ = State{};
+    quality_ = judgedQuality();
     last_rejected_ = false;
     last_nis_ = 0.0;
     updated_ = false;
@@ -56,7 +57,7 @@ OnlineHardIronQuality OnlineHardIron::conditions() const {
     return OnlineHardIronQuality::kConverged;
 }
 
-OnlineHardIronQuality OnlineHardIron::quality() const {
+OnlineHardIronQuality OnlineHardIron::judgedQuality() const {
     const OnlineHardIronQuality q = conditions();
     if (q == OnlineHardIronQuality::kConverged && state_.settled_time < params_.settle_s)
         return OnlineHardIronQuality::kSettling;
@@ -223,6 +224,7 @@ void OnlineHardIron::update(const ImuSample& sample, bool at_rest) {
         if (!sample.has_mag) return;
         initialize(sample.mag);
         state_.last_time_us = sample.device_time_us;
+        quality_ = judgedQuality();
         return;
     }
     double dt = static_cast<double>(sample.device_time_us - state_.last_time_us) * 1e-6;
@@ -253,6 +255,7 @@ void OnlineHardIron::update(const ImuSample& sample, bool at_rest) {
         state_.settled_time =
             conditions() == OnlineHardIronQuality::kConverged ? state_.settled_time + interval : 0.0;
     }
+    quality_ = judgedQuality();
 }
 
 }  // namespace maghead::estimation

@@ -158,14 +158,18 @@ public:
     double lastNis() const { return last_nis_; }
     double fieldScale() const { return state_.field_scale; }
 
-    OnlineHardIronQuality quality() const;
-    bool converged() const { return quality() == OnlineHardIronQuality::kConverged; }
+    /// Read on every sample; it can change only where the state does, so it is kept from there.
+    OnlineHardIronQuality quality() const { return quality_; }
+    bool converged() const { return quality_ == OnlineHardIronQuality::kConverged; }
 
     const State& state() const { return state_; }
     /// The state with the pending propagation applied: h and P as of now, what the next update
     /// starts from.
     State propagated() const;
-    void setState(const State& state) { state_ = state; }
+    void setState(const State& state) {
+        state_ = state;
+        quality_ = judgedQuality();
+    }
     void reset();
     const OnlineHardIronParams& params() const { return params_; }
 
@@ -176,12 +180,14 @@ private:
     void applyPropagation(State& s) const;  // the pending propagation into h and P
     void restUpdate();                      // the zero-rate observation from the pending rest samples
     void magUpdate(const Vec3& mag, double dt);
-    OnlineHardIronQuality conditions() const;  // quality() without the settling time
+    OnlineHardIronQuality conditions() const;     // quality() without the settling time
+    OnlineHardIronQuality judgedQuality() const;  // quality() from the state as it stands
 
     Vec3 last_rate_ = Vec3::Zero();  // rad/s, bias-corrected, of the last gyro sample
 
     OnlineHardIronParams params_;
     State state_;
+    OnlineHardIronQuality quality_ = OnlineHardIronQuality::kNotInitialized;
     bool last_rejected_ = false;
     bool updated_ = false;
     double last_nis_ = 0.0;
