@@ -7,6 +7,7 @@ import os
 import shlex
 import shutil
 import subprocess
+import sys
 import tempfile
 import time
 from dataclasses import dataclass
@@ -186,8 +187,6 @@ VQF(float(d["sample_time"])).updateBatch(d["gyr"], d["acc"], d["mag"])
 def instructions_per_sample(rec, offline_binary, out_dir, mode="free"):
     """(ours, VQF): instructions per sample inside ours' Estimator::update and VQF's updateBatch
     (its C++ loop over the samples) on REC, the same options as run_ours and run_vqf."""
-    import sys
-
     out_dir = Path(out_dir)
     arrays = out_dir / f"{rec.name}.vqf-input.npz"
     np.savez(arrays, gyr=np.ascontiguousarray(rec.gyr), acc=np.ascontiguousarray(rec.acc),
