@@ -124,7 +124,7 @@ heading:
   # free_max_rate: 20.0     # ... and the rate below this, rad/s
   # free_velocity_std: 0.5  # free mode: the accel also integrated into a horizontal velocity,
                             # held to zero with this std at each window's end, m/s (0 = off)
-  # mag_interval_s: 0.02    # magnetometer samples, each gated alone, averaged over this long
+  # mag_interval_s: 0.05    # magnetometer samples, each gated alone, averaged over this long
                             # into one update, s (0 = every sample)
   # rest_interval_s: 0.02   # at rest, the zero-rate and accelerometer observations averaged
                             # over this long into one update each, s (0 = every sample)

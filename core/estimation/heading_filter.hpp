@@ -142,8 +142,9 @@ struct HeadingFilterParams {
     /// the current P) alone and reports kUsed; the accepted residuals (C m - m_n) are averaged
     /// and used as one update with R = sum(sigma_i^2) / n^2 at most this long after the last
     /// update. Both batches lose what any update in between corrected (z -= H dphi), so nothing is
-    /// counted twice. 0: every sample. Default 0.02
-    double mag_interval_s = 0.02;
+    /// counted twice. The attitude error moves little in 50 ms, and an update costs what a few
+    /// samples do. 0: every sample. Default 0.05
+    double mag_interval_s = 0.05;
     /// s, the rest observations' batch: the zero-rate residuals (w_b - b_r) and the accelerometer's
     /// level residuals (C f)_xy at rest are averaged and used as one update each, R = std^2 / n,
     /// at most this long after the last one and when the rest ends. What a still sensor's

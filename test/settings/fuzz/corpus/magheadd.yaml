@@ -105,7 +105,7 @@ heading:
   # free_acc_correlation_s: 0.015  # ... plus the window's own scatter / min(n, window / this), s
   # free_acc_norm_tolerance: 5.0   # ... of samples with | |f| - g | below this, m/s^2 ...
   # free_max_rate: 20.0     # ... and the rate below this, rad/s
-  # mag_interval_s: 0.02    # magnetometer samples, each gated alone, averaged over this long
+  # mag_interval_s: 0.05    # magnetometer samples, each gated alone, averaged over this long
                             # into one update, s (0 = every sample)
   # rest_interval_s: 0.02   # at rest, the zero-rate and accelerometer observations averaged
                             # over this long into one update each, s (0 = every sample)
