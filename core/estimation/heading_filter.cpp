@@ -421,18 +421,8 @@ MagStatus HeadingFilter::magUpdate(const Vec3& mag_b, double dt) {
     const Mat33 R = magCovariance(variance);
     const Vec3z z = m_n - field_n_;
     // NIS of this sample alone: S = H P_aa H^T + R, on the attitude block (H touches only phi).
-    // H = [m_n x] with m_n = (h, 0, v) (setReference): S's upper triangle in closed form.
-    const double h = field_n_.x(), v = field_n_.z();
-    const auto P_aa = state_.P.block<3, 3>(kPhi, kPhi);
-    Mat33 S;
-    S(0, 0) = v * v * P_aa(1, 1) + R(0, 0);
-    S(0, 1) = v * (h * P_aa(1, 2) - v * P_aa(0, 1));
-    S(0, 2) = -v * h * P_aa(1, 1);
-    S(1, 1) = v * v * P_aa(0, 0) - 2.0 * v * h * P_aa(0, 2) + h * h * P_aa(2, 2) + R(1, 1);
-    S(1, 2) = h * (v * P_aa(0, 1) - h * P_aa(1, 2));
-    S(2, 2) = h * h * P_aa(1, 1) + R(2, 2);
-    Mat33 S_inv;  // invertSymmetricPositive reads the upper triangle only
-    last_mag_nis_ = invertSymmetricPositive<3>(S, S_inv) ? z.dot(S_inv * z) : -1.0;
+    Mat33 S_inv;
+    last_mag_nis_ = invertSymmetricPositive<3>(magHPHt() + R, S_inv) ? z.dot(S_inv * z) : -1.0;
     if (params_.gate_nis && last_mag_nis_ > params_.gate_nis_threshold) {
         state_.nis_reject_time += dt;
         if (state_.nis_reject_time < params_.nis_lockout_s) return MagStatus::kRejectedInnovation;
@@ -458,20 +448,30 @@ Eigen::Matrix3d HeadingFilter::magCovariance(double variance) const {
     return R;
 }
 
+Eigen::Matrix3d HeadingFilter::magHPHt() const {
+    // H = [m_n x] with m_n = (h, 0, v) (setReference): six distinct entries, from H's four.
+    const double h = field_n_.x(), v = field_n_.z();
+    const auto P_aa = state_.P.block<3, 3>(kPhi, kPhi);
+    Mat33 S;
+    S(0, 0) = v * v * P_aa(1, 1);
+    S(0, 1) = S(1, 0) = v * (h * P_aa(1, 2) - v * P_aa(0, 1));
+    S(0, 2) = S(2, 0) = -v * h * P_aa(1, 1);
+    S(1, 1) = v * v * P_aa(0, 0) - 2.0 * v * h * P_aa(0, 2) + h * h * P_aa(2, 2);
+    S(1, 2) = S(2, 1) = h * (v * P_aa(0, 1) - h * P_aa(1, 2));
+    S(2, 2) = h * h * P_aa(1, 1);
+    return S;
+}
+
 KalmanInnovation<HeadingFilter::kStates, 3> HeadingFilter::magInnovation(const Mat33& R,
                                                                          const Vec3& z) const {
-    // H = [m_n x] with m_n = (h, 0, v) (setReference): P H^T and H P H^T from H's four entries.
+    // P H^T with H = [m_n x], m_n = (h, 0, v): three columns of P, scaled and combined.
     const double h = field_n_.x(), v = field_n_.z();
     const Covariance& P = state_.P;
     Eigen::Matrix<double, kStates, 3> PHt;
     PHt.col(0) = -v * P.col(kPhi + 1);
     PHt.col(1) = v * P.col(kPhi) - h * P.col(kPhi + 2);
     PHt.col(2) = h * P.col(kPhi + 1);
-    Mat33 HPHt;
-    HPHt.row(0) = -v * PHt.row(kPhi + 1);
-    HPHt.row(1) = v * PHt.row(kPhi) - h * PHt.row(kPhi + 2);
-    HPHt.row(2) = h * PHt.row(kPhi + 1);
-    return innovationOf<kStates, 3>(PHt, HPHt, R, z);
+    return innovationOf<kStates, 3>(PHt, magHPHt(), R, z);
 }
 
 void HeadingFilter::flushMagBatch() {

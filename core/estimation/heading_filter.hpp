@@ -334,6 +334,8 @@ private:
     void flushMagBatch();
     /// The magnetometer's R in n for a per-axis variance (mag_tilt_noise_rel in free mode).
     Eigen::Matrix3d magCovariance(double variance) const;
+    /// H P H^T of a magnetometer residual (H = [m_n x] on phi), in closed form.
+    Eigen::Matrix3d magHPHt() const;
     /// The innovation of a magnetometer residual z = C m_b - m_n (n frame), H = [m_n x] on phi.
     KalmanInnovation<kStates, 3> magInnovation(const Eigen::Matrix3d& R, const Vec3& z) const;
     /// The free-mode accelerometer window as one tilt update, R from its scatter
