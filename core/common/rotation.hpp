@@ -98,6 +98,16 @@ inline double rollOf(const Eigen::Quaterniond& q_nb) {
     return rollOf(q_nb.toRotationMatrix());
 }
 
+/// rotationAboutDown(-headingOf(c_nb)) * c_nb, the attitude with its heading taken out, from
+/// C's first column (whose angle the heading is): no atan2, sin or cos.
+inline Eigen::Matrix3d withoutHeading(const Eigen::Matrix3d& c_nb) {
+    const double horizontal = std::sqrt(c_nb(0, 0) * c_nb(0, 0) + c_nb(1, 0) * c_nb(1, 0));
+    const double c = horizontal > 0.0 ? c_nb(0, 0) / horizontal : 1.0;
+    const double s = horizontal > 0.0 ? c_nb(1, 0) / horizontal : 0.0;
+    Eigen::Matrix3d unturn;
+    unturn << c, s, 0.0, -s, c, 0.0, 0.0, 0.0, 1.0;
+    return unturn * c_nb;
+}
 /// The rotation about the NED down axis by `angle` (rad): turns n-frame vectors by a heading.
 inline Eigen::Matrix3d rotationAboutDown(double angle) {
     Eigen::Matrix3d m;

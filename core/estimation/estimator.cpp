@@ -192,13 +192,7 @@ void Estimator::updateLearning(const ImuSample& raw) {
     const Mat3& mounting = params_.heading.mounting;
     const Mat3& c_nb = heading_.attitudeMatrix();
     const double heading = heading_.headingMagnetic();
-    // rotationAboutDown(-heading) from C's first column, whose angle the heading is: no sin, cos.
-    const double horizontal = std::sqrt(c_nb(0, 0) * c_nb(0, 0) + c_nb(1, 0) * c_nb(1, 0));
-    const double cos_heading = horizontal > 0.0 ? c_nb(0, 0) / horizontal : 1.0;
-    const double sin_heading = horizontal > 0.0 ? c_nb(1, 0) / horizontal : 0.0;
-    Mat3 unturn;
-    unturn << cos_heading, sin_heading, 0.0, -sin_heading, cos_heading, 0.0, 0.0, 0.0, 1.0;
-    const Mat3 c_level = unturn * c_nb;
+    const Mat3 c_level = withoutHeading(c_nb);
     const Vec3 mag_b = mounting * (raw.mag - calibration_.hard_iron);
     double yaw_rate = 0.0;
     if (raw.has_gyr)
