@@ -300,6 +300,7 @@ void Motion::buildVehicle(const SimParams& params, double& t, const Eigen::Quate
 
     double speed = 0.0;
     double slope = 0.0;
+    bool reversing = false;
     auto add_drive = [&](PhaseKind kind, double duration, double speed1, double heading_change, double slope1,
                          const std::string& name, int segment, bool disturbed, double turn_ramp_s = 0.0) {
         Leg leg;
@@ -314,6 +315,7 @@ void Motion::buildVehicle(const SimParams& params, double& t, const Eigen::Quate
         leg.slope0 = slope;
         leg.slope1 = slope1;
         leg.disturbed = disturbed;
+        leg.reverse = reversing;
         addLeg(leg, name, segment, disturbed);
         t += duration;
         speed = speed1;
@@ -324,6 +326,19 @@ void Motion::buildVehicle(const SimParams& params, double& t, const Eigen::Quate
     auto change_time = [](double dv, double peak) { return std::max(1.0, 2.0 * std::abs(dv) / peak); };
 
     add_drive(PhaseKind::stop, veh.initial_stop_s, 0.0, 0.0, 0.0, "initial stop", -1, false);
+    if (veh.reverse_s > 0.0) {
+        if (!(veh.reverse_speed_mps > 0.0) || !(veh.reverse_stop_s > 0.0))
+            throw std::invalid_argument("reversing speed and the stop after it must be > 0");
+        const double v = veh.reverse_speed_mps;
+        reversing = true;
+        add_drive(PhaseKind::drive, change_time(v, veh.max_accel_mps2), v, veh.reverse_turn_rad, 0.0,
+                  "reverse out", -1, false);
+        add_drive(PhaseKind::drive, veh.reverse_s, v, 0.0, 0.0, "reversing", -1, false);
+        add_drive(PhaseKind::drive, change_time(v, veh.max_brake_mps2), 0.0, 0.0, 0.0, "reverse brake", -1,
+                  false);
+        reversing = false;
+        add_drive(PhaseKind::stop, veh.reverse_stop_s, 0.0, 0.0, 0.0, "stop after reversing", -1, false);
+    }
     if (circles_each_way_ > 0) {
         if (!(veh.circle_radius_m > 0.0) || !(veh.circle_speed_mps > 0.0) || !(veh.circles_stop_s > 0.0))
             throw std::invalid_argument("circle radius, speed and the stop after them must be > 0");
@@ -456,14 +471,17 @@ Kinematics Motion::evaluateLeg(const Leg& leg, double t_s) const {
             const double slope_rate = (leg.slope1 - leg.slope0) * profile.ds;
             const double ch = std::cos(heading), sh = std::sin(heading);
             const double cg = std::cos(slope), sg = std::sin(slope);
-            const Eigen::Vector3d along(ch * cg, sh * cg, -sg);
+            // Reversing, the velocity is against the body's x axis: so are its change and the
+            // turn's centripetal term.
+            const double sign = leg.reverse ? -1.0 : 1.0;
+            const Eigen::Vector3d along = sign * Eigen::Vector3d(ch * cg, sh * cg, -sg);
             k.vel_n = speed * along;
-            k.acc_n = long_accel * along + speed * yaw_rate * Eigen::Vector3d(-sh * cg, ch * cg, 0.0) +
-                      speed * slope_rate * Eigen::Vector3d(-ch * sg, -sh * sg, -cg);
-            // Suspension: the body rolls out of a turn and pitches up when speeding up.
-            const double lateral_accel = speed * yaw_rate;
+            k.acc_n = long_accel * along + sign * speed * yaw_rate * Eigen::Vector3d(-sh * cg, ch * cg, 0.0) +
+                      sign * speed * slope_rate * Eigen::Vector3d(-ch * sg, -sh * sg, -cg);
+            // Suspension: the body rolls out of a turn and pitches up when speeding up forward.
+            const double lateral_accel = sign * speed * yaw_rate;
             const double roll = -vehicle_.roll_per_lateral_accel * lateral_accel;
-            const double pitch = slope + vehicle_.pitch_per_long_accel * long_accel;
+            const double pitch = slope + vehicle_.pitch_per_long_accel * sign * long_accel;
             k.q_nb = quatFromEuler(heading, pitch, roll);
             k.is_static = leg.kind == PhaseKind::stop && leg.speed0 == 0.0 && leg.speed1 == 0.0 &&
                           leg.heading_change == 0.0;

@@ -90,6 +90,7 @@ private:
         /// instead of the heading following one raised cosine (whose rate peaks at twice the mean)
         double turn_ramp_s = 0.0;
         bool disturbed = false;  // the middle of the leg passes high-voltage lines
+        bool reverse = false;    // the vehicle moves against its x axis
     };
     struct SineBank {
         Eigen::Vector3d amplitude[8];

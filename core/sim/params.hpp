@@ -142,6 +142,13 @@ struct VehicleParams {
     double circle_radius_m = 8.0;   ///< m
     double circle_speed_mps = 3.0;  ///< m/s
     double circles_stop_s = 10.0;   ///< s, the stop after the circles
+    // Reversing out of the parking space first, after the initial stop: backing out while
+    // turning by reverse_turn_rad, reverse_s straight at reverse_speed_mps, a brake and a stop.
+    // The car moves against its x axis; the IMU feels it so (maghead-sim --reverse-first-s).
+    double reverse_s = 0.0;                    ///< s of straight reversing; 0: none. Default 0
+    double reverse_speed_mps = 5.0;            ///< m/s: above the GNSS course's speed. Default 5
+    double reverse_turn_rad = degToRad(90.0);  ///< rad, turned while backing out. Default 90 deg
+    double reverse_stop_s = 3.0;               ///< s, the stop before driving forward. Default 3
 };
 
 /// The car's own iron (`--car-iron`): fixed in the vehicle (body frame), present only while the

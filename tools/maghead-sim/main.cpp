@@ -69,6 +69,8 @@ Scenario:
   --slopes              vehicle: road grades up to +-3 deg
   --harsh               vehicle: braking and acceleration up to 0.8 g, grades up to 15 %,
                         a 3 g pothole every 100 m of cruise
+  --reverse-first-s S   vehicle: reverse out of the parking space first: back out turning by
+                        90 deg, reverse S s straight at 5 m/s, stop, then drive forward
   --car-iron            the car's own iron, fixed in the vehicle and present only in it: a
                         hard iron of 0.05 to 0.2 of the field, a soft iron up to 10 % off
                         identity, and a field that follows the drive current (from the seed)
@@ -152,6 +154,7 @@ Options parse(int argc, char** argv) {
     command_line.flag("--with-calibration", &o.sim.vehicle.with_calibration);
     command_line.flag("--slopes", &o.sim.vehicle.slopes);
     command_line.flag("--harsh", &harsh);
+    command_line.number("--reverse-first-s", &o.sim.vehicle.reverse_s, 0.0, 600.0);
     command_line.flag("--car-iron", &o.sim.car_iron.enabled);
     command_line.number("--mount-yaw", &mount_yaw_deg, -180.0, 180.0);
     command_line.number("--disturbance", &o.sim.vehicle.disturbance_strength, 0.0, 10.0);
