@@ -166,8 +166,6 @@ vehicle_learning:
   # min_speed_mps: 4.0                 # slower: the course is not used, m/s
   # max_yaw_rate_deg_s: 1.7            # faster turning: not straight road, deg/s
   # straight_s: 3.0                    # straight this long before the course is used, s
-  # max_reverse_s: 20.0                # a course against the heading is a reverse, not used, for
-                                       # up to this long at speed; longer, the heading is wrong, s
   # gnss_velocity_std: 0.1             # the receiver's velocity noise per axis, m/s
   # course_std_floor_deg: 1.0          # the course's std at least (lane changes, lever arm), deg
   # initial_misalignment_std_deg: 10.0 # what is assumed of the mounting's yaw before learning, deg

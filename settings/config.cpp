@@ -327,7 +327,6 @@ const std::vector<KeySpec>& schema() {
         degreesKey("vehicle_learning.max_yaw_rate_deg_s", CONFIG_FIELD(vehicle_learning.max_yaw_rate), 0.01,
                    30.0),
         realKey("vehicle_learning.straight_s", CONFIG_FIELD(vehicle_learning.straight_s), 0.0, 60.0),
-        realKey("vehicle_learning.max_reverse_s", CONFIG_FIELD(vehicle_learning.max_reverse_s), 0.0, 600.0),
         realKey("vehicle_learning.gnss_velocity_std", CONFIG_FIELD(vehicle_learning.gnss_velocity_std), 1e-3,
                 5.0),
         degreesKey("vehicle_learning.course_std_floor_deg", CONFIG_FIELD(vehicle_learning.course_std_floor),

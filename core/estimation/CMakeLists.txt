@@ -7,7 +7,8 @@ target_sources(maghead_core PRIVATE
   estimator.cpp
   online_hard_iron.cpp
   vehicle_calibration.cpp
-  vehicle_learning.cpp)
+  vehicle_learning.cpp
+  travel_direction.cpp)
 if(NOT MAGHEAD_SANITIZE)
   # The per-sample path (bench_estimation, maghead-offline): at -O3 GCC unrolls the small
   # fixed-size Eigen products fully, about 20 % fewer instructions per sample than -O2.

@@ -197,7 +197,8 @@ void Estimator::updateLearning(const ImuSample& raw) {
     double yaw_rate = 0.0;
     if (raw.has_gyr)
         yaw_rate = (c_nb * (mounting * (raw.gyr - calibration_.gyr_bias) - heading_.residualGyrBias())).z();
-    const bool course = learning_.update(raw, mag_b, raw.has_mag, c_level, heading, yaw_rate,
+    const Vec3 acc_b = raw.has_acc ? Vec3(mounting * (raw.acc - calibration_.acc_bias)) : Vec3::Zero();
+    const bool course = learning_.update(raw, mag_b, raw.has_mag, acc_b, c_level, heading, yaw_rate,
                                          output_.is_static, last_dt_, reference.declination);
     const VehicleLearningEstimate& learnt = learning_.estimate();
     bool course_used = false;

@@ -50,7 +50,18 @@ VehicleLearning::Decomposition VehicleLearning::decompose() const {
     return d;
 }
 
-VehicleLearning::VehicleLearning(const VehicleLearningParams& params) : params_(params) {}
+namespace {
+
+TravelDirectionParams directionParams(const VehicleLearningParams& params) {
+    TravelDirectionParams direction;
+    direction.gnss_velocity_std = params.gnss_velocity_std;
+    return direction;
+}
+
+}  // namespace
+
+VehicleLearning::VehicleLearning(const VehicleLearningParams& params)
+    : params_(params), direction_(directionParams(params)) {}
 
 void VehicleLearning::start(const VehicleCorrection& prior, double field_intensity, double inclination,
                             bool vertical_known) {
@@ -105,7 +116,7 @@ void VehicleLearning::start(const VehicleCorrection& prior, double field_intensi
     speed_ = 0.0;
     fix_age_ = 1e9;
     straight_time_ = 0.0;
-    against_time_ = 0.0;
+    direction_.reset();
     vertical_time_ = 0.0;
     yaw_rate_lp_ = 0.0;
     undisturbed_time_ = 0.0;
@@ -220,8 +231,9 @@ bool VehicleLearning::changedOnStretch(const Vec3& m, double heading) {
     return (m.head<2>() - stretch_field_).squaredNorm() > tolerance;
 }
 
-bool VehicleLearning::update(const ImuSample& sample, const Vec3& mag_b, bool has_mag, const Mat3& c_level,
-                             double heading, double yaw_rate, bool at_rest, double dt, double declination) {
+bool VehicleLearning::update(const ImuSample& sample, const Vec3& mag_b, bool has_mag, const Vec3& acc_b,
+                             const Mat3& c_level, double heading, double yaw_rate, bool at_rest, double dt,
+                             double declination) {
     if (!estimate_.running) return false;
     // Process noise: the car's iron drifts.
     const double walk = params_.offset_walk_rel * field_;
@@ -233,13 +245,10 @@ bool VehicleLearning::update(const ImuSample& sample, const Vec3& mag_b, bool ha
         course_ = std::atan2(sample.gnss_velocity_ne.y(), sample.gnss_velocity_ne.x());
         fix_age_ = 0.0;
     }
-    bool fast = fix_age_ <= params_.max_fix_age_s && speed_ >= params_.min_speed_mps;
-    if (fast) {
-        const double off = wrapRadPi(course_ - declination - estimate_.misalignment - heading);
-        against_time_ = std::abs(off) > 0.5 * std::numbers::pi ? against_time_ + dt : 0.0;
-    }
-    estimate_.reversing = against_time_ > 0.0 && against_time_ <= params_.max_reverse_s;
-    fast = fast && !estimate_.reversing;
+    direction_.update((c_level * acc_b).head<2>(), yaw_rate, dt, sample.has_gnss_velocity, speed_);
+    estimate_.direction = direction_.state();
+    const bool fast = fix_age_ <= params_.max_fix_age_s && speed_ >= params_.min_speed_mps &&
+                      estimate_.direction == TravelDirectionState::kForward;
     yaw_rate_lp_ += (yaw_rate - yaw_rate_lp_) * std::min(1.0, dt / std::max(params_.yaw_rate_tau_s, 1e-6));
     straight_time_ = fast && std::abs(yaw_rate_lp_) <= params_.max_yaw_rate ? straight_time_ + dt : 0.0;
     estimate_.straight = straight_time_ >= params_.straight_s;

@@ -6,6 +6,7 @@
 #include "common/imu_sample.hpp"
 #include "estimation/calibration.hpp"
 #include "estimation/rotation.hpp"
+#include "estimation/travel_direction.hpp"
 
 namespace maghead::estimation {
 
@@ -30,7 +31,8 @@ namespace maghead::estimation {
 /// M's polar decomposition (delta makes M Rot(-delta) symmetric); their stds from M's covariance.
 /// Observations (an EKF, one update each):
 ///   course   on straight road (speed above min_speed_mps, yaw rate below max_yaw_rate for
-///            straight_s), not reversing (max_reverse_s):
+///            straight_s), travelling forward (TravelDirection: reversing, the course points
+///            against the car; before its direction is known, either way):
 ///            z = m_xy - M e(course - D) - o_xy, 2 rows, linear in the whole state (so a
 ///            wrong start, o off by the car's whole iron, is no linearisation trouble, and
 ///            one heading observes no delta however far the estimate moves); R: the
@@ -77,14 +79,8 @@ struct VehicleLearningParams {
     /// rad/s, |turn rate| on straight road, low-passed over yaw_rate_tau_s (a road's vibration
     /// shakes the gyro by several deg/s at 1-15 Hz). Default 0.03 (1.7 deg/s)
     double max_yaw_rate = 0.03;
-    double yaw_rate_tau_s = 1.0;  ///< s. Default 1
-    double straight_s = 3.0;      ///< s of straight road before the course is used. Default 3
-    /// s. A course more than 90 deg from the heading (the GNSS course less D and delta, against
-    /// the filter's) is a car reversing, out of a parking space before anything is known: no
-    /// course is taken (taken, it leads the heading 180 deg off). Disagreeing for longer than
-    /// this at speed, it is the heading that is wrong (an iron beyond any car's), and the
-    /// courses count again. A car changes direction only through a stop. Default 20
-    double max_reverse_s = 20.0;
+    double yaw_rate_tau_s = 1.0;       ///< s. Default 1
+    double straight_s = 3.0;           ///< s of straight road before the course is used. Default 3
     double gnss_velocity_std = 0.1;    ///< m/s per axis, the receiver's. Default 0.1
     double course_std_floor = 0.0175;  ///< rad: lane changes, the antenna's lever arm. Default 0.0175 (1 deg)
     double mag_noise_rel = 0.02;       ///< the levelled field's noise, fraction of F. Default 0.02
@@ -134,7 +130,9 @@ struct VehicleLearningEstimate {
     std::int64_t disturbed_readings = 0;  ///< readings the field check kept out
     int relearned = 0;                    ///< times the field check started the learning again
     bool straight = false;                ///< on straight road at speed now
-    bool reversing = false;               ///< the course is against the heading (max_reverse_s)
+    /// Forward or reversing, as the IMU's acceleration against the GNSS speed tells since the
+    /// last stop (TravelDirection); courses are taken travelling forward only
+    TravelDirectionState direction = TravelDirectionState::kUnknown;
 };
 
 class VehicleLearning {
@@ -153,13 +151,15 @@ public:
     void stop() { estimate_.running = false; }
     bool running() const { return estimate_.running; }
 
-    /// One sample. mag_b: stage-1 corrected, body frame (when has_mag); c_level: the heading
+    /// One sample. mag_b: stage-1 corrected, body frame (when has_mag); acc_b: the specific
+    /// force, bias-corrected, body frame (zero without one); c_level: the heading
     /// filter's C_nb with its heading taken out (roll and pitch only: max_tilt), heading: its heading (rad,
     /// for the circle observations' spacing); yaw_rate: rad/s about
     /// the vertical; declination: rad, to turn the (true) course to magnetic. Returns true when
     /// a course observation was made on this sample (courseObservation() then holds it).
-    bool update(const ImuSample& sample, const Vec3& mag_b, bool has_mag, const Mat3& c_level, double heading,
-                double yaw_rate, bool at_rest, double dt, double declination);
+    bool update(const ImuSample& sample, const Vec3& mag_b, bool has_mag, const Vec3& acc_b,
+                const Mat3& c_level, double heading, double yaw_rate, bool at_rest, double dt,
+                double declination);
 
     /// The last course observation made (true heading of the vehicle, rad) and its variance.
     double lastCourse() const { return last_course_; }
@@ -220,7 +220,7 @@ private:
     bool from_calibration_ = false;  // the prior is an in-vehicle calibration
     double speed_ = 0.0, course_ = 0.0, fix_age_ = 1e9;
     double straight_time_ = 0.0, vertical_time_ = 0.0;
-    double against_time_ = 0.0;  ///< s at speed with the course against the heading, since it last agreed
+    TravelDirection direction_;
     double yaw_rate_lp_ = 0.0, last_circle_heading_ = 0.0, undisturbed_time_ = 0.0, disturbed_time_ = 0.0;
     Covariance initial_P_ = Covariance::Zero();
     bool have_circle_heading_ = false;

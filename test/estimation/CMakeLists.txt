@@ -2,7 +2,7 @@ maghead_add_test(test_estimation LABEL unit
   SOURCES test_hard_iron_filter.cpp test_heading_filter.cpp test_heading_filter_updates.cpp test_sim_accuracy.cpp
           test_disturbance_recovery.cpp test_estimator_phases.cpp test_unplug.cpp
           test_vehicle_calibration.cpp test_vehicle_learning.cpp test_vehicle_learning_model.cpp
-          test_hold_detector.cpp
+          test_hold_detector.cpp test_travel_direction.cpp
   LIBS maghead_core)
 maghead_add_test(test_maghead_offline LABEL replay
   SOURCES test_offline_tool.cpp

@@ -39,8 +39,8 @@ struct Drive {
     /// > 0: the reference field's intensity is 20 % off until this s of the drive, when
     /// Estimator::setReference gives the right one (a user's first guess, then the model's).
     double field_right_from_s = 0.0;
-    /// > 0: the GNSS velocity reversed for this s from the car's first motion: the receiver of
-    /// a car reversing out of its parking space (the IMU's motion is the simulated one).
+    /// > 0: the car reverses out of its parking space first, this many s straight at 5 m/s
+    /// (maghead-sim --reverse-first-s).
     double reverse_first_s = 0.0;
 };
 
@@ -73,6 +73,10 @@ struct Result {
     /// The iron's heading error (VehicleLearningEstimate::uncorrected_heading_error) when the
     /// course first led, deg.
     double iron_error_when_led_deg = 0.0;
+    /// While reversing straight at speed (the phase "reversing"): the share of samples on which
+    /// the learning knew it, and the course observations made.
+    double reversing_known = 0.0;
+    long courses_while_reversing = 0;
     std::optional<Calibration> kept;  ///< Estimator::learntCalibration() at the end
     sim::CarIron car_iron;            ///< the car's iron as simulated
 };
@@ -92,6 +96,7 @@ Result run(const Drive& d) {
     sim_params.scenario = sim::Scenario::vehicle;
     sim_params.seed = d.seed;
     sim_params.car_iron.enabled = true;
+    sim_params.vehicle.reverse_s = d.reverse_first_s;
     const double field_units = sim::Simulator(sim_params).earthField_nT().intensity / sim_params.mag_unit_nT;
     if (d.car_iron) {
         sim_params.car_iron.hard_iron_rel = d.car_iron->hard_iron / field_units;
@@ -136,21 +141,18 @@ Result run(const Drive& d) {
     double early_sum_sq = 0.0, first_scored_t = -1.0, led_sum_sq = 0.0;
     long early_covered = 0, led_covered = 0;
     bool field_set = false;
-    double moving_from_s = -1.0;
+    long reversing_samples = 0, reversing_known = 0;
     do {
         ImuSample sample = frame.imu[0].sample;
         // The device's GNSS velocity rides on the sample it came with, as from the Xbus stream.
         sample.has_gnss_velocity = d.gnss && frame.gnss.valid && frame.truth.t_s < d.gnss_until_s;
         sample.gnss_velocity_ne = frame.gnss.vel_ned_mps.head<2>();
-        if (sample.has_gnss_velocity && moving_from_s < 0.0 && sample.gnss_velocity_ne.norm() > 0.5)
-            moving_from_s = frame.truth.t_s;
-        if (moving_from_s >= 0.0 && frame.truth.t_s < moving_from_s + d.reverse_first_s)
-            sample.gnss_velocity_ne = -sample.gnss_velocity_ne;
         if (d.field_right_from_s > 0.0 && frame.truth.t_s >= d.field_right_from_s && !field_set) {
             estimator.setReference(right_field);
             field_set = true;
         }
         const bool applied_before = estimator.output().learning_applied;  // as this sample meets it
+        const long courses_before = estimator.output().learning.course_updates;
         const EstimatorOutput& out = estimator.update(sample);
         if (out.mag_status == MagStatus::kWithheld) {
             if (r.withheld_before + r.withheld_after == 0)
@@ -158,6 +160,11 @@ Result run(const Drive& d) {
             ++(applied_before ? r.withheld_after : r.withheld_before);
         }
         const auto& phase = simulator.phases()[static_cast<std::size_t>(frame.truth.phase)];
+        if (phase.name == "reversing") {
+            ++reversing_samples;
+            reversing_known += out.learning.direction == TravelDirectionState::kReversing;
+            r.courses_while_reversing += out.learning.course_updates - courses_before;
+        }
         const bool driving = phase.kind == sim::PhaseKind::drive || phase.kind == sim::PhaseKind::stop;
         if (!driving || frame.truth.disturbed || !out.valid || out.phase != EstimatorPhase::kHeading)
             continue;
@@ -209,6 +216,8 @@ Result run(const Drive& d) {
     r.early_median_std_deg = median(early_stds_deg);
     r.led_rmse_deg = std::sqrt(led_sum_sq / static_cast<double>(std::max(1L, r.led_scored)));
     r.led_within_3_sigma = static_cast<double>(led_covered) / static_cast<double>(std::max(1L, r.led_scored));
+    r.reversing_known =
+        static_cast<double>(reversing_known) / static_cast<double>(std::max(1L, reversing_samples));
     r.kept = estimator.learntCalibration();
     r.car_iron = simulator.carIron();
     r.learnt = estimator.output().learning;
@@ -216,8 +225,8 @@ Result run(const Drive& d) {
     return r;
 }
 
-/// SEED's drive reversing out of its parking space first: 15 s at up to the drive's speed, far
-/// longer than a car reverses.
+/// SEED's drive reversing out of its parking space first: 15 s straight at 5 m/s, far longer and
+/// faster than a car reverses, and fast enough for a GNSS course.
 Drive reversingFirst(std::uint64_t seed) {
     Drive d;
     d.seed = seed;
@@ -286,7 +295,11 @@ TEST_CASE("a car that reverses out of its parking space first takes no course 18
           "[vehicle_learning][sim]") {
     for (const std::uint64_t seed : {31u, 32u}) {
         const Result r = run(reversingFirst(seed));
-        INFO("seed " << seed << ": " << describe(r));
+        INFO("seed " << seed << ": " << describe(r) << "; reversing known on " << 100.0 * r.reversing_known
+                     << " % of the reverse, " << r.courses_while_reversing << " courses taken in it");
+        // The IMU's acceleration against the GNSS speed tells the reverse from its first second.
+        CHECK(r.reversing_known > 0.95);
+        CHECK(r.courses_while_reversing == 0);
         CHECK(r.applied);
         CHECK(r.rmse_deg < 3.0);
         CHECK(r.within_3_sigma > 0.9);

@@ -33,7 +33,8 @@ struct CarIron {
     }
 };
 
-/// Drives SECONDS straight at 10 m/s with the IMU's heading psi, a GNSS velocity at 4 Hz; then
+/// Drives SECONDS straight with the IMU's heading psi, pulling away from a stop at 2 m/s^2 to
+/// 10 m/s (which tells the learning that the car travels forward), a GNSS velocity at 4 Hz; then
 /// 5 s without a fix (the turn to the next road). For the first STRAY_S, a field not fixed to the
 /// car adds STRAY (mag units, level) and fades linearly.
 void driveStraight(VehicleLearning& learning, const CarIron& iron, double psi, double seconds,
@@ -45,13 +46,16 @@ void driveStraight(VehicleLearning& learning, const CarIron& iron, double psi, d
     std::normal_distribution<double> noise;
     for (int i = 0; i < samples + static_cast<int>(5.0 * kRateHz); ++i) {
         const double t = static_cast<double>(i) / kRateHz;
+        constexpr double kAccel = 2.0, kSpeed = 10.0;
+        const double speed = std::min(kSpeed, kAccel * t);
+        const Vec3 acc(speed < kSpeed ? kAccel : 0.0, 0.0, -9.81);
         ImuSample s;
         s.has_gnss_velocity = i < samples && i % per_fix == 0;
-        s.gnss_velocity_ne = 10.0 * Eigen::Vector2d(std::cos(course), std::sin(course));
+        s.gnss_velocity_ne = speed * Eigen::Vector2d(std::cos(course), std::sin(course));
         Vec3 m = iron.reading(psi);
         for (int k = 0; k < 3; ++k) m(k) += 0.01 * kField * noise(rng);
         if (t < stray_s) m.head<2>() += (1.0 - t / stray_s) * stray;
-        learning.update(s, m, true, Mat3::Identity(), psi, 0.0, false, 1.0 / kRateHz, 0.0);
+        learning.update(s, m, true, acc, Mat3::Identity(), psi, 0.0, false, 1.0 / kRateHz, 0.0);
     }
 }
 
@@ -97,7 +101,7 @@ TEST_CASE("circles without GNSS leave the misalignment as the prior says", "[veh
     const VehicleLearningEstimate before = learning.estimate();
     for (int i = 0; i < static_cast<int>(120.0 * kRateHz); ++i) {
         const double psi = wrapRadPi(0.3 * static_cast<double>(i) / kRateHz);  // 0.3 rad/s
-        learning.update(ImuSample{}, iron.reading(psi), true, Mat3::Identity(), psi, 0.3, false,
+        learning.update(ImuSample{}, iron.reading(psi), true, Vec3::Zero(), Mat3::Identity(), psi, 0.3, false,
                         1.0 / kRateHz, 0.0);
     }
     const VehicleLearningEstimate& after = learning.estimate();

@@ -9,7 +9,6 @@ learning while driving only (vehicle mode's default), and VQF. The sensor has no
 own (--hard-iron 0,0,0), so stage 1 (the sensor's calibration) is the identity for ours and VQF
 alike: both see the magnetometer as it comes, the car's iron in it."""
 
-import copy
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -238,55 +237,28 @@ def print_table(results):
         print(f"  {r.drive.rec.title:<20} {cells}")
 
 
-# A car that reverses out of its parking space: its receiver's velocity points backward while the
-# IMU faces forward. Emulated on a drive alone by negating the GNSS velocity (vel_n, vel_e) for
-# REVERSE_S from the first fix faster than 0.5 m/s (the IMU's motion stays the simulated one).
+# A car that reverses out of its parking space first (maghead-sim --reverse-first-s): it backs out
+# turning by 90 deg, reverses REVERSE_S straight at 5 m/s (fast enough for a GNSS course, far longer
+# than a car reverses), stops, then drives the seed's route. The IMU feels the reversing as it is.
 REVERSE_S = 15.0
 
 
-def reversed_start(drive, work_dir, seconds=REVERSE_S):
-    """A copy of DRIVE whose CSV has its GNSS velocity negated for SECONDS from the first motion,
-    and that motion's time (s)."""
-    lines = Path(drive.rec.path).read_text().splitlines()
-    header = next(i for i, line in enumerate(lines) if line.startswith("t_s"))
-    names = lines[header].split(",")
-    it, ivn, ive = names.index("t_s"), names.index("vel_n"), names.index("vel_e")
-    rows = [line.split(",") for line in lines[header + 1:]]
-    start = None
-    for row in rows:
-        if row[ivn] == "nan":
-            continue
-        t = float(row[it])
-        if start is None and np.hypot(float(row[ivn]), float(row[ive])) > 0.5:
-            start = t
-        if start is not None and t < start + seconds:
-            row[ivn], row[ive] = repr(-float(row[ivn])), repr(-float(row[ive]))
-    if start is None:
-        raise ValueError(f"{drive.rec.path}: the GNSS velocity never exceeds 0.5 m/s")
-    out = Path(work_dir) / f"{drive.rec.name}.reversing.csv"
-    out.write_text("\n".join(lines[:header + 1] + [",".join(row) for row in rows]) + "\n")
-    rec = copy.copy(drive.rec)
-    rec.path = str(out)
-    return Drive(rec, drive.args, drive.after_circles_s, drive.after, drive.undisturbed), start
-
-
-def run_reversed(drive, offline_binary, work_dir):
-    """Ours (b) on DRIVE reversing out of its parking space first: its Score and the motion's start."""
-    reversing, start = reversed_start(drive, work_dir)
-    quat, _, out = filters.run_ours(reversing.rec, offline_binary, work_dir, mode="vehicle",
-                                    name=drive.rec.name + ".reversing")
-    Path(reversing.rec.path).unlink()
-    return score(reversing, quat, out.mag_status, out.heading_std)[0], start
+def run_reversed(sim_binary, name, args, seed, offline_binary, work_dir):
+    """Ours (b) on the drive NAME of SEED reversing out of its parking space first: its Score."""
+    drive = make(sim_binary, work_dir, name + "-reversing", [*args, "--reverse-first-s", f"{REVERSE_S:g}"], seed)
+    quat, _, out = filters.run_ours(drive.rec, offline_binary, work_dir, mode="vehicle", name=drive.rec.name)
+    Path(drive.rec.path).unlink()
+    return score(drive, quat, out.mag_status, out.heading_std)[0]
 
 
 def print_reversing(results, reversed_scores):
     """Ours (b) on each drive alone as driven and reversing out of its parking space first."""
     print()
-    print(f"  reversing out of the parking space: the GNSS velocity reversed for {REVERSE_S:g} s from the first "
-          "motion; ours (b), whole drive RMSE and max (deg), share within 3 sigma")
+    print(f"  reversing out of the parking space first ({REVERSE_S:g} s at 5 m/s after backing out): ours (b), "
+          "whole drive RMSE and max (deg), share within 3 sigma")
     for r in results:
         if r.drive.rec.name not in reversed_scores:
             continue
-        s, start = reversed_scores[r.drive.rec.name]
-        print(f"  {r.drive.rec.title:<20} from {start:5.1f} s: {_pair(s.whole)} {100 * s.coverage[0]:5.1f} % | "
+        s = reversed_scores[r.drive.rec.name]
+        print(f"  {r.drive.rec.title:<20} {_pair(s.whole)} {100 * s.coverage[0]:5.1f} % | "
               f"as driven {_pair(r.ours_b.whole)} {100 * r.ours_b.coverage[0]:5.1f} %")

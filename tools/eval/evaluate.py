@@ -167,7 +167,8 @@ def print_car_drives(build_dir, offline, work_dir):
                 drive = car_drives.make(sim, work_dir, name, args, seed)
                 result = car_drives.run(drive, offline, work_dir)
                 if drive.after_circles_s == 0.0:  # a drive alone: it may start by reversing
-                    reversed_scores[drive.rec.name] = car_drives.run_reversed(drive, offline, work_dir)
+                    reversed_scores[drive.rec.name] = car_drives.run_reversed(sim, name, args, seed, offline,
+                                                                              work_dir)
             except (RuntimeError, ValueError) as error:
                 print(f"  {name} seed {seed}: skipped, {error}")
                 continue
