@@ -245,8 +245,9 @@ void HeadingFilter::applyUpdate(const KalmanInnovation<kStates, M>& innovation) 
     const double variance_before = state_.carried_heading_var > 0.0 ? headingVariance() : 0.0;
     const StateVector dx = kalmanApply<kStates, M>(state_.P, innovation);
     const Vec3 dphi = dx.template segment<3>(kPhi);
-    // [1, dphi/2] * q, normalised once by setAttitude.
-    setAttitude(Quat(1.0, 0.5 * dphi.x(), 0.5 * dphi.y(), 0.5 * dphi.z()) * state_.q_nb);
+    // Exact for any angle: [1, dphi/2] turns by 2 atan(|dphi| / 2), and a heading set from far
+    // off (a GNSS course 180 deg from it) kept 65 deg of its error with the course's std.
+    setAttitude(quatFromRotationVector(dphi) * state_.q_nb);
     state_.residual_gyr_bias += dx.template segment<3>(kBias);
     state_.velocity += dx.template segment<2>(kVel);
     resetAttitudeCovariance<kStates>(state_.P, kPhi, dphi);

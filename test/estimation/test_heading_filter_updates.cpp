@@ -79,7 +79,7 @@ void textbookUpdate(HeadingFilter& ref, const Eigen::Matrix<double, M, kStates>&
     Covariance G = Covariance::Identity();
     G.topLeftCorner<3, 3>() += 0.5 * skew(dphi);
     s.P = G * P * G.transpose();
-    s.q_nb = (Quat(1.0, 0.5 * dphi.x(), 0.5 * dphi.y(), 0.5 * dphi.z()) * s.q_nb).normalized();
+    s.q_nb = (quatFromRotationVector(dphi) * s.q_nb).normalized();  // exp(dphi): exact for any angle
     s.residual_gyr_bias += dx.segment<3>(kBias);
     s.velocity += dx.segment<2>(kVel);
     ref.setState(s);

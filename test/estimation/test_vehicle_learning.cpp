@@ -505,3 +505,30 @@ TEST_CASE("a power line met while the learning is still uncertain is not taken f
     CHECK(r.whole_within_3_sigma >= 0.99);
     CHECK(std::abs(radToDeg(r.learnt.misalignment)) <= 3.0 * radToDeg(r.learnt.misalignment_std) + 0.1);
 }
+
+TEST_CASE("a car whose iron outweighs the level field has its heading set by the first courses",
+          "[vehicle_learning][sim]") {
+    // The car's hard iron 1.6 times the Earth's level field, against it where the car stands:
+    // the magnetometer reads the field 180 deg off. The first course on straight road turns the
+    // heading by all of that; when a correction that large was applied as [1, dphi/2] it turned
+    // by 115 deg and took the course's std (65 deg off at 10 deg), and later courses were refused.
+    for (const std::uint64_t seed : {31u, 32u, 33u, 34u}) {
+        sim::SimParams sim_params;
+        sim_params.scenario = sim::Scenario::vehicle;
+        sim_params.seed = seed;
+        const auto field = sim::Simulator(sim_params).earthField_nT();
+        const double level_field = field.intensity / sim_params.mag_unit_nT * std::cos(field.inclination_rad);
+        const double psi = sim_params.vehicle.initial_heading_rad - field.declination_rad;  // magnetic
+        sim::CarIron iron;
+        iron.enabled = true;
+        iron.hard_iron = -1.6 * level_field * Eigen::Vector3d(std::cos(psi), -std::sin(psi), 0.0);
+        Drive d;
+        d.seed = seed;
+        d.car_iron = iron;
+        const Result r = run(d);
+        INFO("seed " << seed << ": " << describe(r));
+        CHECK(r.applied);
+        CHECK(r.rmse_deg < 1.0);
+        CHECK(r.whole_within_3_sigma >= 0.99);
+    }
+}
