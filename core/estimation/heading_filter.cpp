@@ -245,8 +245,8 @@ void HeadingFilter::applyUpdate(const KalmanInnovation<kStates, M>& innovation) 
     const double variance_before = state_.carried_heading_var > 0.0 ? headingVariance() : 0.0;
     const StateVector dx = kalmanApply<kStates, M>(state_.P, innovation);
     const Vec3 dphi = dx.template segment<3>(kPhi);
-    // Exact for any angle: [1, dphi/2] turns by 2 atan(|dphi| / 2), and a heading set from far
-    // off (a GNSS course 180 deg from it) kept 65 deg of its error with the course's std.
+    // exp(dphi), exact for any angle: [1, dphi/2] turns by 2 atan(|dphi| / 2), far short of a
+    // large correction (a heading set by a GNSS course from 180 deg off) while P says it is done.
     setAttitude(quatFromRotationVector(dphi) * state_.q_nb);
     state_.residual_gyr_bias += dx.template segment<3>(kBias);
     state_.velocity += dx.template segment<2>(kVel);
