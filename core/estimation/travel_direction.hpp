@@ -5,17 +5,19 @@
 namespace maghead::estimation {
 
 /// Which way a car travels along its x axis, forward or reversing, from what its IMU feels
-/// against what its GNSS receiver sees, without knowing where it points. Between two fixes,
-/// travelling forward, the IMU's level specific force integrated is the GNSS's
+/// against what its GNSS receiver sees, without knowing where it points. Over a window of fixes
+/// (window_s), travelling forward, the IMU's level specific force integrated is the GNSS's
 ///   G = [speed change, integral of speed * yaw rate]
 /// (along the course and across it: the speed's change and the turn's centripetal term);
 /// reversing, it is -G, since the course then points against the car's x axis. A sequential
-/// test on the log-likelihood ratio of the two: each interval adds 2 A.G / s^2 (A the IMU's
+/// test on the log-likelihood ratio of the two: each window adds 2 A.G / s^2 (A the IMU's
 /// integral, s^2 its error and G's: two fixes' speed noise, the level specific force's error
-/// times the interval), the sum is held within +-2 decide_llr so that the evidence against a
+/// times the window), the sum is held within +-2 decide_llr so that the evidence against a
 /// past decision counts, and a stop (a fix slower than stop_speed_mps) starts it from nothing:
 /// a car changes its direction of travel only through a stop. Cruising straight at a steady
-/// speed says nothing either way; pulling away or turning decides within a second or two.
+/// speed says nothing either way: its windows' terms are noise, and summed over fix to fix
+/// (0.25 s) they walked past the threshold in minutes; over a second they do not. Pulling away
+/// or turning decides within a window or two.
 /// No I/O, no clocks, no allocation.
 struct TravelDirectionParams {
     double gnss_velocity_std = 0.1;  ///< m/s per axis, the receiver's. Default 0.1
@@ -24,7 +26,8 @@ struct TravelDirectionParams {
     double accel_std = 0.3;
     double decide_llr = 9.2;      ///< the log-likelihood ratio that decides (odds 10^4). Default 9.2
     double stop_speed_mps = 0.5;  ///< m/s, a fix slower than this is a stop. Default 0.5
-    double max_fix_gap_s = 1.0;   ///< s, fixes further apart are not compared. Default 1
+    double window_s = 1.0;        ///< s, the speed's change is compared over at least this. Default 1
+    double max_fix_gap_s = 1.0;   ///< s, a window with fixes further apart is not compared. Default 1
 };
 
 enum class TravelDirectionState { kUnknown, kForward, kReversing };
@@ -48,13 +51,15 @@ public:
     void reset();
 
 private:
+    void openWindow(double speed);
+
     TravelDirectionParams params_;
     double evidence_ = 0.0;
-    Eigen::Vector2d accel_integral_ = Eigen::Vector2d::Zero();  // m/s, since the last fix
-    double yaw_integral_ = 0.0;                                 // rad, since the last fix
-    double since_fix_ = 0.0;                                    // s
-    double last_speed_ = 0.0;                                   // m/s
-    bool have_fix_ = false;
+    // The window under way: from a fix at window_speed_, its integrals since.
+    Eigen::Vector2d accel_integral_ = Eigen::Vector2d::Zero();  // m/s
+    double speed_yaw_integral_ = 0.0;                           // m/s, of speed * yaw rate
+    double window_time_ = 0.0, since_fix_ = 0.0, window_speed_ = 0.0, last_speed_ = 0.0;  // s, m/s
+    bool window_open_ = false, window_gapped_ = false;
 };
 
 }  // namespace maghead::estimation

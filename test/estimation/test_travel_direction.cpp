@@ -55,7 +55,7 @@ struct Car {
 
 }  // namespace
 
-TEST_CASE("pulling away decides the direction of travel within 1.5 s either way", "[travel_direction]") {
+TEST_CASE("pulling away decides the direction of travel within 2 s either way", "[travel_direction]") {
     for (const double sign : {1.0, -1.0}) {
         TravelDirection direction;
         Car car;
@@ -65,7 +65,8 @@ TEST_CASE("pulling away decides the direction of travel within 1.5 s either way"
         INFO("travelling " << (sign > 0 ? "forward" : "reversing") << ": decided after " << decided
                            << " s, evidence " << direction.evidence());
         CHECK(decided > 0.0);
-        CHECK(decided < 1.5);  // 1 m/s^2, 0.3 of it against it (1.0 s here)
+        // 1 m/s^2, 0.3 of it against it; a window of 1 s from the first fix above 0.5 m/s.
+        CHECK(decided < 2.0);
         CHECK(direction.state() ==
               (sign > 0 ? TravelDirectionState::kForward : TravelDirectionState::kReversing));
     }
