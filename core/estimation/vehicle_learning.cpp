@@ -338,6 +338,12 @@ bool VehicleLearning::update(const ImuSample& sample, const Vec3& mag_b, bool ha
 void VehicleLearning::refreshEstimate() {
     estimate_.offset_b = x_.segment<3>(kOffset);
     estimate_.offset_std_b = P_.diagonal().segment<3>(kOffset).cwiseMax(0.0).cwiseSqrt();
+    // P_o's largest eigenvalue: the level offset's variance in its worst direction (the offsets'
+    // walk moves it on every sample).
+    const Eigen::Matrix2d P_o = P_.block<2, 2>(kOffset, kOffset);
+    const double split = P_o(0, 0) - P_o(1, 1);
+    const double offset_var =
+        std::max(0.0, 0.5 * (P_o.trace() + std::sqrt(split * split + 4.0 * P_o(0, 1) * P_o(0, 1))));
     if (map_changed_) {  // also set whenever x_ moved: what depends on the state alone is here
         // A and delta and their covariance, to first order, from M's.
         const Decomposition d = decompose();
@@ -349,8 +355,10 @@ void VehicleLearning::refreshEstimate() {
         estimate_.misalignment = d.delta;
         estimate_.misalignment_std = std::sqrt(std::max(0.0, covariance(3, 3)));
         // An offset o turns a level field of H by up to asin(|o| / H) (any angle once |o| >= H),
-        // a soft iron A by up to about its largest eigenvalue of A - I.
-        const double offset_ratio = horizontal_ > 0.0 ? x_.segment<2>(kOffset).norm() / horizontal_ : 1e9;
+        // a soft iron A by up to about its largest eigenvalue of A - I. |o| is taken one std up:
+        // asin grows without bound as |o| nears H, where the estimate alone says far too little.
+        const double offset_ratio =
+            horizontal_ > 0.0 ? (x_.segment<2>(kOffset).norm() + std::sqrt(offset_var)) / horizontal_ : 1e9;
         const double mean_dev = 0.5 * (soft_iron_(0) + soft_iron_(2)) - 1.0;
         const double half_split = 0.5 * (soft_iron_(0) - soft_iron_(2));
         const double soft_dev =
@@ -361,15 +369,10 @@ void VehicleLearning::refreshEstimate() {
         map_changed_ = false;
     }
     // A horizontal offset error db turns the heading by up to |db| / H; a soft-iron error dk by
-    // up to about dk. The worst direction of each, together. (P_o's largest eigenvalue; the
-    // offsets' walk moves it on every sample.)
-    const Eigen::Matrix2d P_o = P_.block<2, 2>(kOffset, kOffset);
-    const double split = P_o(0, 0) - P_o(1, 1);
-    const double offset_var = 0.5 * (P_o.trace() + std::sqrt(split * split + 4.0 * P_o(0, 1) * P_o(0, 1)));
+    // up to about dk. The worst direction of each, together.
     const double soft_var = estimate_.soft_iron_std.cwiseAbs2().maxCoeff();
     estimate_.predicted_heading_std =
-        horizontal_ > 0.0 ? std::sqrt(std::max(0.0, offset_var) / (horizontal_ * horizontal_) + soft_var)
-                          : 1e9;
+        horizontal_ > 0.0 ? std::sqrt(offset_var / (horizontal_ * horizontal_) + soft_var) : 1e9;
 }
 
 VehicleCorrection VehicleLearning::correction(const Mat3& mounting) const {

@@ -517,6 +517,9 @@ TEST_CASE("a car whose iron outweighs the level field has its heading set by the
     // the magnetometer reads the field 180 deg off. The first course on straight road turns the
     // heading by all of that; when a correction that large was applied as [1, dphi/2] it turned
     // by 115 deg and took the course's std (65 deg off at 10 deg), and later courses were refused.
+    // Reversing first, the 90 deg turn out of the space teaches the learning part of the iron:
+    // the iron's error taken at the estimate alone (53 deg where the heading was 180 deg off)
+    // left 92 % of the drive within 3 sigma.
     for (const std::uint64_t seed : {31u, 32u, 33u, 34u}) {
         sim::SimParams sim_params;
         sim_params.scenario = sim::Scenario::vehicle;
@@ -527,13 +530,16 @@ TEST_CASE("a car whose iron outweighs the level field has its heading set by the
         sim::CarIron iron;
         iron.enabled = true;
         iron.hard_iron = -1.6 * level_field * Eigen::Vector3d(std::cos(psi), -std::sin(psi), 0.0);
-        Drive d;
-        d.seed = seed;
-        d.car_iron = iron;
-        const Result r = run(d);
-        INFO("seed " << seed << ": " << describe(r));
-        CHECK(r.applied);
-        CHECK(r.rmse_deg < 1.0);
-        CHECK(r.whole_within_3_sigma >= 0.99);
+        for (const double reverse_s : {0.0, 15.0}) {
+            Drive d;
+            d.seed = seed;
+            d.car_iron = iron;
+            d.reverse_first_s = reverse_s;
+            const Result r = run(d);
+            INFO("seed " << seed << ", reversing first for " << reverse_s << " s: " << describe(r));
+            CHECK(r.applied);
+            CHECK(r.rmse_deg < 1.0);
+            CHECK(r.whole_within_3_sigma >= 0.99);
+        }
     }
 }
