@@ -15,9 +15,9 @@ namespace maghead::estimation {
 /// times the window), the sum is held within +-2 decide_llr so that the evidence against a
 /// past decision counts, and a stop (a fix slower than stop_speed_mps) starts it from nothing:
 /// a car changes its direction of travel only through a stop. Cruising straight at a steady
-/// speed says nothing either way: its windows' terms are noise, and summed over fix to fix
-/// (0.25 s) they walked past the threshold in minutes; over a second they do not. Pulling away
-/// or turning decides within a window or two.
+/// speed says nothing either way: its windows' terms are noise, which a window of a second keeps
+/// small (over a few fixes the vibration's part would walk past the threshold in minutes).
+/// Pulling away or turning decides within a window or two.
 /// No I/O, no clocks, no allocation.
 struct TravelDirectionParams {
     double gnss_velocity_std = 0.1;  ///< m/s per axis, the receiver's. Default 0.1
