@@ -27,7 +27,7 @@ struct TravelDirectionParams {
     double decide_llr = 9.2;      ///< the log-likelihood ratio that decides (odds 10^4). Default 9.2
     double stop_speed_mps = 0.5;  ///< m/s, a fix slower than this is a stop. Default 0.5
     double window_s = 1.0;        ///< s, the speed's change is compared over at least this. Default 1
-    double max_fix_gap_s = 1.0;   ///< s, a window with fixes further apart is not compared. Default 1
+    double max_fix_gap_s = 1.5;   ///< s, a window with fixes further apart is not compared. Default 1.5
 };
 
 enum class TravelDirectionState { kUnknown, kForward, kReversing };

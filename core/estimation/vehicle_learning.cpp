@@ -55,6 +55,7 @@ namespace {
 TravelDirectionParams directionParams(const VehicleLearningParams& params) {
     TravelDirectionParams direction;
     direction.gnss_velocity_std = params.gnss_velocity_std;
+    direction.max_fix_gap_s = params.max_fix_age_s;
     return direction;
 }
 

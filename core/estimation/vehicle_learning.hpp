@@ -100,7 +100,9 @@ struct VehicleLearningParams {
     /// The learnt correction replaces the one in use once the heading error it predicts is below
     /// this (rad) and below that of the one in use. Default 0.05 (3 deg)
     double apply_heading_std = 0.05;
-    double max_fix_age_s = 0.5;  ///< s, a GNSS speed older than this is not used. Default 0.5
+    /// s, a GNSS speed older than this is not used, and fixes further apart are a gap (a
+    /// receiver at 1 Hz, a consumer GPS beside the IMU, gives one a second). Default 1.5
+    double max_fix_age_s = 1.5;
     /// rad: the course is a heading observation for stage 2 (course - D - delta) only once delta
     /// is known this well. Delta's error is the same in every observation, so taken as
     /// independent noise they would pin the heading to it (a drive without any iron: 2.2 deg

@@ -42,6 +42,7 @@ struct Drive {
     /// > 0: the car reverses out of its parking space first, this many s straight at 5 m/s
     /// (maghead-sim --reverse-first-s).
     double reverse_first_s = 0.0;
+    int gnss_rate_hz = 4;  ///< the receiver's fixes per second
 };
 
 /// The first part of a drive, scored from its first estimate in kHeading (driving, undisturbed).
@@ -97,6 +98,7 @@ Result run(const Drive& d) {
     sim_params.seed = d.seed;
     sim_params.car_iron.enabled = true;
     sim_params.vehicle.reverse_s = d.reverse_first_s;
+    sim_params.gnss_rate_hz = d.gnss_rate_hz;
     const double field_units = sim::Simulator(sim_params).earthField_nT().intensity / sim_params.mag_unit_nT;
     if (d.car_iron) {
         sim_params.car_iron.hard_iron_rel = d.car_iron->hard_iron / field_units;
@@ -541,5 +543,21 @@ TEST_CASE("a car whose iron outweighs the level field has its heading set by the
             CHECK(r.rmse_deg < 1.0);
             CHECK(r.whole_within_3_sigma >= 0.99);
         }
+    }
+}
+
+TEST_CASE("learning with a receiver at 1 Hz converges as at 4 Hz", "[vehicle_learning][sim]") {
+    // A consumer GPS beside the IMU gives a fix a second. When a fix older than 0.5 s counted as
+    // none, no road was ever straight for long enough: no course, 4.1 to 18.4 deg RMSE.
+    for (const std::uint64_t seed : {31u, 32u, 33u}) {
+        Drive d;
+        d.seed = seed;
+        d.gnss_rate_hz = 1;
+        const Result r = run(d);
+        INFO("seed " << seed << " at 1 Hz: " << describe(r));
+        CHECK(r.learnt.course_updates > 100);
+        CHECK(r.applied);
+        CHECK(r.rmse_deg < 1.0);
+        CHECK(r.whole_within_3_sigma >= 0.99);
     }
 }
