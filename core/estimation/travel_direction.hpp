@@ -17,7 +17,9 @@ namespace maghead::estimation {
 /// a car changes its direction of travel only through a stop. Cruising straight at a steady
 /// speed says nothing either way: its windows' terms are noise, which a window of a second keeps
 /// small (over a few fixes the vibration's part would walk past the threshold in minutes).
-/// Pulling away or turning decides within a window or two.
+/// Pulling away or turning decides within a window or two. The receiver's speed may come late
+/// by a part of the motion's duration (0.3 s of a 2 s pulse: test_travel_direction), not by all
+/// of it.
 /// No I/O, no clocks, no allocation.
 struct TravelDirectionParams {
     double gnss_velocity_std = 0.1;  ///< m/s per axis, the receiver's. Default 0.1

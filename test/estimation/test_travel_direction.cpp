@@ -132,3 +132,29 @@ TEST_CASE("evidence against a decision counts without a stop the fixes missed", 
     car.cruise(direction, 6.0, 20.0, 0.1);
     CHECK(direction.state() == TravelDirectionState::kReversing);
 }
+
+TEST_CASE("a receiver's latency does not turn the direction of travel", "[travel_direction]") {
+    // A receiver's velocity comes 0.1 to 0.3 s after the motion it measures. From a steady 4 m/s,
+    // 2 s of speeding up at 1 m/s^2 and 2 s of braking back, the receiver's speed 0.3 s late:
+    // the speed's change then falls partly in the window after the IMU's.
+    constexpr double kLatencyS = 0.3;
+    auto speed_at = [](double t) {
+        if (t < 2.0) return 4.0;
+        if (t < 4.0) return 4.0 + (t - 2.0);
+        if (t < 6.0) return 6.0 - (t - 4.0);
+        return 4.0;
+    };
+    for (const double sign : {1.0, -1.0}) {
+        TravelDirection direction;
+        Car car;
+        car.sign = sign;
+        for (double t = 0.0; t < 8.0; t += kDt) {
+            const double accel = t < 2.0 ? 0.0 : t < 4.0 ? 1.0 : t < 6.0 ? -1.0 : 0.0;
+            // The IMU feels the car's acceleration now; step() takes the receiver's speed as it is late.
+            car.step(direction, speed_at(t - kLatencyS), accel, 0.0);
+        }
+        INFO("travelling " << (sign > 0 ? "forward" : "reversing") << ": evidence " << direction.evidence());
+        CHECK(direction.state() ==
+              (sign > 0 ? TravelDirectionState::kForward : TravelDirectionState::kReversing));
+    }
+}
