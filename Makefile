@@ -41,10 +41,12 @@ $(BUILD_TSAN)/build.ninja: deps CMakeLists.txt
 	    -DCMAKE_C_FLAGS_DEBUG="-O1 -g" -DCMAKE_CXX_FLAGS_DEBUG="-O1 -g" \
 	    -DMAGHEAD_WERROR=ON -DMAGHEAD_TSAN=ON
 
+# One test at a time: each runs a sanitized magheadd beside an emulator at up to ten times real
+# time, and two of them on two cores starve each other (the calibration chain test failed so).
 test-tsan: deps $(BUILD_TSAN)/build.ninja
 	cmake --build $(BUILD_TSAN) -j $(JOBS) --target test_daemon_parts test_magheadd
 	TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 suppressions=$(abspath test/tsan.supp)" setarch $$(uname -m) -R \
-	    ctest --test-dir $(BUILD_TSAN) --output-on-failure -j $(JOBS)
+	    ctest --test-dir $(BUILD_TSAN) --output-on-failure -j 1
 
 test-unit: build
 	ctest --test-dir $(BUILD) -L unit --output-on-failure -j $(JOBS)
